@@ -1,0 +1,67 @@
+//! Host side of `shaders/eval.wgsl`: a model at arbitrary (light, view) pairs, one invocation per
+//! row, tiled under the binding and dispatch limits.
+
+use bytemuck::{Pod, Zeroable};
+
+use super::{GpuContext, WORKGROUP_SIZE};
+use crate::{EvalOptions, Model, Result};
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct EvalParams {
+    model: u32,
+    flags: u32,
+    count: u32,
+    row_stride: u32,
+}
+
+pub struct EvalKernel {
+    pipeline: wgpu::ComputePipeline,
+}
+
+impl EvalKernel {
+    pub fn new(ctx: &GpuContext) -> Result<Self> {
+        let pipeline = ctx.compute_pipeline("eval", &super::shaders::kernel("eval.wgsl"), "eval_rows")?;
+        Ok(EvalKernel { pipeline })
+    }
+
+    /// Values at `rows`: per row [l.x, l.y, l.z, σ] and [v.x, v.y, v.z, k].
+    pub fn run(&self, ctx: &GpuContext, model: Model, opts: EvalOptions, rows: &[[[f32; 4]; 2]]) -> Result<Vec<f32>> {
+        // The row array (32 bytes a row) is the largest binding.
+        let rows_per_tile = (ctx.max_binding_bytes() / 32).min(1 << 22) as usize;
+        let mut out = Vec::with_capacity(rows.len());
+        for tile in rows.chunks(rows_per_tile) {
+            out.extend(self.run_tile(ctx, model, opts, tile)?);
+        }
+        Ok(out)
+    }
+
+    fn run_tile(&self, ctx: &GpuContext, model: Model, opts: EvalOptions, rows: &[[[f32; 4]; 2]]) -> Result<Vec<f32>> {
+        let n = rows.len() as u32;
+        let (x, y, row_stride) = ctx.dispatch_2d(n);
+        let params = EvalParams { model: model.shader_id(), flags: opts.shader_flags(), count: n, row_stride };
+        let params_buf = ctx.buffer_with("eval params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+        let rows_buf = ctx.buffer_with("eval rows", bytemuck::cast_slice(rows), wgpu::BufferUsages::STORAGE);
+        let size = (n as u64 * 4).max(4);
+        let values_buf = ctx.storage_buffer("eval values", size);
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("eval"),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 1, resource: rows_buf.as_entire_binding() },
+                wgpu::BindGroupEntry { binding: 2, resource: values_buf.as_entire_binding() },
+            ],
+        });
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &bind_group, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        debug_assert!(x as u64 * y as u64 * WORKGROUP_SIZE as u64 >= n as u64);
+        let bytes = ctx.read_buffer(encoder, &values_buf, size)?;
+        Ok(bytemuck::cast_slice::<u8, f32>(&bytes)[..n as usize].to_vec())
+    }
+}

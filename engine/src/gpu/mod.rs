@@ -1,0 +1,160 @@
+//! The one owner of the GPU device, and the kernels' host side (one file per kernel, beside the
+//! WGSL it runs: `eval` ↔ `shaders/eval.wgsl`, `grid` ↔ `shaders/grid.wgsl`).
+//!
+//! Vulkan only: lavapipe (Mesa's software Vulkan) on machines without a GPU, the vendor's driver
+//! elsewhere. The device is created with the adapter's own limits (the defaults cap buffers at
+//! 256 MiB), and every kernel tiles its work under `max_binding_bytes` and 65535 workgroups per
+//! dispatch dimension.
+
+pub mod eval;
+pub mod grid;
+pub mod shaders;
+
+use std::sync::mpsc;
+
+use crate::{Error, Result};
+
+/// Workgroup size of every kernel: a multiple of every subgroup width we run on (8 on lavapipe,
+/// 32 or 64 on GPUs). The shaders' `@workgroup_size(64)` must match.
+pub const WORKGROUP_SIZE: u32 = 64;
+
+/// The message for a machine without a Vulkan driver.
+pub const NO_ADAPTER_HELP: &str = "no Vulkan GPU adapter found. Install a Vulkan driver \
+(on Debian/Ubuntu without a GPU: `apt-get install mesa-vulkan-drivers libvulkan1`, which provides \
+the lavapipe software rasterizer), or run with `--backend cpu`";
+
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+}
+
+impl GpuContext {
+    /// Opens the first Vulkan adapter, preferring a discrete GPU.
+    pub fn new() -> Result<Self> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<Self> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::VULKAN;
+        let instance = wgpu::Instance::new(desc);
+        let adapter = instance
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                force_fallback_adapter: false,
+                compatible_surface: None,
+                apply_limit_buckets: false,
+            })
+            .await
+            .map_err(|e| Error::NoAdapter(format!("{NO_ADAPTER_HELP} ({e})")))?;
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("tson"),
+                required_features: wgpu::Features::empty(),
+                required_limits: limits.clone(),
+                experimental_features: wgpu::ExperimentalFeatures::disabled(),
+                memory_hints: wgpu::MemoryHints::Performance,
+                trace: wgpu::Trace::Off,
+            })
+            .await
+            .map_err(|e| Error::Gpu(format!("cannot open the device: {e}")))?;
+        Ok(GpuContext { device, queue, info: adapter.get_info(), limits })
+    }
+
+    /// One line naming the adapter, for `--verbose` and reports.
+    pub fn describe(&self) -> String {
+        let i = &self.info;
+        format!(
+            "{} ({:?}, {:?}, driver {} {}; max storage binding {} MiB)",
+            i.name,
+            i.device_type,
+            i.backend,
+            i.driver,
+            i.driver_info,
+            self.max_binding_bytes() >> 20
+        )
+    }
+
+    /// The largest storage buffer one binding may hold.
+    pub fn max_binding_bytes(&self) -> u64 {
+        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+    }
+
+    /// A dispatch of at least `invocations` in 2-D, under the per-dimension workgroup limit.
+    /// Returns (x, y, row_stride); the shader's linear index is `id.x + id.y * row_stride`.
+    pub fn dispatch_2d(&self, invocations: u32) -> (u32, u32, u32) {
+        let groups = invocations.div_ceil(WORKGROUP_SIZE).max(1);
+        let max = self.limits.max_compute_workgroups_per_dimension.max(1);
+        if groups <= max {
+            return (groups, 1, groups * WORKGROUP_SIZE);
+        }
+        let y = groups.div_ceil(max);
+        let x = groups.div_ceil(y);
+        (x, y, x * WORKGROUP_SIZE)
+    }
+
+    /// Compiles `source` and builds a compute pipeline, turning validation errors into `Error::Gpu`.
+    pub fn compute_pipeline(&self, label: &str, source: &str, entry_point: &str) -> Result<wgpu::ComputePipeline> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(label),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(label),
+            layout: None,
+            module: &module,
+            entry_point: Some(entry_point),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        match pollster::block_on(scope.pop()) {
+            Some(e) => Err(Error::Gpu(format!("{label}: {e}"))),
+            None => Ok(pipeline),
+        }
+    }
+
+    /// Copies `size` bytes of `buffer` (which must allow COPY_SRC) back to the host.
+    pub fn read_buffer(&self, encoder: wgpu::CommandEncoder, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut encoder = encoder;
+        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        self.queue.submit([encoder.finish()]);
+        let slice = staging.slice(..);
+        let (tx, rx) = mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        rx.recv()
+            .map_err(|_| Error::Gpu("readback never completed".into()))?
+            .map_err(|e| Error::Gpu(format!("mapping the readback buffer: {e}")))?;
+        let bytes = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("{e}")))?.to_vec();
+        staging.unmap();
+        Ok(bytes)
+    }
+
+    pub fn storage_buffer(&self, label: &str, size: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    pub fn buffer_with(&self, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
+        use wgpu::util::DeviceExt;
+        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+    }
+}

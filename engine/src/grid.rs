@@ -1,0 +1,332 @@
+//! Dense evaluation of a model over a 4-D grid of directions [θi, φi, θr, φr] (C order, last axis
+//! fastest), streamed tile by tile so that memory stays bounded whatever the grid's size, and
+//! written as float32 `.npy` with a JSON sidecar.
+
+use std::f64::consts::FRAC_PI_2;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::DVec3;
+use npyz::WriterBuilder;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::eval::Backend;
+use crate::geometry::direction;
+use crate::gpu::grid::GridKernel;
+use crate::model::{self, EvalOptions, Model};
+use crate::{Error, Result};
+
+/// Why θi = 90° is refused for the derived quantities.
+pub const BRDF_AT_GRAZING: &str = "the BRDF is undefined at θi = 90° (cos θi = 0)";
+pub const NORMALIZED_AT_GRAZING: &str =
+    "the normalized radiance is undefined at θi = 90° (no irradiance: L and L(θr = 0) are both 0)";
+
+pub const AXIS_NAMES: [&str; 4] = ["theta_i", "phi_i", "theta_r", "phi_r"];
+
+/// An inclusive axis: `count` values from `start` to `stop`, radians.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Axis {
+    pub start: f64,
+    pub stop: f64,
+    pub count: u32,
+}
+
+impl Axis {
+    pub fn step(&self) -> f64 {
+        if self.count > 1 { (self.stop - self.start) / (self.count - 1) as f64 } else { 0.0 }
+    }
+
+    /// The i-th value, computed as `start + i·step` on both backends.
+    pub fn value(&self, i: u32) -> f64 {
+        self.start + self.step() * i as f64
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridSpec {
+    pub model: Model,
+    pub options: EvalOptions,
+    pub sigma: f64,
+    pub k: f64,
+    /// θi, φi, θr, φr.
+    pub axes: [Axis; 4],
+}
+
+impl GridSpec {
+    pub fn shape(&self) -> [u64; 4] {
+        self.axes.map(|a| a.count as u64)
+    }
+
+    pub fn len(&self) -> u64 {
+        self.shape().iter().product()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        for (axis, name) in self.axes.iter().zip(AXIS_NAMES) {
+            if axis.count == 0 {
+                return Err(Error::invalid(format!("--{}", name.replace('_', "-")), "needs at least one value"));
+            }
+            if !axis.start.is_finite() || !axis.stop.is_finite() {
+                return Err(Error::invalid(format!("--{}", name.replace('_', "-")), "bounds must be finite"));
+            }
+            if name.starts_with("theta") {
+                let (lo, hi) = (axis.start.min(axis.stop), axis.start.max(axis.stop));
+                if lo < 0.0 || hi > FRAC_PI_2 + 1e-12 {
+                    return Err(Error::invalid(format!("--{}", name.replace('_', "-")), "θ must lie in [0°, 90°]"));
+                }
+            }
+        }
+        let a = self.axes[0];
+        if a.start.max(a.stop) >= FRAC_PI_2 {
+            if self.options.normalized {
+                return Err(Error::invalid("--theta-i", NORMALIZED_AT_GRAZING));
+            }
+            if self.options.brdf {
+                return Err(Error::invalid("--theta-i", BRDF_AT_GRAZING));
+            }
+        }
+        check_parameters(self.model, self.sigma, self.k)?;
+        if self.len() > u32::MAX as u64 {
+            return Err(Error::TooLarge(format!(
+                "the grid has {} values; at most {} (4 Gi) are supported",
+                self.len(),
+                u32::MAX
+            )));
+        }
+        Ok(())
+    }
+
+    /// (sin, cos) of every value of each axis, in f64; z of a direction is clamped at 0 like
+    /// `geometry::direction`, so the cosine of a θ axis is too.
+    pub fn axis_tables(&self) -> [Vec<(f64, f64)>; 4] {
+        let mut tables = self.axes.map(|a| (0..a.count).map(|i| a.value(i).sin_cos()).collect::<Vec<_>>());
+        for t in [0, 2] {
+            for sc in tables[t].iter_mut() {
+                sc.1 = sc.1.max(0.0);
+            }
+        }
+        tables
+    }
+
+    /// The value at flat index `flat`, on the CPU in f64.
+    pub fn value_at(&self, flat: u64) -> f64 {
+        let [_, n1, n2, n3] = self.shape();
+        let i3 = flat % n3;
+        let i2 = (flat / n3) % n2;
+        let i1 = (flat / (n3 * n2)) % n1;
+        let i0 = flat / (n3 * n2 * n1);
+        let [a0, a1, a2, a3] = self.axes;
+        let l = direction(a0.value(i0 as u32), a1.value(i1 as u32));
+        let v = direction(a2.value(i2 as u32), a3.value(i3 as u32));
+        model::value(self.model, self.options, l, v, self.sigma, self.k)
+    }
+
+    /// Evaluates the grid tile by tile in flat order, handing each tile to `sink`.
+    pub fn evaluate_tiles(&self, backend: Backend<'_>, sink: impl FnMut(&[f32]) -> Result<()>) -> Result<()> {
+        self.evaluate_tiles_of(backend, None, sink)
+    }
+
+    /// As `evaluate_tiles`, with at most `tile_len` values per tile (the backend's own size if None).
+    pub fn evaluate_tiles_of(
+        &self,
+        backend: Backend<'_>,
+        tile_len: Option<u64>,
+        mut sink: impl FnMut(&[f32]) -> Result<()>,
+    ) -> Result<()> {
+        self.validate()?;
+        let total = self.len();
+        match backend {
+            Backend::Cpu => {
+                // The same algorithm as `shaders/grid.wgsl`: directions from the axis tables.
+                let [ti, pi, tr, pr] = self.axis_tables();
+                let [_, n1, n2, n3] = self.shape();
+                let dir = |t: (f64, f64), p: (f64, f64)| DVec3::new(t.0 * p.1, t.0 * p.0, t.1);
+                let value = |flat: u64| {
+                    let l = dir(ti[(flat / (n3 * n2 * n1)) as usize], pi[((flat / (n3 * n2)) % n1) as usize]);
+                    let v = dir(tr[((flat / n3) % n2) as usize], pr[(flat % n3) as usize]);
+                    model::value(self.model, self.options, l, v, self.sigma, self.k)
+                };
+                let tile = tile_len.unwrap_or(1 << 22).max(1);
+                let mut buf = vec![0f32; tile.min(total) as usize];
+                let mut offset = 0;
+                while offset < total {
+                    let len = tile.min(total - offset) as usize;
+                    buf[..len]
+                        .par_iter_mut()
+                        .enumerate()
+                        .for_each(|(i, out)| *out = value(offset + i as u64) as f32);
+                    sink(&buf[..len])?;
+                    offset += len as u64;
+                }
+            }
+            Backend::Gpu(ctx) => {
+                let kernel = GridKernel::new(ctx, self)?;
+                let tile = tile_len.unwrap_or((ctx.max_binding_bytes() / 4).min(1 << 24)).max(1);
+                let mut offset = 0;
+                while offset < total {
+                    let len = tile.min(total - offset);
+                    sink(&kernel.run_tile(ctx, self, offset, len as u32)?)?;
+                    offset += len;
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The parameter domain shared by every evaluation: σ > 0 (radians), 0 ≤ k ≤ 1.
+pub fn check_parameters(model: Model, sigma: f64, k: f64) -> Result<()> {
+    if model.uses_sigma() && !(sigma.is_finite() && sigma > 0.0) {
+        return Err(Error::invalid("sigma", format!("must be a finite number > 0 (radians), got {sigma}")));
+    }
+    if model.uses_k() && !(0.0..=1.0).contains(&k) {
+        return Err(Error::invalid("k", format!("must lie in [0, 1], got {k}")));
+    }
+    Ok(())
+}
+
+/// What `write_npy` did.
+#[derive(Clone, Debug, Serialize)]
+pub struct GridRun {
+    pub values: u64,
+    pub non_finite: u64,
+    pub seconds: f64,
+    pub evaluations_per_second: f64,
+}
+
+/// Sidecar describing an `.npy` grid.
+#[derive(Serialize)]
+struct Sidecar<'a> {
+    format: &'static str,
+    file: String,
+    dtype: &'static str,
+    order: &'static str,
+    shape: [u64; 4],
+    axes: Vec<serde_json::Value>,
+    model: &'static str,
+    sigma: f64,
+    k: f64,
+    interreflection: bool,
+    brdf: bool,
+    normalized: bool,
+    quantity: &'static str,
+    backend: &'a str,
+    run: &'a GridRun,
+}
+
+/// Path of the sidecar of `npy`: the same name with `.json`.
+pub fn sidecar_path(npy: &Path) -> PathBuf {
+    npy.with_extension("json")
+}
+
+fn temporary_path(path: &Path) -> PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".partial-{}", std::process::id()));
+    path.with_file_name(name)
+}
+
+/// Writes the grid to `path` (float32 .npy) and its sidecar, each through a temporary name renamed
+/// at the end, so an interrupted run leaves no half-written file under the final name. Refuses up
+/// front a grid that would not fit on the disk.
+pub fn write_npy(spec: &GridSpec, backend: Backend<'_>, backend_name: &str, path: &Path) -> Result<GridRun> {
+    spec.validate()?;
+    let bytes = spec.len() * 4 + 4096;
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let free = fs4::available_space(&dir).map_err(|e| Error::io(&dir, e))?;
+    if bytes > free {
+        return Err(Error::TooLarge(format!(
+            "the grid needs {:.2} GiB but {} has {:.2} GiB free",
+            bytes as f64 / (1u64 << 30) as f64,
+            dir.display(),
+            free as f64 / (1u64 << 30) as f64
+        )));
+    }
+
+    let tmp = temporary_path(path);
+    let result = (|| {
+        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let mut writer = npyz::WriteOptions::new()
+            .default_dtype()
+            .shape(&spec.shape())
+            .writer(BufWriter::with_capacity(1 << 20, file))
+            .begin_nd()
+            .map_err(|e| Error::io(&tmp, e))?;
+        let started = Instant::now();
+        let mut non_finite = 0u64;
+        spec.evaluate_tiles(backend, |tile| {
+            non_finite += tile.iter().filter(|v| !v.is_finite()).count() as u64;
+            writer.extend(tile.iter().copied()).map_err(|e| Error::io(&tmp, e))
+        })?;
+        writer.finish().map_err(|e| Error::io(&tmp, e))?;
+        let seconds = started.elapsed().as_secs_f64();
+        Ok(GridRun {
+            values: spec.len(),
+            non_finite,
+            seconds,
+            evaluations_per_second: spec.len() as f64 / seconds.max(1e-9),
+        })
+    })();
+    let run = match result {
+        Ok(run) => run,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
+
+    let sidecar = Sidecar {
+        format: "tson-grid/1",
+        file: path.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+        dtype: "float32",
+        order: "C",
+        shape: spec.shape(),
+        axes: spec
+            .axes
+            .iter()
+            .zip(AXIS_NAMES)
+            .map(|(a, name)| {
+                serde_json::json!({"name": name, "unit": "deg", "start": a.start.to_degrees(),
+                                   "stop": a.stop.to_degrees(), "count": a.count})
+            })
+            .collect(),
+        model: spec.model.name(),
+        sigma: spec.sigma,
+        k: spec.k,
+        interreflection: spec.options.interreflection,
+        brdf: spec.options.brdf,
+        normalized: spec.options.normalized,
+        quantity: match (spec.options.normalized, spec.options.brdf) {
+            (true, _) => "normalized radiance L/L(θr=0)",
+            (false, true) => "BRDF (sr^-1), L/cos θi",
+            (false, false) => "radiance per unit head-on irradiance",
+        },
+        backend: backend_name,
+        run: &run,
+    };
+    let json_path = sidecar_path(path);
+    let json_tmp = temporary_path(&json_path);
+    let write_json = || -> std::io::Result<()> {
+        let mut f = File::create(&json_tmp)?;
+        serde_json::to_writer_pretty(&mut f, &sidecar)?;
+        f.write_all(b"\n")?;
+        f.sync_all()
+    };
+    if let Err(e) = write_json() {
+        let _ = std::fs::remove_file(&tmp);
+        let _ = std::fs::remove_file(&json_tmp);
+        return Err(Error::io(&json_path, e));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
+    std::fs::rename(&json_tmp, &json_path).map_err(|e| Error::io(&json_path, e))?;
+    Ok(run)
+}

@@ -1,0 +1,20 @@
+//! The tson engine: the TSON reflectance model (Torrance–Sparrow specular plus Oren–Nayar rough
+//! diffuse, L = kS + (1−k)D; Applied Optics 36(16), 1997) on the CPU in f64 and on the GPU in WGSL,
+//! the surface-frame geometry both share, the one GPU context, and the kernels' host side.
+//!
+//! What it is not: a command-line program (that is the `tson` crate, a thin layer over this one),
+//! nor an instrument driver (`drivers/`).
+//!
+//! Conventions (SPEC.md §1): normal +z, directions point away from the surface, angles in
+//! radians everywhere inside this crate; the CLI converts from the degrees people use.
+
+pub mod constants;
+pub mod error;
+pub mod eval;
+pub mod geometry;
+pub mod gpu;
+pub mod grid;
+pub mod model;
+
+pub use error::{Error, Result};
+pub use model::{EvalOptions, Model, ObservationGeometry};

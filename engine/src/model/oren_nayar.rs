@@ -1,0 +1,86 @@
+//! Oren–Nayar rough diffuse term D, paper eq. 3 (SPEC.md §2.2), with ρ = E0 = 1, and the optional
+//! interreflection term L2 of Oren & Nayar (1994). Mirrors `shaders/oren_nayar.wgsl`.
+//!
+//!   D = (1/π) cos θi [C1 + cos(φr−φi) C2 tan β + (1 − |cos(φr−φi)|) C3 tan((α+β)/2)]
+//!
+//! With s = σ² every σ-dependence is a ratio s/(s + a), so D factors into direction-only constants
+//! (`OnTerms`, once per observation) and rational functions of s:
+//!
+//!   D(σ) = c · (1 − 0.5 s/(s+0.33)) + e · s/(s+0.09) [+ ir · s/(s+0.13)]
+
+use std::f64::consts::PI;
+
+use glam::DVec3;
+
+use crate::constants::{ON_C1_GAIN, ON_C1_SIGMA2, ON_C23_SIGMA2, ON_C2_GAIN, ON_C3_GAIN, ON_L2_GAIN, ON_L2_SIGMA2};
+use crate::geometry::{cos_delta_phi, cos_theta, polar_angle, sin_theta};
+
+/// The direction-only part of D for one observation.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct OnTerms {
+    /// cos θi / π: the weight of C1.
+    pub c: f64,
+    /// The C2 and C3 angular parts, times 0.45 resp. 0.125 and cos θi / π.
+    pub e: f64,
+    /// The L2 angular part: 0.17 cos θi (1 − cos(φr−φi)(2β/π)²) / π.
+    pub ir: f64,
+}
+
+impl OnTerms {
+    pub fn new(l: DVec3, v: DVec3) -> Self {
+        let cos_i = cos_theta(l);
+        let (theta_i, theta_r) = (polar_angle(l), polar_angle(v));
+        let cos_phi = cos_delta_phi(l, v);
+        // α = max(θi, θr), β = min(θi, θr); the β direction's own sine and cosine keep tan β bounded.
+        let (alpha, beta, sin_beta, cos_beta) = if theta_r > theta_i {
+            (theta_r, theta_i, sin_theta(l), cos_i)
+        } else {
+            (theta_i, theta_r, sin_theta(v), cos_theta(v))
+        };
+        let beta_frac = 2.0 * beta / PI;
+
+        // C2's angular factor: sin α, less (2β/π)³ when the directions face away from each other.
+        let mut c2_angle = alpha.sin();
+        if cos_phi < 0.0 {
+            c2_angle -= beta_frac.powi(3);
+        }
+        // cos θi · tan β = sin β · (cos θi / cos β), and cos θi ≤ cos β: bounded by sin β, 0/0-free.
+        let ratio_beta = if cos_i < cos_beta { cos_i / cos_beta } else { 1.0 };
+        // cos θi · tan((α+β)/2) = sin m · (cos θi / cos m), m = (α+β)/2; the ratio is ≤ 2 for
+        // α ≤ 90°, and tends to 1 where both directions reach grazing together.
+        let mid = 0.5 * (alpha + beta);
+        let (sin_mid, cos_mid) = mid.sin_cos();
+        let ratio_mid = if cos_mid > 0.0 { (cos_i / cos_mid).min(2.0) } else { 1.0 };
+        let c3_angle = 4.0 * alpha * beta / (PI * PI);
+
+        OnTerms {
+            c: cos_i / PI,
+            e: (cos_phi * ON_C2_GAIN * c2_angle * sin_beta * ratio_beta
+                + (1.0 - cos_phi.abs()) * ON_C3_GAIN * c3_angle * c3_angle * sin_mid * ratio_mid)
+                / PI,
+            ir: ON_L2_GAIN * cos_i * (1.0 - cos_phi * beta_frac * beta_frac) / PI,
+        }
+    }
+
+    /// D(σ), eq. 3 (plus L2 when `interreflection`).
+    pub fn value(&self, sigma: f64, interreflection: bool) -> f64 {
+        let s = sigma * sigma;
+        let mut d = self.c * (1.0 - ON_C1_GAIN * s / (s + ON_C1_SIGMA2)) + self.e * s / (s + ON_C23_SIGMA2);
+        if interreflection {
+            d += self.ir * s / (s + ON_L2_SIGMA2);
+        }
+        d
+    }
+
+    /// ∂D/∂σ = 2σ ∂D/∂s, with ∂/∂s [s/(s+a)] = a/(s+a)².
+    pub fn dsigma(&self, sigma: f64, interreflection: bool) -> f64 {
+        let s = sigma * sigma;
+        let (q1, q2) = (s + ON_C1_SIGMA2, s + ON_C23_SIGMA2);
+        let mut dds = -self.c * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1) + self.e * ON_C23_SIGMA2 / (q2 * q2);
+        if interreflection {
+            let q3 = s + ON_L2_SIGMA2;
+            dds += self.ir * ON_L2_SIGMA2 / (q3 * q3);
+        }
+        2.0 * sigma * dds
+    }
+}

@@ -1,0 +1,209 @@
+//! The WGSL model through wgpu: every shader validates, the GPU reproduces SPEC.md's reference
+//! values and agrees with the f64 CPU model over dense grids. These run on a real adapter (lavapipe
+//! here); a machine without one fails them, it does not skip them.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use tson_engine::eval::{evaluate, Backend, EvalRow};
+use tson_engine::gpu::{shaders, GpuContext};
+use tson_engine::grid::{Axis, GridSpec};
+use tson_engine::{EvalOptions, Model};
+
+fn gpu() -> GpuContext {
+    GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
+}
+
+fn validate_wgsl(name: &str, source: &str) {
+    let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}: {e:?}"));
+}
+
+#[test]
+fn every_wgsl_file_validates_with_naga() {
+    // The model on its own (as the browser viewer loads it) and each kernel with the model.
+    validate_wgsl("model", &shaders::with_model(""));
+    for (name, _) in shaders::KERNEL_FILES {
+        validate_wgsl(name, &shaders::kernel(name));
+    }
+    // And no WGSL file in shaders/ is left out of the engine's lists.
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../shaders");
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        if name.ends_with(".wgsl") {
+            let known = shaders::MODEL_FILES.iter().chain(shaders::KERNEL_FILES.iter()).any(|(n, _)| *n == name);
+            assert!(known, "shaders/{name} is not in engine/src/gpu/shaders.rs");
+        }
+    }
+}
+
+#[test]
+fn gpu_reproduces_the_reference_table() {
+    let ctx = gpu();
+    let table = [
+        (75.0, 0.3524, 0.0268, [1.319, 0.997, 1.000, 1.126, 1.442]),
+        (75.0, 0.3574, 0.005, [0.771, 0.866, 1.000, 1.163, 1.501]),
+        (60.0, 0.1064, 0.3140, [6.798, 1.145, 1.000, 1.026, 1.077]),
+        (60.0, 0.3819, 0.0808, [1.530, 1.127, 1.000, 0.972, 1.177]),
+    ];
+    let mut rows = Vec::new();
+    let mut want = Vec::new();
+    for (theta_i, sigma, k, values) in table {
+        for (theta_r, v) in [-60.0f64, -30.0, 0.0, 30.0, 60.0].into_iter().zip(values) {
+            let phi_r = if theta_r >= 0.0 { PI } else { 0.0 };
+            rows.push(EvalRow {
+                theta_i: f64::to_radians(theta_i),
+                phi_i: PI,
+                theta_r: theta_r.abs().to_radians(),
+                phi_r,
+                sigma,
+                k,
+            });
+            want.push(v);
+        }
+    }
+    let opts = EvalOptions { normalized: true, ..Default::default() };
+    let got = evaluate(Backend::Gpu(&ctx), Model::Tson, opts, &rows).unwrap();
+    for ((g, w), r) in got.iter().zip(&want).zip(&rows) {
+        assert!((g - w).abs() <= 6e-4 * w, "{r:?}: {g} vs {w}");
+    }
+}
+
+fn grid(model: Model, options: EvalOptions, sigma: f64, k: f64, theta_max: f64, n: u32) -> GridSpec {
+    let theta = Axis { start: 0.0, stop: theta_max, count: n };
+    GridSpec {
+        model,
+        options,
+        sigma,
+        k,
+        axes: [theta, Axis { start: PI, stop: PI, count: 1 }, theta, Axis { start: -PI, stop: PI, count: 2 * n }],
+    }
+}
+
+fn collect(spec: &GridSpec, backend: Backend<'_>, tile: Option<u64>) -> Vec<f32> {
+    let mut out = Vec::new();
+    spec.evaluate_tiles_of(backend, tile, |t| {
+        out.extend_from_slice(t);
+        Ok(())
+    })
+    .unwrap();
+    out
+}
+
+#[test]
+fn gpu_matches_cpu_over_grids() {
+    let ctx = gpu();
+    let mut worst = 0.0f64;
+    for model in Model::ALL {
+        // σ from 0.1 rad (the paper's smoothest sample, 0.1064): S's sensitivity to a direction is
+        // θa/σ², so below that the f32 rounding of the input angles alone (~1e-7 rad) moves the far
+        // tails of a pure specular lobe by more than 1e-4 relative.
+        for (sigma, k) in [(0.1, 0.5), (0.1064, 0.314), (0.35, 0.03), (0.8, 0.9), (1.5, 0.2)] {
+            for interreflection in [false, true] {
+                let options = EvalOptions { interreflection, ..Default::default() };
+                let spec = grid(model, options, sigma, k, 85f64.to_radians(), 35);
+                let gpu_values = collect(&spec, Backend::Gpu(&ctx), None);
+                let per_theta_i = spec.len() / spec.axes[0].count as u64;
+                for (flat, g) in gpu_values.iter().enumerate() {
+                    let c = spec.value_at(flat as u64);
+                    // Relative to the value; where eq. 3 cancels toward 0 (forward grazing, see
+                    // tests/model.rs) relative to 1 % of the Lambertian radiance there instead; below
+                    // f32's normal range the GPU flushes to 0.
+                    let cos_i = spec.axes[0].value((flat as u64 / per_theta_i) as u32).cos();
+                    let scale = c.abs().max(if model == Model::OrenNayar || model == Model::Tson {
+                        1e-2 * cos_i / PI
+                    } else {
+                        0.0
+                    });
+                    if scale > 1e-30 {
+                        let err = (*g as f64 - c).abs() / scale;
+                        worst = worst.max(err);
+                        assert!(err <= 1e-4, "{model} σ {sigma} k {k} ir {interreflection} at {flat}: {g} vs {c}");
+                    } else {
+                        assert!(g.abs() <= 1e-30);
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("largest GPU/CPU relative difference over θ ≤ 85°: {worst:.2e}");
+}
+
+#[test]
+fn gpu_is_finite_up_to_grazing() {
+    let ctx = gpu();
+    for model in Model::ALL {
+        for sigma in [1e-3, 0.3, 1.5] {
+            for normalized in [false, true] {
+                let options = EvalOptions { normalized, interreflection: true, ..Default::default() };
+                let mut spec = grid(model, options, sigma, 0.5, FRAC_PI_2, 31);
+                if normalized {
+                    // No irradiance at θi = 90°: the normalized form is 0/0 there (and refused).
+                    spec.axes[0].stop = 89f64.to_radians();
+                }
+                for v in collect(&spec, Backend::Gpu(&ctx), None) {
+                    // Normalizing a pure specular lobe divides by an underflowed 0 at tiny σ.
+                    if !(normalized && model == Model::TorranceSparrow) {
+                        assert!(v.is_finite(), "{model} σ {sigma} normalized {normalized}: {v}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn tiles_and_2d_dispatch_give_the_same_values() {
+    let ctx = gpu();
+    // 5.4 M values: more than 65535 workgroups of 64, so the dispatch is 2-D.
+    let theta = Axis { start: 0.0, stop: 80f64.to_radians(), count: 45 };
+    let spec = GridSpec {
+        model: Model::Tson,
+        options: EvalOptions::default(),
+        sigma: 0.3,
+        k: 0.2,
+        axes: [theta, Axis { start: -PI, stop: PI, count: 20 }, theta, Axis { start: -PI, stop: PI, count: 133 }],
+    };
+    let whole = collect(&spec, Backend::Gpu(&ctx), None);
+    assert_eq!(whole.len() as u64, spec.len());
+    let tiled = collect(&spec, Backend::Gpu(&ctx), Some(1_000_003));
+    assert_eq!(whole, tiled);
+    for flat in (0..spec.len()).step_by(997) {
+        let c = spec.value_at(flat);
+        assert!((whole[flat as usize] as f64 - c).abs() <= 1e-4 * c.abs(), "at {flat}");
+    }
+    let cpu_tiled = collect(&spec, Backend::Cpu, Some(777_777));
+    for flat in (0..spec.len()).step_by(1009) {
+        assert_eq!(cpu_tiled[flat as usize], spec.value_at(flat) as f32);
+    }
+}
+
+#[test]
+fn eval_rows_agree_and_respect_options() {
+    let ctx = gpu();
+    let mut rows = Vec::new();
+    for i in 0..2000 {
+        let t = i as f64;
+        rows.push(EvalRow {
+            theta_i: (t * 0.37) % 1.48,
+            phi_i: (t * 1.3) % 6.0 - 3.0,
+            theta_r: (t * 0.53) % 1.48,
+            phi_r: (t * 0.7) % 6.0 - 3.0,
+            sigma: 0.1 + (t * 0.11) % 1.4,
+            k: (t * 0.017) % 1.0,
+        });
+    }
+    for model in Model::ALL {
+        for brdf in [false, true] {
+            let opts = EvalOptions { brdf, ..Default::default() };
+            let g = evaluate(Backend::Gpu(&ctx), model, opts, &rows).unwrap();
+            let c = evaluate(Backend::Cpu, model, opts, &rows).unwrap();
+            for (i, (g, c)) in g.iter().zip(&c).enumerate() {
+                if c.abs() > 1e-30 {
+                    assert!((g - c).abs() <= 1e-4 * c.abs(), "{model} brdf {brdf} row {i}: {g} vs {c}");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,86 @@
+// Oren–Nayar rough diffuse term D, paper eq. 3 (SPEC.md §2.2), with ρ = E0 = 1, and the optional
+// interreflection term L2 of Oren & Nayar (1994).
+//
+//   D = (1/π) cos θi [C1 + cos(φr−φi) C2 tan β + (1 − |cos(φr−φi)|) C3 tan((α+β)/2)]
+//
+// With s = σ², every σ-dependence is a ratio s/(s + a), so D factors into direction-only
+// constants (OnTerms, computed once per observation) and three rational functions of s:
+//
+//   D(σ) = c · (1 − 0.5 s/(s+0.33)) + e · s/(s+0.09) [+ ir · s/(s+0.13)]
+
+struct OnTerms {
+    // cos θi / π: the weight of C1.
+    c: f32,
+    // The C2 and C3 angular parts, both multiplied by 0.45 resp. 0.125 and cos θi / π.
+    e: f32,
+    // The L2 angular part: 0.17 cos θi (1 − cos(φr−φi)(2β/π)²) / π.
+    ir: f32,
+}
+
+fn oren_nayar_terms(l: vec3<f32>, v: vec3<f32>) -> OnTerms {
+    let cos_i = cos_theta(l);
+    let theta_i = polar_angle(l);
+    let theta_r = polar_angle(v);
+    let cos_phi = cos_delta_phi(l, v);
+    // α = max(θi, θr), β = min(θi, θr); the β direction's own sine and cosine keep tan β bounded.
+    var alpha = theta_i;
+    var beta = theta_r;
+    var sin_beta = sin_theta(v);
+    var cos_beta = cos_theta(v);
+    if (theta_r > theta_i) {
+        alpha = theta_r;
+        beta = theta_i;
+        sin_beta = sin_theta(l);
+        cos_beta = cos_i;
+    }
+    let beta_frac = 2.0 * beta / PI;
+
+    // C2's angular factor: sin α, less (2β/π)³ when the directions face away from each other.
+    var c2_angle = sin(alpha);
+    if (cos_phi < 0.0) {
+        c2_angle = c2_angle - beta_frac * beta_frac * beta_frac;
+    }
+    // cos θi · tan β = sin β · (cos θi / cos β), and cos θi ≤ cos β: bounded by sin β, and 0/0-free.
+    var ratio_beta = 1.0;
+    if (cos_i < cos_beta) {
+        ratio_beta = cos_i / cos_beta;
+    }
+    // cos θi · tan((α+β)/2) = sin m · (cos θi / cos m), m = (α+β)/2; the ratio is ≤ 2 for α ≤ 90°,
+    // and tends to 1 where both directions reach grazing together.
+    let mid = 0.5 * (alpha + beta);
+    let cos_mid = cos(mid);
+    var ratio_mid = 1.0;
+    if (cos_mid > 0.0) {
+        ratio_mid = min(cos_i / cos_mid, 2.0);
+    }
+    let c3_angle = 4.0 * alpha * beta / (PI * PI);
+
+    let c = cos_i / PI;
+    let e = (cos_phi * ON_C2_GAIN * c2_angle * sin_beta * ratio_beta
+        + (1.0 - abs(cos_phi)) * ON_C3_GAIN * c3_angle * c3_angle * sin(mid) * ratio_mid) / PI;
+    let ir = ON_L2_GAIN * cos_i * (1.0 - cos_phi * beta_frac * beta_frac) / PI;
+    return OnTerms(c, e, ir);
+}
+
+// D(σ), eq. 3 (plus L2 when `interreflection`).
+fn oren_nayar(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
+    let s = sigma * sigma;
+    var d = t.c * (1.0 - ON_C1_GAIN * s / (s + ON_C1_SIGMA2)) + t.e * s / (s + ON_C23_SIGMA2);
+    if (interreflection) {
+        d = d + t.ir * s / (s + ON_L2_SIGMA2);
+    }
+    return d;
+}
+
+// ∂D/∂σ = 2σ ∂D/∂s, with ∂/∂s [s/(s+a)] = a/(s+a)².
+fn oren_nayar_dsigma(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
+    let s = sigma * sigma;
+    let q1 = s + ON_C1_SIGMA2;
+    let q2 = s + ON_C23_SIGMA2;
+    var dds = -t.c * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1) + t.e * ON_C23_SIGMA2 / (q2 * q2);
+    if (interreflection) {
+        let q3 = s + ON_L2_SIGMA2;
+        dds = dds + t.ir * ON_L2_SIGMA2 / (q3 * q3);
+    }
+    return 2.0 * sigma * dds;
+}
