@@ -1,49 +1,47 @@
 // Evaluates a model over one tile of a dense 4-D grid [θi, φi, θr, φr] in C order (`tson grid`).
 // Host side: engine/src/gpu/grid.rs.
+//
+// The grid is a set of rows, one per (θi, φi, θr), each running over φr. The host computes each
+// row's light direction and (sin θr, cos θr) once, in f64: an invocation then needs no integer
+// division (which lavapipe's SIMD code runs one lane at a time) and no sin/cos.
 
 struct GridParams {
-    // Per axis (θi, φi, θr, φr): where its table starts in `axis_tables`, and its length.
-    table_start: vec4<u32>,
-    count: vec4<u32>,
+    // Values per row (the φr axis) and rows in this tile.
+    row_len: u32,
+    rows: u32,
     model: u32,
     flags: u32,
     sigma: f32,
     k: f32,
-    // Flat index of this tile's first value, and the number of values in the tile.
-    offset: u32,
-    tile_len: u32,
-    // Invocations per row of the 2-D dispatch.
-    row_stride: u32,
-    _pad: u32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 @group(0) @binding(0) var<uniform> params: GridParams;
-// (sin, cos) of every axis value, computed once in f64 by the host: a direction is then three
-// products, with no per-value sin/cos, and as accurate as f32 can hold it.
-@group(0) @binding(1) var<storage, read> axis_tables: array<vec2<f32>>;
-@group(0) @binding(2) var<storage, read_write> values: array<f32>;
+// Per row: l.xyz and sin θr.
+@group(0) @binding(1) var<storage, read> row_light: array<vec4<f32>>;
+// Per row: cos θr.
+@group(0) @binding(2) var<storage, read> row_cos_theta_r: array<f32>;
+// (sin φr, cos φr) along the row.
+@group(0) @binding(3) var<storage, read> phi_r_table: array<vec2<f32>>;
+@group(0) @binding(4) var<storage, read_write> values: array<f32>;
 
-fn grid_direction(theta: vec2<f32>, phi: vec2<f32>) -> vec3<f32> {
-    return vec3<f32>(theta.x * phi.y, theta.x * phi.x, theta.y);
-}
-
-// 64 invocations: a multiple of every subgroup width we run on (8 on lavapipe, 32/64 on GPUs).
+// 64 invocations along a row: a multiple of every subgroup width we run on (8 on lavapipe, 32/64
+// on GPUs). One workgroup row (y) per grid row, so everything indexed by the row is uniform.
 @compute @workgroup_size(64)
 fn eval_grid(@builtin(global_invocation_id) id: vec3<u32>) {
-    let i = id.x + id.y * params.row_stride;
-    if (i >= params.tile_len || i >= arrayLength(&values)) {
+    let column = id.x;
+    let row = id.y;
+    // The last workgroup of a row runs past its end; those invocations must not write.
+    if (column >= params.row_len || row >= params.rows || row >= arrayLength(&row_cos_theta_r)) {
         return;
     }
-    // Split the flat C-order index into the four axis indices, last axis fastest.
-    var flat = params.offset + i;
-    let i_phi_r = flat % params.count.w;
-    flat = flat / params.count.w;
-    let i_theta_r = flat % params.count.z;
-    flat = flat / params.count.z;
-    let i_phi_i = flat % params.count.y;
-    let i_theta_i = flat / params.count.y;
-    let t = params.table_start;
-    let l = grid_direction(axis_tables[t.x + i_theta_i], axis_tables[t.y + i_phi_i]);
-    let v = grid_direction(axis_tables[t.z + i_theta_r], axis_tables[t.w + i_phi_r]);
-    values[i] = model_value(params.model, params.flags, l, v, params.sigma, params.k);
+    let out = row * params.row_len + column;
+    if (out >= arrayLength(&values) || column >= arrayLength(&phi_r_table)) {
+        return;
+    }
+    let light = row_light[row];
+    let phi = phi_r_table[column];
+    let v = vec3<f32>(light.w * phi.y, light.w * phi.x, row_cos_theta_r[row]);
+    values[out] = model_value(params.model, params.flags, light.xyz, v, params.sigma, params.k);
 }

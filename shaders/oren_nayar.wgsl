@@ -19,45 +19,46 @@ struct OnTerms {
 
 fn oren_nayar_terms(l: vec3<f32>, v: vec3<f32>) -> OnTerms {
     let cos_i = cos_theta(l);
-    let theta_i = polar_angle(l);
-    let theta_r = polar_angle(v);
     let cos_phi = cos_delta_phi(l, v);
-    // α = max(θi, θr), β = min(θi, θr); the β direction's own sine and cosine keep tan β bounded.
-    var alpha = theta_i;
-    var beta = theta_r;
-    var sin_beta = sin_theta(v);
-    var cos_beta = cos_theta(v);
-    if (theta_r > theta_i) {
-        alpha = theta_r;
-        beta = theta_i;
-        sin_beta = sin_theta(l);
-        cos_beta = cos_i;
+    // α = max(θi, θr), β = min(θi, θr), each with its own direction's sine and cosine: every
+    // trigonometric factor below is then a ratio of components, with no sin/cos/tan call.
+    var a = v;
+    var b = l;
+    if (cos_theta(v) > cos_theta(l)) {
+        a = l;
+        b = v;
     }
+    let alpha = polar_angle(a);
+    let beta = polar_angle(b);
+    let sin_alpha = sin_theta(a);
+    let sin_beta = sin_theta(b);
+    let cos_alpha = cos_theta(a);
+    let cos_beta = cos_theta(b);
     let beta_frac = 2.0 * beta / PI;
 
     // C2's angular factor: sin α, less (2β/π)³ when the directions face away from each other.
-    var c2_angle = sin(alpha);
+    var c2_angle = sin_alpha;
     if (cos_phi < 0.0) {
         c2_angle = c2_angle - beta_frac * beta_frac * beta_frac;
     }
-    // cos θi · tan β = sin β · (cos θi / cos β), and cos θi ≤ cos β: bounded by sin β, and 0/0-free.
+    // cos θi · tan β = sin β · (cos θi / cos β), and cos θi ≤ cos β: bounded by sin β, 0/0-free.
     var ratio_beta = 1.0;
     if (cos_i < cos_beta) {
         ratio_beta = cos_i / cos_beta;
     }
-    // cos θi · tan((α+β)/2) = sin m · (cos θi / cos m), m = (α+β)/2; the ratio is ≤ 2 for α ≤ 90°,
-    // and tends to 1 where both directions reach grazing together.
-    let mid = 0.5 * (alpha + beta);
-    let cos_mid = cos(mid);
-    var ratio_mid = 1.0;
-    if (cos_mid > 0.0) {
-        ratio_mid = min(cos_i / cos_mid, 2.0);
+    // cos θi · tan((α+β)/2), with tan((α+β)/2) = (sin α + sin β)/(cos α + cos β): no cancellation,
+    // and cos θi is one of the two cosines, so the quotient is ≤ sin α + sin β ≤ 2. Where both
+    // directions are grazing (0/0) it takes its limit along θi = θr, which is 1.
+    let cos_sum = cos_alpha + cos_beta;
+    var ci_tan_mid = 1.0;
+    if (cos_sum > 0.0) {
+        ci_tan_mid = cos_i * (sin_alpha + sin_beta) / cos_sum;
     }
     let c3_angle = 4.0 * alpha * beta / (PI * PI);
 
     let c = cos_i / PI;
     let e = (cos_phi * ON_C2_GAIN * c2_angle * sin_beta * ratio_beta
-        + (1.0 - abs(cos_phi)) * ON_C3_GAIN * c3_angle * c3_angle * sin(mid) * ratio_mid) / PI;
+        + (1.0 - abs(cos_phi)) * ON_C3_GAIN * c3_angle * c3_angle * ci_tan_mid) / PI;
     let ir = ON_L2_GAIN * cos_i * (1.0 - cos_phi * beta_frac * beta_frac) / PI;
     return OnTerms(c, e, ir);
 }

@@ -1,1 +1,45 @@
-fn main(){}
+//! `tson`: the command line over the tson engine. Each subcommand is a thin layer in
+//! `commands/`; errors carry their context up to `main`, which prints them once and picks the exit
+//! code (2 for usage and input errors, 1 for everything else).
+
+mod backend;
+mod commands;
+mod error;
+
+use clap::{Parser, Subcommand};
+
+
+#[derive(Parser)]
+#[command(name = "tson", version, about = "GPU analysis engine for the reflectance of rough materials (TSON model)")]
+struct Cli {
+    /// Report the GPU adapter and timings on standard error.
+    #[arg(long, short, global = true)]
+    verbose: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Eval(commands::eval::EvalArgs),
+    Grid(commands::grid::GridArgs),
+    Bench(commands::bench::BenchArgs),
+}
+
+fn main() {
+    // Mesa's device-select layer complains about XDG_RUNTIME_DIR on every instance; it selects
+    // nothing we need. Set before any thread exists.
+    if std::env::var_os("NODEVICE_SELECT").is_none() {
+        std::env::set_var("NODEVICE_SELECT", "1");
+    }
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Eval(args) => commands::eval::run(args, cli.verbose),
+        Command::Grid(args) => commands::grid::run(args, cli.verbose),
+        Command::Bench(args) => commands::bench::run(args, cli.verbose),
+    };
+    if let Err(e) = result {
+        eprintln!("tson: error: {e}");
+        std::process::exit(e.exit_code());
+    }
+}

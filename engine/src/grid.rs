@@ -93,26 +93,38 @@ impl GridSpec {
             }
         }
         check_parameters(self.model, self.sigma, self.k)?;
-        if self.len() > u32::MAX as u64 {
-            return Err(Error::TooLarge(format!(
-                "the grid has {} values; at most {} (4 Gi) are supported",
-                self.len(),
-                u32::MAX
-            )));
+        // The whole grid must be addressable on disk and the .npy header; keep it to 2⁴⁰ values.
+        if self.len() > 1 << 40 {
+            return Err(Error::TooLarge(format!("the grid has {} values; at most 2^40 are supported", self.len())));
         }
         Ok(())
     }
 
-    /// (sin, cos) of every value of each axis, in f64; z of a direction is clamped at 0 like
-    /// `geometry::direction`, so the cosine of a θ axis is too.
-    pub fn axis_tables(&self) -> [Vec<(f64, f64)>; 4] {
-        let mut tables = self.axes.map(|a| (0..a.count).map(|i| a.value(i).sin_cos()).collect::<Vec<_>>());
-        for t in [0, 2] {
-            for sc in tables[t].iter_mut() {
-                sc.1 = sc.1.max(0.0);
-            }
+    /// (sin φr, cos φr) along a row.
+    pub fn phi_r_table(&self) -> Vec<(f64, f64)> {
+        let a = self.axes[3];
+        (0..a.count).map(|i| a.value(i).sin_cos()).collect()
+    }
+
+    /// Number of rows, one per (θi, φi, θr); each row runs over φr.
+    pub fn row_count(&self) -> u64 {
+        let [n0, n1, n2, _] = self.shape();
+        n0 * n1 * n2
+    }
+
+    /// The light direction and θr of rows `start .. start + len`, computed in f64.
+    pub fn rows(&self, start: u64, len: u64) -> GridRows {
+        let [_, n1, n2, _] = self.shape();
+        let [a0, a1, a2, _] = self.axes;
+        let mut rows = GridRows { light: Vec::with_capacity(len as usize), cos_theta_r: Vec::with_capacity(len as usize) };
+        for row in start..start + len {
+            let l = direction(a0.value((row / (n2 * n1)) as u32), a1.value(((row / n2) % n1) as u32));
+            let (sin_r, cos_r) = a2.value((row % n2) as u32).sin_cos();
+            rows.light.push([l.x, l.y, l.z, sin_r]);
+            // Clamped like geometry::direction, so θr = 90° stays on the hemisphere.
+            rows.cos_theta_r.push(cos_r.max(0.0));
         }
-        tables
+        rows
     }
 
     /// The value at flat index `flat`, on the CPU in f64.
@@ -141,44 +153,47 @@ impl GridSpec {
         mut sink: impl FnMut(&[f32]) -> Result<()>,
     ) -> Result<()> {
         self.validate()?;
-        let total = self.len();
         match backend {
             Backend::Cpu => {
-                // The same algorithm as `shaders/grid.wgsl`: directions from the axis tables.
-                let [ti, pi, tr, pr] = self.axis_tables();
-                let [_, n1, n2, n3] = self.shape();
-                let dir = |t: (f64, f64), p: (f64, f64)| DVec3::new(t.0 * p.1, t.0 * p.0, t.1);
-                let value = |flat: u64| {
-                    let l = dir(ti[(flat / (n3 * n2 * n1)) as usize], pi[((flat / (n3 * n2)) % n1) as usize]);
-                    let v = dir(tr[((flat / n3) % n2) as usize], pr[(flat % n3) as usize]);
-                    model::value(self.model, self.options, l, v, self.sigma, self.k)
-                };
-                let tile = tile_len.unwrap_or(1 << 22).max(1);
-                let mut buf = vec![0f32; tile.min(total) as usize];
-                let mut offset = 0;
-                while offset < total {
-                    let len = tile.min(total - offset) as usize;
-                    buf[..len]
-                        .par_iter_mut()
-                        .enumerate()
-                        .for_each(|(i, out)| *out = value(offset + i as u64) as f32);
-                    sink(&buf[..len])?;
-                    offset += len as u64;
+                // The same algorithm as `shaders/grid.wgsl`: per row, the light and θr; per value,
+                // the φr table.
+                let phi = self.phi_r_table();
+                let row_len = phi.len();
+                let tile_rows = (tile_len.unwrap_or(1 << 22) / row_len as u64).max(1);
+                let mut buf = Vec::new();
+                let mut start = 0;
+                while start < self.row_count() {
+                    let len = tile_rows.min(self.row_count() - start);
+                    let rows = self.rows(start, len);
+                    buf.resize(len as usize * row_len, 0f32);
+                    buf.par_chunks_mut(row_len).enumerate().for_each(|(r, out)| {
+                        let [lx, ly, lz, sin_r] = rows.light[r];
+                        let l = DVec3::new(lx, ly, lz);
+                        for (o, &(sp, cp)) in out.iter_mut().zip(&phi) {
+                            let v = DVec3::new(sin_r * cp, sin_r * sp, rows.cos_theta_r[r]);
+                            *o = model::value(self.model, self.options, l, v, self.sigma, self.k) as f32;
+                        }
+                    });
+                    sink(&buf)?;
+                    start += len;
                 }
             }
             Backend::Gpu(ctx) => {
-                let kernel = GridKernel::new(ctx, self)?;
-                let tile = tile_len.unwrap_or((ctx.max_binding_bytes() / 4).min(1 << 24)).max(1);
-                let mut offset = 0;
-                while offset < total {
-                    let len = tile.min(total - offset);
-                    sink(&kernel.run_tile(ctx, self, offset, len as u32)?)?;
-                    offset += len;
-                }
+                // Tiles of about 2 M values (8 MiB): small enough that two in flight overlap the
+                // device's work with the host's, large enough to amortize a dispatch.
+                let row_len = self.axes[3].count as u64;
+                let tile = tile_len.unwrap_or(1 << 21).min(ctx.max_binding_bytes() / 4);
+                GridKernel::new(ctx, self)?.run(ctx, self, (tile / row_len).max(1), sink)?;
             }
         }
         Ok(())
     }
+}
+
+/// Per-row geometry of a tile of grid rows: [l.x, l.y, l.z, sin θr] and cos θr.
+pub struct GridRows {
+    pub light: Vec<[f64; 4]>,
+    pub cos_theta_r: Vec<f64>,
 }
 
 /// The parameter domain shared by every evaluation: σ > 0 (radians), 0 ≤ k ≤ 1.

@@ -3,7 +3,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use super::{GpuContext, WORKGROUP_SIZE};
+use super::{Binding, GpuContext, Kernel, WORKGROUP_SIZE};
 use crate::{EvalOptions, Model, Result};
 
 #[repr(C)]
@@ -16,13 +16,15 @@ struct EvalParams {
 }
 
 pub struct EvalKernel {
-    pipeline: wgpu::ComputePipeline,
+    kernel: std::sync::Arc<Kernel>,
 }
 
 impl EvalKernel {
     pub fn new(ctx: &GpuContext) -> Result<Self> {
-        let pipeline = ctx.compute_pipeline("eval", &super::shaders::kernel("eval.wgsl"), "eval_rows")?;
-        Ok(EvalKernel { pipeline })
+        use Binding::*;
+        let kernel =
+            ctx.kernel("eval", || super::shaders::kernel("eval.wgsl"), "eval_rows", &[Uniform, Read, ReadWrite])?;
+        Ok(EvalKernel { kernel })
     }
 
     /// Values at `rows`: per row [l.x, l.y, l.z, σ] and [v.x, v.y, v.z, k].
@@ -44,22 +46,7 @@ impl EvalKernel {
         let rows_buf = ctx.buffer_with("eval rows", bytemuck::cast_slice(rows), wgpu::BufferUsages::STORAGE);
         let size = (n as u64 * 4).max(4);
         let values_buf = ctx.storage_buffer("eval values", size);
-        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("eval"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: params_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 1, resource: rows_buf.as_entire_binding() },
-                wgpu::BindGroupEntry { binding: 2, resource: values_buf.as_entire_binding() },
-            ],
-        });
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        {
-            let mut pass = encoder.begin_compute_pass(&Default::default());
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &bind_group, &[]);
-            pass.dispatch_workgroups(x, y, 1);
-        }
+        let encoder = self.kernel.dispatch(ctx, &[&params_buf, &rows_buf, &values_buf], (x, y, 1));
         debug_assert!(x as u64 * y as u64 * WORKGROUP_SIZE as u64 >= n as u64);
         let bytes = ctx.read_buffer(encoder, &values_buf, size)?;
         Ok(bytemuck::cast_slice::<u8, f32>(&bytes)[..n as usize].to_vec())

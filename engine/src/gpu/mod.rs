@@ -10,7 +10,8 @@ pub mod eval;
 pub mod grid;
 pub mod shaders;
 
-use std::sync::mpsc;
+use std::collections::HashMap;
+use std::sync::{mpsc, Arc, Mutex};
 
 use crate::{Error, Result};
 
@@ -23,11 +24,52 @@ pub const NO_ADAPTER_HELP: &str = "no Vulkan GPU adapter found. Install a Vulkan
 (on Debian/Ubuntu without a GPU: `apt-get install mesa-vulkan-drivers libvulkan1`, which provides \
 the lavapipe software rasterizer), or run with `--backend cpu`";
 
+/// How a kernel uses one buffer binding.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Binding {
+    Uniform,
+    Read,
+    ReadWrite,
+}
+
+/// A compiled compute pipeline with its group-0 layout.
+pub struct Kernel {
+    pub pipeline: wgpu::ComputePipeline,
+    pub bind_group_layout: wgpu::BindGroupLayout,
+}
+
+impl Kernel {
+    /// A bind group of `buffers`, binding i = buffers[i], and one dispatch of it, recorded in a new encoder.
+    pub fn dispatch(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer], workgroups: (u32, u32, u32)) -> wgpu::CommandEncoder {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .collect();
+        let bind_group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &self.bind_group_layout,
+            entries: &entries,
+        });
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &bind_group, &[]);
+            pass.dispatch_workgroups(workgroups.0, workgroups.1, workgroups.2);
+        }
+        encoder
+    }
+}
+
 pub struct GpuContext {
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
+    /// Compiled kernels by name: drivers compile at the first dispatch (lavapipe: 0.1 s and more),
+    /// so each kernel is built once per context.
+    kernels: Mutex<HashMap<String, Arc<Kernel>>>,
 }
 
 impl GpuContext {
@@ -61,7 +103,7 @@ impl GpuContext {
             })
             .await
             .map_err(|e| Error::Gpu(format!("cannot open the device: {e}")))?;
-        Ok(GpuContext { device, queue, info: adapter.get_info(), limits })
+        Ok(GpuContext { device, queue, info: adapter.get_info(), limits, kernels: Mutex::default() })
     }
 
     /// One line naming the adapter, for `--verbose` and reports.
@@ -96,16 +138,66 @@ impl GpuContext {
         (x, y, x * WORKGROUP_SIZE)
     }
 
-    /// Compiles `source` and builds a compute pipeline, turning validation errors into `Error::Gpu`.
-    pub fn compute_pipeline(&self, label: &str, source: &str, entry_point: &str) -> Result<wgpu::ComputePipeline> {
+    /// The kernel `name`, compiled from `source()` on first use and cached for the context's life.
+    pub fn kernel(
+        &self,
+        name: &str,
+        source: impl FnOnce() -> String,
+        entry_point: &str,
+        bindings: &[Binding],
+    ) -> Result<Arc<Kernel>> {
+        if let Some(k) = self.kernels.lock().unwrap().get(name) {
+            return Ok(k.clone());
+        }
+        let kernel = Arc::new(self.compute_pipeline(name, &source(), entry_point, bindings)?);
+        self.kernels.lock().unwrap().insert(name.to_string(), kernel.clone());
+        Ok(kernel)
+    }
+
+    /// Compiles `source` and builds a compute pipeline whose group 0 has `bindings` (binding i is
+    /// `bindings[i]`), turning validation errors into `Error::Gpu`. The layout is explicit: an
+    /// automatic one silently drops bindings the compiler finds unused, and the bind group then fails.
+    pub fn compute_pipeline(
+        &self,
+        label: &str,
+        source: &str,
+        entry_point: &str,
+        bindings: &[Binding],
+    ) -> Result<Kernel> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(label),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = bindings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupLayoutEntry {
+                binding: i as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: match b {
+                        Binding::Uniform => wgpu::BufferBindingType::Uniform,
+                        Binding::Read => wgpu::BufferBindingType::Storage { read_only: true },
+                        Binding::ReadWrite => wgpu::BufferBindingType::Storage { read_only: false },
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let bind_group_layout = self
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor { label: Some(label), entries: &entries });
+        let layout = self.device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(label),
+            bind_group_layouts: &[Some(&bind_group_layout)],
+            immediate_size: 0,
+        });
         let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(label),
-            layout: None,
+            layout: Some(&layout),
             module: &module,
             entry_point: Some(entry_point),
             compilation_options: Default::default(),
@@ -113,22 +205,39 @@ impl GpuContext {
         });
         match pollster::block_on(scope.pop()) {
             Some(e) => Err(Error::Gpu(format!("{label}: {e}"))),
-            None => Ok(pipeline),
+            None => Ok(Kernel { pipeline, bind_group_layout }),
         }
     }
 
     /// Copies `size` bytes of `buffer` (which must allow COPY_SRC) back to the host.
     pub fn read_buffer(&self, encoder: wgpu::CommandEncoder, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+        let staging = self.staging_buffer(size);
+        self.read_with(encoder, buffer, &staging, size, |bytes| bytes.to_vec())
+    }
+
+    /// A buffer to read results back through.
+    pub fn staging_buffer(&self, size: u64) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size,
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
-        });
-        let mut encoder = encoder;
-        encoder.copy_buffer_to_buffer(buffer, 0, &staging, 0, size);
+        })
+    }
+
+    /// Submits `encoder` plus a copy of `size` bytes of `buffer` into `staging`, waits, and hands
+    /// the mapped bytes to `f` without copying them again.
+    pub fn read_with<R>(
+        &self,
+        mut encoder: wgpu::CommandEncoder,
+        buffer: &wgpu::Buffer,
+        staging: &wgpu::Buffer,
+        size: u64,
+        f: impl FnOnce(&[u8]) -> R,
+    ) -> Result<R> {
+        encoder.copy_buffer_to_buffer(buffer, 0, staging, 0, size);
         self.queue.submit([encoder.finish()]);
-        let slice = staging.slice(..);
+        let slice = staging.slice(..size);
         let (tx, rx) = mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -139,9 +248,12 @@ impl GpuContext {
         rx.recv()
             .map_err(|_| Error::Gpu("readback never completed".into()))?
             .map_err(|e| Error::Gpu(format!("mapping the readback buffer: {e}")))?;
-        let bytes = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("{e}")))?.to_vec();
+        let result = {
+            let view = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("{e}")))?;
+            f(&view)
+        };
         staging.unmap();
-        Ok(bytes)
+        Ok(result)
     }
 
     pub fn storage_buffer(&self, label: &str, size: u64) -> wgpu::Buffer {

@@ -29,34 +29,33 @@ pub struct OnTerms {
 impl OnTerms {
     pub fn new(l: DVec3, v: DVec3) -> Self {
         let cos_i = cos_theta(l);
-        let (theta_i, theta_r) = (polar_angle(l), polar_angle(v));
         let cos_phi = cos_delta_phi(l, v);
-        // α = max(θi, θr), β = min(θi, θr); the β direction's own sine and cosine keep tan β bounded.
-        let (alpha, beta, sin_beta, cos_beta) = if theta_r > theta_i {
-            (theta_r, theta_i, sin_theta(l), cos_i)
-        } else {
-            (theta_i, theta_r, sin_theta(v), cos_theta(v))
-        };
+        // α = max(θi, θr), β = min(θi, θr), each with its own direction's sine and cosine: every
+        // trigonometric factor below is then a ratio of components, with no sin/cos/tan call.
+        let (a, b) = if cos_theta(v) > cos_theta(l) { (l, v) } else { (v, l) };
+        let (alpha, beta) = (polar_angle(a), polar_angle(b));
+        let (sin_alpha, sin_beta) = (sin_theta(a), sin_theta(b));
+        let (cos_alpha, cos_beta) = (cos_theta(a), cos_theta(b));
         let beta_frac = 2.0 * beta / PI;
 
         // C2's angular factor: sin α, less (2β/π)³ when the directions face away from each other.
-        let mut c2_angle = alpha.sin();
+        let mut c2_angle = sin_alpha;
         if cos_phi < 0.0 {
             c2_angle -= beta_frac.powi(3);
         }
         // cos θi · tan β = sin β · (cos θi / cos β), and cos θi ≤ cos β: bounded by sin β, 0/0-free.
         let ratio_beta = if cos_i < cos_beta { cos_i / cos_beta } else { 1.0 };
-        // cos θi · tan((α+β)/2) = sin m · (cos θi / cos m), m = (α+β)/2; the ratio is ≤ 2 for
-        // α ≤ 90°, and tends to 1 where both directions reach grazing together.
-        let mid = 0.5 * (alpha + beta);
-        let (sin_mid, cos_mid) = mid.sin_cos();
-        let ratio_mid = if cos_mid > 0.0 { (cos_i / cos_mid).min(2.0) } else { 1.0 };
+        // cos θi · tan((α+β)/2), with tan((α+β)/2) = (sin α + sin β)/(cos α + cos β): no
+        // cancellation, and cos θi is one of the two cosines, so the quotient is ≤ sin α + sin β ≤ 2.
+        // Where both directions are grazing (0/0) it takes its limit along θi = θr, which is 1.
+        let cos_sum = cos_alpha + cos_beta;
+        let ci_tan_mid = if cos_sum > 0.0 { cos_i * (sin_alpha + sin_beta) / cos_sum } else { 1.0 };
         let c3_angle = 4.0 * alpha * beta / (PI * PI);
 
         OnTerms {
             c: cos_i / PI,
             e: (cos_phi * ON_C2_GAIN * c2_angle * sin_beta * ratio_beta
-                + (1.0 - cos_phi.abs()) * ON_C3_GAIN * c3_angle * c3_angle * sin_mid * ratio_mid)
+                + (1.0 - cos_phi.abs()) * ON_C3_GAIN * c3_angle * c3_angle * ci_tan_mid)
                 / PI,
             ir: ON_L2_GAIN * cos_i * (1.0 - cos_phi * beta_frac * beta_frac) / PI,
         }

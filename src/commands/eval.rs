@@ -1,0 +1,169 @@
+//! `tson eval`: the model at the (light, view) pairs of a CSV file.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use tson_engine::eval::{evaluate, EvalRow};
+use tson_engine::grid::{check_parameters, BRDF_AT_GRAZING, NORMALIZED_AT_GRAZING};
+use tson_engine::Error;
+
+use super::{format_value, ModelArgs};
+use crate::backend::{BackendArg, Opened};
+use crate::error::{CliError, CliResult};
+
+/// Evaluate a model at the directions of a CSV file.
+///
+/// INPUT has a header with theta_i,phi_i,theta_r,phi_r (degrees) and may have sigma and k columns,
+/// which override --sigma and --k row by row. Writes the rows to standard output with a `value`
+/// column appended.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[arg(long, value_enum, default_value = "gpu")]
+    pub backend: BackendArg,
+    /// CSV file, or `-` for standard input.
+    pub input: PathBuf,
+}
+
+const DIRECTION_COLUMNS: [&str; 4] = ["theta_i", "phi_i", "theta_r", "phi_r"];
+
+struct Table {
+    headers: csv::StringRecord,
+    records: Vec<csv::StringRecord>,
+    rows: Vec<EvalRow>,
+}
+
+fn read_table(args: &EvalArgs) -> CliResult<Table> {
+    let name = args.input.display().to_string();
+    let text = if name == "-" {
+        std::io::read_to_string(std::io::stdin()).map_err(|e| CliError::input(format!("standard input: {e}")))?
+    } else {
+        std::fs::read_to_string(&args.input).map_err(|e| CliError::input(format!("{name}: {e}")))?
+    };
+    if text.trim().is_empty() {
+        return Err(CliError::input(format!(
+            "{name}: the file is empty (expected a header with {})",
+            DIRECTION_COLUMNS.join(",")
+        )));
+    }
+    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
+    let headers = reader.headers().map_err(|e| CliError::input(format!("{name}: {e}")))?.clone();
+    let column = |c: &str| headers.iter().position(|h| h == c);
+    let mut direction_index = [0usize; 4];
+    for (slot, c) in direction_index.iter_mut().zip(DIRECTION_COLUMNS) {
+        *slot = column(c).ok_or_else(|| {
+            CliError::input(format!(
+                "{name}: missing column `{c}` (the header has: {})",
+                headers.iter().collect::<Vec<_>>().join(",")
+            ))
+        })?;
+    }
+    let (sigma_col, k_col) = (column("sigma"), column("k"));
+    let model = args.model.model();
+
+    // Flags first: a bad flag is reported as the flag, not as row 1.
+    let flag = |v: Option<f64>, flag: &str, needed: bool, col: Option<usize>| -> CliResult<f64> {
+        match v {
+            Some(v) => Ok(v),
+            None if needed && col.is_none() => Err(CliError::input(format!(
+                "{flag} is required for --model {} (or give a `{}` column)",
+                model.name(),
+                &flag[2..]
+            ))),
+            None => Ok(f64::NAN),
+        }
+    };
+    let sigma_flag = flag(args.model.sigma, "--sigma", model.uses_sigma(), sigma_col)?;
+    let k_flag = flag(args.model.k, "--k", model.uses_k(), k_col)?;
+    if args.model.sigma.is_some() {
+        check_parameters(model, sigma_flag, 0.0).map_err(|_| {
+            CliError::input(format!("--sigma: must be a finite number > 0 (radians), got {sigma_flag}"))
+        })?;
+    }
+    if let (Some(k), true) = (args.model.k, model.uses_k()) {
+        if !(0.0..=1.0).contains(&k) {
+            return Err(CliError::input(format!("--k: must lie in [0, 1], got {k}")));
+        }
+    }
+
+    let opts = args.model.options();
+    let mut records = Vec::new();
+    let mut rows = Vec::new();
+    for result in reader.records() {
+        let record = result.map_err(|e| CliError::input(format!("{name}: {e}")))?;
+        let line = record.position().map(|p| p.line()).unwrap_or(0);
+        let at = |c: &str| format!("{name}: line {line}, column `{c}`");
+        let number = |i: usize, c: &str| -> CliResult<f64> {
+            let field = record.get(i).unwrap_or("");
+            match field.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(CliError::input(format!("{}: `{field}` is not a finite number", at(c)))),
+            }
+        };
+        let mut deg = [0f64; 4];
+        for ((d, &i), c) in deg.iter_mut().zip(&direction_index).zip(DIRECTION_COLUMNS) {
+            *d = number(i, c)?;
+            if c.starts_with("theta") && !(0.0..=90.0).contains(d) {
+                return Err(CliError::input(format!("{}: θ = {d}° is outside [0°, 90°]", at(c))));
+            }
+        }
+        if deg[0] >= 90.0 && (opts.brdf || opts.normalized) {
+            let why = if opts.normalized { NORMALIZED_AT_GRAZING } else { BRDF_AT_GRAZING };
+            return Err(CliError::input(format!("{}: {why}", at("theta_i"))));
+        }
+        let sigma = match sigma_col {
+            Some(i) if model.uses_sigma() => number(i, "sigma")?,
+            _ => sigma_flag,
+        };
+        let k = match k_col {
+            Some(i) if model.uses_k() => number(i, "k")?,
+            _ => k_flag,
+        };
+        check_parameters(model, sigma, k).map_err(|e| match e {
+            Error::Invalid { what, message } => CliError::input(format!("{}: {message}", at(&what))),
+            other => other.into(),
+        })?;
+        let [theta_i, phi_i, theta_r, phi_r] = deg.map(f64::to_radians);
+        rows.push(EvalRow { theta_i, phi_i, theta_r, phi_r, sigma, k });
+        records.push(record);
+    }
+    if rows.is_empty() {
+        return Err(CliError::input(format!("{name}: no data rows after the header")));
+    }
+    Ok(Table { headers, records, rows })
+}
+
+pub fn run(args: EvalArgs, verbose: bool) -> CliResult {
+    let table = read_table(&args)?;
+    let opened = Opened::open(args.backend, verbose)?;
+    let started = std::time::Instant::now();
+    let values = evaluate(opened.backend(), args.model.model(), args.model.options(), &table.rows)?;
+    if verbose {
+        eprintln!("tson: {} evaluations in {:.3} s on {}", values.len(), started.elapsed().as_secs_f64(), opened.describe());
+    }
+    // A value that is not finite can only come from normalizing by an underflowed L(θr = 0).
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        let line = table.records[i].position().map(|p| p.line()).unwrap_or(0);
+        return Err(CliError::input(format!(
+            "{}: line {line}: the normalizing value L(θr = 0) is 0 (a specular lobe too narrow to reach \
+             the normal view), so --normalized is undefined there",
+            args.input.display()
+        )));
+    }
+
+    // Everything is computed and checked before the first byte goes to standard output.
+    let mut out = csv::Writer::from_writer(std::io::stdout().lock());
+    let write_err = |e: csv::Error| CliError::Failure(format!("standard output: {e}"));
+    let mut header = table.headers.clone();
+    header.push_field("value");
+    out.write_record(&header).map_err(write_err)?;
+    let f32_values = matches!(opened, Opened::Gpu(_));
+    for (record, value) in table.records.iter().zip(&values) {
+        let mut r = record.clone();
+        r.push_field(&format_value(*value, f32_values));
+        out.write_record(&r).map_err(write_err)?;
+    }
+    out.flush().map_err(|e| CliError::Failure(format!("standard output: {e}")))?;
+    Ok(())
+}

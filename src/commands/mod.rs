@@ -1,0 +1,69 @@
+//! One module per subcommand, and the arguments several of them share.
+
+pub mod bench;
+pub mod eval;
+pub mod grid;
+
+use clap::{Args, ValueEnum};
+use tson_engine::{EvalOptions, Model};
+
+/// `--model`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ModelArg {
+    /// L = kS + (1−k)D (paper eq. 4).
+    Tson,
+    /// Torrance–Sparrow S alone (eq. 2).
+    Ts,
+    /// Oren–Nayar D alone (eq. 3).
+    On,
+    /// cos θi / π.
+    Lambert,
+}
+
+impl From<ModelArg> for Model {
+    fn from(m: ModelArg) -> Model {
+        match m {
+            ModelArg::Tson => Model::Tson,
+            ModelArg::Ts => Model::TorranceSparrow,
+            ModelArg::On => Model::OrenNayar,
+            ModelArg::Lambert => Model::Lambert,
+        }
+    }
+}
+
+/// The model and the quantity to compute, shared by `eval` and `grid`.
+#[derive(Args, Clone, Debug)]
+pub struct ModelArgs {
+    #[arg(long, value_enum, default_value = "tson")]
+    pub model: ModelArg,
+    /// Facet slope standard deviation σ, radians (0 < σ).
+    #[arg(long, allow_negative_numbers = true)]
+    pub sigma: Option<f64>,
+    /// Specular fraction k, 0 ≤ k ≤ 1.
+    #[arg(long, allow_negative_numbers = true)]
+    pub k: Option<f64>,
+    /// Add Oren–Nayar's interreflection term L2 (off by default, as in the paper).
+    #[arg(long)]
+    pub interreflection: bool,
+    /// Report the BRDF (radiance / cos θi, sr⁻¹) instead of the radiance.
+    #[arg(long)]
+    pub brdf: bool,
+    /// Divide by the value at θr = 0 for the same light direction (the paper's normalized form).
+    #[arg(long)]
+    pub normalized: bool,
+}
+
+impl ModelArgs {
+    pub fn model(&self) -> Model {
+        self.model.into()
+    }
+
+    pub fn options(&self) -> EvalOptions {
+        EvalOptions { interreflection: self.interreflection, brdf: self.brdf, normalized: self.normalized }
+    }
+}
+
+/// Formats a value with the shortest representation that reads back to the same number.
+pub fn format_value(v: f64, f32_precision: bool) -> String {
+    if f32_precision { format!("{}", v as f32) } else { format!("{v}") }
+}

@@ -1,0 +1,47 @@
+//! The command line's error: a message that names the file, row, column or flag at fault, and
+//! whose fault it is.
+
+use std::fmt;
+
+use tson_engine::Error as EngineError;
+
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad input or usage: exit code 2.
+    Input(String),
+    /// Anything else (no GPU, I/O failure): exit code 1.
+    Failure(String),
+}
+
+impl CliError {
+    pub fn input(message: impl Into<String>) -> Self {
+        CliError::Input(message.into())
+    }
+
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            CliError::Input(_) => 2,
+            CliError::Failure(_) => 1,
+        }
+    }
+}
+
+impl fmt::Display for CliError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CliError::Input(m) | CliError::Failure(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<EngineError> for CliError {
+    fn from(e: EngineError) -> Self {
+        if e.is_input_error() {
+            CliError::Input(e.to_string())
+        } else {
+            CliError::Failure(e.to_string())
+        }
+    }
+}
+
+pub type CliResult<T = ()> = Result<T, CliError>;
