@@ -9,7 +9,9 @@
 //! radians everywhere inside this crate; the CLI converts from the degrees people use.
 
 pub mod constants;
+pub mod curet;
 pub mod error;
+pub mod fit;
 pub mod eval;
 pub mod geometry;
 pub mod gpu;

@@ -1,0 +1,378 @@
+//! Fitting the models to measurements (SPEC.md §3): one sample's few hundred points or millions of
+//! texels that share one set of directions.
+//!
+//! - Forms: **scaled** (y ≈ a·L, or a·L/cos θi for BRDF data; parameters σ, k, a) and
+//!   **normalized** (the paper's: y = L/L(θr = 0) per incident direction; parameters σ, k).
+//! - Models: Lambert (a), Oren–Nayar (σ, a), TSON (σ, k, a), or the best of them per fit by BIC
+//!   ([`select`]).
+//! - Solvers: the **separable** one (`separable`: Levenberg–Marquardt over σ alone, with the linear
+//!   parameters a·k and a·(1−k) solved exactly by non-negative least squares at every σ) and the
+//!   **plain** one (`lm`: Levenberg–Marquardt over all parameters with box constraints). Both run
+//!   from every start in `FitConfig::sigma_starts` and keep the lowest cost.
+//! - Every fit reports its cost ½Σw·r² (SciPy's convention), RMS residual, iterations, status,
+//!   parameters on a bound, and standard errors from s²(JᵀJ)⁻¹.
+//!
+//! The CPU path here (f64, all cores) is the reference; `gpu::fit` runs the same algorithms in f32.
+
+pub mod lm;
+pub mod nnls;
+pub mod select;
+pub mod separable;
+
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::geometry::NORMAL;
+use crate::model::ObservationGeometry;
+
+/// The models a fit can choose between ("model only what a scene needs").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FitModel {
+    /// a · cos θi / π.
+    Lambert,
+    /// a · D(σ).
+    #[serde(rename = "on")]
+    OrenNayar,
+    /// a · (k S(σ) + (1 − k) D(σ)).
+    Tson,
+}
+
+impl FitModel {
+    pub const ALL: [FitModel; 3] = [FitModel::Lambert, FitModel::OrenNayar, FitModel::Tson];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FitModel::Lambert => "lambert",
+            FitModel::OrenNayar => "on",
+            FitModel::Tson => "tson",
+        }
+    }
+
+    /// The identifier stored in maps: 0 Lambert, 1 Oren–Nayar, 2 TSON.
+    pub fn code(self) -> u32 {
+        match self {
+            FitModel::Lambert => 0,
+            FitModel::OrenNayar => 1,
+            FitModel::Tson => 2,
+        }
+    }
+
+    /// Number of free parameters in `form`.
+    pub fn n_params(self, form: Form) -> usize {
+        let nonlinear = match self {
+            FitModel::Lambert => 0,
+            FitModel::OrenNayar => 1,
+            FitModel::Tson => 2,
+        };
+        nonlinear + usize::from(form != Form::Normalized)
+    }
+}
+
+/// What the values are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Form {
+    /// Relative radiance: y ≈ a · L.
+    Scaled,
+    /// Relative BRDF: y ≈ a · L / cos θi.
+    ScaledBrdf,
+    /// L / L(θr = 0) for the same light: y ≈ L(σ, k) / L0(σ, k); no scale.
+    Normalized,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    Separable,
+    Plain,
+}
+
+/// Which model to fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelChoice {
+    Fixed(FitModel),
+    /// Lambert, Oren–Nayar and TSON, the lowest BIC kept.
+    Auto,
+}
+
+/// Lower bound of σ by default, radians: below it a lobe is narrower than any measurement resolves.
+pub const SIGMA_MIN: f64 = 1e-3;
+/// Upper bound of σ, radians (SPEC.md §3).
+pub const SIGMA_MAX: f64 = 1.5;
+/// Default σ starts, radians: from a glaze (0.05) to the roughest surfaces, roughly log-spaced. The
+/// optimum in σ can be multimodal (a narrow specular lobe or a broad one), so every start is run.
+pub const DEFAULT_SIGMA_STARTS: [f64; 6] = [0.05, 0.1, 0.2, 0.35, 0.6, 1.0];
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct FitConfig {
+    pub form: Form,
+    pub model: ModelChoice,
+    pub solver: Solver,
+    pub sigma_starts: Vec<f64>,
+    pub sigma_min: f64,
+    pub max_iterations: u32,
+    /// Stop when an accepted step lowers the cost by less than `ftol` relative.
+    pub ftol: f64,
+    /// Stop when a step moves the parameters by less than `xtol` relative.
+    pub xtol: f64,
+    /// Stop when the projected gradient is below `gtol` relative to the cost.
+    pub gtol: f64,
+    /// Oren–Nayar's interreflection term in D.
+    pub interreflection: bool,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        FitConfig {
+            form: Form::Scaled,
+            model: ModelChoice::Fixed(FitModel::Tson),
+            solver: Solver::Separable,
+            sigma_starts: DEFAULT_SIGMA_STARTS.to_vec(),
+            sigma_min: SIGMA_MIN,
+            max_iterations: 200,
+            ftol: 1e-15,
+            xtol: 1e-12,
+            gtol: 1e-14,
+            interreflection: false,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// A convergence test held (relative cost change, step size or gradient).
+    Converged,
+    /// The iteration cap was reached first.
+    IterationLimit,
+    /// The data do not determine every parameter (JᵀJ is singular at the solution): the
+    /// undetermined ones keep their start values and have no standard error.
+    Singular,
+    /// NaN or infinite values or weights, negative weights, or fewer valid observations than
+    /// parameters. Nothing was fitted; every number reported is 0.
+    InvalidInput,
+}
+
+impl Status {
+    /// The identifier stored in maps.
+    pub fn code(self) -> u32 {
+        match self {
+            Status::Converged => 0,
+            Status::IterationLimit => 1,
+            Status::Singular => 2,
+            Status::InvalidInput => 3,
+        }
+    }
+}
+
+/// Standard errors; `None` where a parameter is not fitted, sits on a bound, or is undetermined.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StdErrors {
+    pub sigma: Option<f64>,
+    pub k: Option<f64>,
+    pub scale: Option<f64>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FitResult {
+    pub model: FitModel,
+    pub sigma: f64,
+    pub k: f64,
+    pub scale: f64,
+    /// ½ Σ w r².
+    pub cost: f64,
+    /// √(Σ w r² / Σ w) over valid observations.
+    pub rms: f64,
+    pub iterations: u32,
+    pub status: Status,
+    pub stderr: StdErrors,
+    pub at_bound: Vec<&'static str>,
+    pub n_valid: usize,
+    /// Bayesian information criterion n ln(2·cost/n) + p ln n, for model selection.
+    pub bic: f64,
+}
+
+impl FitResult {
+    pub fn invalid(model: FitModel, n_valid: usize) -> Self {
+        FitResult {
+            model,
+            sigma: 0.0,
+            k: 0.0,
+            scale: 0.0,
+            cost: 0.0,
+            rms: 0.0,
+            iterations: 0,
+            status: Status::InvalidInput,
+            stderr: StdErrors::default(),
+            at_bound: Vec::new(),
+            n_valid,
+            bic: f64::MAX,
+        }
+    }
+}
+
+/// The observation directions of a fit, shared by every fit of a batch, with everything the
+/// models need from them computed once in f64.
+#[derive(Clone, Debug)]
+pub struct Design {
+    pub form: Form,
+    pub interreflection: bool,
+    pub geometry: Vec<ObservationGeometry>,
+    /// The same light with the normal view (the normalized form's denominator).
+    pub normal_geometry: Vec<ObservationGeometry>,
+    /// 1/cos θi for BRDF data, else 1.
+    pub factor: Vec<f64>,
+}
+
+impl Design {
+    /// `pairs` are (light, view) unit vectors. For BRDF data every light must be above grazing.
+    pub fn new(pairs: &[(DVec3, DVec3)], form: Form, interreflection: bool) -> Design {
+        Design {
+            form,
+            interreflection,
+            geometry: pairs.iter().map(|&(l, v)| ObservationGeometry::new(l, v)).collect(),
+            normal_geometry: pairs.iter().map(|&(l, _)| ObservationGeometry::new(l, NORMAL)).collect(),
+            factor: pairs.iter().map(|&(l, _)| if form == Form::ScaledBrdf { 1.0 / l.z } else { 1.0 }).collect(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.geometry.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.geometry.is_empty()
+    }
+
+    /// The model's prediction at observation j.
+    pub fn predict(&self, j: usize, model: FitModel, sigma: f64, k: f64, scale: f64) -> f64 {
+        let g = &self.geometry[j];
+        let ir = self.interreflection;
+        let radiance = |g: &ObservationGeometry| match model {
+            FitModel::Lambert => g.lambert(),
+            FitModel::OrenNayar => g.on.value(sigma, ir),
+            FitModel::Tson => g.tson(sigma, k, ir),
+        };
+        match self.form {
+            Form::Normalized => radiance(g) / radiance(&self.normal_geometry[j]),
+            _ => scale * self.factor[j] * radiance(g),
+        }
+    }
+}
+
+/// The values and weights of one fit; weight 0 masks an observation out.
+#[derive(Clone, Copy, Debug)]
+pub struct Data<'a> {
+    pub values: &'a [f64],
+    pub weights: Option<&'a [f64]>,
+}
+
+impl Data<'_> {
+    pub fn weight(&self, j: usize) -> f64 {
+        self.weights.map_or(1.0, |w| w[j])
+    }
+
+    /// Number of observations with positive weight, or None if any value or weight is invalid
+    /// (a NaN or infinite value that is not masked, a NaN, infinite or negative weight).
+    pub fn n_valid(&self) -> Option<usize> {
+        let mut n = 0;
+        for (j, &y) in self.values.iter().enumerate() {
+            let w = self.weight(j);
+            if !w.is_finite() || w < 0.0 {
+                return None;
+            }
+            if w > 0.0 {
+                if !y.is_finite() {
+                    return None;
+                }
+                n += 1;
+            }
+        }
+        Some(n)
+    }
+}
+
+/// Fits one set of values.
+pub fn fit(design: &Design, data: Data<'_>, config: &FitConfig) -> FitResult {
+    match config.model {
+        ModelChoice::Fixed(model) => fit_model(design, data, model, config),
+        ModelChoice::Auto => select::fit_auto(design, data, config),
+    }
+}
+
+/// Fits `values` (n_fits × design.len(), row-major) on every core.
+pub fn fit_batch(design: &Design, values: &[f64], weights: Option<&[f64]>, config: &FitConfig) -> Vec<FitResult> {
+    let m = design.len().max(1);
+    values
+        .par_chunks(m)
+        .enumerate()
+        .map(|(i, y)| fit(design, Data { values: y, weights: weights.map(|w| &w[i * m..(i + 1) * m]) }, config))
+        .collect()
+}
+
+/// Fits one model.
+pub fn fit_model(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> FitResult {
+    let p = model.n_params(design.form);
+    let n_valid = match data.n_valid() {
+        Some(n) if n >= p.max(1) => n,
+        Some(n) => return FitResult::invalid(model, n),
+        None => return FitResult::invalid(model, 0),
+    };
+    let mut result = match (design.form, config.solver, model) {
+        (Form::Normalized, _, _) => lm::fit_normalized(design, data, model, config),
+        (_, _, FitModel::Lambert) => separable::fit_lambert(design, data),
+        (_, Solver::Separable, _) => separable::fit_separable(design, data, model, config),
+        (_, Solver::Plain, _) => lm::fit_plain(design, data, model, config),
+    };
+    result.n_valid = n_valid;
+    finish(design, data, &mut result, config);
+    result
+}
+
+/// Cost, RMS, bounds, standard errors, BIC and the singular status, from the final parameters.
+fn finish(design: &Design, data: Data<'_>, r: &mut FitResult, config: &FitConfig) {
+    let stats = lm::jacobian_stats(design, data, r.model, r.sigma, r.k, r.scale);
+    r.cost = stats.cost;
+    r.rms = if stats.weight_sum > 0.0 { (2.0 * stats.cost / stats.weight_sum).sqrt() } else { 0.0 };
+    let mut at_bound = Vec::new();
+    let fitted = lm::fitted_params(r.model, design.form);
+    let bound = |name: &str| match name {
+        "sigma" => r.sigma <= config.sigma_min * (1.0 + 1e-9) || r.sigma >= SIGMA_MAX * (1.0 - 1e-12),
+        "k" => r.k <= 0.0 || r.k >= 1.0,
+        _ => r.scale <= 0.0,
+    };
+    for name in fitted {
+        if bound(name) {
+            at_bound.push(*name);
+        }
+    }
+    // Covariance over the parameters off their bounds: s² (JᵀJ)⁻¹, s² = 2·cost/(n − p).
+    let free: Vec<usize> = fitted.iter().enumerate().filter(|(_, n)| !at_bound.contains(n)).map(|(i, _)| i).collect();
+    let dof = r.n_valid as f64 - fitted.len() as f64;
+    let s2 = if dof > 0.0 { 2.0 * stats.cost / dof } else { f64::NAN };
+    let mut stderr = StdErrors::default();
+    match lm::invert_sub(&stats.jtj, &free) {
+        Some(inv) => {
+            for (a, &i) in free.iter().enumerate() {
+                let se = (s2 * inv[a][a]).sqrt();
+                let se = if se.is_finite() { Some(se) } else { None };
+                match fitted[i] {
+                    "sigma" => stderr.sigma = se,
+                    "k" => stderr.k = se,
+                    _ => stderr.scale = se,
+                }
+            }
+        }
+        None => {
+            if !free.is_empty() {
+                r.status = Status::Singular;
+            }
+        }
+    }
+    r.stderr = stderr;
+    r.at_bound = at_bound;
+    let n = r.n_valid as f64;
+    r.bic = n * (2.0 * stats.cost / n).max(1e-300).ln() + fitted.len() as f64 * n.ln();
+}
