@@ -5,6 +5,7 @@
 mod backend;
 mod commands;
 mod error;
+mod input;
 
 use clap::{Parser, Subcommand};
 
@@ -23,6 +24,7 @@ struct Cli {
 enum Command {
     Eval(commands::eval::EvalArgs),
     Grid(commands::grid::GridArgs),
+    FitPoints(commands::fit_points::FitPointsArgs),
     Bench(commands::bench::BenchArgs),
 }
 
@@ -36,6 +38,7 @@ fn main() {
     let result = match cli.command {
         Command::Eval(args) => commands::eval::run(args, cli.verbose),
         Command::Grid(args) => commands::grid::run(args, cli.verbose),
+        Command::FitPoints(args) => commands::fit_points::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
     };
     if let Err(e) = result {

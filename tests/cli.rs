@@ -271,3 +271,85 @@ fn half_degree_resolution_grid_streams_in_bounded_memory() {
     assert!(peak < 1 << 30, "peak memory {} MiB for a 1 GiB grid", peak >> 20);
     eprintln!("262 M-value grid: peak memory {} MiB; {}", peak >> 20, stdout(&o).trim());
 }
+
+fn curet_sample_csv(dir: &Path, sample: usize) -> PathBuf {
+    let shared = std::env::var_os("TSON_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared")));
+    let table = std::fs::read_to_string(shared.join("data/curet/table.txt")).unwrap();
+    let data = std::fs::read_to_string(shared.join("data/curet/abrdf.dat")).unwrap();
+    let values: Vec<&str> = data.lines().nth(sample).unwrap().split_whitespace().skip(1).collect();
+    let mut csv = String::from("theta_i,phi_i,theta_r,phi_r,value\n");
+    for (row, v) in table.lines().zip(values) {
+        let f: Vec<f64> = row.split_whitespace().map(|x| x.parse().unwrap()).collect();
+        csv.push_str(&format!("{},{},{},{},{v}\n", f[3].to_degrees(), f[4].to_degrees(), f[1].to_degrees(), f[2].to_degrees()));
+    }
+    write(dir, "curet.csv", &csv)
+}
+
+#[test]
+fn fit_points_prints_one_json_object() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = curet_sample_csv(dir.path(), 0);
+    let o = tson(&["fit-points", "--brdf", input.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    for key in ["model", "sigma", "k", "scale", "cost", "rms", "iterations", "status", "stderr", "at_bound"] {
+        assert!(v.get(key).is_some(), "missing `{key}` in {v}");
+    }
+    assert_eq!(v["model"], "tson");
+    assert_eq!(v["status"], "converged");
+    assert!(v["stderr"]["sigma"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["starts"].as_array().unwrap().len(), 6);
+    // auto records its choice; the plain solver agrees with the separable one.
+    let auto = tson(&["fit-points", "--brdf", "--model", "auto", input.to_str().unwrap()]);
+    let a: serde_json::Value = serde_json::from_str(&stdout(&auto)).unwrap();
+    assert!(["lambert", "on", "tson"].contains(&a["model"].as_str().unwrap()));
+    let plain = tson(&["fit-points", "--brdf", "--solver", "plain", input.to_str().unwrap()]);
+    let p: serde_json::Value = serde_json::from_str(&stdout(&plain)).unwrap();
+    let (cs, cp) = (v["cost"].as_f64().unwrap(), p["cost"].as_f64().unwrap());
+    assert!((cs - cp).abs() <= 1e-6 * cs, "{cs} vs {cp}");
+}
+
+#[test]
+fn fit_points_normalized_form_recovers_fig3() {
+    // The smooth tile of Fig. 3 (θi = 60°), in-plane, values from `tson eval --normalized`.
+    let dir = tempfile::tempdir().unwrap();
+    let mut csv = String::from("theta_i,phi_i,theta_r,phi_r\n");
+    for i in -16..=16 {
+        let t = 5.0 * i as f64;
+        csv.push_str(&format!("60,180,{},{}\n", t.abs(), if t >= 0.0 { 180 } else { 0 }));
+    }
+    let dirs = write(dir.path(), "dirs.csv", &csv);
+    let e = tson(&["eval", "--backend", "cpu", "--normalized", "--sigma", "0.1064", "--k", "0.314", dirs.to_str().unwrap()]);
+    assert!(e.status.success(), "{}", stderr(&e));
+    let points = write(dir.path(), "points.csv", &stdout(&e));
+    let o = tson(&["fit-points", "--form", "normalized", points.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!((v["sigma"].as_f64().unwrap() - 0.1064).abs() < 1e-6, "{v}");
+    assert!((v["k"].as_f64().unwrap() - 0.314).abs() < 1e-5, "{v}");
+}
+
+#[test]
+fn fit_points_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = |name: &str, text: &str| write(dir.path(), name, text).to_str().unwrap().to_string();
+    let no_value = f("nv.csv", "theta_i,phi_i,theta_r,phi_r\n10,0,20,0\n");
+    assert_input_error(&["fit-points", &no_value], &["nv.csv", "missing column `value`"]);
+    let nan = f("nan.csv", "theta_i,phi_i,theta_r,phi_r,value\n10,0,20,0,0.1\n10,0,30,0,nan\n");
+    assert_input_error(&["fit-points", &nan], &["nan.csv", "line 3", "column `value`"]);
+    let neg_w = f("w.csv", "theta_i,phi_i,theta_r,phi_r,value,weight\n10,0,20,0,0.1,1\n10,0,30,0,0.1,-1\n");
+    assert_input_error(&["fit-points", &neg_w], &["w.csv", "line 3", "column `weight`", "≥ 0"]);
+    let few = f("few.csv", "theta_i,phi_i,theta_r,phi_r,value\n10,0,20,0,0.1\n");
+    assert_input_error(&["fit-points", &few], &["few.csv", "1 observations", "3 parameters"]);
+    let grazing = f("g.csv", "theta_i,phi_i,theta_r,phi_r,value\n90,0,20,0,0.1\n");
+    assert_input_error(&["fit-points", "--brdf", &grazing], &["g.csv", "line 2", "theta_i"]);
+    let ok = f("ok.csv", "theta_i,phi_i,theta_r,phi_r,value\n10,0,20,0,0.1\n20,0,20,0,0.1\n30,0,50,90,0.1\n40,0,20,0,0.1\n");
+    assert_input_error(&["fit-points", "--starts", "0.1,2", &ok], &["--starts", "2"]);
+    assert_input_error(&["fit-points", "--sigma-min", "0", &ok], &["--sigma-min"]);
+    assert_input_error(&["fit-points", "--form", "normalized", "--brdf", &ok], &["--brdf"]);
+    assert_input_error(&["fit-points", "--model", "phong", &ok], &["phong"]);
+    let empty = f("e.csv", "");
+    assert_input_error(&["fit-points", &empty], &["e.csv", "empty"]);
+}

@@ -155,3 +155,115 @@ fn auto_picks_the_simplest_model_the_data_need() {
     let tson = noisy(synth(&design, FitModel::Tson, 0.2, 0.4, 0.5), 3);
     assert_eq!(fit::fit(&design, Data { values: &tson, weights: None }, &config).model, FitModel::Tson);
 }
+
+fn assert_finite(r: &fit::FitResult) {
+    for v in [r.sigma, r.k, r.scale, r.cost, r.rms, r.bic] {
+        assert!(v.is_finite(), "non-finite output in {r:?}");
+    }
+    for v in [r.stderr.sigma, r.stderr.k, r.stderr.scale].into_iter().flatten() {
+        assert!(v.is_finite(), "non-finite standard error in {r:?}");
+    }
+}
+
+fn fit_tson(design: &Design, values: &[f64], weights: Option<&[f64]>) -> fit::FitResult {
+    let r = fit::fit(design, Data { values, weights }, &FitConfig::default());
+    assert_finite(&r);
+    r
+}
+
+fn pairs_deg(list: &[(f64, f64, f64, f64)]) -> Vec<(glam::DVec3, glam::DVec3)> {
+    list.iter()
+        .map(|&(ti, pi, tr, pr)| (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())))
+        .collect()
+}
+
+#[test]
+fn hard_cases_have_the_right_status_and_no_nan() {
+    let design = curet_design(Form::ScaledBrdf);
+    let truth = synth(&design, FitModel::Tson, 0.3, 0.2, 1.0);
+
+    // k at 0 and at 1: the bound is reported.
+    let r = fit_tson(&design, &synth(&design, FitModel::Tson, 0.4, 0.0, 1.0), None);
+    assert!(r.at_bound.contains(&"k") && r.k == 0.0 && (r.sigma - 0.4).abs() < 1e-8, "{r:?}");
+    let r = fit_tson(&design, &synth(&design, FitModel::Tson, 0.4, 1.0, 1.0), None);
+    assert!(r.at_bound.contains(&"k") && r.k == 1.0 && (r.sigma - 0.4).abs() < 1e-8, "{r:?}");
+    assert!(r.stderr.k.is_none() && r.stderr.sigma.is_some());
+
+    // An all-zero texel: scale 0 on its bound, σ and k undetermined.
+    let r = fit_tson(&design, &vec![0.0; design.len()], None);
+    assert_eq!((r.scale, r.status), (0.0, Status::Singular), "{r:?}");
+    assert!(r.at_bound.contains(&"scale"));
+
+    // One observation: fewer than the three parameters.
+    let one = Design::new(&pairs_deg(&[(30.0, 0.0, 30.0, 180.0)]), Form::Scaled, false);
+    let r = fit_tson(&one, &[0.2], None);
+    assert_eq!(r.status, Status::InvalidInput);
+    assert_eq!(fit::fit(&one, Data { values: &[0.2], weights: None }, &FitConfig {
+        model: ModelChoice::Fixed(FitModel::Lambert), ..Default::default() }).status, Status::Converged);
+
+    // NaN, Inf and negative weights are invalid input; negative values (noise) are data.
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut y = truth.clone();
+        y[7] = bad;
+        assert_eq!(fit_tson(&design, &y, None).status, Status::InvalidInput);
+        let mut w = vec![1.0; design.len()];
+        w[3] = bad;
+        assert_eq!(fit_tson(&design, &truth, Some(&w)).status, Status::InvalidInput);
+    }
+    let mut w = vec![1.0; design.len()];
+    w[3] = -1.0;
+    assert_eq!(fit_tson(&design, &truth, Some(&w)).status, Status::InvalidInput);
+    let mut y = truth.clone();
+    y[5] = -0.01;
+    assert_eq!(fit_tson(&design, &y, None).status, Status::Converged);
+
+    // Masked observations (weight 0, e.g. saturated at the specular peak) do not bend the fit,
+    // whatever their values.
+    let mut y = truth.clone();
+    let mut w = vec![1.0; design.len()];
+    for j in (0..design.len()).step_by(5) {
+        y[j] = if j % 2 == 0 { f64::NAN } else { 1e30 };
+        w[j] = 0.0;
+    }
+    let r = fit_tson(&design, &y, Some(&w));
+    assert!((r.sigma - 0.3).abs() < 1e-8 && (r.k - 0.2).abs() < 1e-8, "{r:?}");
+    assert_eq!(r.n_valid, design.len() - design.len().div_ceil(5));
+
+    // Every observation masked.
+    let r = fit_tson(&design, &truth, Some(&vec![0.0; design.len()]));
+    assert_eq!((r.status, r.n_valid), (Status::InvalidInput, 0));
+
+    // Duplicated directions: one geometry measured many times cannot separate σ, k and the scale.
+    let dup = Design::new(&pairs_deg(&[(40.0, 180.0, 40.0, 0.0); 20]), Form::Scaled, false);
+    let r = fit_tson(&dup, &vec![0.5; 20], None);
+    assert_eq!(r.status, Status::Singular, "{r:?}");
+
+    // Badly conditioned: directions a hair apart (1e-7 rad). Many parameter sets fit; the solver
+    // must land on one of them without blowing up, and say which parameters it pinned to a bound.
+    let close: Vec<_> = (0..10).map(|i| (40.0 + 1e-5 * i as f64, 180.0, 40.0, 1e-5 * i as f64)).collect();
+    let near = Design::new(&pairs_deg(&close), Form::Scaled, false);
+    let y: Vec<f64> = (0..10).map(|j| near.predict(j, FitModel::Tson, 0.3, 0.2, 1.0)).collect();
+    let r = fit_tson(&near, &y, None);
+    assert!(matches!(r.status, Status::Converged | Status::Singular), "{r:?}");
+    assert!(r.cost <= 1e-12 && (r.status == Status::Singular || !r.at_bound.is_empty()), "{r:?}");
+
+    // Grazing only: θi, θr from 85° to 89.9°.
+    let grazing: Vec<_> = (0..40)
+        .map(|i| (85.0 + 0.12 * i as f64, 180.0, 89.9 - 0.1 * i as f64, (i * 37 % 360) as f64))
+        .collect();
+    let gd = Design::new(&pairs_deg(&grazing), Form::Scaled, false);
+    let y: Vec<f64> = (0..gd.len()).map(|j| gd.predict(j, FitModel::Tson, 0.3, 0.2, 1.0)).collect();
+    let r = fit_tson(&gd, &y, None);
+    assert!(matches!(r.status, Status::Converged | Status::Singular), "{r:?}");
+    assert!(r.cost <= 1e-20, "{r:?}");
+
+    // σ → 0: a mirror-sharp lobe (σ = 0.005) seen at and beside the mirror direction.
+    let sharp: Vec<_> = (0..30).map(|i| (30.0, 180.0, 29.0 + 0.07 * i as f64, 0.0)).chain((0..20).map(|i| (30.0, 180.0, 4.0 * i as f64, 90.0))).collect();
+    let sd = Design::new(&pairs_deg(&sharp), Form::Scaled, false);
+    let y: Vec<f64> = (0..sd.len()).map(|j| sd.predict(j, FitModel::Tson, 0.005, 0.5, 1.0)).collect();
+    let config = FitConfig { sigma_starts: vec![0.002, 0.01, 0.05, 0.2], ..Default::default() };
+    let r = fit::fit(&sd, Data { values: &y, weights: None }, &config);
+    assert_finite(&r);
+    assert_eq!(r.status, Status::Converged);
+    assert!((r.sigma - 0.005).abs() < 1e-8, "{r:?}");
+}

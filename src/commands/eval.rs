@@ -10,6 +10,7 @@ use tson_engine::Error;
 use super::{format_value, ModelArgs};
 use crate::backend::{BackendArg, Opened};
 use crate::error::{CliError, CliResult};
+use crate::input::{line, CsvTable, DIRECTION_COLUMNS};
 
 /// Evaluate a model at the directions of a CSV file.
 ///
@@ -26,40 +27,15 @@ pub struct EvalArgs {
     pub input: PathBuf,
 }
 
-const DIRECTION_COLUMNS: [&str; 4] = ["theta_i", "phi_i", "theta_r", "phi_r"];
-
 struct Table {
-    headers: csv::StringRecord,
-    records: Vec<csv::StringRecord>,
+    csv: CsvTable,
     rows: Vec<EvalRow>,
 }
 
 fn read_table(args: &EvalArgs) -> CliResult<Table> {
-    let name = args.input.display().to_string();
-    let text = if name == "-" {
-        std::io::read_to_string(std::io::stdin()).map_err(|e| CliError::input(format!("standard input: {e}")))?
-    } else {
-        std::fs::read_to_string(&args.input).map_err(|e| CliError::input(format!("{name}: {e}")))?
-    };
-    if text.trim().is_empty() {
-        return Err(CliError::input(format!(
-            "{name}: the file is empty (expected a header with {})",
-            DIRECTION_COLUMNS.join(",")
-        )));
-    }
-    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
-    let headers = reader.headers().map_err(|e| CliError::input(format!("{name}: {e}")))?.clone();
-    let column = |c: &str| headers.iter().position(|h| h == c);
-    let mut direction_index = [0usize; 4];
-    for (slot, c) in direction_index.iter_mut().zip(DIRECTION_COLUMNS) {
-        *slot = column(c).ok_or_else(|| {
-            CliError::input(format!(
-                "{name}: missing column `{c}` (the header has: {})",
-                headers.iter().collect::<Vec<_>>().join(",")
-            ))
-        })?;
-    }
-    let (sigma_col, k_col) = (column("sigma"), column("k"));
+    let csv = CsvTable::read(&args.input, &DIRECTION_COLUMNS.join(","))?;
+    let direction_index = csv.direction_columns()?;
+    let (sigma_col, k_col) = (csv.column("sigma"), csv.column("k"));
     let model = args.model.model();
 
     // Flags first: a bad flag is reported as the flag, not as row 1.
@@ -88,50 +64,29 @@ fn read_table(args: &EvalArgs) -> CliResult<Table> {
     }
 
     let opts = args.model.options();
-    let mut records = Vec::new();
-    let mut rows = Vec::new();
-    for result in reader.records() {
-        let record = result.map_err(|e| CliError::input(format!("{name}: {e}")))?;
-        let line = record.position().map(|p| p.line()).unwrap_or(0);
-        let at = |c: &str| format!("{name}: line {line}, column `{c}`");
-        let number = |i: usize, c: &str| -> CliResult<f64> {
-            let field = record.get(i).unwrap_or("");
-            match field.parse::<f64>() {
-                Ok(v) if v.is_finite() => Ok(v),
-                _ => Err(CliError::input(format!("{}: `{field}` is not a finite number", at(c)))),
-            }
-        };
-        let mut deg = [0f64; 4];
-        for ((d, &i), c) in deg.iter_mut().zip(&direction_index).zip(DIRECTION_COLUMNS) {
-            *d = number(i, c)?;
-            if c.starts_with("theta") && !(0.0..=90.0).contains(d) {
-                return Err(CliError::input(format!("{}: θ = {d}° is outside [0°, 90°]", at(c))));
-            }
-        }
+    let mut rows = Vec::with_capacity(csv.records.len());
+    for record in &csv.records {
+        let deg = csv.directions(record, &direction_index)?;
         if deg[0] >= 90.0 && (opts.brdf || opts.normalized) {
             let why = if opts.normalized { NORMALIZED_AT_GRAZING } else { BRDF_AT_GRAZING };
-            return Err(CliError::input(format!("{}: {why}", at("theta_i"))));
+            return Err(CliError::input(format!("{}: {why}", csv.at(record, "theta_i"))));
         }
         let sigma = match sigma_col {
-            Some(i) if model.uses_sigma() => number(i, "sigma")?,
+            Some(i) if model.uses_sigma() => csv.number(record, i, "sigma")?,
             _ => sigma_flag,
         };
         let k = match k_col {
-            Some(i) if model.uses_k() => number(i, "k")?,
+            Some(i) if model.uses_k() => csv.number(record, i, "k")?,
             _ => k_flag,
         };
         check_parameters(model, sigma, k).map_err(|e| match e {
-            Error::Invalid { what, message } => CliError::input(format!("{}: {message}", at(&what))),
+            Error::Invalid { what, message } => CliError::input(format!("{}: {message}", csv.at(record, &what))),
             other => other.into(),
         })?;
         let [theta_i, phi_i, theta_r, phi_r] = deg.map(f64::to_radians);
         rows.push(EvalRow { theta_i, phi_i, theta_r, phi_r, sigma, k });
-        records.push(record);
     }
-    if rows.is_empty() {
-        return Err(CliError::input(format!("{name}: no data rows after the header")));
-    }
-    Ok(Table { headers, records, rows })
+    Ok(Table { csv, rows })
 }
 
 pub fn run(args: EvalArgs, verbose: bool) -> CliResult {
@@ -144,7 +99,7 @@ pub fn run(args: EvalArgs, verbose: bool) -> CliResult {
     }
     // A value that is not finite can only come from normalizing by an underflowed L(θr = 0).
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
-        let line = table.records[i].position().map(|p| p.line()).unwrap_or(0);
+        let line = line(&table.csv.records[i]);
         return Err(CliError::input(format!(
             "{}: line {line}: the normalizing value L(θr = 0) is 0 (a specular lobe too narrow to reach \
              the normal view), so --normalized is undefined there",
@@ -155,11 +110,11 @@ pub fn run(args: EvalArgs, verbose: bool) -> CliResult {
     // Everything is computed and checked before the first byte goes to standard output.
     let mut out = csv::Writer::from_writer(std::io::stdout().lock());
     let write_err = |e: csv::Error| CliError::Failure(format!("standard output: {e}"));
-    let mut header = table.headers.clone();
+    let mut header = table.csv.headers.clone();
     header.push_field("value");
     out.write_record(&header).map_err(write_err)?;
     let f32_values = matches!(opened, Opened::Gpu(_));
-    for (record, value) in table.records.iter().zip(&values) {
+    for (record, value) in table.csv.records.iter().zip(&values) {
         let mut r = record.clone();
         r.push_field(&format_value(*value, f32_values));
         out.write_record(&r).map_err(write_err)?;

@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod eval;
+pub mod fit_points;
 pub mod grid;
 
 use clap::{Args, ValueEnum};

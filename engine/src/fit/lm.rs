@@ -266,8 +266,18 @@ fn best_of(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig,
 /// The plain solver in the scaled form: LM over (σ, k, a) from each σ start, with the linear
 /// parameters of each start from NNLS at that σ.
 pub fn fit_plain(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> FitResult {
-    let starts: Vec<[f64; 3]> = config.sigma_starts.iter().map(|&s| linear_start(design, data, model, s)).collect();
-    best_of(design, data, model, config, starts.into_iter())
+    best_of(design, data, model, config, starts(design, data, model, config).into_iter())
+}
+
+/// The full starts [σ, k, scale] of the plain solver (and of any peer that should start where it
+/// does): each σ start with the linear parameters of NNLS at that σ; in the normalized form, each
+/// σ start × each of `NORMALIZED_K_STARTS`.
+pub fn starts(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> Vec<[f64; 3]> {
+    if design.form == Form::Normalized {
+        let ks: &[f64] = if model == FitModel::Tson { &NORMALIZED_K_STARTS } else { &[0.0] };
+        return config.sigma_starts.iter().flat_map(|&s| ks.iter().map(move |&k| [s, k, 1.0])).collect();
+    }
+    config.sigma_starts.iter().map(|&s| linear_start(design, data, model, s)).collect()
 }
 
 /// Default k starts of the normalized form (which has no linear parameter to solve for).
@@ -275,7 +285,5 @@ pub const NORMALIZED_K_STARTS: [f64; 3] = [0.02, 0.2, 0.6];
 
 /// The normalized form: LM over (σ, k) from every σ start × k start.
 pub fn fit_normalized(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> FitResult {
-    let ks: &[f64] = if model == FitModel::Tson { &NORMALIZED_K_STARTS } else { &[0.0] };
-    let starts: Vec<[f64; 3]> = config.sigma_starts.iter().flat_map(|&s| ks.iter().map(move |&k| [s, k, 1.0])).collect();
-    best_of(design, data, model, config, starts.into_iter())
+    best_of(design, data, model, config, starts(design, data, model, config).into_iter())
 }

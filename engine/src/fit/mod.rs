@@ -72,7 +72,7 @@ impl FitModel {
 
 /// What the values are.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Form {
     /// Relative radiance: y ≈ a · L.
     Scaled,

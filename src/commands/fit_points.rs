@@ -1,0 +1,169 @@
+//! `tson fit-points`: fit a model to the measurements of one sample (a points CSV).
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use serde_json::json;
+use tson_engine::fit::{self, lm, Data, Design, FitConfig, FitModel, Form, ModelChoice, Solver, SIGMA_MAX};
+use tson_engine::geometry::direction;
+
+use crate::error::{CliError, CliResult};
+use crate::input::CsvTable;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FormArg {
+    /// Relative radiance (or BRDF with --brdf): model scale·L; parameters σ, k, scale.
+    Scaled,
+    /// The paper's form: values are L/L(θr = 0) for the same light; parameters σ, k.
+    Normalized,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FitModelArg {
+    Tson,
+    On,
+    Lambert,
+    /// Lambert, Oren–Nayar and TSON, the lowest BIC kept.
+    Auto,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// LM over σ with the linear parameters solved exactly (variable projection).
+    Separable,
+    /// LM over all parameters.
+    Plain,
+}
+
+/// Fit a model to one sample's measurements.
+///
+/// INPUT has theta_i,phi_i,theta_r,phi_r (degrees) and value, and may have weight (≥ 0; 0 masks a
+/// row out). Prints one JSON object with the parameters, cost ½Σw·r², RMS, iterations, status,
+/// standard errors and the parameters on a bound.
+#[derive(Args, Debug)]
+pub struct FitPointsArgs {
+    #[arg(long, value_enum, default_value = "scaled")]
+    pub form: FormArg,
+    /// The values are BRDF (scaled form: model scale·L/cos θi).
+    #[arg(long)]
+    pub brdf: bool,
+    #[arg(long, value_enum, default_value = "tson")]
+    pub model: FitModelArg,
+    #[arg(long, value_enum, default_value = "separable")]
+    pub solver: SolverArg,
+    /// σ starts in radians, comma-separated; every start is run and the lowest cost kept.
+    #[arg(long, value_delimiter = ',', default_values_t = fit::DEFAULT_SIGMA_STARTS.to_vec())]
+    pub starts: Vec<f64>,
+    /// Lower bound of σ, radians.
+    #[arg(long, default_value_t = fit::SIGMA_MIN)]
+    pub sigma_min: f64,
+    #[arg(long, default_value_t = 200)]
+    pub max_iterations: u32,
+    /// Add Oren–Nayar's interreflection term to D.
+    #[arg(long)]
+    pub interreflection: bool,
+    /// Points CSV, or `-` for standard input.
+    pub input: PathBuf,
+}
+
+pub fn run(args: FitPointsArgs, _verbose: bool) -> CliResult {
+    if !(args.sigma_min > 0.0 && args.sigma_min < SIGMA_MAX) {
+        return Err(CliError::input(format!("--sigma-min: must lie in (0, {SIGMA_MAX}), got {}", args.sigma_min)));
+    }
+    if args.starts.is_empty() {
+        return Err(CliError::input("--starts: give at least one σ"));
+    }
+    if let Some(s) = args.starts.iter().find(|s| !(s.is_finite() && **s >= args.sigma_min && **s <= SIGMA_MAX)) {
+        return Err(CliError::input(format!("--starts: σ = {s} is outside [{}, {SIGMA_MAX}] rad", args.sigma_min)));
+    }
+    if args.max_iterations == 0 {
+        return Err(CliError::input("--max-iterations: must be at least 1"));
+    }
+    if args.brdf && args.form == FormArg::Normalized {
+        return Err(CliError::input("--brdf applies to --form scaled only (the normalized form is a ratio)"));
+    }
+    let form = match (args.form, args.brdf) {
+        (FormArg::Normalized, _) => Form::Normalized,
+        (FormArg::Scaled, true) => Form::ScaledBrdf,
+        (FormArg::Scaled, false) => Form::Scaled,
+    };
+
+    let csv = CsvTable::read(&args.input, "theta_i,phi_i,theta_r,phi_r,value")?;
+    let dirs = csv.direction_columns()?;
+    let value_col = csv.require("value")?;
+    let weight_col = csv.column("weight");
+    let mut pairs = Vec::with_capacity(csv.records.len());
+    let mut values = Vec::with_capacity(csv.records.len());
+    let mut weights = Vec::with_capacity(csv.records.len());
+    for record in &csv.records {
+        let [ti, pi, tr, pr] = csv.directions(record, &dirs)?;
+        if ti >= 90.0 && form != Form::Scaled {
+            return Err(CliError::input(format!(
+                "{}: θi = 90° has no irradiance; the {} form is undefined there",
+                csv.at(record, "theta_i"),
+                if form == Form::Normalized { "normalized" } else { "BRDF" }
+            )));
+        }
+        values.push(csv.number(record, value_col, "value")?);
+        let w = match weight_col {
+            Some(i) => {
+                let w = csv.number(record, i, "weight")?;
+                if w < 0.0 {
+                    return Err(CliError::input(format!("{}: weights must be ≥ 0, got {w}", csv.at(record, "weight"))));
+                }
+                w
+            }
+            None => 1.0,
+        };
+        weights.push(w);
+        pairs.push((direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())));
+    }
+
+    let model = match args.model {
+        FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
+        FitModelArg::On => ModelChoice::Fixed(FitModel::OrenNayar),
+        FitModelArg::Lambert => ModelChoice::Fixed(FitModel::Lambert),
+        FitModelArg::Auto => ModelChoice::Auto,
+    };
+    let config = FitConfig {
+        form,
+        model,
+        solver: match args.solver {
+            SolverArg::Separable => Solver::Separable,
+            SolverArg::Plain => Solver::Plain,
+        },
+        sigma_starts: args.starts.clone(),
+        sigma_min: args.sigma_min,
+        max_iterations: args.max_iterations,
+        interreflection: args.interreflection,
+        ..Default::default()
+    };
+    let design = Design::new(&pairs, form, args.interreflection);
+    let data = Data { values: &values, weights: weight_col.map(|_| weights.as_slice()) };
+    let n_valid = weights.iter().filter(|&&w| w > 0.0).count();
+    let result = fit::fit(&design, data, &config);
+    if result.status == fit::Status::InvalidInput {
+        let p = match model {
+            ModelChoice::Fixed(m) => m.n_params(form),
+            ModelChoice::Auto => 1,
+        };
+        return Err(CliError::input(format!(
+            "{}: {n_valid} observations with weight > 0; the model has {p} parameters",
+            csv.name
+        )));
+    }
+    let starts: Vec<_> = lm::starts(&design, data, result.model, &config)
+        .into_iter()
+        .map(|[s, k, a]| json!({"sigma": s, "k": k, "scale": a}))
+        .collect();
+    let mut out = serde_json::to_value(&result).expect("serializable");
+    let extra = json!({
+        "form": form, "solver": config.solver, "starts": starts, "backend": "cpu",
+        "n_observations": values.len(),
+    });
+    if let (Some(o), Some(e)) = (out.as_object_mut(), extra.as_object()) {
+        o.extend(e.clone());
+    }
+    println!("{}", serde_json::to_string_pretty(&out).expect("serializable"));
+    Ok(())
+}

@@ -1,0 +1,89 @@
+//! CSV input shared by the commands that read points: reading (a file or `-`), columns by name,
+//! and field parsing whose errors name the file, line and column.
+
+use std::path::Path;
+
+use crate::error::{CliError, CliResult};
+
+pub struct CsvTable {
+    pub name: String,
+    pub headers: csv::StringRecord,
+    pub records: Vec<csv::StringRecord>,
+}
+
+impl CsvTable {
+    /// Reads the whole table; an empty file, a malformed row or a header with no rows is an error.
+    /// `expected` names the header the command wants, for the message on an empty file.
+    pub fn read(path: &Path, expected: &str) -> CliResult<CsvTable> {
+        let name = path.display().to_string();
+        let text = if name == "-" {
+            std::io::read_to_string(std::io::stdin()).map_err(|e| CliError::input(format!("standard input: {e}")))?
+        } else {
+            std::fs::read_to_string(path).map_err(|e| CliError::input(format!("{name}: {e}")))?
+        };
+        if text.trim().is_empty() {
+            return Err(CliError::input(format!("{name}: the file is empty (expected a header with {expected})")));
+        }
+        let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
+        let headers = reader.headers().map_err(|e| CliError::input(format!("{name}: {e}")))?.clone();
+        let records = reader
+            .records()
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| CliError::input(format!("{name}: {e}")))?;
+        if records.is_empty() {
+            return Err(CliError::input(format!("{name}: no data rows after the header")));
+        }
+        Ok(CsvTable { name, headers, records })
+    }
+
+    pub fn column(&self, column: &str) -> Option<usize> {
+        self.headers.iter().position(|h| h == column)
+    }
+
+    pub fn require(&self, column: &str) -> CliResult<usize> {
+        self.column(column).ok_or_else(|| {
+            CliError::input(format!(
+                "{}: missing column `{column}` (the header has: {})",
+                self.name,
+                self.headers.iter().collect::<Vec<_>>().join(",")
+            ))
+        })
+    }
+
+    /// "FILE: line N, column `c`".
+    pub fn at(&self, record: &csv::StringRecord, column: &str) -> String {
+        format!("{}: line {}, column `{column}`", self.name, line(record))
+    }
+
+    /// A finite number.
+    pub fn number(&self, record: &csv::StringRecord, index: usize, column: &str) -> CliResult<f64> {
+        let field = record.get(index).unwrap_or("");
+        match field.parse::<f64>() {
+            Ok(v) if v.is_finite() => Ok(v),
+            _ => Err(CliError::input(format!("{}: `{field}` is not a finite number", self.at(record, column)))),
+        }
+    }
+
+    /// The four direction columns theta_i, phi_i, theta_r, phi_r in degrees, θ checked to [0°, 90°].
+    pub fn directions(&self, record: &csv::StringRecord, index: &[usize; 4]) -> CliResult<[f64; 4]> {
+        let mut deg = [0f64; 4];
+        for ((d, &i), c) in deg.iter_mut().zip(index).zip(DIRECTION_COLUMNS) {
+            *d = self.number(record, i, c)?;
+            if c.starts_with("theta") && !(0.0..=90.0).contains(d) {
+                return Err(CliError::input(format!("{}: θ = {d}° is outside [0°, 90°]", self.at(record, c))));
+            }
+        }
+        Ok(deg)
+    }
+
+    pub fn direction_columns(&self) -> CliResult<[usize; 4]> {
+        Ok([self.require("theta_i")?, self.require("phi_i")?, self.require("theta_r")?, self.require("phi_r")?])
+    }
+}
+
+pub const DIRECTION_COLUMNS: [&str; 4] = ["theta_i", "phi_i", "theta_r", "phi_r"];
+
+/// The line a record starts on, 1-based.
+pub fn line(record: &csv::StringRecord) -> u64 {
+    record.position().map(|p| p.line()).unwrap_or(0)
+}
