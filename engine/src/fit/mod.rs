@@ -7,8 +7,9 @@
 //!   ([`select`]).
 //! - Solvers: the **separable** one (`separable`: Levenberg–Marquardt over σ alone, with the linear
 //!   parameters a·k and a·(1−k) solved exactly by non-negative least squares at every σ) and the
-//!   **plain** one (`lm`: Levenberg–Marquardt over all parameters with box constraints). Both run
-//!   from every start in `FitConfig::sigma_starts` and keep the lowest cost.
+//!   **plain** one (`lm`: Levenberg–Marquardt over all parameters with box constraints). Both start
+//!   from every σ in `FitConfig::sigma_starts` (`Refine::AllStarts`, keeping the lowest cost) or
+//!   refine only the start of lowest cost (`Refine::BestStart`).
 //! - Every fit reports its cost ½Σw·r² (SciPy's convention), RMS residual, iterations, status,
 //!   parameters on a bound, and standard errors from s²(JᵀJ)⁻¹.
 //!
@@ -105,11 +106,24 @@ pub const SIGMA_MAX: f64 = 1.5;
 /// optimum in σ can be multimodal (a narrow specular lobe or a broad one), so every start is run.
 pub const DEFAULT_SIGMA_STARTS: [f64; 6] = [0.05, 0.1, 0.2, 0.35, 0.6, 1.0];
 
+/// Which starts are refined.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Refine {
+    /// Every start is run to convergence and the lowest cost kept (point fits: robust against
+    /// local minima, as SciPy with several starts).
+    AllStarts,
+    /// The cost is evaluated at every start and only the lowest one refined (texel maps: one
+    /// refinement per texel).
+    BestStart,
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitConfig {
     pub form: Form,
     pub model: ModelChoice,
     pub solver: Solver,
+    pub refine: Refine,
     pub sigma_starts: Vec<f64>,
     pub sigma_min: f64,
     pub max_iterations: u32,
@@ -129,6 +143,7 @@ impl Default for FitConfig {
             form: Form::Scaled,
             model: ModelChoice::Fixed(FitModel::Tson),
             solver: Solver::Separable,
+            refine: Refine::AllStarts,
             sigma_starts: DEFAULT_SIGMA_STARTS.to_vec(),
             sigma_min: SIGMA_MIN,
             max_iterations: 200,

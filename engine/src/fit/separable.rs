@@ -9,7 +9,7 @@
 
 use super::lm::fitted_params;
 use super::nnls::nnls2;
-use super::{Data, Design, FitConfig, FitModel, FitResult, Status, StdErrors, SIGMA_MAX};
+use super::{Data, Design, FitConfig, FitModel, FitResult, Refine, Status, StdErrors, SIGMA_MAX};
 
 /// Weighted sums over the valid observations at one σ (S and D include the BRDF factor).
 #[derive(Clone, Copy, Debug, Default)]
@@ -34,6 +34,12 @@ pub struct Sums {
 
 impl Sums {
     pub fn at(design: &Design, data: Data<'_>, sigma: f64, derivatives: bool) -> Sums {
+        Sums::at_pair(design, data, sigma, sigma, derivatives)
+    }
+
+    /// With S at `sigma_s` and D at `sigma_d` (the auto model's lobe probe holds D's σ fixed).
+    pub fn at_pair(design: &Design, data: Data<'_>, sigma_s: f64, sigma_d: f64, derivatives: bool) -> Sums {
+        let sigma = sigma_s;
         let ir = design.interreflection;
         let mut t = Sums::default();
         for (j, g) in design.geometry.iter().enumerate() {
@@ -43,7 +49,7 @@ impl Sums {
             }
             let f = design.factor[j];
             let y = data.values[j];
-            let (s, d) = (f * g.ts.value(sigma), f * g.on.value(sigma, ir));
+            let (s, d) = (f * g.ts.value(sigma), f * g.on.value(sigma_d, ir));
             t.ss += w * s * s;
             t.sd += w * s * d;
             t.dd += w * d * d;
@@ -51,7 +57,7 @@ impl Sums {
             t.dy += w * d * y;
             t.yy += w * y * y;
             if derivatives {
-                let (s1, d1) = (f * g.ts.dsigma(sigma), f * g.on.dsigma(sigma, ir));
+                let (s1, d1) = (f * g.ts.dsigma(sigma), f * g.on.dsigma(sigma_d, ir));
                 t.s1s += w * s1 * s;
                 t.s1d += w * s1 * d;
                 t.d1s += w * d1 * s;
@@ -173,7 +179,15 @@ pub fn minimize_sigma(design: &Design, data: Data<'_>, tson: bool, config: &FitC
 pub fn fit_separable(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> FitResult {
     let tson = model == FitModel::Tson;
     let mut best: Option<(Projected, u32, Status)> = None;
-    for &start in &config.sigma_starts {
+    let starts: Vec<f64> = match config.refine {
+        Refine::AllStarts => config.sigma_starts.clone(),
+        Refine::BestStart => {
+            let cost = |s: f64| project(&Sums::at(design, data, s, false), s, tson).cost;
+            let best = config.sigma_starts.iter().copied().min_by(|&a, &b| cost(a).total_cmp(&cost(b)));
+            best.into_iter().collect()
+        }
+    };
+    for start in starts {
         let r = minimize_sigma(design, data, tson, config, start);
         if best.as_ref().is_none_or(|b| r.0.cost < b.0.cost) {
             best = Some(r);
