@@ -63,12 +63,13 @@ fn oren_nayar_terms(l: vec3<f32>, v: vec3<f32>) -> OnTerms {
     return OnTerms(c, e, ir);
 }
 
-// D(σ), eq. 3 (plus L2 when `interreflection`).
+// D(σ), eq. 3 (plus L2 when `interreflection`). The σ-only factors are grouped on their own, so
+// that a pass over many observations at one σ computes them once.
 fn oren_nayar(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
     let s = sigma * sigma;
-    var d = t.c * (1.0 - ON_C1_GAIN * s / (s + ON_C1_SIGMA2)) + t.e * s / (s + ON_C23_SIGMA2);
+    var d = t.c * (1.0 - ON_C1_GAIN * (s / (s + ON_C1_SIGMA2))) + t.e * (s / (s + ON_C23_SIGMA2));
     if (interreflection) {
-        d = d + t.ir * s / (s + ON_L2_SIGMA2);
+        d = d + t.ir * (s / (s + ON_L2_SIGMA2));
     }
     return d;
 }
@@ -78,10 +79,10 @@ fn oren_nayar_dsigma(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
     let s = sigma * sigma;
     let q1 = s + ON_C1_SIGMA2;
     let q2 = s + ON_C23_SIGMA2;
-    var dds = -t.c * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1) + t.e * ON_C23_SIGMA2 / (q2 * q2);
+    var d = t.c * (-2.0 * sigma * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1)) + t.e * (2.0 * sigma * ON_C23_SIGMA2 / (q2 * q2));
     if (interreflection) {
         let q3 = s + ON_L2_SIGMA2;
-        dds = dds + t.ir * ON_L2_SIGMA2 / (q3 * q3);
+        d = d + t.ir * (2.0 * sigma * ON_L2_SIGMA2 / (q3 * q3));
     }
-    return 2.0 * sigma * dds;
+    return d;
 }

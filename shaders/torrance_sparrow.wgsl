@@ -42,12 +42,13 @@ fn torrance_sparrow_terms(l: vec3<f32>, v: vec3<f32>) -> TsTerms {
     return TsTerms(gain, theta_a * theta_a);
 }
 
-// S(σ), eq. 2.
+// S(σ), eq. 2. Every σ-only factor is grouped on its own, so that a pass over many observations
+// at one σ computes it once (compilers may not re-associate a division away).
 fn torrance_sparrow(t: TsTerms, sigma: f32) -> f32 {
-    return t.gain * exp(-t.theta_a2 / (2.0 * sigma * sigma));
+    return t.gain * exp(t.theta_a2 * (-0.5 / (sigma * sigma)));
 }
 
 // ∂S/∂σ = S · θa² / σ³.
 fn torrance_sparrow_dsigma(t: TsTerms, sigma: f32) -> f32 {
-    return torrance_sparrow(t, sigma) * t.theta_a2 / (sigma * sigma * sigma);
+    return torrance_sparrow(t, sigma) * (t.theta_a2 * (1.0 / (sigma * sigma * sigma)));
 }

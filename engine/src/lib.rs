@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod gpu;
 pub mod grid;
 pub mod model;
+pub mod plan;
 
 pub use error::{Error, Result};
 pub use model::{EvalOptions, Model, ObservationGeometry};

@@ -13,6 +13,9 @@ use serde_json::json;
 use tson_engine::eval::Backend;
 use tson_engine::gpu::GpuContext;
 use tson_engine::grid::{Axis, GridSpec};
+use tson_engine::fit::{self, Design, FitConfig, FitModel, FitResult, Form, Refine, Solver};
+use tson_engine::gpu::fit as gpu_fit;
+use tson_engine::plan;
 use tson_engine::{EvalOptions, Model};
 
 use crate::error::{CliError, CliResult};
@@ -27,6 +30,27 @@ pub struct BenchArgs {
 pub enum BenchWhat {
     /// Dense grid evaluation: GPU vs CPU (one thread and all cores).
     Grid(GridBenchArgs),
+    /// Per-texel fits of the paper's 69 captures: GPU vs CPU, separable vs plain.
+    Fit(FitBenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct FitBenchArgs {
+    /// Texels fitted on the GPU per run.
+    #[arg(long, default_value_t = 1_000_000)]
+    pub texels: usize,
+    /// Texels fitted on the CPU per run (its rate is per fit, so a subsample suffices).
+    #[arg(long, default_value_t = 20_000)]
+    pub cpu_texels: usize,
+    /// Timed runs per path (after one untimed warm-up that also compiles the kernel).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Iteration cap of the LM refinement.
+    #[arg(long, default_value_t = fit::DEFAULT_MAX_ITERATIONS)]
+    pub max_iterations: u32,
+    /// Also write the figures as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -45,6 +69,7 @@ pub struct GridBenchArgs {
 pub fn run(args: BenchArgs, verbose: bool) -> CliResult {
     match args.what {
         BenchWhat::Grid(a) => grid(a, verbose),
+        BenchWhat::Fit(a) => fit_bench(a, verbose),
     }
 }
 
@@ -157,6 +182,85 @@ fn grid(args: GridBenchArgs, verbose: bool) -> CliResult {
             "gpu_over_cpu_one_thread": g_one, "max_relative_difference": max_rel,
         });
         std::fs::write(&path, serde_json::to_string_pretty(&report).unwrap() + "\n")
+            .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
+    }
+    Ok(())
+}
+
+/// Noise-free texels of the paper's 69 captures at random parameters around the paper's samples.
+fn fit_bench_data(design: &Design, n: usize) -> (Vec<[f64; 3]>, Vec<f32>) {
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    let mut uniform = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut truth = Vec::with_capacity(n);
+    let mut values = Vec::with_capacity(n * design.len());
+    for _ in 0..n {
+        let t = [0.08 + 0.5 * uniform(), 0.02 + 0.4 * uniform(), 0.2 + 0.8 * uniform()];
+        values.extend((0..design.len()).map(|j| design.predict(j, FitModel::Tson, t[0], t[1], t[2]) as f32));
+        truth.push(t);
+    }
+    (truth, values)
+}
+
+fn errors(results: &[FitResult], truth: &[[f64; 3]]) -> (f64, f64, f64, f64) {
+    let mut ds: Vec<f64> = results.iter().zip(truth).map(|(r, t)| (r.sigma - t[0]).abs()).collect();
+    let mut dk: Vec<f64> = results.iter().zip(truth).map(|(r, t)| (r.k - t[1]).abs()).collect();
+    ds.sort_by(f64::total_cmp);
+    dk.sort_by(f64::total_cmp);
+    (ds[ds.len() / 2], ds[ds.len() - 1], dk[dk.len() / 2], dk[dk.len() - 1])
+}
+
+fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
+    let ctx = GpuContext::new()?;
+    if verbose {
+        eprintln!("tson: adapter: {}", ctx.describe());
+    }
+    let design = Design::new(&plan::paper69(), Form::Scaled, false);
+    let m = design.len();
+    let (truth, values) = fit_bench_data(&design, args.texels);
+    let cpu_n = args.cpu_texels.min(args.texels);
+    let cpu_values: Vec<f64> = values[..cpu_n * m].iter().map(|&v| v as f64).collect();
+    let by_observation = gpu_fit::observation_major(&values, m);
+    let batch = gpu_fit::Batch { n_fits: args.texels, values: &by_observation, weights: None };
+    let first = gpu_fit::Batch { n_fits: 1, values: &values[..m], weights: None };
+    println!("per-texel TSON fits, scaled form, the paper's 69 captures, noise-free; best start refined");
+    println!("adapter: {}", ctx.describe());
+    println!("{:<34} {:>12} {:>24} {:>22} {:>22}", "path", "fits/s", "seconds: median [min,max]", "|Δσ| median / max", "|Δk| median / max");
+    let mut report = Vec::new();
+    for solver in [Solver::Separable, Solver::Plain] {
+        let config = FitConfig { solver, refine: Refine::BestStart, max_iterations: args.max_iterations, ..Default::default() };
+        let compile = Instant::now();
+        gpu_fit::fit_batch(&ctx, &design, first, &config)?;
+        let compile_s = compile.elapsed().as_secs_f64();
+        let mut results = Vec::new();
+        let gpu = time_runs(args.repeats, || {
+            results = gpu_fit::fit_batch(&ctx, &design, batch, &config)?;
+            Ok(())
+        })?;
+        let (gs_med, gs_max, gk_med, gk_max) = errors(&results, &truth);
+        let cpu_config = config.clone();
+        let mut cpu_results = Vec::new();
+        let cpu = time_runs(args.repeats, || {
+            cpu_results = fit::fit_batch(&design, &cpu_values, None, &cpu_config);
+            Ok(())
+        })?;
+        let (cs_med, cs_max, ck_med, ck_max) = errors(&cpu_results, &truth[..cpu_n]);
+        let gpu_rate = args.texels as f64 / gpu.median;
+        let cpu_rate = cpu_n as f64 / cpu.median;
+        let name = format!("{solver:?}").to_lowercase();
+        println!("{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}", format!("gpu {name} ({} texels)", args.texels), gpu_rate, gpu.median, gpu.min, gpu.max, gs_med, gs_max, gk_med, gk_max);
+        println!("{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}", format!("cpu f64 {name}, {} threads", rayon::current_num_threads()), cpu_rate, cpu.median, cpu.min, cpu.max, cs_med, cs_max, ck_med, ck_max);
+        println!("  gpu / cpu: {:.1}×; kernel compile at first use {compile_s:.2} s; observations/s on the GPU {:.3e}", gpu_rate / cpu_rate, gpu_rate * m as f64);
+        report.push(json!({"solver": name, "gpu": {"fits_per_s": gpu_rate, "median_s": gpu.median, "min_s": gpu.min, "max_s": gpu.max,
+            "texels": args.texels, "compile_s": compile_s, "sigma_err_median": gs_med, "sigma_err_max": gs_max, "k_err_median": gk_med, "k_err_max": gk_max},
+            "cpu": {"fits_per_s": cpu_rate, "median_s": cpu.median, "texels": cpu_n, "sigma_err_max": cs_max, "k_err_max": ck_max}}));
+    }
+    if let Some(path) = args.json {
+        std::fs::write(&path, serde_json::to_string_pretty(&json!({"bench": "fit", "adapter": ctx.describe(), "runs": report})).unwrap() + "\n")
             .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
     }
     Ok(())

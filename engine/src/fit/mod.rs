@@ -105,6 +105,8 @@ pub const SIGMA_MAX: f64 = 1.5;
 /// Default σ starts, radians: from a glaze (0.05) to the roughest surfaces, roughly log-spaced. The
 /// optimum in σ can be multimodal (a narrow specular lobe or a broad one), so every start is run.
 pub const DEFAULT_SIGMA_STARTS: [f64; 6] = [0.05, 0.1, 0.2, 0.35, 0.6, 1.0];
+/// Default iteration cap (the GPU caps it further, see `gpu::fit::GPU_MAX_ITERATIONS`).
+pub const DEFAULT_MAX_ITERATIONS: u32 = 200;
 
 /// Which starts are refined.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -146,7 +148,7 @@ impl Default for FitConfig {
             refine: Refine::AllStarts,
             sigma_starts: DEFAULT_SIGMA_STARTS.to_vec(),
             sigma_min: SIGMA_MIN,
-            max_iterations: 200,
+            max_iterations: DEFAULT_MAX_ITERATIONS,
             ftol: 1e-15,
             xtol: 1e-12,
             gtol: 1e-14,
@@ -349,10 +351,16 @@ pub fn fit_model(design: &Design, data: Data<'_>, model: FitModel, config: &FitC
 /// Cost, RMS, bounds, standard errors, BIC and the singular status, from the final parameters.
 fn finish(design: &Design, data: Data<'_>, r: &mut FitResult, config: &FitConfig) {
     let stats = lm::jacobian_stats(design, data, r.model, r.sigma, r.k, r.scale);
+    finish_from_stats(r, &stats, design.form, config);
+}
+
+/// `finish` from the statistics of a final pass (computed here or by the GPU kernel): `stats.jtj`
+/// over the columns of `lm::fitted_params`.
+pub fn finish_from_stats(r: &mut FitResult, stats: &lm::Stats, form: Form, config: &FitConfig) {
     r.cost = stats.cost;
     r.rms = if stats.weight_sum > 0.0 { (2.0 * stats.cost / stats.weight_sum).sqrt() } else { 0.0 };
     let mut at_bound = Vec::new();
-    let fitted = lm::fitted_params(r.model, design.form);
+    let fitted = lm::fitted_params(r.model, form);
     let bound = |name: &str| match name {
         "sigma" => r.sigma <= config.sigma_min * (1.0 + 1e-9) || r.sigma >= SIGMA_MAX * (1.0 - 1e-12),
         "k" => r.k <= 0.0 || r.k >= 1.0,

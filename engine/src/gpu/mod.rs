@@ -7,6 +7,7 @@
 //! dispatch dimension.
 
 pub mod eval;
+pub mod fit;
 pub mod grid;
 pub mod shaders;
 

@@ -20,6 +20,9 @@ pub const KERNEL_FILES: [(&str, &str); 2] = [
     ("grid.wgsl", include_str!("../../../shaders/grid.wgsl")),
 ];
 
+/// The batched fit kernel's solver; `gpu::fit` generates the passes it calls for each batch.
+pub const FIT_KERNEL: &str = include_str!("../../../shaders/fit.wgsl");
+
 /// The model files followed by `kernel`.
 pub fn with_model(kernel: &str) -> String {
     let mut source = String::new();

@@ -61,12 +61,13 @@ impl OnTerms {
         }
     }
 
-    /// D(σ), eq. 3 (plus L2 when `interreflection`).
+    /// D(σ), eq. 3 (plus L2 when `interreflection`). The σ-only factors are grouped on their own,
+    /// as in the shader, where a pass over many observations at one σ computes them once.
     pub fn value(&self, sigma: f64, interreflection: bool) -> f64 {
         let s = sigma * sigma;
-        let mut d = self.c * (1.0 - ON_C1_GAIN * s / (s + ON_C1_SIGMA2)) + self.e * s / (s + ON_C23_SIGMA2);
+        let mut d = self.c * (1.0 - ON_C1_GAIN * (s / (s + ON_C1_SIGMA2))) + self.e * (s / (s + ON_C23_SIGMA2));
         if interreflection {
-            d += self.ir * s / (s + ON_L2_SIGMA2);
+            d += self.ir * (s / (s + ON_L2_SIGMA2));
         }
         d
     }
@@ -75,11 +76,12 @@ impl OnTerms {
     pub fn dsigma(&self, sigma: f64, interreflection: bool) -> f64 {
         let s = sigma * sigma;
         let (q1, q2) = (s + ON_C1_SIGMA2, s + ON_C23_SIGMA2);
-        let mut dds = -self.c * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1) + self.e * ON_C23_SIGMA2 / (q2 * q2);
+        let mut d = self.c * (-2.0 * sigma * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1))
+            + self.e * (2.0 * sigma * ON_C23_SIGMA2 / (q2 * q2));
         if interreflection {
             let q3 = s + ON_L2_SIGMA2;
-            dds += self.ir * ON_L2_SIGMA2 / (q3 * q3);
+            d += self.ir * (2.0 * sigma * ON_L2_SIGMA2 / (q3 * q3));
         }
-        2.0 * sigma * dds
+        d
     }
 }

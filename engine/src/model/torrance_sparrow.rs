@@ -44,13 +44,14 @@ impl TsTerms {
         TsTerms { gain, theta_a2: theta_a * theta_a }
     }
 
-    /// S(σ), eq. 2.
+    /// S(σ), eq. 2. The σ-only factor is grouped on its own, as in the shader, where a pass over
+    /// many observations at one σ computes it once.
     pub fn value(&self, sigma: f64) -> f64 {
-        self.gain * (-self.theta_a2 / (2.0 * sigma * sigma)).exp()
+        self.gain * (self.theta_a2 * (-0.5 / (sigma * sigma))).exp()
     }
 
     /// ∂S/∂σ = S · θa² / σ³.
     pub fn dsigma(&self, sigma: f64) -> f64 {
-        self.value(sigma) * self.theta_a2 / (sigma * sigma * sigma)
+        self.value(sigma) * (self.theta_a2 * (1.0 / (sigma * sigma * sigma)))
     }
 }

@@ -1,0 +1,461 @@
+//! Host side of `shaders/fit.wgsl`: batched fits of the scaled form on the GPU.
+//!
+//! The kernel is generated per design: a prelude of constants (the batch's model, solver, starts,
+//! bounds and tolerances) and the observation passes, with every observation's direction-only
+//! constants (computed in f64 by `Design`) folded in as literals and the loop unrolled, which is
+//! what makes the passes cheap (../shared/notes/fit-kernel.md: ~5× over reading them from a
+//! buffer). Designs with more than `UNROLL_MAX` observations, and passes the batch never calls,
+//! are generated as loops over an observation buffer instead, to bound the shader's size.
+//!
+//! The host checks the input (NaN, infinite, negative weights, too few observations), tiles the
+//! batch under the binding and dispatch limits, and turns the kernel's per-fit output (parameters,
+//! cost, JᵀJ at the solution) into `FitResult`s: standard errors, bounds and BIC in f64.
+
+use std::fmt::Write as _;
+use std::sync::Arc;
+
+use bytemuck::{Pod, Zeroable};
+use rayon::prelude::*;
+
+use super::{shaders, Binding, GpuContext, Kernel};
+use crate::fit::{
+    finish_from_stats, lm, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status,
+    StdErrors, SIGMA_MAX,
+};
+use crate::{Error, Result};
+
+/// Above this many observations the passes are loops over a buffer.
+pub const UNROLL_MAX: usize = 256;
+/// Floats per fit in the kernel's output (`RESULT_STRIDE` in fit.wgsl).
+const RESULT_STRIDE: usize = 16;
+
+/// Iteration cap and step tolerance for f32: below a relative step of 1e-6 σ the passes' rounding
+/// dominates, and the LM steps converge well within 30 iterations from the best start.
+pub const GPU_MAX_ITERATIONS: u32 = 30;
+pub const GPU_XTOL: f64 = 1e-6;
+pub const GPU_FTOL: f64 = 1e-7;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct FitParams {
+    n_fits: u32,
+    row_stride: u32,
+    _pad: [u32; 2],
+}
+
+/// Which generated passes a batch calls (those are unrolled).
+struct PassUse {
+    sums_full_tson: bool,
+    sums_full_on: bool,
+    normal_tson: bool,
+    normal_on: bool,
+    normal_lambert: bool,
+}
+
+impl PassUse {
+    fn of(config: &FitConfig) -> PassUse {
+        let (tson, on, lambert) = match config.model {
+            ModelChoice::Auto => (true, true, true),
+            ModelChoice::Fixed(m) => (m == FitModel::Tson, m == FitModel::OrenNayar, m == FitModel::Lambert),
+        };
+        let separable = config.solver == Solver::Separable;
+        PassUse {
+            sums_full_tson: tson && separable,
+            sums_full_on: on && separable,
+            normal_tson: tson,
+            normal_on: on,
+            normal_lambert: lambert,
+        }
+    }
+}
+
+fn lit(x: f64) -> String {
+    format!("{:e}", x as f32)
+}
+
+/// How a pass gets each observation's constants.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ObservationCode {
+    /// One block per observation with its constants as literals.
+    Unrolled,
+    /// A loop over a module-scope constant array.
+    ConstArray,
+    /// A loop over the observation storage buffer.
+    Buffer,
+}
+
+/// The per-observation prelude (w, y, f, ts, on) and the loop or block around `body`.
+fn pass(out: &mut String, design: &Design, code: ObservationCode, body: &str) {
+    let source = if code == ObservationCode::ConstArray { "OBSERVATIONS" } else { "observations" };
+    let prelude_loop = format!("let w = weight(base + j * params.n_fits);\n        let y = values[base + j * params.n_fits];\n        \
+        let o0 = {source}[2u * j];\n        let o1 = {source}[2u * j + 1u];\n        \
+        let f = o1.y;\n        let ts = TsTerms(o0.x, o0.y);\n        let on = OnTerms(o0.z, o0.w, o1.x);\n");
+    if code != ObservationCode::Unrolled {
+        let _ = write!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {prelude_loop}{body}    }}\n");
+        return;
+    }
+    for (j, g) in design.geometry.iter().enumerate() {
+        let _ = write!(
+            out,
+            "    {{\n        let w = weight(base + {j}u * params.n_fits);\n        let y = values[base + {j}u * params.n_fits];\n        \
+             let f = {};\n        let ts = TsTerms({}, {});\n        let on = OnTerms({}, {}, {});\n{body}    }}\n",
+            lit(design.factor[j]),
+            lit(g.ts.gain),
+            lit(g.ts.theta_a2),
+            lit(g.on.c),
+            lit(g.on.e),
+            lit(g.on.ir),
+        );
+    }
+}
+
+const SUMS_VALUE: &str = "        var s = 0.0;
+        if (specular) { s = f * torrance_sparrow(ts, sigma_s); }
+        let d = f * oren_nayar(on, sigma_d, INTERREFLECTION);
+        t.ss += w * s * s; t.sd += w * s * d; t.dd += w * d * d;
+        t.sy += w * s * y; t.dy += w * d * y; t.yy += w * y * y;
+";
+
+const SUMS_FULL_TERMS_TSON: &str = "        let s = f * torrance_sparrow(ts, sigma);
+        let s1 = f * torrance_sparrow_dsigma(ts, sigma);
+";
+const SUMS_FULL_TERMS_ON: &str = "        let s = 0.0;
+        let s1 = 0.0;
+";
+const SUMS_FULL: &str = "        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
+        let d1 = f * oren_nayar_dsigma(on, sigma, INTERREFLECTION);
+        let r = xhat.x * s + xhat.y * d - y;
+        t.ss += w * s * s; t.sd += w * s * d; t.dd += w * d * d;
+        t.sy += w * s * y; t.dy += w * d * y; t.yy += w * y * y;
+        t.s1s += w * s1 * s; t.s1d += w * s1 * d; t.d1s += w * d1 * s; t.d1d += w * d1 * d;
+        t.s1s1 += w * s1 * s1; t.s1d1 += w * s1 * d1; t.d1d1 += w * d1 * d1;
+        t.rr += w * r * r; t.sr += w * s * r; t.dr += w * d * r; t.s1r += w * s1 * r; t.d1r += w * d1 * r;
+";
+
+const NORMAL_TERMS_TSON: &str = "        let s = f * torrance_sparrow(ts, sigma);
+        let s1 = f * torrance_sparrow_dsigma(ts, sigma);
+        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
+        let d1 = f * oren_nayar_dsigma(on, sigma, INTERREFLECTION);
+        let l = k * s + (1.0 - k) * d;
+        let pred = a * l;
+        let j0 = a * (k * s1 + (1.0 - k) * d1);
+        let j1 = a * (s - d);
+        let j2 = l;
+";
+const NORMAL_TERMS_ON: &str = "        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
+        let pred = a * d;
+        let j0 = a * f * oren_nayar_dsigma(on, sigma, INTERREFLECTION);
+        let j1 = -a * d;
+        let j2 = d;
+";
+const NORMAL_TERMS_LAMBERT: &str = "        let l = f * on.c;
+        let pred = a * l;
+        let j0 = 0.0;
+        let j1 = 0.0;
+        let j2 = l;
+";
+const NORMAL_ACCUMULATE: &str = "        let r = pred - y;
+        t.cost += 0.5 * w * r * r; t.wsum += w;
+        if (w > 0.0) { t.n += 1.0; }
+        t.j00 += w * j0 * j0; t.j01 += w * j0 * j1; t.j02 += w * j0 * j2;
+        t.j11 += w * j1 * j1; t.j12 += w * j1 * j2; t.j22 += w * j2 * j2;
+        t.g0 += w * j0 * r; t.g1 += w * j1 * r; t.g2 += w * j2 * r;
+";
+
+/// The complete WGSL module of a batch: the model, the generated prelude and passes, fit.wgsl.
+pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool) -> String {
+    let mode = std::env::var("TSON_FIT_CODE").ok();
+    let hot = match mode.as_deref() {
+        Some("const") => ObservationCode::ConstArray,
+        Some("buffer") => ObservationCode::Buffer,
+        _ if design.len() <= UNROLL_MAX => ObservationCode::Unrolled,
+        _ => ObservationCode::Buffer,
+    };
+    kernel_source_with(design, config, has_weights, hot)
+}
+
+/// `kernel_source` with the observation code of the passes the batch calls (`hot`); the others
+/// are loops over the buffer.
+pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool, hot: ObservationCode) -> String {
+    let m = design.len();
+    let used = PassUse::of(config);
+    let code = |used: bool| if used { hot } else { ObservationCode::Buffer };
+    let mut out = String::new();
+    if hot == ObservationCode::ConstArray {
+        let obs: Vec<String> =
+            observation_buffer(design).iter().map(|v| format!("vec4<f32>({})", v.map(|x| lit(x as f64)).join(", "))).collect();
+        let _ = writeln!(out, "const OBSERVATIONS = array<vec4<f32>, {}>({});", obs.len(), obs.join(", "));
+    }
+    let model = match config.model {
+        ModelChoice::Auto => 3,
+        ModelChoice::Fixed(f) => f.code(),
+    };
+    let starts: Vec<String> = config.sigma_starts.iter().map(|&s| lit(s)).collect();
+    let _ = write!(
+        out,
+        "// ---- generated by engine/src/gpu/fit.rs for this batch\n\
+         const N_OBS: u32 = {m}u;\nconst HAS_WEIGHTS: bool = {has_weights};\n\
+         const INTERREFLECTION: bool = {};\nconst SIGMA_MIN: f32 = {};\nconst SIGMA_MAX: f32 = {};\n\
+         const N_STARTS: u32 = {}u;\nconst STARTS = array<f32, {}>({});\nconst REFINE_ALL: bool = {};\n\
+         const MAX_ITERATIONS: u32 = {}u;\nconst XTOL: f32 = {};\nconst FTOL: f32 = {};\n\
+         const FIT_MODEL: u32 = {model}u;\nconst SOLVER_PLAIN: bool = {};\n\n\
+         fn solve(base: u32) -> Chosen {{\n    return {}(base);\n}}\n\n",
+        design.interreflection,
+        lit(config.sigma_min),
+        lit(SIGMA_MAX),
+        starts.len(),
+        starts.len(),
+        starts.join(", "),
+        config.refine == Refine::AllStarts,
+        config.max_iterations,
+        lit(config.xtol),
+        lit(config.ftol),
+        config.solver == Solver::Plain,
+        if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" },
+    );
+    out.push_str("fn sums(base: u32, sigma_s: f32, sigma_d: f32, specular: bool) -> Sums {\n    var t: Sums;\n");
+    pass(&mut out, design, code(true), SUMS_VALUE);
+    out.push_str("    return t;\n}\n\n");
+    for (name, terms, use_it) in [
+        ("sums_full_tson", SUMS_FULL_TERMS_TSON, used.sums_full_tson),
+        ("sums_full_on", SUMS_FULL_TERMS_ON, used.sums_full_on),
+    ] {
+        let _ = writeln!(out, "fn {name}(base: u32, sigma: f32, xhat: vec2<f32>) -> Sums {{\n    var t: Sums;");
+        pass(&mut out, design, code(use_it), &format!("{terms}{SUMS_FULL}"));
+        out.push_str("    return t;\n}\n\n");
+    }
+    for (signature, terms, use_it) in [
+        ("normal_tson(base: u32, sigma: f32, k: f32, a: f32)", NORMAL_TERMS_TSON, used.normal_tson),
+        ("normal_on(base: u32, sigma: f32, a: f32)", NORMAL_TERMS_ON, used.normal_on),
+        ("normal_lambert(base: u32, a: f32)", NORMAL_TERMS_LAMBERT, used.normal_lambert),
+    ] {
+        let _ = writeln!(out, "fn {signature} -> Normal {{\n    var t: Normal;");
+        pass(&mut out, design, code(use_it), &format!("{terms}{NORMAL_ACCUMULATE}"));
+        out.push_str("    return t;\n}\n\n");
+    }
+    shaders::with_model(&(out + shaders::FIT_KERNEL))
+}
+
+/// Observation constants for the loop passes: [gain, θa², c, e] and [ir, factor, 0, 0].
+fn observation_buffer(design: &Design) -> Vec<[f32; 4]> {
+    design
+        .geometry
+        .iter()
+        .zip(&design.factor)
+        .flat_map(|(g, &f)| {
+            [
+                [g.ts.gain, g.ts.theta_a2, g.on.c, g.on.e].map(|x| x as f32),
+                [g.on.ir as f32, f as f32, 0.0, 0.0],
+            ]
+        })
+        .collect()
+}
+
+/// The configuration's GPU form: f32 tolerances and the GPU iteration cap (`GPU_*`).
+pub fn gpu_config(config: &FitConfig) -> FitConfig {
+    FitConfig {
+        max_iterations: config.max_iterations.min(GPU_MAX_ITERATIONS),
+        xtol: config.xtol.max(GPU_XTOL),
+        ftol: config.ftol.max(GPU_FTOL),
+        ..config.clone()
+    }
+}
+
+/// A batch of fits in observation-major order: value j of fit i at `j * n_fits + i` (an image of
+/// a capture set is one observation of every texel), weights in the same layout.
+#[derive(Clone, Copy, Debug)]
+pub struct Batch<'a> {
+    pub n_fits: usize,
+    pub values: &'a [f32],
+    pub weights: Option<&'a [f32]>,
+}
+
+/// Fit-major values (fit i at `[i·m, (i+1)·m)`) in observation-major order.
+pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
+    let n = values.len() / m.max(1);
+    let mut out = vec![0f32; values.len()];
+    out.par_chunks_mut(n.max(1)).enumerate().for_each(|(j, row)| {
+        for (i, v) in row.iter_mut().enumerate() {
+            *v = values[i * m + j];
+        }
+    });
+    out
+}
+
+/// Per fit: the number of valid observations, or None if a value or weight is invalid (as
+/// `fit::Data::n_valid`).
+fn check_fits(batch: &Batch<'_>, m: usize) -> Vec<Option<usize>> {
+    let n = batch.n_fits;
+    let mut checks = vec![Some(0usize); n];
+    checks.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
+        let first = c * 4096;
+        for j in 0..m {
+            for (o, check) in chunk.iter_mut().enumerate() {
+                let idx = j * n + first + o;
+                let w = batch.weights.map_or(1.0, |w| w[idx]);
+                let y = batch.values[idx];
+                *check = match *check {
+                    Some(_) if !w.is_finite() || w < 0.0 || (w > 0.0 && !y.is_finite()) => None,
+                    Some(k) if w > 0.0 => Some(k + 1),
+                    other => other,
+                };
+            }
+        }
+    });
+    checks
+}
+
+/// Fits a batch on the GPU. `config` is used through `gpu_config`. The scaled forms only: the
+/// normalized form is a handful of points and runs on the CPU.
+pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &FitConfig) -> Result<Vec<FitResult>> {
+    if design.form == Form::Normalized {
+        return Err(Error::invalid("--form", "the normalized form is fitted on the CPU (use --backend cpu)"));
+    }
+    let m = design.len();
+    let n = batch.n_fits;
+    if m == 0 || batch.values.len() != n * m || batch.weights.is_some_and(|w| w.len() != n * m) {
+        return Err(Error::invalid("values", format!("expected n_fits × {m} values (and weights)")));
+    }
+    let config = gpu_config(&config.clone());
+    let checks = check_fits(&batch, m);
+
+    let name = format!("fit-{:016x}-{:?}", hash_source(design, &config, batch.weights.is_some()), std::env::var("TSON_FIT_CODE").ok());
+    let source = || kernel_source(design, &config, batch.weights.is_some());
+    use Binding::*;
+    let kernel = ctx.kernel(&name, source, "fit_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
+    let observations = ctx.buffer_with(
+        "fit observations",
+        bytemuck::cast_slice(&observation_buffer(design)),
+        wgpu::BufferUsages::STORAGE,
+    );
+    let placeholder = ctx.buffer_with("fit no weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
+
+    // Tiles: a tile's values (and weights) within one binding, its fits within one 2-D dispatch.
+    let per_tile = ((ctx.max_binding_bytes() / (4 * m as u64)) as usize).clamp(1, 1 << 22);
+    let mut raw = vec![0f32; n * RESULT_STRIDE];
+    for (t, out) in raw.chunks_mut(per_tile * RESULT_STRIDE).enumerate() {
+        let first = t * per_tile;
+        let count = out.len() / RESULT_STRIDE;
+        // The tile's own observation-major block; invalid fits are fitted on zeros (and reported
+        // as invalid), NaN under weight 0 becomes 0.
+        let tile_of = |src: &[f32], clean: bool| -> Vec<f32> {
+            let mut tile = vec![0f32; count * m];
+            tile.par_chunks_mut(count).enumerate().for_each(|(j, row)| {
+                row.copy_from_slice(&src[j * n + first..j * n + first + count]);
+                if clean {
+                    for (o, v) in row.iter_mut().enumerate() {
+                        if checks[first + o].is_none() || !v.is_finite() {
+                            *v = 0.0;
+                        }
+                    }
+                }
+            });
+            tile
+        };
+        let needs_cleaning = checks[first..first + count].iter().any(Option::is_none)
+            || (0..m).into_par_iter().any(|j| batch.values[j * n + first..j * n + first + count].iter().any(|v| !v.is_finite()));
+        let whole = first == 0 && count == n && !needs_cleaning;
+        let values_tile = if whole { None } else { Some(tile_of(batch.values, true)) };
+        let weights_tile = batch.weights.map(|w| if whole { None } else { Some(tile_of(w, true)) });
+        let values = values_tile.as_deref().unwrap_or(batch.values);
+        let weights = match (&weights_tile, batch.weights) {
+            (Some(Some(t)), _) => Some(t.as_slice()),
+            (Some(None), Some(w)) => Some(w),
+            _ => None,
+        };
+        run_tile(ctx, &kernel, values, weights, &observations, &placeholder, count, out)?;
+    }
+
+    Ok(raw
+        .par_chunks(RESULT_STRIDE)
+        .zip(&checks)
+        .map(|(r, check)| to_result(r, *check, design.form, &config))
+        .collect())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_tile(
+    ctx: &GpuContext,
+    kernel: &Arc<Kernel>,
+    values: &[f32],
+    weights: Option<&[f32]>,
+    observations: &wgpu::Buffer,
+    placeholder: &wgpu::Buffer,
+    count: usize,
+    out: &mut [f32],
+) -> Result<()> {
+    let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
+    let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
+    let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+    let values_buf = ctx.buffer_with("fit values", bytemuck::cast_slice(values), wgpu::BufferUsages::STORAGE);
+    let weights_buf =
+        weights.map(|w| ctx.buffer_with("fit weights", bytemuck::cast_slice(w), wgpu::BufferUsages::STORAGE));
+    let size = (count * RESULT_STRIDE * 4) as u64;
+    let results = ctx.storage_buffer("fit results", size);
+    let encoder = kernel.dispatch(
+        ctx,
+        &[&params_buf, &values_buf, weights_buf.as_ref().unwrap_or(placeholder), observations, &results],
+        (x, y, 1),
+    );
+    let staging = ctx.staging_buffer(size);
+    ctx.read_with(encoder, &results, &staging, size, |bytes| out.copy_from_slice(bytemuck::cast_slice(bytes)))
+}
+
+/// The kernel's output of one fit as a `FitResult`.
+fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) -> FitResult {
+    let model = match r[8] as u32 {
+        0 => FitModel::Lambert,
+        1 => FitModel::OrenNayar,
+        _ => FitModel::Tson,
+    };
+    let p = model.n_params(form);
+    let n_valid = match check {
+        Some(n) if n >= p.max(1) => n,
+        Some(n) => return FitResult::invalid(model, n),
+        None => return FitResult::invalid(model, 0),
+    };
+    let mut result = FitResult {
+        model,
+        sigma: if model == FitModel::Lambert { 0.0 } else { r[0] as f64 },
+        k: if model == FitModel::Tson { r[1] as f64 } else { 0.0 },
+        scale: r[2] as f64,
+        cost: 0.0,
+        rms: 0.0,
+        iterations: r[6] as u32,
+        status: if r[7] as u32 == 1 { Status::IterationLimit } else { Status::Converged },
+        stderr: StdErrors::default(),
+        at_bound: Vec::new(),
+        n_valid,
+        bic: 0.0,
+    };
+    // JᵀJ over (σ, k, a), reordered to the model's fitted parameters.
+    let full = [[r[9], r[10], r[11]], [r[10], r[12], r[13]], [r[11], r[13], r[14]]];
+    let columns: &[usize] = match model {
+        FitModel::Tson => &[0, 1, 2],
+        FitModel::OrenNayar => &[0, 2],
+        FitModel::Lambert => &[2],
+    };
+    let mut stats = lm::Stats { cost: r[3] as f64, weight_sum: r[4] as f64, ..Default::default() };
+    for (a, &i) in columns.iter().enumerate() {
+        for (b, &j) in columns.iter().enumerate() {
+            stats.jtj[a][b] = full[i][j] as f64;
+        }
+    }
+    finish_from_stats(&mut result, &stats, form, config);
+    result
+}
+
+/// A key for the kernel cache: everything `kernel_source` depends on.
+fn hash_source(design: &Design, config: &FitConfig, has_weights: bool) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for (g, f) in design.geometry.iter().zip(&design.factor) {
+        for x in [g.ts.gain, g.ts.theta_a2, g.on.c, g.on.e, g.on.ir, *f] {
+            (x as f32).to_bits().hash(&mut h);
+        }
+    }
+    design.interreflection.hash(&mut h);
+    format!("{:?}", config).hash(&mut h);
+    has_weights.hash(&mut h);
+    h.finish()
+}

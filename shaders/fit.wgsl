@@ -1,0 +1,529 @@
+// Batched fits of the scaled form, one invocation per fit (a texel or a sample), all iterations in
+// one dispatch. Host side: engine/src/gpu/fit.rs, the f64 twins: engine/src/fit/.
+//
+// The host generates, ahead of this file, the constants of the batch (N_OBS, FIT_MODEL, STARTS, …),
+// `solve` (fit_auto or fit_fixed), and the observation passes: `sums`, `sums_full_tson`,
+// `sums_full_on`, `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs over the N_OBS observations shared by every fit of the
+// batch, with each observation's direction-only constants (TsTerms, OnTerms, BRDF factor, computed
+// in f64 on the host) folded into the code as literals and the loop unrolled: per observation and
+// pass that leaves one exp and a few multiply-adds, and the values read from this fit's row.
+//
+// Separable solver (SOLVER_PLAIN = false), as engine/src/fit/separable.rs: the linear parameters
+// a·k and a·(1−k) come from a 2×2 non-negative least squares on weighted sums at each σ, and σ is
+// refined by Levenberg–Marquardt with Kaufman's Jacobian, one pass per trial σ. The cost and the
+// gradient come from residual sums (see Sums), which keeps them accurate in f32 down to the fit's
+// own residual; the loop ends when σ moves by less than XTOL relative.
+//
+// Plain solver (SOLVER_PLAIN = true), as engine/src/fit/lm.rs: LM over (σ, k, a) with Marquardt
+// damping, a step projected onto the box and parameters held on a bound by an outward gradient.
+
+struct FitParams {
+    // Fits in this dispatch, also the stride between one observation's values of neighbouring fits.
+    n_fits: u32,
+    // Invocations per row of the 2-D dispatch.
+    row_stride: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+@group(0) @binding(0) var<uniform> params: FitParams;
+// Value j of fit i at j·n_fits + i: observation-major, so that neighbouring invocations read
+// neighbouring values (one vector load on a SIMD CPU, a coalesced read on a GPU) — and an image of
+// a capture set is one observation of every texel already.
+@group(0) @binding(1) var<storage, read> values: array<f32>;
+// Weights in the same layout (a 1-element placeholder when HAS_WEIGHTS is false).
+@group(0) @binding(2) var<storage, read> weights: array<f32>;
+// Observation constants for passes generated as loops (a placeholder when all are unrolled):
+// per observation [ts.gain, ts.theta_a2, on.c, on.e] and [on.ir, factor, 0, 0].
+@group(0) @binding(3) var<storage, read> observations: array<vec4<f32>>;
+// RESULT_STRIDE floats per fit, see `write_result`.
+@group(0) @binding(4) var<storage, read_write> results: array<f32>;
+
+const RESULT_STRIDE: u32 = 16u;
+const STATUS_CONVERGED: u32 = 0u;
+const STATUS_ITERATION_LIMIT: u32 = 1u;
+const MODEL_FIT_LAMBERT: u32 = 0u;
+const MODEL_FIT_ON: u32 = 1u;
+const MODEL_FIT_TSON: u32 = 2u;
+const MODEL_FIT_AUTO: u32 = 3u;
+
+fn weight(index: u32) -> f32 {
+    if (HAS_WEIGHTS) {
+        return weights[index];
+    }
+    return 1.0;
+}
+
+// Weighted sums of one pass (S, D with the BRDF factor; ′ = ∂/∂σ).
+// The full passes also take linear parameters x̂ (the last accepted ones) and sum the residuals
+// r̂ = x̂s·S + x̂d·D − y directly: cost and gradient at the new optimum x* then follow as r̂'s sums
+// plus corrections in Δx = x* − x̂, without the cancellation of Σwy² − 2bᵀx + xᵀAx.
+struct Sums {
+    ss: f32, sd: f32, dd: f32, sy: f32, dy: f32, yy: f32,
+    s1s: f32, s1d: f32, d1s: f32, d1d: f32, s1s1: f32, s1d1: f32, d1d1: f32,
+    rr: f32, sr: f32, dr: f32, s1r: f32, d1r: f32,
+}
+
+// Cost ½Σw·r², Σw, the number of valid observations, and the normal equations JᵀJ, Jᵀr over
+// (σ, k, a) (the k column is S − D scaled, also for models without k; the host picks the
+// parameters each model fits).
+struct Normal {
+    cost: f32, wsum: f32, n: f32,
+    j00: f32, j01: f32, j02: f32, j11: f32, j12: f32, j22: f32,
+    g0: f32, g1: f32, g2: f32,
+}
+
+struct Projected {
+    sigma: f32,
+    xs: f32,
+    xd: f32,
+    cost: f32,
+    gradient: f32,
+    curvature: f32,
+}
+
+struct Solution {
+    model: u32,
+    sigma: f32,
+    k: f32,
+    scale: f32,
+    iterations: u32,
+    status: u32,
+}
+
+// min ½xᵀAx − bᵀx over x ≥ 0, two columns: (x0, x1, objective). As engine/src/fit/nnls.rs.
+fn nnls2(a00: f32, a01: f32, a11: f32, b0: f32, b1: f32) -> vec3<f32> {
+    var best = vec3<f32>(0.0, 0.0, 0.0);
+    let det = a00 * a11 - a01 * a01;
+    if (det > 1e-6 * a00 * a11 && det > 0.0) {
+        let x0 = (a11 * b0 - a01 * b1) / det;
+        let x1 = (a00 * b1 - a01 * b0) / det;
+        if (x0 > 0.0 && x1 > 0.0) {
+            let o = 0.5 * (a00 * x0 * x0 + 2.0 * a01 * x0 * x1 + a11 * x1 * x1) - b0 * x0 - b1 * x1;
+            if (o < best.z) {
+                best = vec3<f32>(x0, x1, o);
+            }
+        }
+    }
+    if (a00 > 0.0 && b0 > 0.0) {
+        let x0 = b0 / a00;
+        let o = -0.5 * b0 * x0;
+        if (o < best.z) {
+            best = vec3<f32>(x0, 0.0, o);
+        }
+    }
+    if (a11 > 0.0 && b1 > 0.0) {
+        let x1 = b1 / a11;
+        let o = -0.5 * b1 * x1;
+        if (o < best.z) {
+            best = vec3<f32>(0.0, x1, o);
+        }
+    }
+    return best;
+}
+
+// The projected problem at σ; `tson` uses both columns, otherwise D alone. `xhat` are the linear
+// parameters the residual sums of `t` were taken at (see Sums).
+fn project(t: Sums, sigma: f32, tson: bool, xhat: vec2<f32>) -> Projected {
+    var xs = 0.0;
+    var xd = 0.0;
+    var free_s = false;
+    var free_d = false;
+    if (tson) {
+        let x = nnls2(t.ss, t.sd, t.dd, t.sy, t.dy);
+        xs = x.x;
+        xd = x.y;
+        free_s = xs > 0.0;
+        free_d = xd > 0.0;
+    } else if (t.dd > 0.0) {
+        xd = max(t.dy / t.dd, 0.0);
+        free_d = xd > 0.0;
+    }
+    let ds = xs - xhat.x;
+    let dd = xd - xhat.y;
+    let cost = max(0.5 * t.rr + ds * t.sr + dd * t.dr + 0.5 * (ds * ds * t.ss + 2.0 * ds * dd * t.sd + dd * dd * t.dd), 0.0);
+    let gradient = xs * (t.s1r + ds * t.s1s + dd * t.s1d) + xd * (t.d1r + ds * t.d1s + dd * t.d1d);
+    let uu = xs * xs * t.s1s1 + 2.0 * xs * xd * t.s1d1 + xd * xd * t.d1d1;
+    let cs = xs * t.s1s + xd * t.d1s;
+    let cd = xs * t.s1d + xd * t.d1d;
+    var proj = 0.0;
+    if (free_s && free_d) {
+        let det = t.ss * t.dd - t.sd * t.sd;
+        if (det > 0.0) {
+            proj = (t.dd * cs * cs - 2.0 * t.sd * cs * cd + t.ss * cd * cd) / det;
+        }
+    } else if (free_s && t.ss > 0.0) {
+        proj = cs * cs / t.ss;
+    } else if (free_d && t.dd > 0.0) {
+        proj = cd * cd / t.dd;
+    }
+    // Kaufman's curvature, kept positive against f32 cancellation.
+    let curvature = max(uu - proj, 1e-4 * uu);
+    return Projected(sigma, xs, xd, cost, gradient, curvature);
+}
+
+// ---- Drivers. A driver compiles every call of a function into its own copy (NIR inlines them
+// all), and a pass unrolled over N_OBS observations is large: so each driver below calls each
+// pass from one place only, and the host's generated `solve` and `final_normal` call one driver.
+
+fn projected_at(base: u32, sigma: f32, tson: bool, xhat: vec2<f32>) -> Projected {
+    if (tson) {
+        return project(sums_full_tson(base, sigma, xhat), sigma, true, xhat);
+    }
+    return project(sums_full_on(base, sigma, xhat), sigma, false, xhat);
+}
+
+struct Scan {
+    index: u32,
+    x: vec2<f32>,
+    cost: f32,
+}
+
+// The value pass at the starts (all, or only `only` when it is < N_STARTS): the start of lowest
+// projected cost, with its linear parameters. With `sigma_d` > 0, D is held at that σ (the auto
+// model's lobe probe).
+fn scan(base: u32, tson: bool, sigma_d: f32, only: u32) -> Scan {
+    var best = Scan(0u, vec2<f32>(0.0, 0.0), 3.4e38);
+    for (var i = 0u; i < N_STARTS; i++) {
+        if (only < N_STARTS && i != only) {
+            continue;
+        }
+        var sd = STARTS[i];
+        if (sigma_d > 0.0) {
+            sd = sigma_d;
+        }
+        let t = sums(base, STARTS[i], sd, tson);
+        var x = vec2<f32>(0.0, 0.0);
+        var objective = 0.0;
+        if (tson) {
+            let n = nnls2(t.ss, t.sd, t.dd, t.sy, t.dy);
+            x = n.xy;
+            objective = n.z;
+        } else if (t.dd > 0.0 && t.dy > 0.0) {
+            x = vec2<f32>(0.0, t.dy / t.dd);
+            objective = -0.5 * t.dy * x.y;
+        }
+        let cost = max(0.5 * t.yy + objective, 0.0);
+        if (cost < best.cost) {
+            best = Scan(i, x, cost);
+        }
+    }
+    return best;
+}
+
+// The separable solver: per run (every start, or the best one), 1-D Levenberg–Marquardt over σ,
+// one full pass per trial σ.
+fn separable(base: u32, tson: bool, refine_all: bool) -> Solution {
+    var best = Projected(0.0, 0.0, 0.0, 3.4e38, 0.0, 0.0);
+    var best_iterations = 0u;
+    var best_status = STATUS_CONVERGED;
+    var runs = 1u;
+    if (refine_all) {
+        runs = N_STARTS;
+    }
+    for (var run = 0u; run < runs; run++) {
+        var only = N_STARTS;
+        if (refine_all) {
+            only = run;
+        }
+        let start = scan(base, tson, -1.0, only);
+        var trial = STARTS[start.index];
+        var xhat = start.x;
+        var cur = Projected(0.0, 0.0, 0.0, 3.4e38, 0.0, 0.0);
+        var lambda = 1e-3;
+        var rejected = 0u;
+        var iterations = 0u;
+        var status = STATUS_ITERATION_LIMIT;
+        for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
+            let q = projected_at(base, trial, tson, xhat);
+            if (q.cost < cur.cost) {
+                let moved = abs(trial - cur.sigma);
+                let first = cur.cost >= 3.4e38;
+                cur = q;
+                if (!first) {
+                    iterations++;
+                    lambda = max(lambda * 0.1, 1e-7);
+                    rejected = 0u;
+                    if (moved <= XTOL * cur.sigma) {
+                        status = STATUS_CONVERGED;
+                        break;
+                    }
+                }
+            } else {
+                lambda = lambda * 10.0;
+                rejected++;
+                if (rejected >= 12u) {
+                    // No damping lowers the cost: a minimum to working precision.
+                    status = STATUS_CONVERGED;
+                    break;
+                }
+            }
+            let held = (cur.sigma <= SIGMA_MIN && cur.gradient > 0.0) || (cur.sigma >= SIGMA_MAX && cur.gradient < 0.0);
+            if (cur.cost <= 0.0 || held || cur.curvature <= 0.0) {
+                status = STATUS_CONVERGED;
+                break;
+            }
+            if (iterations >= MAX_ITERATIONS) {
+                break;
+            }
+            trial = clamp(cur.sigma - cur.gradient / (cur.curvature * (1.0 + lambda)), SIGMA_MIN, SIGMA_MAX);
+            xhat = vec2<f32>(cur.xs, cur.xd);
+        }
+        if (cur.cost < best.cost) {
+            best = cur;
+            best_iterations = iterations;
+            best_status = status;
+        }
+    }
+    let a = best.xs + best.xd;
+    var k = 0.0;
+    var model = MODEL_FIT_ON;
+    if (tson) {
+        model = MODEL_FIT_TSON;
+        if (a > 0.0) {
+            k = best.xs / a;
+        }
+    }
+    return Solution(model, best.sigma, k, a, best_iterations, best_status);
+}
+
+fn normal_of(base: u32, model: u32, x: vec3<f32>) -> Normal {
+    if (model == MODEL_FIT_TSON) {
+        return normal_tson(base, x.x, x.y, x.z);
+    }
+    if (model == MODEL_FIT_ON) {
+        return normal_on(base, x.x, x.z);
+    }
+    return normal_lambert(base, x.z);
+}
+
+fn upper_bound(i: u32) -> f32 {
+    if (i == 0u) {
+        return SIGMA_MAX;
+    }
+    if (i == 1u) {
+        return 1.0;
+    }
+    return 3.4e38;
+}
+
+fn lower_bound(i: u32) -> f32 {
+    if (i == 0u) {
+        return SIGMA_MIN;
+    }
+    return 0.0;
+}
+
+// The plain solver: per run, Levenberg–Marquardt over the parameters of `model` (σ, k, a; Oren–
+// Nayar holds k at 0) from the linear start, one normal-equations pass per trial point.
+fn plain(base: u32, model: u32, refine_all: bool) -> Solution {
+    let tson = model == MODEL_FIT_TSON;
+    var fitted = vec3<bool>(true, true, true);
+    if (!tson) {
+        fitted = vec3<bool>(true, false, true);
+    }
+    let lo = vec3<f32>(SIGMA_MIN, 0.0, 0.0);
+    let hi = vec3<f32>(SIGMA_MAX, 1.0, 3.4e38);
+    var best = Solution(model, 0.0, 0.0, 0.0, 0u, STATUS_CONVERGED);
+    var best_cost = 3.4e38;
+    var runs = 1u;
+    if (refine_all) {
+        runs = N_STARTS;
+    }
+    for (var run = 0u; run < runs; run++) {
+        var only = N_STARTS;
+        if (refine_all) {
+            only = run;
+        }
+        let start = scan(base, tson, -1.0, only);
+        let a0 = start.x.x + start.x.y;
+        var k0 = 0.5;
+        if (tson && a0 > 0.0) {
+            k0 = start.x.x / a0;
+        }
+        if (!tson) {
+            k0 = 0.0;
+        }
+        var trial = clamp(vec3<f32>(STARTS[start.index], k0, a0), lo, hi);
+        var x = trial;
+        var cur = Normal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        var lambda = 1e-3;
+        var rejected = 0u;
+        var iterations = 0u;
+        var status = STATUS_ITERATION_LIMIT;
+        for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
+            let q = normal_of(base, model, trial);
+            if (q.cost < cur.cost) {
+                let first = cur.cost >= 3.4e38;
+                let rel = (cur.cost - q.cost) / cur.cost;
+                let moved = all(abs(trial - x) <= XTOL * (abs(x) + vec3<f32>(XTOL)));
+                x = trial;
+                cur = q;
+                if (!first) {
+                    iterations++;
+                    lambda = max(lambda * 0.1, 1e-7);
+                    rejected = 0u;
+                    if (rel < FTOL || moved) {
+                        status = STATUS_CONVERGED;
+                        break;
+                    }
+                }
+            } else {
+                lambda = lambda * 10.0;
+                rejected++;
+                if (rejected >= 12u) {
+                    status = STATUS_CONVERGED;
+                    break;
+                }
+            }
+            if (cur.cost <= 0.0 || iterations >= MAX_ITERATIONS) {
+                if (cur.cost <= 0.0) {
+                    status = STATUS_CONVERGED;
+                }
+                break;
+            }
+            let g = vec3<f32>(cur.g0, cur.g1, cur.g2);
+            // Free: fitted, and not held on a bound by an outward gradient.
+            var free = fitted;
+            for (var i = 0u; i < 3u; i++) {
+                if ((x[i] <= lo[i] && g[i] > 0.0) || (x[i] >= hi[i] && g[i] < 0.0)) {
+                    free[i] = false;
+                }
+            }
+            if (!any(free)) {
+                status = STATUS_CONVERGED;
+                break;
+            }
+            var m = mat3x3<f32>(
+                vec3<f32>(cur.j00, cur.j01, cur.j02),
+                vec3<f32>(cur.j01, cur.j11, cur.j12),
+                vec3<f32>(cur.j02, cur.j12, cur.j22));
+            var rhs = -g;
+            for (var i = 0u; i < 3u; i++) {
+                if (free[i]) {
+                    m[i][i] = m[i][i] * (1.0 + lambda) + 1e-30;
+                } else {
+                    m[0][i] = 0.0;
+                    m[1][i] = 0.0;
+                    m[2][i] = 0.0;
+                    m[i] = vec3<f32>(0.0);
+                    m[i][i] = 1.0;
+                    rhs[i] = 0.0;
+                }
+            }
+            let det = determinant(m);
+            if (det == 0.0) {
+                status = STATUS_CONVERGED;
+                break;
+            }
+            // Cramer's rule on the damped 3×3 system.
+            let d = vec3<f32>(
+                determinant(mat3x3<f32>(rhs, m[1], m[2])),
+                determinant(mat3x3<f32>(m[0], rhs, m[2])),
+                determinant(mat3x3<f32>(m[0], m[1], rhs))) / det;
+            trial = clamp(x + d, lo, hi);
+        }
+        if (cur.cost < best_cost) {
+            best_cost = cur.cost;
+            best = Solution(model, x.x, x.y, x.z, iterations, status);
+        }
+    }
+    return best;
+}
+
+// Lambert: a = Σw·f·L·y / Σw·(f·L)², from the normal equations at a = 0.
+fn lambert_scale(n: Normal) -> f32 {
+    if (n.j22 > 0.0) {
+        return max(-n.g2 / n.j22, 0.0);
+    }
+    return 0.0;
+}
+
+fn fit_model(base: u32, model: u32) -> Solution {
+    if (model == MODEL_FIT_LAMBERT) {
+        return Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, lambert_scale(normal_lambert(base, 0.0)), 1u, STATUS_CONVERGED);
+    }
+    if (SOLVER_PLAIN) {
+        return plain(base, model, REFINE_ALL);
+    }
+    return separable(base, model == MODEL_FIT_TSON, REFINE_ALL);
+}
+
+fn bic(cost: f32, n: f32, model: u32) -> f32 {
+    // Parameters: Lambert 1, Oren–Nayar 2, TSON 3.
+    return n * log(max(2.0 * cost / n, 1e-37)) + (f32(model) + 1.0) * log(n);
+}
+
+struct Chosen {
+    s: Solution,
+    n: Normal,
+}
+
+// As engine/src/fit/select.rs: Lambert and Oren–Nayar, then TSON only where the lobe probe says a
+// specular term may pay for its parameter; the lowest BIC wins. Returns the final pass too.
+fn fit_auto(base: u32) -> Chosen {
+    let zero = normal_lambert(base, 0.0);
+    let lambert = Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, lambert_scale(zero), 1u, STATUS_CONVERGED);
+    // The Lambert cost at its optimum, from the pass at a = 0: ½(Σwy² − (Σw·l·y)²/Σw·l²).
+    let n_l = Normal(max(zero.cost - 0.5 * lambert.scale * lambert.scale * zero.j22, 0.0), zero.wsum, zero.n,
+        0.0, 0.0, 0.0, 0.0, 0.0, zero.j22, 0.0, 0.0, 0.0);
+    var best = Chosen(lambert, n_l);
+    var best_bic = bic(n_l.cost, n_l.n, MODEL_FIT_LAMBERT);
+    let on = fit_model(base, MODEL_FIT_ON);
+    let n_on = normal_on(base, on.sigma, on.scale);
+    let on_bic = bic(n_on.cost, n_on.n, MODEL_FIT_ON);
+    if (on_bic < best_bic) {
+        best = Chosen(on, n_on);
+        best_bic = on_bic;
+    }
+    let break_even = n_on.cost * pow(max(n_on.n, 1.0), -1.0 / max(n_on.n, 1.0));
+    if (scan(base, true, max(on.sigma, SIGMA_MIN), N_STARTS).cost < break_even) {
+        let tson = fit_model(base, MODEL_FIT_TSON);
+        let n_t = normal_tson(base, tson.sigma, tson.k, tson.scale);
+        if (bic(n_t.cost, n_t.n, MODEL_FIT_TSON) < best_bic) {
+            best = Chosen(tson, n_t);
+        }
+    }
+    return best;
+}
+
+fn fit_fixed(base: u32) -> Chosen {
+    let s = fit_model(base, FIT_MODEL);
+    return Chosen(s, normal_of(base, FIT_MODEL, vec3<f32>(s.sigma, s.k, s.scale)));
+}
+
+// Per fit: σ, k, a, cost, Σw, n_valid, iterations, status, model, then JᵀJ (6 entries) at the
+// solution, from a final pass with the residuals computed directly (accurate in f32).
+fn write_result(i: u32, c: Chosen) {
+    let o = i * RESULT_STRIDE;
+    let s = c.s;
+    let n = c.n;
+    results[o + 0u] = s.sigma;
+    results[o + 1u] = s.k;
+    results[o + 2u] = s.scale;
+    results[o + 3u] = n.cost;
+    results[o + 4u] = n.wsum;
+    results[o + 5u] = n.n;
+    results[o + 6u] = f32(s.iterations);
+    results[o + 7u] = f32(s.status);
+    results[o + 8u] = f32(s.model);
+    results[o + 9u] = n.j00;
+    results[o + 10u] = n.j01;
+    results[o + 11u] = n.j02;
+    results[o + 12u] = n.j11;
+    results[o + 13u] = n.j12;
+    results[o + 14u] = n.j22;
+    results[o + 15u] = 0.0;
+}
+
+// 64 invocations: a multiple of every subgroup width we run on (8 on lavapipe, 32/64 on GPUs).
+@compute @workgroup_size(64)
+fn fit_batch(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x + id.y * params.row_stride;
+    // The last workgroup runs past the last fit; those invocations must not write.
+    if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > arrayLength(&results)
+        || N_OBS * params.n_fits > arrayLength(&values)) {
+        return;
+    }
+    write_result(i, solve(i));
+}
