@@ -103,3 +103,134 @@ fn reaches_the_cpu_cost_on_every_curet_sample() {
         }
     }
 }
+
+fn pairs_deg(list: &[(f64, f64, f64, f64)]) -> Vec<(glam::DVec3, glam::DVec3)> {
+    use tson_engine::geometry::direction;
+    list.iter()
+        .map(|&(ti, pi, tr, pr)| (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())))
+        .collect()
+}
+
+fn assert_finite(r: &fit::FitResult) {
+    for v in [r.sigma, r.k, r.scale, r.cost, r.rms, r.bic] {
+        assert!(v.is_finite(), "non-finite output in {r:?}");
+    }
+    for v in [r.stderr.sigma, r.stderr.k, r.stderr.scale].into_iter().flatten() {
+        assert!(v.is_finite(), "non-finite standard error in {r:?}");
+    }
+}
+
+/// Fits fit-major rows on the GPU and the CPU; both must be finite and share their status.
+fn both(ctx: &GpuContext, design: &Design, rows: &[Vec<f64>], weights: Option<&[Vec<f64>]>, config: &FitConfig) -> Vec<(fit::FitResult, fit::FitResult)> {
+    let m = design.len();
+    let values: Vec<f32> = rows.iter().flat_map(|r| f32s(r)).collect();
+    let w: Option<Vec<f32>> = weights.map(|w| w.iter().flat_map(|r| f32s(r)).collect());
+    let by_obs = observation_major(&values, m);
+    let w_obs = w.as_ref().map(|w| observation_major(w, m));
+    let batch = Batch { n_fits: rows.len(), values: &by_obs, weights: w_obs.as_deref() };
+    let gpu = gpu_fit::fit_batch(ctx, design, batch, config).unwrap();
+    rows.iter()
+        .enumerate()
+        .zip(gpu)
+        .map(|((i, y), g)| {
+            let cpu = fit::fit(design, Data { values: y, weights: weights.map(|w| w[i].as_slice()) }, config);
+            assert_finite(&g);
+            assert_finite(&cpu);
+            assert_eq!(g.status, cpu.status, "row {i}: GPU {g:?} vs CPU {cpu:?}");
+            (g, cpu)
+        })
+        .collect()
+}
+
+#[test]
+fn hard_cases_on_the_gpu_match_the_cpu() {
+    let ctx = gpu();
+    let c = curet_data();
+    let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
+    let m = design.len();
+    let synth = |s: f64, k: f64, a: f64| -> Vec<f64> { (0..m).map(|j| design.predict(j, FitModel::Tson, s, k, a)).collect() };
+    let config = FitConfig::default();
+    let truth = synth(0.3, 0.2, 1.0);
+    let mut rows = vec![synth(0.4, 0.0, 1.0), synth(0.4, 1.0, 1.0), vec![0.0; m], truth.clone()];
+    let mut weights = vec![vec![1.0; m]; 4];
+    for bad in [f64::NAN, f64::INFINITY] {
+        let mut y = truth.clone();
+        y[7] = bad;
+        rows.push(y);
+        weights.push(vec![1.0; m]);
+    }
+    let mut w = vec![1.0; m];
+    w[3] = -1.0;
+    rows.push(truth.clone());
+    weights.push(w);
+    // Masked garbage (weight 0) does not bend the fit.
+    let mut y = truth.clone();
+    let mut w = vec![1.0; m];
+    for j in (0..m).step_by(5) {
+        y[j] = if j % 2 == 0 { f64::NAN } else { 1e30 };
+        w[j] = 0.0;
+    }
+    rows.push(y);
+    weights.push(w);
+    rows.push(truth.clone());
+    weights.push(vec![0.0; m]);
+    let results = both(&ctx, &design, &rows, Some(&weights), &config);
+    let expect = [Status::Converged, Status::Converged, Status::Singular, Status::Converged, Status::InvalidInput,
+        Status::InvalidInput, Status::InvalidInput, Status::Converged, Status::InvalidInput];
+    for (i, ((g, _), want)) in results.iter().zip(expect).enumerate() {
+        assert_eq!(g.status, want, "case {i}: {g:?}");
+    }
+    assert!(results[0].0.at_bound.contains(&"k") && results[0].0.k < 1e-6, "{:?}", results[0].0);
+    assert!(results[1].0.at_bound.contains(&"k") && results[1].0.k > 1.0 - 1e-6, "{:?}", results[1].0);
+    assert!(results[2].0.at_bound.contains(&"scale"));
+    assert!((results[7].0.sigma - 0.3).abs() < 1e-4 && (results[7].0.k - 0.2).abs() < 1e-4, "{:?}", results[7].0);
+
+    // One observation; duplicated directions; grazing only; a mirror-sharp lobe.
+    let one = Design::new(&pairs_deg(&[(30.0, 0.0, 30.0, 180.0)]), Form::Scaled, false);
+    assert_eq!(both(&ctx, &one, &[vec![0.2]], None, &config)[0].0.status, Status::InvalidInput);
+    let dup = Design::new(&pairs_deg(&[(40.0, 180.0, 40.0, 0.0); 20]), Form::Scaled, false);
+    assert_eq!(both(&ctx, &dup, &[vec![0.5; 20]], None, &config)[0].0.status, Status::Singular);
+    let grazing: Vec<_> = (0..40).map(|i| (85.0 + 0.12 * i as f64, 180.0, 89.9 - 0.1 * i as f64, (i * 37 % 360) as f64)).collect();
+    let gd = Design::new(&pairs_deg(&grazing), Form::Scaled, false);
+    let y: Vec<f64> = (0..gd.len()).map(|j| gd.predict(j, FitModel::Tson, 0.3, 0.2, 1.0)).collect();
+    both(&ctx, &gd, &[y], None, &config);
+    let sharp: Vec<_> = (0..30).map(|i| (30.0, 180.0, 29.0 + 0.07 * i as f64, 0.0)).chain((0..20).map(|i| (30.0, 180.0, 4.0 * i as f64, 90.0))).collect();
+    let sd = Design::new(&pairs_deg(&sharp), Form::Scaled, false);
+    let y: Vec<f64> = (0..sd.len()).map(|j| sd.predict(j, FitModel::Tson, 0.005, 0.5, 1.0)).collect();
+    let sharp_config = FitConfig { sigma_starts: vec![0.002, 0.01, 0.05, 0.2], ..Default::default() };
+    let (g, _) = both(&ctx, &sd, &[y], None, &sharp_config).remove(0);
+    assert!((g.sigma - 0.005).abs() < 1e-6, "{g:?}");
+}
+
+#[test]
+fn auto_on_the_gpu_makes_the_cpus_choices() {
+    let ctx = gpu();
+    let c = curet_data();
+    let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
+    let config = FitConfig { model: ModelChoice::Auto, ..Default::default() };
+    let mut rows: Vec<Vec<f64>> = c.samples.iter().map(|(_, y)| y.clone()).collect();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(8);
+    for model in [FitModel::Lambert, FitModel::OrenNayar, FitModel::Tson] {
+        for _ in 0..5 {
+            let y: Vec<f64> = (0..design.len())
+                .map(|j| design.predict(j, model, 0.25, 0.4, 0.5) * (1.0 + rng.random_range(-0.01..0.01)))
+                .collect();
+            rows.push(y);
+        }
+    }
+    let results = both(&ctx, &design, &rows, None, &config);
+    let mut agree = 0;
+    for (g, cpu) in &results {
+        // Where BIC nearly ties the two backends may differ; require agreement on the clear cases.
+        if g.model == cpu.model {
+            agree += 1;
+        } else {
+            assert!((g.bic - cpu.bic).abs() <= 1e-3 * cpu.bic.abs().max(1.0) + 2.0, "GPU {g:?} vs CPU {cpu:?}");
+        }
+    }
+    assert!(agree >= results.len() - 3, "only {agree} of {} choices agree", results.len());
+    let n = rows.len();
+    assert_eq!(results[n - 15].0.model, FitModel::Lambert);
+    assert_eq!(results[n - 10].0.model, FitModel::OrenNayar);
+    assert_eq!(results[n - 5].0.model, FitModel::Tson);
+}

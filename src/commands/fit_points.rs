@@ -7,6 +7,9 @@ use serde_json::json;
 use tson_engine::fit::{self, lm, Data, Design, FitConfig, FitModel, Form, ModelChoice, Solver, SIGMA_MAX};
 use tson_engine::geometry::direction;
 
+use tson_engine::gpu::fit::{self as gpu_fit, Batch};
+
+use crate::backend::{BackendArg, Opened};
 use crate::error::{CliError, CliResult};
 use crate::input::CsvTable;
 
@@ -62,11 +65,14 @@ pub struct FitPointsArgs {
     /// Add Oren–Nayar's interreflection term to D.
     #[arg(long)]
     pub interreflection: bool,
+    /// cpu: f64 (the reference); gpu: the batched f32 kernel (scaled forms).
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub backend: BackendArg,
     /// Points CSV, or `-` for standard input.
     pub input: PathBuf,
 }
 
-pub fn run(args: FitPointsArgs, _verbose: bool) -> CliResult {
+pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
     if !(args.sigma_min > 0.0 && args.sigma_min < SIGMA_MAX) {
         return Err(CliError::input(format!("--sigma-min: must lie in (0, {SIGMA_MAX}), got {}", args.sigma_min)));
     }
@@ -141,7 +147,19 @@ pub fn run(args: FitPointsArgs, _verbose: bool) -> CliResult {
     let design = Design::new(&pairs, form, args.interreflection);
     let data = Data { values: &values, weights: weight_col.map(|_| weights.as_slice()) };
     let n_valid = weights.iter().filter(|&&w| w > 0.0).count();
-    let result = fit::fit(&design, data, &config);
+    if args.backend == BackendArg::Gpu && form == Form::Normalized {
+        return Err(CliError::input("--backend gpu: the normalized form is fitted on the CPU (--backend cpu)"));
+    }
+    let opened = Opened::open(args.backend, verbose)?;
+    let result = match &opened {
+        Opened::Cpu => fit::fit(&design, data, &config),
+        Opened::Gpu(ctx) => {
+            let values32: Vec<f32> = values.iter().map(|&v| v as f32).collect();
+            let weights32: Vec<f32> = weights.iter().map(|&w| w as f32).collect();
+            let batch = Batch { n_fits: 1, values: &values32, weights: weight_col.map(|_| weights32.as_slice()) };
+            gpu_fit::fit_batch(ctx, &design, batch, &config)?.remove(0)
+        }
+    };
     if result.status == fit::Status::InvalidInput {
         let p = match model {
             ModelChoice::Fixed(m) => m.n_params(form),
@@ -158,7 +176,7 @@ pub fn run(args: FitPointsArgs, _verbose: bool) -> CliResult {
         .collect();
     let mut out = serde_json::to_value(&result).expect("serializable");
     let extra = json!({
-        "form": form, "solver": config.solver, "starts": starts, "backend": "cpu",
+        "form": form, "solver": config.solver, "starts": starts, "backend": opened.describe(),
         "n_observations": values.len(),
     });
     if let (Some(o), Some(e)) = (out.as_object_mut(), extra.as_object()) {

@@ -60,17 +60,24 @@ def scipy_best(values, starts):
     return best
 
 
+# CPU (f64): every sample, the cost within 1e-6 of SciPy's or lower. GPU (f32 kernel): within
+# 1e-3, on every eighth sample here (each call compiles a kernel for its design, ~2 s on lavapipe);
+# engine/tests/gpu_fit.rs holds the GPU to the CPU's cost × (1 + 1e-3) on all 61 in one batch.
+CASES = [(i, "cpu", 1e-6) for i in range(len(SAMPLES))] + [(i, "gpu", 1e-3) for i in range(0, len(SAMPLES), 8)]
+
+
 @pytest.mark.parametrize("solver", ["separable", "plain"])
-@pytest.mark.parametrize("index", range(len(SAMPLES)))
-def test_cost_no_higher_than_scipy(index, solver):
+@pytest.mark.parametrize("index,backend,tolerance", CASES)
+def test_cost_no_higher_than_scipy(index, solver, backend, tolerance):
     values = VALUES[index]
-    fit = tson_fit(values, "--solver", solver)
+    fit = tson_fit(values, "--solver", solver, "--backend", backend)
     assert fit["status"] in ("converged", "singular"), fit
-    # Both sides compute the same model: NumPy's cost at tson's parameters is tson's cost.
+    # Both sides compute the same model: NumPy's cost at tson's parameters is tson's cost (the GPU's
+    # cost is an f32 sum).
     params = np.array([fit["sigma"], fit["k"], fit["scale"]])
     numpy_cost = 0.5 * np.sum(GEOMETRY.residuals(params, values) ** 2)
-    assert numpy_cost == pytest.approx(fit["cost"], rel=1e-9, abs=1e-15)
+    assert numpy_cost == pytest.approx(fit["cost"], rel=1e-9 if backend == "cpu" else 1e-4, abs=1e-15)
     peer = scipy_best(values, fit["starts"])
-    assert fit["cost"] <= peer.cost * (1 + 1e-6) + 1e-15, (
-        f"sample {SAMPLES[index]}: tson {fit['cost']} (σ {fit['sigma']}, k {fit['k']}) vs SciPy {peer.cost} (x {peer.x})"
+    assert numpy_cost <= peer.cost * (1 + tolerance) + 1e-15, (
+        f"sample {SAMPLES[index]}: tson {numpy_cost} (σ {fit['sigma']}, k {fit['k']}) vs SciPy {peer.cost} (x {peer.x})"
     )

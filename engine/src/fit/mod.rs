@@ -361,9 +361,11 @@ pub fn finish_from_stats(r: &mut FitResult, stats: &lm::Stats, form: Form, confi
     r.rms = if stats.weight_sum > 0.0 { (2.0 * stats.cost / stats.weight_sum).sqrt() } else { 0.0 };
     let mut at_bound = Vec::new();
     let fitted = lm::fitted_params(r.model, form);
+    // On a bound to within the step tolerance (f32 leaves k a rounding away from 1).
+    let tol = config.xtol.max(1e-12);
     let bound = |name: &str| match name {
-        "sigma" => r.sigma <= config.sigma_min * (1.0 + 1e-9) || r.sigma >= SIGMA_MAX * (1.0 - 1e-12),
-        "k" => r.k <= 0.0 || r.k >= 1.0,
+        "sigma" => r.sigma <= config.sigma_min * (1.0 + tol) || r.sigma >= SIGMA_MAX * (1.0 - tol),
+        "k" => r.k <= tol || r.k >= 1.0 - tol,
         _ => r.scale <= 0.0,
     };
     for name in fitted {
