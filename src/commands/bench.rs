@@ -13,7 +13,7 @@ use serde_json::json;
 use tson_engine::eval::Backend;
 use tson_engine::gpu::GpuContext;
 use tson_engine::grid::{Axis, GridSpec};
-use tson_engine::fit::{self, Design, FitConfig, FitModel, FitResult, Form, Refine, Solver};
+use tson_engine::fit::{self, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver};
 use tson_engine::gpu::fit as gpu_fit;
 use tson_engine::plan;
 use tson_engine::{EvalOptions, Model};
@@ -249,16 +249,56 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
             Ok(())
         })?;
         let (cs_med, cs_max, ck_med, ck_max) = errors(&cpu_results, &truth[..cpu_n]);
+        let mean_it = results.iter().map(|r| r.iterations as f64).sum::<f64>() / results.len() as f64;
+        let max_it = results.iter().map(|r| r.iterations).max().unwrap_or(0);
         let gpu_rate = args.texels as f64 / gpu.median;
         let cpu_rate = cpu_n as f64 / cpu.median;
         let name = format!("{solver:?}").to_lowercase();
         println!("{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}", format!("gpu {name} ({} texels)", args.texels), gpu_rate, gpu.median, gpu.min, gpu.max, gs_med, gs_max, gk_med, gk_max);
         println!("{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}", format!("cpu f64 {name}, {} threads", rayon::current_num_threads()), cpu_rate, cpu.median, cpu.min, cpu.max, cs_med, cs_max, ck_med, ck_max);
-        println!("  gpu / cpu: {:.1}×; kernel compile at first use {compile_s:.2} s; observations/s on the GPU {:.3e}", gpu_rate / cpu_rate, gpu_rate * m as f64);
+        println!("  gpu / cpu: {:.1}×; kernel compile at first use {compile_s:.2} s; observations/s on the GPU {:.3e}; GPU iterations mean {mean_it:.1}, max {max_it}", gpu_rate / cpu_rate, gpu_rate * m as f64);
         report.push(json!({"solver": name, "gpu": {"fits_per_s": gpu_rate, "median_s": gpu.median, "min_s": gpu.min, "max_s": gpu.max,
             "texels": args.texels, "compile_s": compile_s, "sigma_err_median": gs_med, "sigma_err_max": gs_max, "k_err_median": gk_med, "k_err_max": gk_max},
             "cpu": {"fits_per_s": cpu_rate, "median_s": cpu.median, "texels": cpu_n, "sigma_err_max": cs_max, "k_err_max": ck_max}}));
     }
+    // "Model only what a scene needs": the first half of the texels purely diffuse, as a region of
+    // a sample would be (k = 0, with 1 % noise so
+    // that BIC decides), fitted as TSON everywhere and with --model auto, which skips the TSON fit
+    // where the lobe probe shows no specular term can pay for itself.
+    let n_auto = args.texels.min(200_000);
+    let mut noisy = values[..n_auto * m].to_vec();
+    for (i, row) in noisy.chunks_mut(m).enumerate() {
+        let t = truth[i];
+        for (j, v) in row.iter_mut().enumerate() {
+            let k = if i < n_auto / 2 { 0.0 } else { t[1] };
+            let clean = design.predict(j, FitModel::Tson, t[0], k, t[2]);
+            *v = (clean * (1.0 + 0.01 * (((i * 31 + j * 17) % 101) as f64 / 50.0 - 1.0))) as f32;
+        }
+    }
+    let noisy_obs = gpu_fit::observation_major(&noisy, m);
+    let noisy_batch = gpu_fit::Batch { n_fits: n_auto, values: &noisy_obs, weights: None };
+    let mut skip = serde_json::Value::Null;
+    for (label, model) in [("tson everywhere", ModelChoice::Fixed(FitModel::Tson)), ("auto", ModelChoice::Auto)] {
+        let config = FitConfig { model, solver: gpu_fit::DEFAULT_SOLVER, refine: Refine::BestStart, ..Default::default() };
+        gpu_fit::fit_batch(&ctx, &design, first, &config)?;
+        let mut results = Vec::new();
+        let t = time_runs(args.repeats, || {
+            results = gpu_fit::fit_batch(&ctx, &design, noisy_batch, &config)?;
+            Ok(())
+        })?;
+        let count = |m: FitModel| results.iter().filter(|r| r.model == m).count();
+        println!(
+            "gpu {label:<16} ({n_auto} texels, half diffuse): {:.3} s [{:.3}, {:.3}]; chosen lambert {} on {} tson {}",
+            t.median, t.min, t.max, count(FitModel::Lambert), count(FitModel::OrenNayar), count(FitModel::Tson)
+        );
+        if model == ModelChoice::Auto {
+            skip = json!({"texels": n_auto, "auto_median_s": t.median, "chosen_tson": count(FitModel::Tson)});
+        } else {
+            skip = json!({"texels": n_auto, "tson_median_s": t.median});
+            report.push(skip.clone());
+        }
+    }
+    report.push(skip);
     if let Some(path) = args.json {
         std::fs::write(&path, serde_json::to_string_pretty(&json!({"bench": "fit", "adapter": ctx.describe(), "runs": report})).unwrap() + "\n")
             .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;

@@ -52,8 +52,10 @@ pub struct FitPointsArgs {
     pub brdf: bool,
     #[arg(long, value_enum, default_value = "tson")]
     pub model: FitModelArg,
-    #[arg(long, value_enum, default_value = "separable")]
-    pub solver: SolverArg,
+    /// Solver; by default the faster one measured for the backend (`tson bench fit`): separable on
+    /// the CPU, plain on the GPU.
+    #[arg(long, value_enum)]
+    pub solver: Option<SolverArg>,
     /// σ starts in radians, comma-separated; every start is run and the lowest cost kept.
     #[arg(long, value_delimiter = ',', default_values_t = fit::DEFAULT_SIGMA_STARTS.to_vec())]
     pub starts: Vec<f64>,
@@ -135,8 +137,10 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         form,
         model,
         solver: match args.solver {
-            SolverArg::Separable => Solver::Separable,
-            SolverArg::Plain => Solver::Plain,
+            Some(SolverArg::Separable) => Solver::Separable,
+            Some(SolverArg::Plain) => Solver::Plain,
+            None if args.backend == BackendArg::Gpu => gpu_fit::DEFAULT_SOLVER,
+            None => fit::DEFAULT_SOLVER,
         },
         sigma_starts: args.starts.clone(),
         sigma_min: args.sigma_min,

@@ -105,6 +105,9 @@ pub const SIGMA_MAX: f64 = 1.5;
 /// Default σ starts, radians: from a glaze (0.05) to the roughest surfaces, roughly log-spaced. The
 /// optimum in σ can be multimodal (a narrow specular lobe or a broad one), so every start is run.
 pub const DEFAULT_SIGMA_STARTS: [f64; 6] = [0.05, 0.1, 0.2, 0.35, 0.6, 1.0];
+/// The CPU's default solver: in f64 on all cores the separable one fits 1.8× as many texels a
+/// second as the plain one (`tson bench fit`, README).
+pub const DEFAULT_SOLVER: Solver = Solver::Separable;
 /// Default iteration cap (the GPU caps it further, see `gpu::fit::GPU_MAX_ITERATIONS`).
 pub const DEFAULT_MAX_ITERATIONS: u32 = 200;
 
@@ -144,7 +147,7 @@ impl Default for FitConfig {
         FitConfig {
             form: Form::Scaled,
             model: ModelChoice::Fixed(FitModel::Tson),
-            solver: Solver::Separable,
+            solver: DEFAULT_SOLVER,
             refine: Refine::AllStarts,
             sigma_starts: DEFAULT_SIGMA_STARTS.to_vec(),
             sigma_min: SIGMA_MIN,

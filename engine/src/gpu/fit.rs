@@ -29,6 +29,10 @@ pub const UNROLL_MAX: usize = 256;
 /// Floats per fit in the kernel's output (`RESULT_STRIDE` in fit.wgsl).
 const RESULT_STRIDE: usize = 16;
 
+/// The GPU's default solver: in f32 the plain one is both faster (1.5× the fits a second on
+/// lavapipe) and more accurate than the separable one (`tson bench fit`, README).
+pub const DEFAULT_SOLVER: Solver = Solver::Plain;
+
 /// Iteration cap and step tolerance for f32: below a relative step of 1e-6 σ the passes' rounding
 /// dominates, and the LM steps converge well within 30 iterations from the best start.
 pub const GPU_MAX_ITERATIONS: u32 = 30;
@@ -109,9 +113,16 @@ fn pass(out: &mut String, design: &Design, code: ObservationCode, body: &str) {
     }
 }
 
-const SUMS_VALUE: &str = "        var s = 0.0;
+/// The value pass's S: by a branch where the batch fits both kinds of model (auto), else fixed, so
+/// that the unrolled code has no branch per observation.
+const SUMS_S_EITHER: &str = "        var s = 0.0;
         if (specular) { s = f * torrance_sparrow(ts, sigma_s); }
-        let d = f * oren_nayar(on, sigma_d, INTERREFLECTION);
+";
+const SUMS_S_TSON: &str = "        let s = f * torrance_sparrow(ts, sigma_s);
+";
+const SUMS_S_NONE: &str = "        let s = 0.0;
+";
+const SUMS_VALUE: &str = "        let d = f * oren_nayar(on, sigma_d, INTERREFLECTION);
         t.ss += w * s * s; t.sd += w * s * d; t.dd += w * d * d;
         t.sy += w * s * y; t.dy += w * d * y; t.yy += w * y * y;
 ";
@@ -155,8 +166,7 @@ const NORMAL_TERMS_LAMBERT: &str = "        let l = f * on.c;
         let j2 = l;
 ";
 const NORMAL_ACCUMULATE: &str = "        let r = pred - y;
-        t.cost += 0.5 * w * r * r; t.wsum += w;
-        if (w > 0.0) { t.n += 1.0; }
+        t.cost += 0.5 * w * r * r; t.wsum += w; t.n += select(0.0, 1.0, w > 0.0);
         t.j00 += w * j0 * j0; t.j01 += w * j0 * j1; t.j02 += w * j0 * j2;
         t.j11 += w * j1 * j1; t.j12 += w * j1 * j2; t.j22 += w * j2 * j2;
         t.g0 += w * j0 * r; t.g1 += w * j1 * r; t.g2 += w * j2 * r;
@@ -214,7 +224,12 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
         if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" },
     );
     out.push_str("fn sums(base: u32, sigma_s: f32, sigma_d: f32, specular: bool) -> Sums {\n    var t: Sums;\n");
-    pass(&mut out, design, code(true), SUMS_VALUE);
+    let s_code = match config.model {
+        ModelChoice::Auto => SUMS_S_EITHER,
+        ModelChoice::Fixed(FitModel::Tson) => SUMS_S_TSON,
+        ModelChoice::Fixed(_) => SUMS_S_NONE,
+    };
+    pass(&mut out, design, code(true), &format!("{s_code}{SUMS_VALUE}"));
     out.push_str("    return t;\n}\n\n");
     for (name, terms, use_it) in [
         ("sums_full_tson", SUMS_FULL_TERMS_TSON, used.sums_full_tson),
