@@ -353,3 +353,25 @@ fn fit_points_bad_input() {
     let empty = f("e.csv", "");
     assert_input_error(&["fit-points", &empty], &["e.csv", "empty"]);
 }
+
+#[test]
+fn no_vulkan_driver_names_the_fix() {
+    // With the Vulkan loader pointed at no driver there is no adapter: the GPU path says how to get
+    // one, and the CPU path still works.
+    let dir = tempfile::tempdir().unwrap();
+    let input = write(dir.path(), "p.csv", "theta_i,phi_i,theta_r,phi_r\n20,180,20,0\n");
+    let run = |backend: &str| {
+        Command::new(env!("CARGO_BIN_EXE_tson"))
+            .args(["eval", "--sigma", "0.3", "--k", "0.1", "--backend", backend, input.to_str().unwrap()])
+            .env("VK_ICD_FILENAMES", dir.path().join("none.json"))
+            .env("VK_DRIVER_FILES", dir.path().join("none.json"))
+            .output()
+            .unwrap()
+    };
+    let o = run("gpu");
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("apt-get install mesa-vulkan-drivers"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--backend cpu"));
+    assert!(o.stdout.is_empty());
+    assert!(run("cpu").status.success());
+}

@@ -208,3 +208,57 @@ fn eval_rows_agree_and_respect_options() {
         }
     }
 }
+
+/// The WGSL derivatives (∂L/∂σ, ∂L/∂k, and each term's ∂/∂σ) against the f64 ones, through a
+/// small test kernel over the model files.
+#[test]
+fn gpu_derivatives_match_cpu() {
+    use tson_engine::geometry::direction;
+    use tson_engine::gpu::Binding;
+    use tson_engine::ObservationGeometry;
+    let ctx = gpu();
+    let kernel_src = r#"
+@group(0) @binding(0) var<storage, read> rows: array<vec4<f32>>;
+@group(0) @binding(1) var<storage, read_write> out: array<vec4<f32>>;
+@compute @workgroup_size(64)
+fn derivatives(@builtin(global_invocation_id) id: vec3<u32>) {
+    let i = id.x;
+    if (2u * i + 1u >= arrayLength(&rows) || i >= arrayLength(&out)) { return; }
+    let a = rows[2u * i];
+    let b = rows[2u * i + 1u];
+    let g = observation_geometry(a.xyz, b.xyz);
+    out[i] = vec4<f32>(tson_dsigma(g, a.w, b.w, true), tson_dk(g, a.w, true),
+        torrance_sparrow_dsigma(g.ts, a.w), oren_nayar_dsigma(g.on, a.w, true));
+}
+"#;
+    let kernel = ctx
+        .compute_pipeline("derivatives", &shaders::with_model(kernel_src), "derivatives", &[Binding::Read, Binding::ReadWrite])
+        .unwrap();
+    let mut rows = Vec::new();
+    let mut cpu = Vec::new();
+    for i in 0..1024 {
+        let t = i as f64;
+        let (ti, tr) = ((t * 0.37) % 1.45, (t * 0.53) % 1.45);
+        let (pi, pr) = ((t * 1.3) % 6.2 - 3.1, (t * 0.7) % 6.2 - 3.1);
+        let (sigma, k) = (0.1 + (t * 0.11) % 1.3, (t * 0.017) % 1.0);
+        let (l, v) = (direction(ti, pi), direction(tr, pr));
+        rows.push([l.x as f32, l.y as f32, l.z as f32, sigma as f32]);
+        rows.push([v.x as f32, v.y as f32, v.z as f32, k as f32]);
+        let g = ObservationGeometry::new(l, v);
+        cpu.push([g.tson_dsigma(sigma, k, true), g.tson_dk(sigma, true), g.ts.dsigma(sigma), g.on.dsigma(sigma, true), g.tson(sigma, k, true)]);
+    }
+    let rows_buf = ctx.buffer_with("rows", bytemuck::cast_slice(&rows), wgpu::BufferUsages::STORAGE);
+    let size = (cpu.len() * 16) as u64;
+    let out = ctx.storage_buffer("out", size);
+    let encoder = kernel.dispatch(&ctx, &[&rows_buf, &out], ((cpu.len() as u32).div_ceil(64), 1, 1));
+    let bytes = ctx.read_buffer(encoder, &out, size).unwrap();
+    let gpu: &[[f32; 4]] = bytemuck::cast_slice(&bytes);
+    for (i, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+        // Relative to the derivative's own size or, where it crosses 0, to L/σ.
+        let scale = c[4].abs() / 0.1;
+        for q in 0..4 {
+            let err = (g[q] as f64 - c[q]).abs();
+            assert!(err <= 1e-4 * c[q].abs().max(1e-2 * scale) + 1e-30, "row {i} quantity {q}: GPU {} CPU {}", g[q], c[q]);
+        }
+    }
+}
