@@ -47,11 +47,26 @@ const MODEL_FIT_ON: u32 = 1u;
 const MODEL_FIT_TSON: u32 = 2u;
 const MODEL_FIT_AUTO: u32 = 3u;
 
-fn weight(index: u32) -> f32 {
+// This invocation's values and weights, copied once from the storage buffers: every pass reads
+// them again, and a private array is read with one plain load per observation where a storage
+// buffer costs a gather (lavapipe: 3× the time of the whole value pass).
+var<private> YS: array<f32, N_OBS>;
+var<private> WS: array<f32, N_OBS>;
+
+fn weight(j: u32) -> f32 {
     if (HAS_WEIGHTS) {
-        return weights[index];
+        return WS[j];
     }
     return 1.0;
+}
+
+fn load_fit(i: u32) {
+    for (var j = 0u; j < N_OBS; j++) {
+        YS[j] = values[i + j * params.n_fits];
+        if (HAS_WEIGHTS) {
+            WS[j] = weights[i + j * params.n_fits];
+        }
+    }
 }
 
 // Weighted sums of one pass (S, D with the BRDF factor; ′ = ∂/∂σ).
@@ -213,7 +228,7 @@ fn scan(base: u32, tson: bool, sigma_d: f32, only: u32) -> Scan {
 
 // The separable solver: per run (every start, or the best one), 1-D Levenberg–Marquardt over σ,
 // one full pass per trial σ.
-fn separable(base: u32, tson: bool, refine_all: bool) -> Solution {
+fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Solution {
     var best = Projected(0.0, 0.0, 0.0, 3.4e38, 0.0, 0.0);
     var best_iterations = 0u;
     var best_status = STATUS_CONVERGED;
@@ -222,7 +237,7 @@ fn separable(base: u32, tson: bool, refine_all: bool) -> Solution {
         runs = N_STARTS;
     }
     for (var run = 0u; run < runs; run++) {
-        var only = N_STARTS;
+        var only = only_start;
         if (refine_all) {
             only = run;
         }
@@ -316,7 +331,7 @@ fn lower_bound(i: u32) -> f32 {
 
 // The plain solver: per run, Levenberg–Marquardt over the parameters of `model` (σ, k, a; Oren–
 // Nayar holds k at 0) from the linear start, one normal-equations pass per trial point.
-fn plain(base: u32, model: u32, refine_all: bool) -> Solution {
+fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Solution {
     let tson = model == MODEL_FIT_TSON;
     var fitted = vec3<bool>(true, true, true);
     if (!tson) {
@@ -331,7 +346,7 @@ fn plain(base: u32, model: u32, refine_all: bool) -> Solution {
         runs = N_STARTS;
     }
     for (var run = 0u; run < runs; run++) {
-        var only = N_STARTS;
+        var only = only_start;
         if (refine_all) {
             only = run;
         }
@@ -383,34 +398,21 @@ fn plain(base: u32, model: u32, refine_all: bool) -> Solution {
                 break;
             }
             let g = vec3<f32>(cur.g0, cur.g1, cur.g2);
-            // Free: fitted, and not held on a bound by an outward gradient.
-            var free = fitted;
-            for (var i = 0u; i < 3u; i++) {
-                if ((x[i] <= lo[i] && g[i] > 0.0) || (x[i] >= hi[i] && g[i] < 0.0)) {
-                    free[i] = false;
-                }
-            }
+            // Free: fitted, and not held on a bound by an outward gradient. (Component-wise, with
+            // no dynamic indexing, which would put these vectors in scratch memory.)
+            let free = fitted & !((x <= lo & g > vec3<f32>(0.0)) | (x >= hi & g < vec3<f32>(0.0)));
             if (!any(free)) {
                 status = STATUS_CONVERGED;
                 break;
             }
-            var m = mat3x3<f32>(
-                vec3<f32>(cur.j00, cur.j01, cur.j02),
-                vec3<f32>(cur.j01, cur.j11, cur.j12),
-                vec3<f32>(cur.j02, cur.j12, cur.j22));
-            var rhs = -g;
-            for (var i = 0u; i < 3u; i++) {
-                if (free[i]) {
-                    m[i][i] = m[i][i] * (1.0 + lambda) + 1e-30;
-                } else {
-                    m[0][i] = 0.0;
-                    m[1][i] = 0.0;
-                    m[2][i] = 0.0;
-                    m[i] = vec3<f32>(0.0);
-                    m[i][i] = 1.0;
-                    rhs[i] = 0.0;
-                }
-            }
+            let on = select(vec3<f32>(0.0), vec3<f32>(1.0), free);
+            // Rows and columns of held parameters are replaced by the identity, so their step is 0.
+            let damped = vec3<f32>(cur.j00, cur.j11, cur.j22) * (1.0 + lambda) + 1e-30;
+            let m = mat3x3<f32>(
+                vec3<f32>(select(1.0, damped.x, free.x), cur.j01 * on.x * on.y, cur.j02 * on.x * on.z),
+                vec3<f32>(cur.j01 * on.x * on.y, select(1.0, damped.y, free.y), cur.j12 * on.y * on.z),
+                vec3<f32>(cur.j02 * on.x * on.z, cur.j12 * on.y * on.z, select(1.0, damped.z, free.z)));
+            let rhs = -g * on;
             let det = determinant(m);
             if (det == 0.0) {
                 status = STATUS_CONVERGED;
@@ -439,14 +441,15 @@ fn lambert_scale(n: Normal) -> f32 {
     return 0.0;
 }
 
-fn fit_model(base: u32, model: u32) -> Solution {
+// `only_start` < N_STARTS restricts the best-start refinement to that start.
+fn fit_model(base: u32, model: u32, only_start: u32) -> Solution {
     if (model == MODEL_FIT_LAMBERT) {
         return Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, lambert_scale(normal_lambert(base, 0.0)), 1u, STATUS_CONVERGED);
     }
     if (SOLVER_PLAIN) {
-        return plain(base, model, REFINE_ALL);
+        return plain(base, model, REFINE_ALL, only_start);
     }
-    return separable(base, model == MODEL_FIT_TSON, REFINE_ALL);
+    return separable(base, model == MODEL_FIT_TSON, REFINE_ALL, only_start);
 }
 
 fn bic(cost: f32, n: f32, model: u32) -> f32 {
@@ -460,7 +463,8 @@ struct Chosen {
 }
 
 // As engine/src/fit/select.rs: Lambert and Oren–Nayar, then TSON only where the lobe probe says a
-// specular term may pay for its parameter; the lowest BIC wins. Returns the final pass too.
+// specular term may pay for its parameter, refined from the probe's best start; the lowest BIC
+// wins. Returns the final pass too.
 fn fit_auto(base: u32) -> Chosen {
     let zero = normal_lambert(base, 0.0);
     let lambert = Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, lambert_scale(zero), 1u, STATUS_CONVERGED);
@@ -469,16 +473,26 @@ fn fit_auto(base: u32) -> Chosen {
         0.0, 0.0, 0.0, 0.0, 0.0, zero.j22, 0.0, 0.0, 0.0);
     var best = Chosen(lambert, n_l);
     var best_bic = bic(n_l.cost, n_l.n, MODEL_FIT_LAMBERT);
-    let on = fit_model(base, MODEL_FIT_ON);
+    let on = fit_model(base, MODEL_FIT_ON, N_STARTS);
     let n_on = normal_on(base, on.sigma, on.scale);
     let on_bic = bic(n_on.cost, n_on.n, MODEL_FIT_ON);
     if (on_bic < best_bic) {
         best = Chosen(on, n_on);
         best_bic = on_bic;
     }
-    let break_even = n_on.cost * pow(max(n_on.n, 1.0), -1.0 / max(n_on.n, 1.0));
-    if (scan(base, true, max(on.sigma, SIGMA_MIN), N_STARTS).cost < break_even) {
-        let tson = fit_model(base, MODEL_FIT_TSON);
+    // The probe has two parameters more than Oren–Nayar: BIC's break-even for two.
+    let break_even = n_on.cost * pow(max(n_on.n, 1.0), -2.0 / max(n_on.n, 1.0));
+    var probe = Scan(N_STARTS, vec2<f32>(0.0, 0.0), 0.0);
+    if (LOBE_PROBE) {
+        probe = scan(base, true, max(on.sigma, SIGMA_MIN), N_STARTS);
+    }
+    if (probe.cost < break_even) {
+        // The probe's best lobe width is TSON's start (point fits still run every start).
+        var only = N_STARTS;
+        if (LOBE_PROBE) {
+            only = probe.index;
+        }
+        let tson = fit_model(base, MODEL_FIT_TSON, only);
         let n_t = normal_tson(base, tson.sigma, tson.k, tson.scale);
         if (bic(n_t.cost, n_t.n, MODEL_FIT_TSON) < best_bic) {
             best = Chosen(tson, n_t);
@@ -488,7 +502,7 @@ fn fit_auto(base: u32) -> Chosen {
 }
 
 fn fit_fixed(base: u32) -> Chosen {
-    let s = fit_model(base, FIT_MODEL);
+    let s = fit_model(base, FIT_MODEL, N_STARTS);
     return Chosen(s, normal_of(base, FIT_MODEL, vec3<f32>(s.sigma, s.k, s.scale)));
 }
 
@@ -522,8 +536,10 @@ fn fit_batch(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x + id.y * params.row_stride;
     // The last workgroup runs past the last fit; those invocations must not write.
     if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > arrayLength(&results)
-        || N_OBS * params.n_fits > arrayLength(&values)) {
+        || N_OBS * params.n_fits > arrayLength(&values)
+        || (HAS_WEIGHTS && N_OBS * params.n_fits > arrayLength(&weights))) {
         return;
     }
+    load_fit(i);
     write_result(i, solve(i));
 }

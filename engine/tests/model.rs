@@ -73,7 +73,7 @@ fn matches_the_textbook_formulas() {
 
 /// Directions biased toward the hard places: θ near 0 and 90°, θi = θr, the plane of incidence.
 fn hard_direction_pair(rng: &mut impl Rng) -> (f64, f64, f64, f64) {
-    let mut theta = |rng: &mut dyn rand::RngCore| match rng.random_range(0..4) {
+    let theta = |rng: &mut dyn rand::RngCore| match rng.random_range(0..4) {
         0 => FRAC_PI_2 - 10f64.powf(rng.random_range(-8.0..-1.0)),
         1 => 10f64.powf(rng.random_range(-8.0..-1.0)),
         _ => rng.random_range(0.0..FRAC_PI_2),

@@ -277,9 +277,12 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
     }
     let noisy_obs = gpu_fit::observation_major(&noisy, m);
     let noisy_batch = gpu_fit::Batch { n_fits: n_auto, values: &noisy_obs, weights: None };
-    let mut skip = serde_json::Value::Null;
-    for (label, model) in [("tson everywhere", ModelChoice::Fixed(FitModel::Tson)), ("auto", ModelChoice::Auto)] {
-        let config = FitConfig { model, solver: gpu_fit::DEFAULT_SOLVER, refine: Refine::BestStart, ..Default::default() };
+    for (label, model, lobe_probe) in [
+        ("tson everywhere", ModelChoice::Fixed(FitModel::Tson), true),
+        ("auto, no probe", ModelChoice::Auto, false),
+        ("auto", ModelChoice::Auto, true),
+    ] {
+        let config = FitConfig { model, lobe_probe, solver: gpu_fit::DEFAULT_SOLVER, refine: Refine::BestStart, ..Default::default() };
         gpu_fit::fit_batch(&ctx, &design, first, &config)?;
         let mut results = Vec::new();
         let t = time_runs(args.repeats, || {
@@ -288,17 +291,12 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
         })?;
         let count = |m: FitModel| results.iter().filter(|r| r.model == m).count();
         println!(
-            "gpu {label:<16} ({n_auto} texels, half diffuse): {:.3} s [{:.3}, {:.3}]; chosen lambert {} on {} tson {}",
+            "gpu {label:<16} ({n_auto} texels, first half diffuse): {:.3} s [{:.3}, {:.3}]; chosen lambert {} on {} tson {}",
             t.median, t.min, t.max, count(FitModel::Lambert), count(FitModel::OrenNayar), count(FitModel::Tson)
         );
-        if model == ModelChoice::Auto {
-            skip = json!({"texels": n_auto, "auto_median_s": t.median, "chosen_tson": count(FitModel::Tson)});
-        } else {
-            skip = json!({"texels": n_auto, "tson_median_s": t.median});
-            report.push(skip.clone());
-        }
+        report.push(json!({"case": label, "texels": n_auto, "median_s": t.median, "chosen_tson": count(FitModel::Tson),
+            "chosen_on": count(FitModel::OrenNayar), "chosen_lambert": count(FitModel::Lambert)}));
     }
-    report.push(skip);
     if let Some(path) = args.json {
         std::fs::write(&path, serde_json::to_string_pretty(&json!({"bench": "fit", "adapter": ctx.describe(), "runs": report})).unwrap() + "\n")
             .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;

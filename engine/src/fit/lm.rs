@@ -99,16 +99,23 @@ pub fn jacobian_stats(design: &Design, data: Data<'_>, model: FitModel, sigma: f
     st
 }
 
-/// The inverse of the sub-matrix of `m` on `idx` (Gauss–Jordan with pivoting), or None when it is
-/// singular to working precision (a pivot below 1e-12 of the largest diagonal).
-pub fn invert_sub(m: &[[f64; 3]; 3], idx: &[usize]) -> Option<Vec<Vec<f64>>> {
+/// The inverse of the sub-matrix of `m` on `idx` (Gauss–Jordan with pivoting; entry [a][b] of the
+/// result belongs to idx[a], idx[b]), or None when it is singular to working precision (a pivot
+/// below 1e-12 of the largest diagonal). Fixed-size: it runs once per fit of a batch of millions.
+pub fn invert_sub(m: &[[f64; 3]; 3], idx: &[usize]) -> Option<[[f64; 3]; 3]> {
     let n = idx.len();
-    let mut a: Vec<Vec<f64>> = idx.iter().map(|&i| idx.iter().map(|&j| m[i][j]).collect()).collect();
-    let mut inv: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| f64::from(u8::from(i == j))).collect()).collect();
-    let scale = idx.iter().map(|&i| m[i][i].abs()).fold(0.0, f64::max);
+    let mut a = [[0.0; 3]; 3];
+    let mut inv = [[0.0; 3]; 3];
+    for (r, &i) in idx.iter().enumerate() {
+        for (c, &j) in idx.iter().enumerate() {
+            a[r][c] = m[i][j];
+        }
+        inv[r][r] = 1.0;
+    }
     if n == 0 {
         return Some(inv);
     }
+    let scale = idx.iter().map(|&i| m[i][i].abs()).fold(0.0, f64::max);
     if !(scale > 0.0) || !scale.is_finite() {
         return None;
     }

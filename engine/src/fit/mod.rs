@@ -140,6 +140,9 @@ pub struct FitConfig {
     pub gtol: f64,
     /// Oren–Nayar's interreflection term in D.
     pub interreflection: bool,
+    /// `ModelChoice::Auto` skips TSON where the lobe probe shows it cannot pay (`select`); off, it
+    /// fits all three models everywhere (to measure what the probe saves).
+    pub lobe_probe: bool,
 }
 
 impl Default for FitConfig {
@@ -156,6 +159,7 @@ impl Default for FitConfig {
             xtol: 1e-12,
             gtol: 1e-14,
             interreflection: false,
+            lobe_probe: true,
         }
     }
 }
@@ -377,11 +381,19 @@ pub fn finish_from_stats(r: &mut FitResult, stats: &lm::Stats, form: Form, confi
         }
     }
     // Covariance over the parameters off their bounds: s² (JᵀJ)⁻¹, s² = 2·cost/(n − p).
-    let free: Vec<usize> = fitted.iter().enumerate().filter(|(_, n)| !at_bound.contains(n)).map(|(i, _)| i).collect();
+    let mut free_buf = [0usize; 3];
+    let mut n_free = 0;
+    for (i, name) in fitted.iter().enumerate() {
+        if !at_bound.contains(name) {
+            free_buf[n_free] = i;
+            n_free += 1;
+        }
+    }
+    let free = &free_buf[..n_free];
     let dof = r.n_valid as f64 - fitted.len() as f64;
     let s2 = if dof > 0.0 { 2.0 * stats.cost / dof } else { f64::NAN };
     let mut stderr = StdErrors::default();
-    match lm::invert_sub(&stats.jtj, &free) {
+    match lm::invert_sub(&stats.jtj, free) {
         Some(inv) => {
             for (a, &i) in free.iter().enumerate() {
                 let se = (s2 * inv[a][a]).sqrt();

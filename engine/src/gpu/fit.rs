@@ -91,7 +91,7 @@ pub enum ObservationCode {
 /// The per-observation prelude (w, y, f, ts, on) and the loop or block around `body`.
 fn pass(out: &mut String, design: &Design, code: ObservationCode, body: &str) {
     let source = if code == ObservationCode::ConstArray { "OBSERVATIONS" } else { "observations" };
-    let prelude_loop = format!("let w = weight(base + j * params.n_fits);\n        let y = values[base + j * params.n_fits];\n        \
+    let prelude_loop = format!("let w = weight(j);\n        let y = YS[j];\n        \
         let o0 = {source}[2u * j];\n        let o1 = {source}[2u * j + 1u];\n        \
         let f = o1.y;\n        let ts = TsTerms(o0.x, o0.y);\n        let on = OnTerms(o0.z, o0.w, o1.x);\n");
     if code != ObservationCode::Unrolled {
@@ -101,7 +101,7 @@ fn pass(out: &mut String, design: &Design, code: ObservationCode, body: &str) {
     for (j, g) in design.geometry.iter().enumerate() {
         let _ = write!(
             out,
-            "    {{\n        let w = weight(base + {j}u * params.n_fits);\n        let y = values[base + {j}u * params.n_fits];\n        \
+            "    {{\n        let w = weight({j}u);\n        let y = YS[{j}u];\n        \
              let f = {};\n        let ts = TsTerms({}, {});\n        let on = OnTerms({}, {}, {});\n{body}    }}\n",
             lit(design.factor[j]),
             lit(g.ts.gain),
@@ -208,7 +208,7 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
          const INTERREFLECTION: bool = {};\nconst SIGMA_MIN: f32 = {};\nconst SIGMA_MAX: f32 = {};\n\
          const N_STARTS: u32 = {}u;\nconst STARTS = array<f32, {}>({});\nconst REFINE_ALL: bool = {};\n\
          const MAX_ITERATIONS: u32 = {}u;\nconst XTOL: f32 = {};\nconst FTOL: f32 = {};\n\
-         const FIT_MODEL: u32 = {model}u;\nconst SOLVER_PLAIN: bool = {};\n\n\
+         const FIT_MODEL: u32 = {model}u;\nconst SOLVER_PLAIN: bool = {};\nconst LOBE_PROBE: bool = {};\n\n\
          fn solve(base: u32) -> Chosen {{\n    return {}(base);\n}}\n\n",
         design.interreflection,
         lit(config.sigma_min),
@@ -221,6 +221,7 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
         lit(config.xtol),
         lit(config.ftol),
         config.solver == Solver::Plain,
+        config.lobe_probe,
         if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" },
     );
     out.push_str("fn sums(base: u32, sigma_s: f32, sigma_d: f32, specular: bool) -> Sums {\n    var t: Sums;\n");
