@@ -261,41 +261,43 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
             "texels": args.texels, "compile_s": compile_s, "sigma_err_median": gs_med, "sigma_err_max": gs_max, "k_err_median": gk_med, "k_err_max": gk_max},
             "cpu": {"fits_per_s": cpu_rate, "median_s": cpu.median, "texels": cpu_n, "sigma_err_max": cs_max, "k_err_max": ck_max}}));
     }
-    // "Model only what a scene needs": the first half of the texels purely diffuse, as a region of
-    // a sample would be (k = 0, with 1 % noise so
-    // that BIC decides), fitted as TSON everywhere and with --model auto, which skips the TSON fit
-    // where the lobe probe shows no specular term can pay for itself.
+    // "Model only what a scene needs": texels with 1 % noise (so that BIC decides), either all
+    // purely diffuse (k = 0) or the first half so, as a region of a sample would be; fitted as TSON
+    // everywhere, with --model auto fitting all three models everywhere (no probe), and with auto
+    // skipping TSON where the lobe probe shows no specular term can pay for itself.
     let n_auto = args.texels.min(200_000);
-    let mut noisy = values[..n_auto * m].to_vec();
-    for (i, row) in noisy.chunks_mut(m).enumerate() {
-        let t = truth[i];
-        for (j, v) in row.iter_mut().enumerate() {
-            let k = if i < n_auto / 2 { 0.0 } else { t[1] };
-            let clean = design.predict(j, FitModel::Tson, t[0], k, t[2]);
-            *v = (clean * (1.0 + 0.01 * (((i * 31 + j * 17) % 101) as f64 / 50.0 - 1.0))) as f32;
+    for (share, diffuse_until) in [("all diffuse", n_auto), ("first half diffuse", n_auto / 2)] {
+        let mut noisy = values[..n_auto * m].to_vec();
+        for (i, row) in noisy.chunks_mut(m).enumerate() {
+            let t = truth[i];
+            for (j, v) in row.iter_mut().enumerate() {
+                let k = if i < diffuse_until { 0.0 } else { t[1] };
+                let clean = design.predict(j, FitModel::Tson, t[0], k, t[2]);
+                *v = (clean * (1.0 + 0.01 * (((i * 31 + j * 17) % 101) as f64 / 50.0 - 1.0))) as f32;
+            }
         }
-    }
-    let noisy_obs = gpu_fit::observation_major(&noisy, m);
-    let noisy_batch = gpu_fit::Batch { n_fits: n_auto, values: &noisy_obs, weights: None };
-    for (label, model, lobe_probe) in [
-        ("tson everywhere", ModelChoice::Fixed(FitModel::Tson), true),
-        ("auto, no probe", ModelChoice::Auto, false),
-        ("auto", ModelChoice::Auto, true),
-    ] {
-        let config = FitConfig { model, lobe_probe, solver: gpu_fit::DEFAULT_SOLVER, refine: Refine::BestStart, ..Default::default() };
-        gpu_fit::fit_batch(&ctx, &design, first, &config)?;
-        let mut results = Vec::new();
-        let t = time_runs(args.repeats, || {
-            results = gpu_fit::fit_batch(&ctx, &design, noisy_batch, &config)?;
-            Ok(())
-        })?;
-        let count = |m: FitModel| results.iter().filter(|r| r.model == m).count();
-        println!(
-            "gpu {label:<16} ({n_auto} texels, first half diffuse): {:.3} s [{:.3}, {:.3}]; chosen lambert {} on {} tson {}",
-            t.median, t.min, t.max, count(FitModel::Lambert), count(FitModel::OrenNayar), count(FitModel::Tson)
-        );
-        report.push(json!({"case": label, "texels": n_auto, "median_s": t.median, "chosen_tson": count(FitModel::Tson),
-            "chosen_on": count(FitModel::OrenNayar), "chosen_lambert": count(FitModel::Lambert)}));
+        let noisy_obs = gpu_fit::observation_major(&noisy, m);
+        let noisy_batch = gpu_fit::Batch { n_fits: n_auto, values: &noisy_obs, weights: None };
+        for (label, model, lobe_probe) in [
+            ("tson everywhere", ModelChoice::Fixed(FitModel::Tson), true),
+            ("auto, no probe", ModelChoice::Auto, false),
+            ("auto", ModelChoice::Auto, true),
+        ] {
+            let config = FitConfig { model, lobe_probe, solver: gpu_fit::DEFAULT_SOLVER, refine: Refine::BestStart, ..Default::default() };
+            gpu_fit::fit_batch(&ctx, &design, first, &config)?;
+            let mut results = Vec::new();
+            let t = time_runs(args.repeats, || {
+                results = gpu_fit::fit_batch(&ctx, &design, noisy_batch, &config)?;
+                Ok(())
+            })?;
+            let count = |m: FitModel| results.iter().filter(|r| r.model == m).count();
+            println!(
+                "gpu {label:<16} ({n_auto} texels, {share}): {:.3} s [{:.3}, {:.3}]; chosen lambert {} on {} tson {}",
+                t.median, t.min, t.max, count(FitModel::Lambert), count(FitModel::OrenNayar), count(FitModel::Tson)
+            );
+            report.push(json!({"case": label, "data": share, "texels": n_auto, "median_s": t.median, "chosen_tson": count(FitModel::Tson),
+                "chosen_on": count(FitModel::OrenNayar), "chosen_lambert": count(FitModel::Lambert)}));
+        }
     }
     if let Some(path) = args.json {
         std::fs::write(&path, serde_json::to_string_pretty(&json!({"bench": "fit", "adapter": ctx.describe(), "runs": report})).unwrap() + "\n")
