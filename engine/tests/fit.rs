@@ -267,3 +267,67 @@ fn hard_cases_have_the_right_status_and_no_nan() {
     assert_eq!(r.status, Status::Converged);
     assert!((r.sigma - 0.005).abs() < 1e-8, "{r:?}");
 }
+
+#[test]
+fn colour_fits_share_sigma_and_specular_and_recover_each_albedo() {
+    use tson_engine::fit::rgb::{fit_rgb, nnls_shared};
+    let design = curet_design(Form::ScaledBrdf);
+    let m = design.len();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(21);
+    for case in 0..60 {
+        let sigma = rng.random_range(0.08..1.2);
+        let specular = rng.random_range(0.02..0.5);
+        let albedo = [rng.random_range(0.1..1.0), rng.random_range(0.1..1.0), rng.random_range(0.1..1.0)];
+        let y: Vec<Vec<f64>> = albedo
+            .iter()
+            .map(|&a| {
+                let (total, k) = (specular + a, specular / (specular + a));
+                (0..m).map(|j| design.predict(j, FitModel::Tson, sigma, k, total)).collect()
+            })
+            .collect();
+        let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: None });
+        let r = fit_rgb(&design, &data, &FitConfig::default());
+        assert_eq!(r.status, Status::Converged, "case {case}: {r:?}");
+        assert!((r.sigma - sigma).abs() <= 1e-8 * sigma, "case {case}: σ {} vs {sigma}", r.sigma);
+        assert!((r.specular - specular).abs() <= 1e-8 * specular, "case {case}: {r:?}");
+        for c in 0..3 {
+            assert!((r.albedo[c] - albedo[c]).abs() <= 1e-8 * albedo[c], "case {case} channel {c}: {r:?}");
+        }
+        assert!(r.stderr.sigma.is_some() && r.stderr.albedo.iter().all(Option::is_some));
+    }
+    // A grey texel (three equal channels) fits as the grey fit does.
+    let y: Vec<f64> = (0..m).map(|j| design.predict(j, FitModel::Tson, 0.3, 0.2, 0.8)).collect();
+    let data = [0, 1, 2].map(|_| Data { values: &y, weights: None });
+    let r = fit_rgb(&design, &data, &FitConfig::default());
+    let grey = fit::fit(&design, Data { values: &y, weights: None }, &FitConfig::default());
+    assert!((r.sigma - grey.sigma).abs() < 1e-9 && (r.k[0] - grey.k).abs() < 1e-9, "{r:?} vs {grey:?}");
+    // Channels masked separately (a saturated red at the specular peak).
+    let mut w_r = vec![1.0; m];
+    let mut y_r = y.clone();
+    for j in (0..m).step_by(7) {
+        w_r[j] = 0.0;
+        y_r[j] = 1e9;
+    }
+    let data = [Data { values: &y_r, weights: Some(&w_r) }, Data { values: &y, weights: None }, Data { values: &y, weights: None }];
+    let r = fit_rgb(&design, &data, &FitConfig::default());
+    assert!((r.sigma - 0.3).abs() < 1e-8 && (r.albedo[0] - 0.64).abs() < 1e-8, "{r:?}");
+    assert_eq!(r.n_valid, 3 * m - m.div_ceil(7));
+    // The shared NNLS against a brute-force search.
+    let sums: [tson_engine::fit::separable::Sums; 3] =
+        [0.5, 1.0, 1.5].map(|a: f64| tson_engine::fit::separable::Sums { ss: 1.0, sd: 0.6, dd: 1.0, sy: 0.2 * a, dy: 0.9 - 0.4 * a, ..Default::default() });
+    let best = nnls_shared(&sums, true);
+    let obj = |a: f64, x: [f64; 3]| -> f64 {
+        sums.iter().zip(x).map(|(c, x)| 0.5 * (a * a * c.ss + 2.0 * a * x * c.sd + x * x * c.dd) - a * c.sy - x * c.dy).sum()
+    };
+    let mut brute = f64::INFINITY;
+    for i in 0..=100 {
+        for xr in 0..=40 {
+            for xg in 0..=40 {
+                for xb in 0..=40 {
+                    brute = brute.min(obj(i as f64 * 0.01, [xr as f64 * 0.03, xg as f64 * 0.03, xb as f64 * 0.03]));
+                }
+            }
+        }
+    }
+    assert!(best.objective <= brute + 1e-12, "{best:?} vs {brute}");
+}

@@ -102,10 +102,10 @@ pub fn jacobian_stats(design: &Design, data: Data<'_>, model: FitModel, sigma: f
 /// The inverse of the sub-matrix of `m` on `idx` (Gauss–Jordan with pivoting; entry [a][b] of the
 /// result belongs to idx[a], idx[b]), or None when it is singular to working precision (a pivot
 /// below 1e-12 of the largest diagonal). Fixed-size: it runs once per fit of a batch of millions.
-pub fn invert_sub(m: &[[f64; 3]; 3], idx: &[usize]) -> Option<[[f64; 3]; 3]> {
+pub fn invert_sub<const N: usize>(m: &[[f64; N]; N], idx: &[usize]) -> Option<[[f64; N]; N]> {
     let n = idx.len();
-    let mut a = [[0.0; 3]; 3];
-    let mut inv = [[0.0; 3]; 3];
+    let mut a = [[0.0; N]; N];
+    let mut inv = [[0.0; N]; N];
     for (r, &i) in idx.iter().enumerate() {
         for (c, &j) in idx.iter().enumerate() {
             a[r][c] = m[i][j];

@@ -17,6 +17,7 @@
 
 pub mod lm;
 pub mod nnls;
+pub mod rgb;
 pub mod select;
 pub mod separable;
 

@@ -141,24 +141,49 @@ pub fn project_exact(design: &Design, data: Data<'_>, sigma: f64, tson: bool) ->
     p
 }
 
-/// 1-D Levenberg–Marquardt over σ from `start` (damping and tests as in `lm`).
-pub fn minimize_sigma(design: &Design, data: Data<'_>, tson: bool, config: &FitConfig, start: f64) -> (Projected, u32, Status) {
+/// A point of a 1-D problem in σ with the linear parameters projected out.
+pub trait SigmaPoint {
+    fn sigma(&self) -> f64;
+    fn cost(&self) -> f64;
+    fn gradient(&self) -> f64;
+    /// Gauss–Newton curvature in σ.
+    fn curvature(&self) -> f64;
+}
+
+impl SigmaPoint for Projected {
+    fn sigma(&self) -> f64 {
+        self.sigma
+    }
+    fn cost(&self) -> f64 {
+        self.cost
+    }
+    fn gradient(&self) -> f64 {
+        self.gradient
+    }
+    fn curvature(&self) -> f64 {
+        self.curvature
+    }
+}
+
+/// 1-D Levenberg–Marquardt over σ from `start`, `eval` giving the projected problem at a σ
+/// (damping and tests as in `lm`).
+pub fn lm_sigma<P: SigmaPoint>(eval: impl Fn(f64) -> P, config: &FitConfig, start: f64) -> (P, u32, Status) {
     let (lo, hi) = (config.sigma_min, SIGMA_MAX);
-    let eval = |s: f64| project_exact(design, data, s, tson);
     let mut p = eval(start.clamp(lo, hi));
     let mut lambda = 1e-3;
     for iteration in 1..=config.max_iterations {
-        let held = (p.sigma <= lo && p.gradient > 0.0) || (p.sigma >= hi && p.gradient < 0.0);
-        if p.cost == 0.0 || held || (p.gradient * p.sigma).abs() <= config.gtol * p.cost {
+        let (sigma, gradient) = (p.sigma(), p.gradient());
+        let held = (sigma <= lo && gradient > 0.0) || (sigma >= hi && gradient < 0.0);
+        if p.cost() == 0.0 || held || (gradient * sigma).abs() <= config.gtol * p.cost() {
             return (p, iteration - 1, Status::Converged);
         }
         loop {
-            let step = if p.curvature > 0.0 { -p.gradient / (p.curvature * (1.0 + lambda)) } else { 0.0 };
-            let sn = (p.sigma + step).clamp(lo, hi);
+            let step = if p.curvature() > 0.0 { -gradient / (p.curvature() * (1.0 + lambda)) } else { 0.0 };
+            let sn = (sigma + step).clamp(lo, hi);
             let pn = eval(sn);
-            if pn.cost < p.cost {
-                let rel = (p.cost - pn.cost) / p.cost;
-                let moved = (sn - p.sigma).abs() <= config.xtol * (p.sigma + config.xtol);
+            if pn.cost() < p.cost() {
+                let rel = (p.cost() - pn.cost()) / p.cost();
+                let moved = (sn - sigma).abs() <= config.xtol * (sigma + config.xtol);
                 p = pn;
                 lambda = (lambda / 10.0).max(1e-15);
                 if rel < config.ftol || moved {
@@ -173,6 +198,11 @@ pub fn minimize_sigma(design: &Design, data: Data<'_>, tson: bool, config: &FitC
         }
     }
     (p, config.max_iterations, Status::IterationLimit)
+}
+
+/// `lm_sigma` on one channel's projected problem.
+pub fn minimize_sigma(design: &Design, data: Data<'_>, tson: bool, config: &FitConfig, start: f64) -> (Projected, u32, Status) {
+    lm_sigma(|s| project_exact(design, data, s, tson), config, start)
 }
 
 /// The separable solver for TSON and Oren–Nayar: σ-LM from every start, lowest cost kept.
