@@ -45,6 +45,13 @@ pub struct FitBenchArgs {
     /// Timed runs per path (after one untimed warm-up that also compiles the kernel).
     #[arg(long, default_value_t = 3)]
     pub repeats: usize,
+    /// Texels fitted by SciPy's least_squares (6 starts each), when a Python with NumPy and SciPy
+    /// is found (`--python`, else `.venv/bin/python` as scripts/test.sh sets it up); 0 skips it.
+    #[arg(long, default_value_t = 20)]
+    pub scipy_texels: usize,
+    /// The Python to run the SciPy peer with.
+    #[arg(long)]
+    pub python: Option<PathBuf>,
     /// Iteration cap of the LM refinement.
     #[arg(long, default_value_t = fit::DEFAULT_MAX_ITERATIONS)]
     pub max_iterations: u32,
@@ -261,6 +268,21 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
             "texels": args.texels, "compile_s": compile_s, "sigma_err_median": gs_med, "sigma_err_max": gs_max, "k_err_median": gk_med, "k_err_max": gk_max},
             "cpu": {"fits_per_s": cpu_rate, "median_s": cpu.median, "texels": cpu_n, "sigma_err_max": cs_max, "k_err_max": ck_max}}));
     }
+    // SciPy per fit on a subsample, from the same data, for the ratio the README quotes.
+    let gpu_plain_rate = report.iter().find(|r| r["solver"] == "plain").and_then(|r| r["gpu"]["fits_per_s"].as_f64());
+    if args.scipy_texels > 0 {
+        match scipy_rate(&args, &design, &values, &truth, m) {
+            Ok((rate, sigma_err)) => {
+                println!("scipy least_squares, 6 starts ({} texels): {rate:.1} fits/s, max |Δσ| {sigma_err:.1e}", args.scipy_texels.min(args.texels));
+                if let Some(g) = gpu_plain_rate {
+                    println!("  gpu plain / scipy: {:.0}× per fit", g / rate);
+                }
+                report.push(json!({"scipy": {"fits_per_s": rate, "texels": args.scipy_texels, "sigma_err_max": sigma_err}}));
+            }
+            Err(why) => println!("scipy: not timed ({why})"),
+        }
+    }
+
     // "Model only what a scene needs": texels with 1 % noise (so that BIC decides), either all
     // purely diffuse (k = 0) or the first half so, as a region of a sample would be; fitted as TSON
     // everywhere, with --model auto fitting all three models everywhere (no probe), and with auto
@@ -304,4 +326,43 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
             .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
     }
     Ok(())
+}
+
+/// Runs tests/peer/bench_scipy.py on the first texels; (fits/s, max |Δσ| against the truth).
+fn scipy_rate(args: &FitBenchArgs, design: &Design, values: &[f32], truth: &[[f64; 3]], m: usize) -> Result<(f64, f64), String> {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let python = args.python.clone().unwrap_or_else(|| root.join(".venv/bin/python"));
+    if !python.exists() {
+        return Err(format!("{} not found; `bash scripts/test.sh` sets it up", python.display()));
+    }
+    let n = args.scipy_texels.min(args.texels);
+    let pairs = plan::paper69_degrees();
+    let column = |f: &dyn Fn(&((f64, f64), (f64, f64))) -> f64| pairs.iter().map(|p| f(p).to_radians()).collect::<Vec<_>>();
+    let spec = json!({
+        "theta_i": column(&|p| p.0 .0), "phi_i": column(&|p| p.0 .1),
+        "theta_r": column(&|p| p.1 .0), "phi_r": column(&|p| p.1 .1),
+        "values": (0..n).map(|i| values[i * m..(i + 1) * m].to_vec()).collect::<Vec<_>>(),
+        "starts": fit::DEFAULT_SIGMA_STARTS,
+    });
+    debug_assert_eq!(design.len(), m);
+    let dir = std::env::temp_dir().join(format!("tson-bench-scipy-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    let input = dir.join("texels.json");
+    std::fs::write(&input, spec.to_string()).map_err(|e| e.to_string())?;
+    let out = std::process::Command::new(&python)
+        .arg(root.join("tests/peer/bench_scipy.py"))
+        .arg(&input)
+        .current_dir(root.join("tests/peer"))
+        .output()
+        .map_err(|e| format!("{}: {e}", python.display()))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("failed").to_string());
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|e| e.to_string())?;
+    let sigma_err = v["sigma"]
+        .as_array()
+        .map(|a| a.iter().zip(truth).map(|(s, t)| (s.as_f64().unwrap_or(f64::NAN) - t[0]).abs()).fold(0.0, f64::max))
+        .unwrap_or(f64::NAN);
+    Ok((v["fits_per_s"].as_f64().unwrap_or(f64::NAN), sigma_err))
 }

@@ -302,6 +302,10 @@ pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
 /// `fit::Data::n_valid`).
 fn check_fits(batch: &Batch<'_>, m: usize) -> Vec<Option<usize>> {
     let n = batch.n_fits;
+    // The common case, checked at memory speed: no weights and every value finite.
+    if batch.weights.is_none() && batch.values.par_chunks(1 << 16).all(|c| c.iter().all(|v| v.is_finite())) {
+        return vec![Some(m); n];
+    }
     let mut checks = vec![Some(0usize); n];
     checks.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
         let first = c * 4096;
@@ -352,34 +356,31 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
     for (t, out) in raw.chunks_mut(per_tile * RESULT_STRIDE).enumerate() {
         let first = t * per_tile;
         let count = out.len() / RESULT_STRIDE;
-        // The tile's own observation-major block; invalid fits are fitted on zeros (and reported
-        // as invalid), NaN under weight 0 becomes 0.
-        let tile_of = |src: &[f32], clean: bool| -> Vec<f32> {
-            let mut tile = vec![0f32; count * m];
-            tile.par_chunks_mut(count).enumerate().for_each(|(j, row)| {
-                row.copy_from_slice(&src[j * n + first..j * n + first + count]);
-                if clean {
-                    for (o, v) in row.iter_mut().enumerate() {
-                        if checks[first + o].is_none() || !v.is_finite() {
-                            *v = 0.0;
-                        }
+        // The tile's own observation-major block, written straight into the mapped upload buffer;
+        // invalid fits are fitted on zeros (and reported as invalid), NaN under weight 0 becomes 0.
+        let upload = |label: &str, src: &[f32]| {
+            let tile_checks = &checks[first..first + count];
+            let any_invalid = tile_checks.iter().any(Option::is_none);
+            ctx.buffer_filled(label, (count * m * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
+                for j in 0..m {
+                    let row = &src[j * n + first..j * n + first + count];
+                    let at = j * count * 4..(j + 1) * count * 4;
+                    if any_invalid || row.iter().any(|v| !v.is_finite()) {
+                        let clean: Vec<f32> = row
+                            .iter()
+                            .zip(tile_checks)
+                            .map(|(&v, c)| if v.is_finite() && c.is_some() { v } else { 0.0 })
+                            .collect();
+                        view.slice(at).copy_from_slice(bytemuck::cast_slice(&clean));
+                    } else {
+                        view.slice(at).copy_from_slice(bytemuck::cast_slice(row));
                     }
                 }
-            });
-            tile
+            })
         };
-        let needs_cleaning = checks[first..first + count].iter().any(Option::is_none)
-            || (0..m).into_par_iter().any(|j| batch.values[j * n + first..j * n + first + count].iter().any(|v| !v.is_finite()));
-        let whole = first == 0 && count == n && !needs_cleaning;
-        let values_tile = if whole { None } else { Some(tile_of(batch.values, true)) };
-        let weights_tile = batch.weights.map(|w| if whole { None } else { Some(tile_of(w, true)) });
-        let values = values_tile.as_deref().unwrap_or(batch.values);
-        let weights = match (&weights_tile, batch.weights) {
-            (Some(Some(t)), _) => Some(t.as_slice()),
-            (Some(None), Some(w)) => Some(w),
-            _ => None,
-        };
-        run_tile(ctx, &kernel, values, weights, &observations, &placeholder, count, out)?;
+        let values = upload("fit values", batch.values);
+        let weights = batch.weights.map(|w| upload("fit weights", w));
+        run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &placeholder, count, out)?;
     }
 
     Ok(raw
@@ -393,8 +394,8 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
 fn run_tile(
     ctx: &GpuContext,
     kernel: &Arc<Kernel>,
-    values: &[f32],
-    weights: Option<&[f32]>,
+    values: &wgpu::Buffer,
+    weights: Option<&wgpu::Buffer>,
     observations: &wgpu::Buffer,
     placeholder: &wgpu::Buffer,
     count: usize,
@@ -403,14 +404,11 @@ fn run_tile(
     let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
     let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
     let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
-    let values_buf = ctx.buffer_with("fit values", bytemuck::cast_slice(values), wgpu::BufferUsages::STORAGE);
-    let weights_buf =
-        weights.map(|w| ctx.buffer_with("fit weights", bytemuck::cast_slice(w), wgpu::BufferUsages::STORAGE));
     let size = (count * RESULT_STRIDE * 4) as u64;
     let results = ctx.storage_buffer("fit results", size);
     let encoder = kernel.dispatch(
         ctx,
-        &[&params_buf, &values_buf, weights_buf.as_ref().unwrap_or(placeholder), observations, &results],
+        &[&params_buf, values, weights.unwrap_or(placeholder), observations, &results],
         (x, y, 1),
     );
     let staging = ctx.staging_buffer(size);

@@ -266,6 +266,26 @@ impl GpuContext {
         })
     }
 
+    /// A buffer of `size` bytes whose contents `fill` writes while it is mapped at creation, one
+    /// piece at a time: one copy of the data, where `buffer_with` takes two (into a staging area,
+    /// then into the buffer).
+    pub fn buffer_filled(
+        &self,
+        label: &str,
+        size: u64,
+        usage: wgpu::BufferUsages,
+        fill: impl FnOnce(&mut wgpu::BufferViewMut),
+    ) -> wgpu::Buffer {
+        let size = size.max(4).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: true });
+        {
+            let mut view = buffer.slice(..).get_mapped_range_mut().expect("mapped at creation");
+            fill(&mut view);
+        }
+        buffer.unmap();
+        buffer
+    }
+
     pub fn buffer_with(&self, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {
         use wgpu::util::DeviceExt;
         self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
