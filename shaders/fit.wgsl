@@ -228,7 +228,7 @@ fn scan(base: u32, tson: bool, sigma_d: f32, only: u32) -> Scan {
 
 // The separable solver: per run (every start, or the best one), 1-D Levenberg–Marquardt over σ,
 // one full pass per trial σ.
-fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Solution {
+fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen {
     var best = Projected(0.0, 0.0, 0.0, 3.4e38, 0.0, 0.0);
     var best_iterations = 0u;
     var best_status = STATUS_CONVERGED;
@@ -299,7 +299,9 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Soluti
             k = best.xs / a;
         }
     }
-    return Solution(model, best.sigma, k, a, best_iterations, best_status);
+    let s = Solution(model, best.sigma, k, a, best_iterations, best_status);
+    // The final pass: cost and JᵀJ with the residuals computed directly.
+    return Chosen(s, normal_of(base, model, vec3<f32>(s.sigma, s.k, s.scale)));
 }
 
 fn normal_of(base: u32, model: u32, x: vec3<f32>) -> Normal {
@@ -331,7 +333,7 @@ fn lower_bound(i: u32) -> f32 {
 
 // The plain solver: per run, Levenberg–Marquardt over the parameters of `model` (σ, k, a; Oren–
 // Nayar holds k at 0) from the linear start, one normal-equations pass per trial point.
-fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Solution {
+fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
     let tson = model == MODEL_FIT_TSON;
     var fitted = vec3<bool>(true, true, true);
     if (!tson) {
@@ -339,8 +341,8 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Solution {
     }
     let lo = vec3<f32>(SIGMA_MIN, 0.0, 0.0);
     let hi = vec3<f32>(SIGMA_MAX, 1.0, 3.4e38);
-    var best = Solution(model, 0.0, 0.0, 0.0, 0u, STATUS_CONVERGED);
-    var best_cost = 3.4e38;
+    var best = Chosen(Solution(model, 0.0, 0.0, 0.0, 0u, STATUS_CONVERGED),
+        Normal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0));
     var runs = 1u;
     if (refine_all) {
         runs = N_STARTS;
@@ -425,9 +427,9 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Solution {
                 determinant(mat3x3<f32>(m[0], m[1], rhs))) / det;
             trial = clamp(x + d, lo, hi);
         }
-        if (cur.cost < best_cost) {
-            best_cost = cur.cost;
-            best = Solution(model, x.x, x.y, x.z, iterations, status);
+        // The last accepted pass is the final one: its cost and JᵀJ are at x.
+        if (cur.cost < best.n.cost) {
+            best = Chosen(Solution(model, x.x, x.y, x.z, iterations, status), cur);
         }
     }
     return best;
@@ -441,10 +443,12 @@ fn lambert_scale(n: Normal) -> f32 {
     return 0.0;
 }
 
-// `only_start` < N_STARTS restricts the best-start refinement to that start.
-fn fit_model(base: u32, model: u32, only_start: u32) -> Solution {
+// One model's fit and its final pass. `only_start` < N_STARTS restricts the best-start
+// refinement to that start.
+fn fit_model(base: u32, model: u32, only_start: u32) -> Chosen {
     if (model == MODEL_FIT_LAMBERT) {
-        return Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, lambert_scale(normal_lambert(base, 0.0)), 1u, STATUS_CONVERGED);
+        let a = lambert_scale(normal_lambert(base, 0.0));
+        return Chosen(Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, a, 1u, STATUS_CONVERGED), normal_lambert(base, a));
     }
     if (SOLVER_PLAIN) {
         return plain(base, model, REFINE_ALL, only_start);
@@ -466,25 +470,20 @@ struct Chosen {
 // specular term may pay for its parameter, refined from the probe's best start; the lowest BIC
 // wins. Returns the final pass too.
 fn fit_auto(base: u32) -> Chosen {
-    let zero = normal_lambert(base, 0.0);
-    let lambert = Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, lambert_scale(zero), 1u, STATUS_CONVERGED);
-    // The Lambert cost at its optimum, from the pass at a = 0: ½(Σwy² − (Σw·l·y)²/Σw·l²).
-    let n_l = Normal(max(zero.cost - 0.5 * lambert.scale * lambert.scale * zero.j22, 0.0), zero.wsum, zero.n,
-        0.0, 0.0, 0.0, 0.0, 0.0, zero.j22, 0.0, 0.0, 0.0);
-    var best = Chosen(lambert, n_l);
-    var best_bic = bic(n_l.cost, n_l.n, MODEL_FIT_LAMBERT);
+    var best = fit_model(base, MODEL_FIT_LAMBERT, N_STARTS);
+    var best_bic = bic(best.n.cost, best.n.n, MODEL_FIT_LAMBERT);
     let on = fit_model(base, MODEL_FIT_ON, N_STARTS);
-    let n_on = normal_on(base, on.sigma, on.scale);
-    let on_bic = bic(n_on.cost, n_on.n, MODEL_FIT_ON);
+    let on_bic = bic(on.n.cost, on.n.n, MODEL_FIT_ON);
     if (on_bic < best_bic) {
-        best = Chosen(on, n_on);
+        best = on;
         best_bic = on_bic;
     }
     // The probe has two parameters more than Oren–Nayar: BIC's break-even for two.
-    let break_even = n_on.cost * pow(max(n_on.n, 1.0), -2.0 / max(n_on.n, 1.0));
+    let n = max(on.n.n, 1.0);
+    let break_even = on.n.cost * pow(n, -2.0 / n);
     var probe = Scan(N_STARTS, vec2<f32>(0.0, 0.0), 0.0);
     if (LOBE_PROBE) {
-        probe = scan(base, true, max(on.sigma, SIGMA_MIN), N_STARTS);
+        probe = scan(base, true, max(on.s.sigma, SIGMA_MIN), N_STARTS);
     }
     if (probe.cost < break_even) {
         // The probe's best lobe width is TSON's start (point fits still run every start).
@@ -493,17 +492,15 @@ fn fit_auto(base: u32) -> Chosen {
             only = probe.index;
         }
         let tson = fit_model(base, MODEL_FIT_TSON, only);
-        let n_t = normal_tson(base, tson.sigma, tson.k, tson.scale);
-        if (bic(n_t.cost, n_t.n, MODEL_FIT_TSON) < best_bic) {
-            best = Chosen(tson, n_t);
+        if (bic(tson.n.cost, tson.n.n, MODEL_FIT_TSON) < best_bic) {
+            best = tson;
         }
     }
     return best;
 }
 
 fn fit_fixed(base: u32) -> Chosen {
-    let s = fit_model(base, FIT_MODEL, N_STARTS);
-    return Chosen(s, normal_of(base, FIT_MODEL, vec3<f32>(s.sigma, s.k, s.scale)));
+    return fit_model(base, FIT_MODEL, N_STARTS);
 }
 
 // Per fit: σ, k, a, cost, Σw, n_valid, iterations, status, model, then JᵀJ (6 entries) at the

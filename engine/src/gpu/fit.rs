@@ -352,10 +352,9 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
 
     // Tiles: a tile's values (and weights) within one binding, its fits within one 2-D dispatch.
     let per_tile = ((ctx.max_binding_bytes() / (4 * m as u64)) as usize).clamp(1, 1 << 22);
-    let mut raw = vec![0f32; n * RESULT_STRIDE];
-    for (t, out) in raw.chunks_mut(per_tile * RESULT_STRIDE).enumerate() {
-        let first = t * per_tile;
-        let count = out.len() / RESULT_STRIDE;
+    let mut results = Vec::with_capacity(n);
+    for first in (0..n).step_by(per_tile) {
+        let count = per_tile.min(n - first);
         // The tile's own observation-major block, written straight into the mapped upload buffer;
         // invalid fits are fitted on zeros (and reported as invalid), NaN under weight 0 becomes 0.
         let upload = |label: &str, src: &[f32]| {
@@ -380,18 +379,21 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
         };
         let values = upload("fit values", batch.values);
         let weights = batch.weights.map(|w| upload("fit weights", w));
-        run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &placeholder, count, out)?;
+        // Straight from the mapped readback into the results.
+        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &placeholder, count, |raw| {
+            raw.par_chunks(RESULT_STRIDE)
+                .zip(&checks[first..first + count])
+                .map(|(r, check)| to_result(r, *check, design.form, &config))
+                .collect::<Vec<_>>()
+        })?;
+        results.extend(tile);
     }
 
-    Ok(raw
-        .par_chunks(RESULT_STRIDE)
-        .zip(&checks)
-        .map(|(r, check)| to_result(r, *check, design.form, &config))
-        .collect())
+    Ok(results)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn run_tile(
+fn run_tile<R>(
     ctx: &GpuContext,
     kernel: &Arc<Kernel>,
     values: &wgpu::Buffer,
@@ -399,8 +401,8 @@ fn run_tile(
     observations: &wgpu::Buffer,
     placeholder: &wgpu::Buffer,
     count: usize,
-    out: &mut [f32],
-) -> Result<()> {
+    consume: impl FnOnce(&[f32]) -> R,
+) -> Result<R> {
     let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
     let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
     let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
@@ -412,7 +414,7 @@ fn run_tile(
         (x, y, 1),
     );
     let staging = ctx.staging_buffer(size);
-    ctx.read_with(encoder, &results, &staging, size, |bytes| out.copy_from_slice(bytemuck::cast_slice(bytes)))
+    ctx.read_with(encoder, &results, &staging, size, |bytes| consume(bytemuck::cast_slice(bytes)))
 }
 
 /// The kernel's output of one fit as a `FitResult`.
