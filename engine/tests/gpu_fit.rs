@@ -234,3 +234,66 @@ fn auto_on_the_gpu_makes_the_cpus_choices() {
     assert_eq!(results[n - 10].0.model, FitModel::OrenNayar);
     assert_eq!(results[n - 5].0.model, FitModel::Tson);
 }
+
+#[test]
+fn colour_fits_on_the_gpu_match_the_cpu() {
+    use tson_engine::fit::rgb::fit_rgb;
+    use tson_engine::gpu::fit_rgb::{self, fit_rgb_batch, RgbBatch};
+    let ctx = gpu();
+    let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
+    let m = design.len();
+    for model in [ModelChoice::Auto, ModelChoice::Fixed(FitModel::Tson), ModelChoice::Fixed(FitModel::Lambert)] {
+        for weights in [false, true] {
+            let config = FitConfig { model, ..Default::default() };
+            let source = fit_rgb::kernel_source(&design, &gpu_fit::gpu_config(&config), weights);
+            let module = naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
+            naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+                .validate(&module)
+                .unwrap_or_else(|e| panic!("{model:?}: {e:?}"));
+        }
+    }
+    let mut rng = rand::rngs::StdRng::seed_from_u64(13);
+    let n = 300;
+    let mut truth = Vec::new();
+    // Channel-major blocks, each observation-major: (c·m + j)·n + i.
+    let mut values = vec![0f32; 3 * m * n];
+    let mut weights = vec![1f32; 3 * m * n];
+    for i in 0..n {
+        let (sigma, specular) = (rng.random_range(0.08..1.0), rng.random_range(0.02..0.4));
+        let albedo = [rng.random_range(0.1..1.0), rng.random_range(0.1..1.0), rng.random_range(0.1..1.0)];
+        for (c, &a) in albedo.iter().enumerate() {
+            for j in 0..m {
+                let v = design.predict(j, FitModel::Tson, sigma, specular / (specular + a), specular + a);
+                values[(c * m + j) * n + i] = v as f32;
+            }
+        }
+        // Every third texel has red masked at every fifth capture, with garbage under the mask.
+        if i % 3 == 0 {
+            for j in (0..m).step_by(5) {
+                weights[j * n + i] = 0.0;
+                values[j * n + i] = f32::NAN;
+            }
+        }
+        truth.push((sigma, specular, albedo));
+    }
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    let batch = RgbBatch { n_fits: n, values: &values, weights: Some(&weights) };
+    let gpu_results = fit_rgb_batch(&ctx, &design, batch, &config).unwrap();
+    for (i, (g, &(sigma, specular, albedo))) in gpu_results.iter().zip(&truth).enumerate() {
+        assert_eq!(g.status, Status::Converged, "texel {i}: {g:?}");
+        assert!((g.sigma - sigma).abs() <= 1e-4 * sigma, "texel {i}: σ {} vs {sigma} ({g:?})", g.sigma);
+        assert!((g.specular - specular).abs() <= 1e-4 * specular.max(0.05), "texel {i}: {g:?}");
+        for c in 0..3 {
+            assert!((g.albedo[c] - albedo[c]).abs() <= 1e-4 * albedo[c], "texel {i} channel {c}: {g:?}");
+        }
+        // The CPU on the same texel.
+        let channel = |c: usize| -> (Vec<f64>, Vec<f64>) {
+            ((0..m).map(|j| values[(c * m + j) * n + i] as f64).collect(), (0..m).map(|j| weights[(c * m + j) * n + i] as f64).collect())
+        };
+        let (y, w): (Vec<_>, Vec<_>) = (0..3).map(channel).unzip();
+        let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
+        let cpu = fit_rgb(&design, &data, &config);
+        assert_eq!(cpu.n_valid, g.n_valid);
+        assert!((cpu.sigma - g.sigma).abs() <= 1e-4 * cpu.sigma, "texel {i}: CPU {cpu:?} GPU {g:?}");
+    }
+}

@@ -164,7 +164,7 @@ pub struct RgbFitResult {
 }
 
 /// Parameters of each model in colour: Lambert a_c; Oren–Nayar σ, a_c; TSON σ, a_s, a_c.
-fn n_params(model: FitModel) -> usize {
+pub fn n_params(model: FitModel) -> usize {
     match model {
         FitModel::Lambert => CHANNELS,
         FitModel::OrenNayar => CHANNELS + 1,
@@ -185,7 +185,7 @@ pub fn fit_rgb(design: &Design, data: &[Data<'_>; CHANNELS], config: &FitConfig)
     }
 }
 
-fn invalid(model: FitModel, n_valid: usize) -> RgbFitResult {
+pub fn invalid(model: FitModel, n_valid: usize) -> RgbFitResult {
     RgbFitResult {
         model,
         sigma: 0.0,
@@ -216,7 +216,7 @@ pub fn fit_rgb_model(design: &Design, data: &[Data<'_>; CHANNELS], model: FitMod
         return invalid(model, n_valid);
     }
     let specular = model == FitModel::Tson;
-    let (p, iterations, mut status) = if model == FitModel::Lambert {
+    let (p, iterations, status) = if model == FitModel::Lambert {
         // No σ: the albedo of each channel is a ratio of sums.
         let albedo = [0, 1, 2].map(|c| {
             let (mut num, mut den) = (0.0, 0.0);
@@ -286,6 +286,33 @@ pub fn fit_rgb_model(design: &Design, data: &[Data<'_>; CHANNELS], model: FitMod
             }
         }
     }
+    finish_rgb(
+        RgbFitResult {
+            model,
+            sigma,
+            specular: x.specular,
+            albedo: x.albedo,
+            k: [0.0; CHANNELS],
+            cost,
+            rms: 0.0,
+            iterations,
+            status,
+            stderr: RgbStdErrors::default(),
+            at_bound: Vec::new(),
+            n_valid,
+            bic: 0.0,
+        },
+        weight_sum,
+        &jtj,
+        config,
+    )
+}
+
+/// k, RMS, bounds, standard errors, BIC and the singular status of a colour fit, from its final
+/// statistics (computed here or by the GPU kernel): `jtj` over (σ, a_s, a_R, a_G, a_B).
+pub fn finish_rgb(mut r: RgbFitResult, weight_sum: f64, jtj: &[[f64; 5]; 5], config: &FitConfig) -> RgbFitResult {
+    let (model, sigma, cost, n_valid) = (r.model, r.sigma, r.cost, r.n_valid);
+    let x = SharedNnls { specular: r.specular, albedo: r.albedo, objective: 0.0 };
     let names = ["sigma", "specular", "albedo.R", "albedo.G", "albedo.B"];
     let fitted: Vec<usize> = match model {
         FitModel::Lambert => vec![2, 3, 4],
@@ -303,7 +330,8 @@ pub fn fit_rgb_model(design: &Design, data: &[Data<'_>; CHANNELS], model: FitMod
     let dof = n_valid as f64 - fitted.len() as f64;
     let s2 = if dof > 0.0 { 2.0 * cost / dof } else { f64::NAN };
     let mut stderr = RgbStdErrors::default();
-    match invert_sub(&jtj, &free) {
+    let mut status = r.status;
+    match invert_sub(jtj, &free) {
         Some(inv) => {
             for (a, &i) in free.iter().enumerate() {
                 let se = Some((s2 * inv[a][a]).sqrt()).filter(|v| v.is_finite());
@@ -318,19 +346,11 @@ pub fn fit_rgb_model(design: &Design, data: &[Data<'_>; CHANNELS], model: FitMod
         None => {}
     }
     let n = n_valid as f64;
-    RgbFitResult {
-        model,
-        sigma,
-        specular: x.specular,
-        albedo: x.albedo,
-        k: x.albedo.map(|a| if x.specular + a > 0.0 { x.specular / (x.specular + a) } else { 0.0 }),
-        cost,
-        rms: if weight_sum > 0.0 { (2.0 * cost / weight_sum).sqrt() } else { 0.0 },
-        iterations,
-        status,
-        stderr,
-        at_bound,
-        n_valid,
-        bic: n * (2.0 * cost / n).max(1e-300).ln() + fitted.len() as f64 * n.ln(),
-    }
+    r.k = x.albedo.map(|a| if x.specular + a > 0.0 { x.specular / (x.specular + a) } else { 0.0 });
+    r.rms = if weight_sum > 0.0 { (2.0 * cost / weight_sum).sqrt() } else { 0.0 };
+    r.status = status;
+    r.stderr = stderr;
+    r.at_bound = at_bound;
+    r.bic = n * (2.0 * cost / n).max(1e-300).ln() + fitted.len() as f64 * n.ln();
+    r
 }

@@ -27,7 +27,7 @@ use crate::{Error, Result};
 /// Above this many observations the passes are loops over a buffer.
 pub const UNROLL_MAX: usize = 256;
 /// Floats per fit in the kernel's output (`RESULT_STRIDE` in fit.wgsl).
-const RESULT_STRIDE: usize = 16;
+pub(crate) const RESULT_STRIDE: usize = 16;
 
 /// The GPU's default solver: in f32 the plain one is both faster (1.5× the fits a second on
 /// lavapipe) and more accurate than the separable one (`tson bench fit`, README).
@@ -73,7 +73,7 @@ impl PassUse {
     }
 }
 
-fn lit(x: f64) -> String {
+pub(crate) fn lit(x: f64) -> String {
     format!("{:e}", x as f32)
 }
 
@@ -89,7 +89,7 @@ pub enum ObservationCode {
 }
 
 /// The per-observation prelude (w, y, f, ts, on) and the loop or block around `body`.
-fn pass(out: &mut String, design: &Design, code: ObservationCode, body: &str) {
+pub(crate) fn pass(out: &mut String, design: &Design, code: ObservationCode, body: &str) {
     let source = if code == ObservationCode::ConstArray { "OBSERVATIONS" } else { "observations" };
     let prelude_loop = format!("let w = weight(j);\n        let y = YS[j];\n        \
         let o0 = {source}[2u * j];\n        let o1 = {source}[2u * j + 1u];\n        \
@@ -253,7 +253,7 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
 }
 
 /// Observation constants for the loop passes: [gain, θa², c, e] and [ir, factor, 0, 0].
-fn observation_buffer(design: &Design) -> Vec<[f32; 4]> {
+pub(crate) fn observation_buffer(design: &Design) -> Vec<[f32; 4]> {
     design
         .geometry
         .iter()
@@ -380,7 +380,7 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
         let values = upload("fit values", batch.values);
         let weights = batch.weights.map(|w| upload("fit weights", w));
         // Straight from the mapped readback into the results.
-        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &placeholder, count, |raw| {
+        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &placeholder, count, RESULT_STRIDE, |raw| {
             raw.par_chunks(RESULT_STRIDE)
                 .zip(&checks[first..first + count])
                 .map(|(r, check)| to_result(r, *check, design.form, &config))
@@ -393,7 +393,7 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
 }
 
 #[allow(clippy::too_many_arguments)]
-fn run_tile<R>(
+pub(crate) fn run_tile<R>(
     ctx: &GpuContext,
     kernel: &Arc<Kernel>,
     values: &wgpu::Buffer,
@@ -401,12 +401,13 @@ fn run_tile<R>(
     observations: &wgpu::Buffer,
     placeholder: &wgpu::Buffer,
     count: usize,
+    stride: usize,
     consume: impl FnOnce(&[f32]) -> R,
 ) -> Result<R> {
     let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
     let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
     let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
-    let size = (count * RESULT_STRIDE * 4) as u64;
+    let size = (count * stride * 4) as u64;
     let results = ctx.storage_buffer("fit results", size);
     let encoder = kernel.dispatch(
         ctx,
@@ -462,7 +463,7 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
 }
 
 /// A key for the kernel cache: everything `kernel_source` depends on.
-fn hash_source(design: &Design, config: &FitConfig, has_weights: bool) -> u64 {
+pub(crate) fn hash_source(design: &Design, config: &FitConfig, has_weights: bool) -> u64 {
     use std::hash::{Hash, Hasher};
     let mut h = std::collections::hash_map::DefaultHasher::new();
     for (g, f) in design.geometry.iter().zip(&design.factor) {

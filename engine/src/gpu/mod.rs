@@ -8,6 +8,7 @@
 
 pub mod eval;
 pub mod fit;
+pub mod fit_rgb;
 pub mod grid;
 pub mod shaders;
 

@@ -22,6 +22,8 @@ pub const KERNEL_FILES: [(&str, &str); 2] = [
 
 /// The batched fit kernel's solver; `gpu::fit` generates the passes it calls for each batch.
 pub const FIT_KERNEL: &str = include_str!("../../../shaders/fit.wgsl");
+/// The batched colour fit kernel's solver (`gpu::fit_rgb` generates its passes).
+pub const FIT_RGB_KERNEL: &str = include_str!("../../../shaders/fit_rgb.wgsl");
 
 /// The model files followed by `kernel`.
 pub fn with_model(kernel: &str) -> String {
