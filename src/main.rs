@@ -25,6 +25,9 @@ enum Command {
     Eval(commands::eval::EvalArgs),
     Grid(commands::grid::GridArgs),
     FitPoints(commands::fit_points::FitPointsArgs),
+    Fit(commands::fit_maps::FitArgs),
+    Simulate(commands::simulate::SimulateArgs),
+    Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
 }
 
@@ -39,6 +42,9 @@ fn main() {
         Command::Eval(args) => commands::eval::run(args, cli.verbose),
         Command::Grid(args) => commands::grid::run(args, cli.verbose),
         Command::FitPoints(args) => commands::fit_points::run(args, cli.verbose),
+        Command::Fit(args) => commands::fit_maps::run(args, cli.verbose),
+        Command::Simulate(args) => commands::simulate::run(args, cli.verbose),
+        Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
     };
     if let Err(e) = result {

@@ -8,6 +8,7 @@
 //! Conventions (SPEC.md §1): normal +z, directions point away from the surface, angles in
 //! radians everywhere inside this crate; the CLI converts from the degrees people use.
 
+pub mod capture;
 pub mod constants;
 pub mod curet;
 pub mod error;
@@ -16,8 +17,11 @@ pub mod eval;
 pub mod geometry;
 pub mod gpu;
 pub mod grid;
+pub mod maps;
 pub mod model;
 pub mod plan;
+pub mod simulate;
+pub mod texel_fit;
 
 pub use error::{Error, Result};
 pub use model::{EvalOptions, Model, ObservationGeometry};

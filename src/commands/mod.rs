@@ -1,8 +1,12 @@
 //! One module per subcommand, and the arguments several of them share.
 
 pub mod bench;
+pub mod demo;
 pub mod eval;
+pub mod fit_maps;
 pub mod fit_points;
+pub mod output;
+pub mod simulate;
 pub mod grid;
 
 use clap::{Args, ValueEnum};

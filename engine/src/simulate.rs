@@ -1,0 +1,214 @@
+//! Simulated capture sets with known truth: procedural samples whose σ, k and albedo vary per
+//! texel around the paper's Fig. 3 values (SPEC.md §2.5), rendered with the TSON model at each
+//! capture's directions, exposed so that the specular peak saturates, with photon and read noise.
+
+use std::path::Path;
+
+use rand::{Rng, SeedableRng};
+use serde_json::json;
+
+use crate::capture;
+use crate::maps::Maps;
+use crate::model::ObservationGeometry;
+use crate::{Error, Result};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Preset {
+    Brick,
+    PaintedBrick,
+    SmoothTile,
+    RoughTile,
+    /// Brick on the left, smooth tile on the right.
+    Mixed,
+}
+
+impl Preset {
+    pub const ALL: [Preset; 5] = [Preset::Brick, Preset::PaintedBrick, Preset::SmoothTile, Preset::RoughTile, Preset::Mixed];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Brick => "brick",
+            Preset::PaintedBrick => "painted-brick",
+            Preset::SmoothTile => "smooth-tile",
+            Preset::RoughTile => "rough-tile",
+            Preset::Mixed => "mixed",
+        }
+    }
+}
+
+/// One texel's truth: σ, the grey k, the diffuse albedo per channel.
+#[derive(Clone, Copy, Debug)]
+pub struct Texel {
+    pub sigma: f64,
+    pub k: f64,
+    pub albedo: [f64; 3],
+}
+
+impl Texel {
+    /// Rec. 709 luminance of the albedo: the grey fit's diffuse albedo.
+    pub fn grey_albedo(&self) -> f64 {
+        0.2126 * self.albedo[0] + 0.7152 * self.albedo[1] + 0.0722 * self.albedo[2]
+    }
+
+    /// The specular weight a_s shared by the channels: k = a_s / (a_s + grey albedo).
+    pub fn specular(&self) -> f64 {
+        self.k / (1.0 - self.k) * self.grey_albedo()
+    }
+}
+
+/// Fig. 3's fitted values: (σ, k) and a plausible albedo.
+fn base(preset: Preset) -> Texel {
+    match preset {
+        Preset::Brick | Preset::Mixed => Texel { sigma: 0.3524, k: 0.0268, albedo: [0.42, 0.21, 0.14] },
+        Preset::PaintedBrick => Texel { sigma: 0.3574, k: 0.005, albedo: [0.80, 0.78, 0.74] },
+        Preset::SmoothTile => Texel { sigma: 0.1064, k: 0.314, albedo: [0.62, 0.66, 0.72] },
+        Preset::RoughTile => Texel { sigma: 0.3819, k: 0.0808, albedo: [0.55, 0.42, 0.33] },
+    }
+}
+
+/// The truth of every texel: brick with staggered mortar joints, tile with grout lines, a grain
+/// of ±10 % in σ and albedo and ±20 % in k.
+pub fn truth(preset: Preset, size: usize, seed: u64) -> Vec<Texel> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut out = Vec::with_capacity(size * size);
+    for y in 0..size {
+        for x in 0..size {
+            let (u, v) = (x as f64 / size as f64, y as f64 / size as f64);
+            let p = if preset == Preset::Mixed { if u < 0.5 { Preset::Brick } else { Preset::SmoothTile } } else { preset };
+            let mut t = base(p);
+            let joint = match p {
+                Preset::Brick | Preset::PaintedBrick | Preset::RoughTile => {
+                    // Courses of 1/4 of the height, bricks 1/2 wide, staggered; joints 4 % wide.
+                    let course = (v * 4.0).floor();
+                    let along = (u * 2.0 + 0.5 * (course % 2.0)).fract();
+                    (v * 4.0).fract() < 0.08 || along < 0.04
+                }
+                _ => (u * 3.0).fract() < 0.05 || (v * 3.0).fract() < 0.05,
+            };
+            if joint {
+                t = Texel { sigma: 0.42, k: 0.01, albedo: [0.52, 0.50, 0.47] };
+            }
+            let mut grain = |spread: f64| 1.0 + spread * (rng.random::<f64>() * 2.0 - 1.0);
+            t.sigma *= grain(0.1);
+            t.k = (t.k * grain(0.2)).min(0.95);
+            let g = grain(0.1);
+            t.albedo = t.albedo.map(|a| a * g);
+            out.push(t);
+        }
+    }
+    out
+}
+
+pub struct SimulateOptions {
+    pub preset: Preset,
+    pub size: usize,
+    /// (light, view) in degrees.
+    pub views: Vec<((f64, f64), (f64, f64))>,
+    /// Noise scale: photon noise of standard deviation noise·√v and read noise noise/10, v the
+    /// pixel value in full-scale units.
+    pub noise: f64,
+    pub seed: u64,
+    /// 8 (sRGB) or 16 (linear).
+    pub bits: u8,
+}
+
+/// Writes a capture set (images, captures.json) and its truth.exr into `dir`, which must exist.
+pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
+    if o.size == 0 {
+        return Err(Error::invalid("--size", "must be at least 1"));
+    }
+    if !(o.noise.is_finite() && o.noise >= 0.0) {
+        return Err(Error::invalid("--noise", format!("must be ≥ 0, got {}", o.noise)));
+    }
+    let texels = truth(o.preset, o.size, o.seed);
+    let n = texels.len();
+    // Radiance per capture and channel.
+    let radiance: Vec<Vec<[f64; 3]>> = o
+        .views
+        .iter()
+        .map(|&((ti, pi), (tr, pr))| {
+            let l = crate::geometry::direction(ti.to_radians(), pi.to_radians());
+            let v = crate::geometry::direction(tr.to_radians(), pr.to_radians());
+            let g = ObservationGeometry::new(l, v);
+            texels
+                .iter()
+                .map(|t| {
+                    let (s, d) = (g.ts.value(t.sigma), g.on.value(t.sigma, false));
+                    t.albedo.map(|a| t.specular() * s + a * d)
+                })
+                .collect()
+        })
+        .collect();
+    // One exposure for the set: the 90th percentile of the radiance at 45 % of full scale, so
+    // that diffuse captures are well exposed and the specular peaks of glossy texels saturate.
+    let mut all: Vec<f64> = radiance.iter().flatten().map(|p| p[1]).collect();
+    all.sort_by(f64::total_cmp);
+    let p90 = all[(all.len() * 9) / 10].max(1e-12);
+    let exposure = 0.45 / p90;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(o.seed ^ 0x5eed);
+    let mut normal = move || {
+        let (u1, u2): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    };
+    let mut images = Vec::new();
+    for (j, ((light, view), rad)) in o.views.iter().zip(&radiance).enumerate() {
+        let file = format!("{j:03}.png");
+        let path = dir.join(&file);
+        let mut pixels = Vec::with_capacity(n * 3);
+        for p in rad {
+            for c in 0..3 {
+                let v = p[c] * exposure;
+                let noisy = v + o.noise * (v.max(0.0).sqrt() * normal() + 0.1 * normal());
+                pixels.push(noisy.clamp(0.0, 1.0));
+            }
+        }
+        let size = o.size as u32;
+        let result = if o.bits == 8 {
+            let bytes: Vec<u8> = pixels.iter().map(|&v| (linear_to_srgb(v) * 255.0).round() as u8).collect();
+            image::RgbImage::from_raw(size, size, bytes).expect("size").save(&path)
+        } else {
+            let words: Vec<u16> = pixels.iter().map(|&v| (v * 65535.0).round() as u16).collect();
+            image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(size, size, words).expect("size").save(&path)
+        };
+        result.map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+        images.push(json!({
+            "file": file,
+            "light": {"theta": light.0, "phi": light.1},
+            "view": {"theta": view.0, "phi": view.1},
+            "exposure": exposure,
+            "encoding": if o.bits == 8 { "srgb" } else { "linear" },
+        }));
+    }
+    let manifest = json!({
+        "format": capture::FORMAT,
+        "sample": {"name": o.preset.name(), "width_mm": 50.0, "height_mm": 50.0},
+        "images": images,
+    });
+    let path = dir.join(capture::MANIFEST);
+    std::fs::write(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n").map_err(|e| Error::io(&path, e))?;
+
+    let mut maps = Maps::new(o.size, o.size);
+    maps.push("sigma", texels.iter().map(|t| t.sigma as f32).collect());
+    maps.push("k", texels.iter().map(|t| t.k as f32).collect());
+    maps.push("albedo", texels.iter().map(|t| t.grey_albedo() as f32).collect());
+    for (c, name) in ["albedo.R", "albedo.G", "albedo.B"].iter().enumerate() {
+        maps.push(name, texels.iter().map(|t| t.albedo[c] as f32).collect());
+    }
+    maps.write_exr(&dir.join("truth.exr"))
+}
+
+/// The inverse of `capture::srgb_to_linear`.
+pub fn linear_to_srgb(v: f64) -> f64 {
+    if v <= 0.0031308 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn srgb_round_trips() {
+        for i in 0..=100 {
+            let v = i as f64 / 100.0;
+            assert!((crate::capture::srgb_to_linear(super::linear_to_srgb(v)) - v).abs() < 1e-12);
+        }
+    }
+}

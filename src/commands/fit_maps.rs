@@ -1,0 +1,89 @@
+//! `tson fit`: a capture set to per-texel maps (maps.exr) and summary.json.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+use serde_json::json;
+use tson_engine::capture::CaptureSet;
+use tson_engine::fit::{self, Design, FitConfig, FitModel, Form, ModelChoice, Refine};
+use tson_engine::gpu::fit as gpu_fit;
+use tson_engine::texel_fit::fit_texels;
+
+use super::fit_points::FitModelArg;
+use super::output::Staged;
+use crate::backend::{BackendArg, Opened};
+use crate::error::{CliError, CliResult};
+
+/// Fit every texel of a capture set and write MAPS/maps.exr (layers sigma, k, albedo — or
+/// albedo.R/G/B and specular with --rgb —, rms, status, model, sigma_stderr, k_stderr, n_valid) and
+/// MAPS/summary.json.
+#[derive(Args, Debug)]
+pub struct FitArgs {
+    /// Capture-set folder (captures.json and its images).
+    pub dir: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, value_enum, default_value = "tson")]
+    pub model: FitModelArg,
+    #[arg(long, value_enum, default_value = "gpu")]
+    pub backend: BackendArg,
+    /// Fit the three channels (σ and the specular weight shared, the albedo per channel).
+    #[arg(long)]
+    pub rgb: bool,
+}
+
+pub fn run(args: FitArgs, verbose: bool) -> CliResult {
+    let started = Instant::now();
+    let set = CaptureSet::open(&args.dir)?;
+    let pixels = set.load_pixels()?;
+    let load_s = started.elapsed().as_secs_f64();
+    if args.rgb && pixels.channels != 3 {
+        return Err(CliError::input(format!("--rgb: the images of {} are gray", args.dir.display())));
+    }
+    let design = Design::new(&set.directions(), Form::Scaled, false);
+    let opened = Opened::open(args.backend, verbose)?;
+    let model = match args.model {
+        FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
+        FitModelArg::On => ModelChoice::Fixed(FitModel::OrenNayar),
+        FitModelArg::Lambert => ModelChoice::Fixed(FitModel::Lambert),
+        FitModelArg::Auto => ModelChoice::Auto,
+    };
+    let solver = if args.backend == BackendArg::Gpu { gpu_fit::DEFAULT_SOLVER } else { fit::DEFAULT_SOLVER };
+    let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
+    let staged = Staged::new(&args.out)?;
+    let fit_started = Instant::now();
+    let (maps, stats) = fit_texels(&design, &pixels, opened.backend(), &config, args.rgb)?;
+    let fit_s = fit_started.elapsed().as_secs_f64();
+    let write_started = Instant::now();
+    maps.write_exr(&staged.path().join("maps.exr"))?;
+    let summary = json!({
+        "format": "tson-maps/1",
+        "captures": args.dir.display().to_string(),
+        "sample": set.manifest.sample.name,
+        "width": pixels.width, "height": pixels.height, "channels": if args.rgb { 3 } else { 1 },
+        "n_captures": pixels.captures,
+        "backend": opened.describe(),
+        "model": format!("{:?}", args.model).to_lowercase(),
+        "solver": config.solver,
+        "layers": maps.layers.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
+        "timings_s": {"load": load_s, "fit": fit_s, "write": write_started.elapsed().as_secs_f64()},
+        "stats": stats,
+    });
+    let summary_path = staged.path().join("summary.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary).expect("json") + "\n")
+        .map_err(|e| CliError::Failure(format!("{}: {e}", summary_path.display())))?;
+    staged.commit()?;
+    println!(
+        "fitted {} texels × {} captures in {fit_s:.2} s on {}; wrote {}/maps.exr and summary.json",
+        pixels.texels(),
+        pixels.captures,
+        opened.describe(),
+        args.out.display()
+    );
+    println!(
+        "median σ {:.4} rad, k {:.4}, albedo {:.4}, rms {:.2e}; status {:?}",
+        stats.median_sigma, stats.median_k, stats.median_albedo, stats.median_rms, stats.status
+    );
+    Ok(())
+}

@@ -1,0 +1,176 @@
+//! Capture sets end to end: `tson simulate` → `tson fit` → maps against the truth; every bad
+//! input named with its file and field (exit code 2, inputs untouched); an interrupted fit leaves
+//! no maps.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use tson_engine::maps::Maps;
+
+fn tson(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tson")).args(args).output().expect("run tson")
+}
+
+fn ok(args: &[&str]) {
+    let o = tson(args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn simulate(dir: &Path, preset: &str, size: &str, noise: &str) -> PathBuf {
+    let out = dir.join(format!("{preset}-{size}-{noise}"));
+    ok(&["simulate", "--preset", preset, "--size", size, "--noise", noise, "--out", out.to_str().unwrap()]);
+    out
+}
+
+fn quantiles(mut v: Vec<f64>) -> (f64, f64) {
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[(v.len() * 95) / 100])
+}
+
+/// (median, 95th percentile) of |map − truth| for `layer`.
+fn errors(maps: &Maps, truth: &Maps, layer: &str) -> (f64, f64) {
+    let (a, b) = (maps.get(layer).unwrap(), truth.get(layer).unwrap());
+    quantiles(a.iter().zip(b).map(|(x, y)| (*x as f64 - *y as f64).abs()).collect())
+}
+
+#[test]
+fn noise_free_sets_recover_the_truth_on_both_backends() {
+    let dir = tempfile::tempdir().unwrap();
+    for preset in ["smooth-tile", "brick"] {
+        let set = simulate(dir.path(), preset, "32", "0");
+        let truth = Maps::read_exr(&set.join("truth.exr")).unwrap();
+        let mut per_backend = Vec::new();
+        for backend in ["gpu", "cpu"] {
+            let out = dir.path().join(format!("maps-{preset}-{backend}"));
+            ok(&["fit", set.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", backend]);
+            let maps = Maps::read_exr(&out.join("maps.exr")).unwrap();
+            for layer in ["sigma", "k", "albedo", "rms", "status", "model", "sigma_stderr", "k_stderr", "n_valid"] {
+                assert!(maps.get(layer).is_some(), "{preset}: no `{layer}` layer");
+            }
+            for layer in ["sigma", "k"] {
+                let (median, p95) = errors(&maps, &truth, layer);
+                assert!(median <= 0.005 && p95 <= 0.03, "{preset} {backend} {layer}: median {median:.2e}, p95 {p95:.2e}");
+            }
+            let summary: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+            assert_eq!(summary["stats"]["texels"], 1024);
+            per_backend.push(maps);
+        }
+        // GPU and CPU maps agree.
+        let (g, c) = (per_backend[0].get("sigma").unwrap(), per_backend[1].get("sigma").unwrap());
+        let worst = g.iter().zip(c).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 2e-3, "{preset}: GPU and CPU σ maps differ by {worst}");
+    }
+}
+
+#[test]
+fn colour_and_default_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = simulate(dir.path(), "mixed", "32", "0.01");
+    let truth = Maps::read_exr(&set.join("truth.exr")).unwrap();
+    let out = dir.path().join("maps-rgb");
+    ok(&["fit", set.to_str().unwrap(), "--out", out.to_str().unwrap(), "--rgb"]);
+    let maps = Maps::read_exr(&out.join("maps.exr")).unwrap();
+    for layer in ["albedo.R", "albedo.G", "albedo.B", "specular"] {
+        assert!(maps.get(layer).is_some(), "no `{layer}` layer");
+    }
+    // Documented bounds (README) with the default noise (1 %), 16-bit, colour fit of the mixed
+    // sample: σ median ≤ 0.005, p95 ≤ 0.03; k median ≤ 0.003, p95 ≤ 0.02 (seen: 1.4e-3 / 1.2e-2
+    // and 6.6e-4 / 5.7e-3); albedo per channel median ≤ 2 % of the truth.
+    for (layer, median_max, p95_max) in [("sigma", 0.005, 0.03), ("k", 0.003, 0.02)] {
+        let (median, p95) = errors(&maps, &truth, layer);
+        eprintln!("default noise, {layer}: median {median:.2e}, p95 {p95:.2e}");
+        assert!(median <= median_max && p95 <= p95_max, "{layer}: median {median:.2e}, p95 {p95:.2e}");
+    }
+    for layer in ["albedo.R", "albedo.G", "albedo.B"] {
+        let (a, b) = (maps.get(layer).unwrap(), truth.get(layer).unwrap());
+        let (median, _) = quantiles(a.iter().zip(b).map(|(x, y)| ((x - y) / y).abs() as f64).collect());
+        assert!(median <= 0.02, "{layer}: median relative error {median:.2e}");
+    }
+}
+
+fn expect_input_error(args: &[&str], needles: &[&str]) {
+    let o = tson(args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: `{n}` not in {err}");
+    }
+}
+
+fn digest(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut files: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .map(|p| (p.file_name().unwrap().to_string_lossy().to_string(), std::fs::read(&p).unwrap()))
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn bad_capture_sets_are_named_and_left_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = simulate(dir.path(), "rough-tile", "8", "0");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(good.join("captures.json")).unwrap()).unwrap();
+    let variant = |name: &str, edit: &dyn Fn(&mut serde_json::Value)| -> PathBuf {
+        let d = dir.path().join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        for e in std::fs::read_dir(&good).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, d.join(p.file_name().unwrap())).unwrap();
+        }
+        let mut m = manifest.clone();
+        edit(&mut m);
+        std::fs::write(d.join("captures.json"), serde_json::to_string_pretty(&m).unwrap()).unwrap();
+        d
+    };
+    let cases: Vec<(PathBuf, Vec<&str>)> = vec![
+        (variant("unknown", &|m| m["images"][2]["expsoure"] = 1.0.into()), vec!["captures.json", "unknown field `expsoure`"]),
+        (variant("missing", &|m| { m["images"][1].as_object_mut().unwrap().remove("view"); }), vec!["captures.json", "missing field `view`"]),
+        (variant("theta", &|m| m["images"][4]["light"]["theta"] = 95.0.into()), vec!["images[4]", "004.png", "light.theta"]),
+        (variant("format", &|m| m["format"] = "tson-captures/9".into()), vec!["captures.json", "format"]),
+        (variant("nofile", &|m| m["images"][3]["file"] = "nothere.png".into()), vec!["nothere.png", "images[3]"]),
+        (variant("exposure", &|m| m["images"][0]["exposure"] = (-1.0).into()), vec!["images[0]", "exposure"]),
+        (variant("outside", &|m| m["images"][0]["file"] = "../x.png".into()), vec!["images[0]", "inside the capture set"]),
+    ];
+    // An unreadable image and one of another size.
+    let garbage = variant("garbage", &|_| {});
+    std::fs::write(garbage.join("005.png"), b"not a png").unwrap();
+    let small = variant("small", &|_| {});
+    image::RgbImage::new(4, 4).save(small.join("006.png")).unwrap();
+    let mut all = cases;
+    all.push((garbage, vec!["005.png", "decode"]));
+    all.push((small, vec!["006.png", "4×4", "8×8"]));
+    for (d, needles) in &all {
+        let before = digest(d);
+        let out = dir.path().join("maps-bad");
+        expect_input_error(&["fit", d.to_str().unwrap(), "--out", out.to_str().unwrap()], needles);
+        assert_eq!(digest(d), before, "{} was modified", d.display());
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn an_interrupted_fit_leaves_no_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = simulate(dir.path(), "brick", "96", "0.01");
+    let out = dir.path().join("maps");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tson"))
+        .args(["fit", set.to_str().unwrap(), "--out", out.to_str().unwrap(), "--backend", "cpu"])
+        .spawn()
+        .unwrap();
+    // Kill it once its partial output exists, mid-fit.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    loop {
+        let partial = std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with("maps.partial"));
+        if partial || std::time::Instant::now() > deadline {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!out.exists(), "an interrupted run left {}", out.display());
+}
