@@ -54,6 +54,15 @@ fn noise_free_sets_recover_the_truth_on_both_backends() {
             let summary: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
             assert_eq!(summary["stats"]["texels"], 1024);
+            // A preview per layer, with its scale; it shows the map and a colour bar below.
+            let previews = summary["previews"].as_array().unwrap();
+            assert_eq!(previews.len(), maps.layers.len());
+            for p in previews {
+                let img = image::open(out.join(p["file"].as_str().unwrap())).unwrap();
+                assert_eq!(img.width(), 32);
+                assert!(img.height() > 32);
+                assert!(p["min"].as_f64().unwrap() <= p["max"].as_f64().unwrap());
+            }
             per_backend.push(maps);
         }
         // GPU and CPU maps agree.

@@ -194,11 +194,22 @@ impl CaptureSet {
 
     /// Decodes every image into linear radiance with its masks.
     pub fn load_pixels(&self) -> Result<Pixels> {
+        self.load_pixels_with(&|_| {})
+    }
+
+    /// `load_pixels`, calling `progress(j)` as image j is decoded (from several threads).
+    pub fn load_pixels_with(&self, progress: &(dyn Fn(usize) + Sync)) -> Result<Pixels> {
+        use rayon::prelude::*;
         let decoded: Vec<Decoded> = self
             .manifest
             .images
-            .iter()
-            .map(|im| decode(&self.dir.join(&im.file), im))
+            .par_iter()
+            .enumerate()
+            .map(|(j, im)| {
+                let d = decode(&self.dir.join(&im.file), im);
+                progress(j);
+                d
+            })
             .collect::<Result<_>>()?;
         let (width, height) = (decoded[0].width, decoded[0].height);
         for (d, im) in decoded.iter().zip(&self.manifest.images) {

@@ -8,6 +8,16 @@ use exr::prelude::*;
 
 use crate::{Error, Result as TsonResult};
 
+/// A layer's preview image and the scale of its colours.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Preview {
+    pub layer: String,
+    pub file: String,
+    pub min: f32,
+    pub max: f32,
+    pub colormap: &'static str,
+}
+
 /// Named maps of `width × height` texels, row-major (texel i = y·width + x).
 #[derive(Clone, Debug, Default)]
 pub struct Maps {
@@ -43,6 +53,52 @@ impl Maps {
             .write()
             .to_file(path)
             .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+    }
+
+    /// A colour-mapped PNG of each layer, `preview_NAME.png`, with a colour bar along its bottom
+    /// edge running from the scale's minimum (left) to its maximum (right); returns each preview's
+    /// file and scale. The scale is the layer's 1st–99th percentile (codes: their full range), and
+    /// negative values (−1: undefined) are drawn black.
+    pub fn write_previews(&self, dir: &Path) -> TsonResult<Vec<Preview>> {
+        let mut out = Vec::new();
+        for (name, values) in &self.layers {
+            let mut finite: Vec<f32> = values.iter().copied().filter(|v| v.is_finite() && *v >= 0.0).collect();
+            finite.sort_by(f32::total_cmp);
+            let categorical = matches!(name.as_str(), "status" | "model");
+            let (min, max) = match (finite.first(), finite.last()) {
+                _ if categorical => (0.0, if name == "status" { 3.0 } else { 2.0 }),
+                (Some(_), Some(_)) => {
+                    let q = |f: f64| finite[((finite.len() - 1) as f64 * f).round() as usize];
+                    (q(0.01), q(0.99))
+                }
+                _ => (0.0, 1.0),
+            };
+            let span = if max > min { max - min } else { 1.0 };
+            let colour = |v: f32| -> [u8; 3] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return [0, 0, 0];
+                }
+                let c = colorous::VIRIDIS.eval_continuous((((v - min) / span).clamp(0.0, 1.0)) as f64);
+                [c.r, c.g, c.b]
+            };
+            let bar = (self.height / 12).max(4);
+            let (w, h) = (self.width, self.height + bar);
+            let mut img = image::RgbImage::new(w as u32, h as u32);
+            for (i, &v) in values.iter().enumerate() {
+                img.put_pixel((i % w) as u32, (i / w) as u32, image::Rgb(colour(v)));
+            }
+            for x in 0..w {
+                let v = min + span * x as f32 / (w.max(2) - 1) as f32;
+                for y in self.height..h {
+                    img.put_pixel(x as u32, y as u32, image::Rgb(colour(v)));
+                }
+            }
+            let file = format!("preview_{name}.png");
+            let path = dir.join(&file);
+            img.save(&path).map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+            out.push(Preview { layer: name.clone(), file, min, max, colormap: "viridis" });
+        }
+        Ok(out)
     }
 
     pub fn read_exr(path: &Path) -> TsonResult<Maps> {

@@ -16,8 +16,8 @@ use crate::backend::{BackendArg, Opened};
 use crate::error::{CliError, CliResult};
 
 /// Fit every texel of a capture set and write MAPS/maps.exr (layers sigma, k, albedo — or
-/// albedo.R/G/B and specular with --rgb —, rms, status, model, sigma_stderr, k_stderr, n_valid) and
-/// MAPS/summary.json.
+/// albedo.R/G/B and specular with --rgb —, rms, status, model, sigma_stderr, k_stderr, n_valid), a
+/// colour-mapped PNG preview of each layer (scale in summary.json) and MAPS/summary.json.
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// Capture-set folder (captures.json and its images).
@@ -36,7 +36,14 @@ pub struct FitArgs {
 pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let started = Instant::now();
     let set = CaptureSet::open(&args.dir)?;
-    let pixels = set.load_pixels()?;
+    let bar = indicatif::ProgressBar::new(set.manifest.images.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} images, {eta} left")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    bar.set_message("loading");
+    let pixels = set.load_pixels_with(&|_| bar.inc(1))?;
+    bar.finish_and_clear();
     let load_s = started.elapsed().as_secs_f64();
     if args.rgb && pixels.channels != 3 {
         return Err(CliError::input(format!("--rgb: the images of {} are gray", args.dir.display())));
@@ -53,10 +60,16 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
     let staged = Staged::new(&args.out)?;
     let fit_started = Instant::now();
+    let spinner = indicatif::ProgressBar::new_spinner()
+        .with_style(indicatif::ProgressStyle::with_template("{spinner} fitting {msg} ({elapsed})").expect("template"));
+    spinner.set_message(format!("{} texels × {} captures on {}", pixels.texels(), pixels.captures, opened.describe()));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
     let (maps, stats) = fit_texels(&design, &pixels, opened.backend(), &config, args.rgb)?;
+    spinner.finish_and_clear();
     let fit_s = fit_started.elapsed().as_secs_f64();
     let write_started = Instant::now();
     maps.write_exr(&staged.path().join("maps.exr"))?;
+    let previews = maps.write_previews(staged.path())?;
     let summary = json!({
         "format": "tson-maps/1",
         "captures": args.dir.display().to_string(),
@@ -68,6 +81,7 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
         "solver": config.solver,
         "layers": maps.layers.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
         "timings_s": {"load": load_s, "fit": fit_s, "write": write_started.elapsed().as_secs_f64()},
+        "previews": previews,
         "stats": stats,
     });
     let summary_path = staged.path().join("summary.json");
