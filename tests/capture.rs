@@ -183,3 +183,47 @@ fn an_interrupted_fit_leaves_no_maps() {
     child.wait().unwrap();
     assert!(!out.exists(), "an interrupted run left {}", out.display());
 }
+
+#[test]
+fn eight_bit_srgb_and_exr_images() {
+    let dir = tempfile::tempdir().unwrap();
+    // 8-bit sRGB: quantization costs accuracy, within loose bounds.
+    let set = dir.path().join("srgb");
+    ok(&["simulate", "--preset", "rough-tile", "--size", "16", "--noise", "0", "--bits", "8", "--out", set.to_str().unwrap()]);
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
+    assert_eq!(m["images"][0]["encoding"], "srgb");
+    let out = dir.path().join("maps-srgb");
+    ok(&["fit", set.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let (maps, truth) = (Maps::read_exr(&out.join("maps.exr")).unwrap(), Maps::read_exr(&set.join("truth.exr")).unwrap());
+    let (median, _) = errors(&maps, &truth, "sigma");
+    assert!(median <= 0.02, "8-bit σ median error {median}");
+
+    // The same capture set as OpenEXR images (linear floats): the pixels read back as the PNGs'.
+    let png_set = simulate(dir.path(), "smooth-tile", "16", "0");
+    let exr_set = dir.path().join("exr");
+    std::fs::create_dir_all(&exr_set).unwrap();
+    let mut manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(png_set.join("captures.json")).unwrap()).unwrap();
+    for im in manifest["images"].as_array_mut().unwrap() {
+        let png = png_set.join(im["file"].as_str().unwrap());
+        let img = image::open(&png).unwrap().to_rgb16();
+        let file = im["file"].as_str().unwrap().replace(".png", ".exr");
+        exr::prelude::write_rgb_file(exr_set.join(&file), img.width() as usize, img.height() as usize, |x, y| {
+            let p = img.get_pixel(x as u32, y as u32);
+            (p[0] as f32 / 65535.0, p[1] as f32 / 65535.0, p[2] as f32 / 65535.0)
+        })
+        .unwrap();
+        im["file"] = file.into();
+        im.as_object_mut().unwrap().remove("encoding");
+    }
+    std::fs::write(exr_set.join("captures.json"), manifest.to_string()).unwrap();
+    let a = tson_engine::capture::CaptureSet::open(&png_set).unwrap().load_pixels().unwrap();
+    let b = tson_engine::capture::CaptureSet::open(&exr_set).unwrap().load_pixels().unwrap();
+    assert_eq!((a.width, a.height, a.channels, a.captures), (b.width, b.height, b.channels, b.captures));
+    // The PNGs' saturated pixels (65535) are masked; in the EXR (no format maximum) they are data.
+    for ((x, y), (wa, _)) in a.values.iter().zip(&b.values).zip(a.weights.iter().zip(&b.weights)) {
+        if *wa > 0.0 {
+            assert!((x - y).abs() <= 1e-6 * x.abs().max(1e-3), "{x} vs {y}");
+        }
+    }
+}
