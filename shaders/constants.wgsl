@@ -27,3 +27,14 @@ const MODEL_LAMBERT: u32 = 3u;
 const FLAG_INTERREFLECTION: u32 = 1u;
 const FLAG_BRDF: u32 = 2u;
 const FLAG_NORMALIZED: u32 = 4u;
+
+// Fit statuses and models, as the fit kernels report them (engine: fit::Status, fit::FitModel).
+const FIT_STATUS_CONVERGED: u32 = 0u;
+const FIT_STATUS_ITERATION_LIMIT: u32 = 1u;
+const FIT_STATUS_SINGULAR: u32 = 2u;
+const FIT_STATUS_INVALID_INPUT: u32 = 3u;
+const FIT_MODEL_LAMBERT: u32 = 0u;
+const FIT_MODEL_OREN_NAYAR: u32 = 1u;
+const FIT_MODEL_TSON: u32 = 2u;
+// `auto`: the lowest BIC of the three.
+const FIT_MODEL_AUTO: u32 = 3u;

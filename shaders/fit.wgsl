@@ -17,35 +17,9 @@
 // Plain solver (SOLVER_PLAIN = true), as engine/src/fit/lm.rs: LM over (σ, k, a) with Marquardt
 // damping, a step projected onto the box and parameters held on a bound by an outward gradient.
 
-struct FitParams {
-    // Fits in this dispatch, also the stride between one observation's values of neighbouring fits.
-    n_fits: u32,
-    // Invocations per row of the 2-D dispatch.
-    row_stride: u32,
-    _pad0: u32,
-    _pad1: u32,
-}
-
-@group(0) @binding(0) var<uniform> params: FitParams;
-// Value j of fit i at j·n_fits + i: observation-major, so that neighbouring invocations read
-// neighbouring values (one vector load on a SIMD CPU, a coalesced read on a GPU) — and an image of
-// a capture set is one observation of every texel already.
-@group(0) @binding(1) var<storage, read> values: array<f32>;
-// Weights in the same layout (a 1-element placeholder when HAS_WEIGHTS is false).
-@group(0) @binding(2) var<storage, read> weights: array<f32>;
-// Observation constants for passes generated as loops (a placeholder when all are unrolled):
-// per observation [ts.gain, ts.theta_a2, on.c, on.e] and [on.ir, factor, 0, 0].
-@group(0) @binding(3) var<storage, read> observations: array<vec4<f32>>;
-// RESULT_STRIDE floats per fit, see `write_result`.
-@group(0) @binding(4) var<storage, read_write> results: array<f32>;
+// FitParams and the bindings: fit_common.wgsl. Value j of fit i at j·n_fits + i.
 
 const RESULT_STRIDE: u32 = 16u;
-const STATUS_CONVERGED: u32 = 0u;
-const STATUS_ITERATION_LIMIT: u32 = 1u;
-const MODEL_FIT_LAMBERT: u32 = 0u;
-const MODEL_FIT_ON: u32 = 1u;
-const MODEL_FIT_TSON: u32 = 2u;
-const MODEL_FIT_AUTO: u32 = 3u;
 
 // This invocation's values and weights, copied once from the storage buffers: every pass reads
 // them again, and a private array is read with one plain load per observation where a storage
@@ -231,7 +205,7 @@ fn scan(base: u32, tson: bool, sigma_d: f32, only: u32) -> Scan {
 fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen {
     var best = Projected(0.0, 0.0, 0.0, 3.4e38, 0.0, 0.0);
     var best_iterations = 0u;
-    var best_status = STATUS_CONVERGED;
+    var best_status = FIT_STATUS_CONVERGED;
     var runs = 1u;
     if (refine_all) {
         runs = N_STARTS;
@@ -248,7 +222,7 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
         var lambda = 1e-3;
         var rejected = 0u;
         var iterations = 0u;
-        var status = STATUS_ITERATION_LIMIT;
+        var status = FIT_STATUS_ITERATION_LIMIT;
         for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
             let q = projected_at(base, trial, tson, xhat);
             if (q.cost < cur.cost) {
@@ -260,7 +234,7 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
                     lambda = max(lambda * 0.1, 1e-7);
                     rejected = 0u;
                     if (moved <= XTOL * cur.sigma) {
-                        status = STATUS_CONVERGED;
+                        status = FIT_STATUS_CONVERGED;
                         break;
                     }
                 }
@@ -269,13 +243,13 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
                 rejected++;
                 if (rejected >= 12u) {
                     // No damping lowers the cost: a minimum to working precision.
-                    status = STATUS_CONVERGED;
+                    status = FIT_STATUS_CONVERGED;
                     break;
                 }
             }
             let held = (cur.sigma <= SIGMA_MIN && cur.gradient > 0.0) || (cur.sigma >= SIGMA_MAX && cur.gradient < 0.0);
             if (cur.cost <= 0.0 || held || cur.curvature <= 0.0) {
-                status = STATUS_CONVERGED;
+                status = FIT_STATUS_CONVERGED;
                 break;
             }
             if (iterations >= MAX_ITERATIONS) {
@@ -292,9 +266,9 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
     }
     let a = best.xs + best.xd;
     var k = 0.0;
-    var model = MODEL_FIT_ON;
+    var model = FIT_MODEL_OREN_NAYAR;
     if (tson) {
-        model = MODEL_FIT_TSON;
+        model = FIT_MODEL_TSON;
         if (a > 0.0) {
             k = best.xs / a;
         }
@@ -305,10 +279,10 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
 }
 
 fn normal_of(base: u32, model: u32, x: vec3<f32>) -> Normal {
-    if (model == MODEL_FIT_TSON) {
+    if (model == FIT_MODEL_TSON) {
         return normal_tson(base, x.x, x.y, x.z);
     }
-    if (model == MODEL_FIT_ON) {
+    if (model == FIT_MODEL_OREN_NAYAR) {
         return normal_on(base, x.x, x.z);
     }
     return normal_lambert(base, x.z);
@@ -334,14 +308,14 @@ fn lower_bound(i: u32) -> f32 {
 // The plain solver: per run, Levenberg–Marquardt over the parameters of `model` (σ, k, a; Oren–
 // Nayar holds k at 0) from the linear start, one normal-equations pass per trial point.
 fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
-    let tson = model == MODEL_FIT_TSON;
+    let tson = model == FIT_MODEL_TSON;
     var fitted = vec3<bool>(true, true, true);
     if (!tson) {
         fitted = vec3<bool>(true, false, true);
     }
     let lo = vec3<f32>(SIGMA_MIN, 0.0, 0.0);
     let hi = vec3<f32>(SIGMA_MAX, 1.0, 3.4e38);
-    var best = Chosen(Solution(model, 0.0, 0.0, 0.0, 0u, STATUS_CONVERGED),
+    var best = Chosen(Solution(model, 0.0, 0.0, 0.0, 0u, FIT_STATUS_CONVERGED),
         Normal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0));
     var runs = 1u;
     if (refine_all) {
@@ -367,7 +341,7 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
         var lambda = 1e-3;
         var rejected = 0u;
         var iterations = 0u;
-        var status = STATUS_ITERATION_LIMIT;
+        var status = FIT_STATUS_ITERATION_LIMIT;
         for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
             let q = normal_of(base, model, trial);
             if (q.cost < cur.cost) {
@@ -381,7 +355,7 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
                     lambda = max(lambda * 0.1, 1e-7);
                     rejected = 0u;
                     if (rel < FTOL || moved) {
-                        status = STATUS_CONVERGED;
+                        status = FIT_STATUS_CONVERGED;
                         break;
                     }
                 }
@@ -389,13 +363,13 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
                 lambda = lambda * 10.0;
                 rejected++;
                 if (rejected >= 12u) {
-                    status = STATUS_CONVERGED;
+                    status = FIT_STATUS_CONVERGED;
                     break;
                 }
             }
             if (cur.cost <= 0.0 || iterations >= MAX_ITERATIONS) {
                 if (cur.cost <= 0.0) {
-                    status = STATUS_CONVERGED;
+                    status = FIT_STATUS_CONVERGED;
                 }
                 break;
             }
@@ -404,7 +378,7 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
             // no dynamic indexing, which would put these vectors in scratch memory.)
             let free = fitted & !((x <= lo & g > vec3<f32>(0.0)) | (x >= hi & g < vec3<f32>(0.0)));
             if (!any(free)) {
-                status = STATUS_CONVERGED;
+                status = FIT_STATUS_CONVERGED;
                 break;
             }
             let on = select(vec3<f32>(0.0), vec3<f32>(1.0), free);
@@ -417,7 +391,7 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
             let rhs = -g * on;
             let det = determinant(m);
             if (det == 0.0) {
-                status = STATUS_CONVERGED;
+                status = FIT_STATUS_CONVERGED;
                 break;
             }
             // Cramer's rule on the damped 3×3 system.
@@ -446,14 +420,14 @@ fn lambert_scale(n: Normal) -> f32 {
 // One model's fit and its final pass. `only_start` < N_STARTS restricts the best-start
 // refinement to that start.
 fn fit_model(base: u32, model: u32, only_start: u32) -> Chosen {
-    if (model == MODEL_FIT_LAMBERT) {
+    if (model == FIT_MODEL_LAMBERT) {
         let a = lambert_scale(normal_lambert(base, 0.0));
-        return Chosen(Solution(MODEL_FIT_LAMBERT, 0.0, 0.0, a, 1u, STATUS_CONVERGED), normal_lambert(base, a));
+        return Chosen(Solution(FIT_MODEL_LAMBERT, 0.0, 0.0, a, 1u, FIT_STATUS_CONVERGED), normal_lambert(base, a));
     }
     if (SOLVER_PLAIN) {
         return plain(base, model, REFINE_ALL, only_start);
     }
-    return separable(base, model == MODEL_FIT_TSON, REFINE_ALL, only_start);
+    return separable(base, model == FIT_MODEL_TSON, REFINE_ALL, only_start);
 }
 
 fn bic(cost: f32, n: f32, model: u32) -> f32 {
@@ -470,10 +444,10 @@ struct Chosen {
 // specular term may pay for its parameter, refined from the probe's best start; the lowest BIC
 // wins. Returns the final pass too.
 fn fit_auto(base: u32) -> Chosen {
-    var best = fit_model(base, MODEL_FIT_LAMBERT, N_STARTS);
-    var best_bic = bic(best.n.cost, best.n.n, MODEL_FIT_LAMBERT);
-    let on = fit_model(base, MODEL_FIT_ON, N_STARTS);
-    let on_bic = bic(on.n.cost, on.n.n, MODEL_FIT_ON);
+    var best = fit_model(base, FIT_MODEL_LAMBERT, N_STARTS);
+    var best_bic = bic(best.n.cost, best.n.n, FIT_MODEL_LAMBERT);
+    let on = fit_model(base, FIT_MODEL_OREN_NAYAR, N_STARTS);
+    let on_bic = bic(on.n.cost, on.n.n, FIT_MODEL_OREN_NAYAR);
     if (on_bic < best_bic) {
         best = on;
         best_bic = on_bic;
@@ -491,8 +465,8 @@ fn fit_auto(base: u32) -> Chosen {
         if (LOBE_PROBE) {
             only = probe.index;
         }
-        let tson = fit_model(base, MODEL_FIT_TSON, only);
-        if (bic(tson.n.cost, tson.n.n, MODEL_FIT_TSON) < best_bic) {
+        let tson = fit_model(base, FIT_MODEL_TSON, only);
+        if (bic(tson.n.cost, tson.n.n, FIT_MODEL_TSON) < best_bic) {
             best = tson;
         }
     }

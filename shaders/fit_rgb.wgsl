@@ -9,30 +9,10 @@
 // coupled to each other only through σ and a_s, so the damped 5×5 system is solved by the Schur
 // complement of its diagonal albedo block, a 2×2 solve.
 
-struct FitParams {
-    // Texels in this dispatch; the stride between neighbouring texels' values of one observation.
-    n_fits: u32,
-    row_stride: u32,
-    _pad0: u32,
-    _pad1: u32,
-}
-
-@group(0) @binding(0) var<uniform> params: FitParams;
-// Value of channel c, observation j, texel i at (c·N_OBS + j)·n_fits + i.
-@group(0) @binding(1) var<storage, read> values: array<f32>;
-// Weights in the same layout (a 1-element placeholder when HAS_WEIGHTS is false).
-@group(0) @binding(2) var<storage, read> weights: array<f32>;
-// Observation constants for passes generated as loops (as in fit.wgsl).
-@group(0) @binding(3) var<storage, read> observations: array<vec4<f32>>;
-@group(0) @binding(4) var<storage, read_write> results: array<f32>;
+// FitParams and the bindings: fit_common.wgsl. Value of channel c, observation j, texel i at
+// (c·N_OBS + j)·n_fits + i.
 
 const RESULT_STRIDE: u32 = 32u;
-const STATUS_CONVERGED: u32 = 0u;
-const STATUS_ITERATION_LIMIT: u32 = 1u;
-const MODEL_FIT_LAMBERT: u32 = 0u;
-const MODEL_FIT_ON: u32 = 1u;
-const MODEL_FIT_TSON: u32 = 2u;
-const MODEL_FIT_AUTO: u32 = 3u;
 
 // This texel's values and weights per channel, copied once (see fit.wgsl's YS).
 var<private> YS: array<vec3<f32>, N_OBS>;
@@ -133,10 +113,10 @@ fn best_start(specular: bool) -> u32 {
 
 // LM over (σ, a_s, a) for TSON, or (σ, a) for Oren–Nayar (a_s held at 0).
 fn rgb_plain(model: u32) -> RgbChosen {
-    let specular = model == MODEL_FIT_TSON;
+    let specular = model == FIT_MODEL_TSON;
     let first = best_start(specular);
     let runs = select(1u, N_STARTS, REFINE_ALL);
-    var best = RgbChosen(RgbSolution(model, 0.0, 0.0, vec3<f32>(0.0), 0u, STATUS_CONVERGED),
+    var best = RgbChosen(RgbSolution(model, 0.0, 0.0, vec3<f32>(0.0), 0u, FIT_STATUS_CONVERGED),
         RgbNormal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0, vec3<f32>(0.0)));
     for (var run = 0u; run < runs; run++) {
         var index = first;
@@ -153,7 +133,7 @@ fn rgb_plain(model: u32) -> RgbChosen {
         var lambda = 1e-3;
         var rejected = 0u;
         var iterations = 0u;
-        var status = STATUS_ITERATION_LIMIT;
+        var status = FIT_STATUS_ITERATION_LIMIT;
         for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
             let q = rgb_normal(t_x.x, vec4<f32>(t_x.y, t_a));
             if (q.cost < cur.cost) {
@@ -168,7 +148,7 @@ fn rgb_plain(model: u32) -> RgbChosen {
                     lambda = max(lambda * 0.1, 1e-7);
                     rejected = 0u;
                     if (rel < FTOL || moved) {
-                        status = STATUS_CONVERGED;
+                        status = FIT_STATUS_CONVERGED;
                         break;
                     }
                 }
@@ -176,13 +156,13 @@ fn rgb_plain(model: u32) -> RgbChosen {
                 lambda = lambda * 10.0;
                 rejected++;
                 if (rejected >= 12u) {
-                    status = STATUS_CONVERGED;
+                    status = FIT_STATUS_CONVERGED;
                     break;
                 }
             }
             if (cur.cost <= 0.0 || iterations >= MAX_ITERATIONS) {
                 if (cur.cost <= 0.0) {
-                    status = STATUS_CONVERGED;
+                    status = FIT_STATUS_CONVERGED;
                 }
                 break;
             }
@@ -192,7 +172,7 @@ fn rgb_plain(model: u32) -> RgbChosen {
                 specular && !(x.y <= 0.0 && cur.gp1 > 0.0));
             let free_a = !(a <= vec3<f32>(0.0) & cur.ga > vec3<f32>(0.0));
             if (!any(free_p) && !any(free_a)) {
-                status = STATUS_CONVERGED;
+                status = FIT_STATUS_CONVERGED;
                 break;
             }
             let on_p = select(vec2<f32>(0.0), vec2<f32>(1.0), free_p);
@@ -214,7 +194,7 @@ fn rgb_plain(model: u32) -> RgbChosen {
             let r1 = gp.y - dot(b1, ga / d_aa);
             let det = s00 * s11 - s01 * s01;
             if (!(abs(det) > 0.0)) {
-                status = STATUS_CONVERGED;
+                status = FIT_STATUS_CONVERGED;
                 break;
             }
             let dp = vec2<f32>(s11 * r0 - s01 * r1, s00 * r1 - s01 * r0) / det;
@@ -233,11 +213,11 @@ fn rgb_plain(model: u32) -> RgbChosen {
 fn rgb_lambert() -> RgbChosen {
     let zero = rgb_lambert_normal(vec3<f32>(0.0));
     let a = select(vec3<f32>(0.0), max(-zero.ga / zero.aa, vec3<f32>(0.0)), zero.aa > vec3<f32>(0.0));
-    return RgbChosen(RgbSolution(MODEL_FIT_LAMBERT, 0.0, 0.0, a, 1u, STATUS_CONVERGED), rgb_lambert_normal(a));
+    return RgbChosen(RgbSolution(FIT_MODEL_LAMBERT, 0.0, 0.0, a, 1u, FIT_STATUS_CONVERGED), rgb_lambert_normal(a));
 }
 
 fn rgb_fit_model(model: u32) -> RgbChosen {
-    if (model == MODEL_FIT_LAMBERT) {
+    if (model == FIT_MODEL_LAMBERT) {
         return rgb_lambert();
     }
     return rgb_plain(model);
@@ -250,8 +230,8 @@ fn rgb_bic(n: RgbNormal, model: u32) -> f32 {
 
 // As engine/src/fit/rgb.rs: the lowest BIC of the three models.
 fn rgb_fit_auto() -> RgbChosen {
-    var best = rgb_fit_model(MODEL_FIT_LAMBERT);
-    for (var model = MODEL_FIT_ON; model <= MODEL_FIT_TSON; model++) {
+    var best = rgb_fit_model(FIT_MODEL_LAMBERT);
+    for (var model = FIT_MODEL_OREN_NAYAR; model <= FIT_MODEL_TSON; model++) {
         let c = rgb_plain(model);
         if (rgb_bic(c.n, model) < rgb_bic(best.n, best.s.model)) {
             best = c;

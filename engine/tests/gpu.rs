@@ -33,8 +33,7 @@ fn every_wgsl_file_validates_with_naga() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         if name.ends_with(".wgsl") {
             let known = shaders::MODEL_FILES.iter().chain(shaders::KERNEL_FILES.iter()).any(|(n, _)| *n == name)
-                || name == "fit.wgsl"
-                || name == "fit_rgb.wgsl";
+                || ["fit.wgsl", "fit_rgb.wgsl", "fit_common.wgsl"].contains(&name.as_str());
             assert!(known, "shaders/{name} is not in engine/src/gpu/shaders.rs");
         }
     }

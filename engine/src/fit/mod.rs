@@ -52,12 +52,21 @@ impl FitModel {
         }
     }
 
-    /// The identifier stored in maps: 0 Lambert, 1 Oren–Nayar, 2 TSON.
+    /// The identifier stored in maps and used by the kernels (`FIT_MODEL_*` in
+    /// shaders/constants.wgsl): 0 Lambert, 1 Oren–Nayar, 2 TSON.
     pub fn code(self) -> u32 {
         match self {
-            FitModel::Lambert => 0,
-            FitModel::OrenNayar => 1,
-            FitModel::Tson => 2,
+            FitModel::Lambert => crate::constants::FIT_MODEL_LAMBERT,
+            FitModel::OrenNayar => crate::constants::FIT_MODEL_OREN_NAYAR,
+            FitModel::Tson => crate::constants::FIT_MODEL_TSON,
+        }
+    }
+
+    pub fn from_code(code: u32) -> FitModel {
+        match code {
+            crate::constants::FIT_MODEL_LAMBERT => FitModel::Lambert,
+            crate::constants::FIT_MODEL_OREN_NAYAR => FitModel::OrenNayar,
+            _ => FitModel::Tson,
         }
     }
 
@@ -181,13 +190,14 @@ pub enum Status {
 }
 
 impl Status {
-    /// The identifier stored in maps.
+    /// The identifier stored in maps and used by the kernels (`FIT_STATUS_*` in
+    /// shaders/constants.wgsl).
     pub fn code(self) -> u32 {
         match self {
-            Status::Converged => 0,
-            Status::IterationLimit => 1,
-            Status::Singular => 2,
-            Status::InvalidInput => 3,
+            Status::Converged => crate::constants::FIT_STATUS_CONVERGED,
+            Status::IterationLimit => crate::constants::FIT_STATUS_ITERATION_LIMIT,
+            Status::Singular => crate::constants::FIT_STATUS_SINGULAR,
+            Status::InvalidInput => crate::constants::FIT_STATUS_INVALID_INPUT,
         }
     }
 }

@@ -20,6 +20,8 @@ pub const KERNEL_FILES: [(&str, &str); 2] = [
     ("grid.wgsl", include_str!("../../../shaders/grid.wgsl")),
 ];
 
+/// The fit kernels' shared dispatch parameters and bindings.
+pub const FIT_COMMON: &str = include_str!("../../../shaders/fit_common.wgsl");
 /// The batched fit kernel's solver; `gpu::fit` generates the passes it calls for each batch.
 pub const FIT_KERNEL: &str = include_str!("../../../shaders/fit.wgsl");
 /// The batched colour fit kernel's solver (`gpu::fit_rgb` generates its passes).
