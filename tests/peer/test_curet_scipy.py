@@ -60,10 +60,8 @@ def scipy_best(values, starts):
     return best
 
 
-# CPU (f64): every sample, the cost within 1e-6 of SciPy's or lower. GPU (f32 kernel): within
-# 1e-3, on every eighth sample here (each call compiles a kernel for its design, ~2 s on lavapipe);
-# engine/tests/gpu_fit.rs holds the GPU to the CPU's cost × (1 + 1e-3) on all 61 in one batch.
-CASES = [(i, "cpu", 1e-6) for i in range(len(SAMPLES))] + [(i, "gpu", 1e-3) for i in range(0, len(SAMPLES), 8)]
+# Every sample: the CPU's (f64) cost within 1e-6 of SciPy's or lower, the GPU kernel's (f32) within 1e-3.
+CASES = [(i, backend, tol) for i in range(len(SAMPLES)) for backend, tol in (("cpu", 1e-6), ("gpu", 1e-3))]
 
 
 @pytest.mark.parametrize("solver", ["separable", "plain"])
