@@ -9,7 +9,7 @@
 //! projected gradient is below `gtol` (relative to the cost); no damping finds a lower cost.
 
 use super::nnls::nnls2;
-use super::{Data, Design, FitConfig, FitModel, FitResult, Form, Refine, Status, StdErrors, SIGMA_MAX};
+use super::{Data, Design, FitConfig, FitModel, FitResult, Form, Status, StdErrors, SIGMA_MAX};
 use crate::model::ObservationGeometry;
 
 /// The parameters a model fits in a form, in the order of the Jacobian's columns.
@@ -279,13 +279,7 @@ pub fn fit_plain(design: &Design, data: Data<'_>, model: FitModel, config: &FitC
 /// `starts`, or only the one of lowest cost under `Refine::BestStart`.
 fn refined_starts(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> Vec<[f64; 3]> {
     let all = starts(design, data, model, config);
-    match config.refine {
-        Refine::AllStarts => all,
-        Refine::BestStart => {
-            let cost = |x: &[f64; 3]| jacobian_stats(design, data, model, x[0], x[1], x[2]).cost;
-            all.into_iter().min_by(|a, b| cost(a).total_cmp(&cost(b))).into_iter().collect()
-        }
-    }
+    config.refine.select(all, |x| jacobian_stats(design, data, model, x[0], x[1], x[2]).cost)
 }
 
 /// The full starts [σ, k, scale] of the plain solver (and of any peer that should start where it

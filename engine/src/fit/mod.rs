@@ -133,6 +133,22 @@ pub enum Refine {
     BestStart,
 }
 
+impl Refine {
+    /// The starts to refine: all of them, or the one of lowest `cost` (each start costed once).
+    pub fn select<T>(self, starts: impl IntoIterator<Item = T>, cost: impl Fn(&T) -> f64) -> Vec<T> {
+        match self {
+            Refine::AllStarts => starts.into_iter().collect(),
+            Refine::BestStart => starts
+                .into_iter()
+                .map(|s| (cost(&s), s))
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, s)| s)
+                .into_iter()
+                .collect(),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitConfig {
     pub form: Form,

@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use super::lm::invert_sub;
 use super::separable::{lm_sigma, SigmaPoint, Sums};
-use super::{Data, Design, FitConfig, FitModel, Form, ModelChoice, Refine, Status, SIGMA_MAX};
+use super::{Data, Design, FitConfig, FitModel, Form, ModelChoice, Status, SIGMA_MAX};
 
 pub const CHANNELS: usize = 3;
 
@@ -234,16 +234,10 @@ pub fn fit_rgb_model(design: &Design, data: &[Data<'_>; CHANNELS], model: FitMod
         (RgbPoint { sigma: 0.0, x, cost: 0.0, gradient: 0.0, curvature: 0.0 }, 1, Status::Converged)
     } else {
         let eval = |s: f64| point(design, data, s, specular);
-        let starts: Vec<f64> = match config.refine {
-            Refine::AllStarts => config.sigma_starts.clone(),
-            Refine::BestStart => {
-                let cost = |s: f64| {
-                    let sums = [0, 1, 2].map(|c| Sums::at(design, data[c], s, false));
-                    0.5 * sums.iter().map(|t| t.yy).sum::<f64>() + nnls_shared(&sums, specular).objective
-                };
-                config.sigma_starts.iter().copied().min_by(|a, b| cost(*a).total_cmp(&cost(*b))).into_iter().collect()
-            }
-        };
+        let starts = config.refine.select(config.sigma_starts.iter().copied(), |&s| {
+            let sums = [0, 1, 2].map(|c| Sums::at(design, data[c], s, false));
+            0.5 * sums.iter().map(|t| t.yy).sum::<f64>() + nnls_shared(&sums, specular).objective
+        });
         starts
             .into_iter()
             .map(|s| lm_sigma(eval, config, s))

@@ -9,7 +9,7 @@
 
 use super::lm::fitted_params;
 use super::nnls::nnls2;
-use super::{Data, Design, FitConfig, FitModel, FitResult, Refine, Status, StdErrors, SIGMA_MAX};
+use super::{Data, Design, FitConfig, FitModel, FitResult, Status, StdErrors, SIGMA_MAX};
 
 /// Weighted sums over the valid observations at one σ (S and D include the BRDF factor).
 #[derive(Clone, Copy, Debug, Default)]
@@ -209,14 +209,9 @@ pub fn minimize_sigma(design: &Design, data: Data<'_>, tson: bool, config: &FitC
 pub fn fit_separable(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> FitResult {
     let tson = model == FitModel::Tson;
     let mut best: Option<(Projected, u32, Status)> = None;
-    let starts: Vec<f64> = match config.refine {
-        Refine::AllStarts => config.sigma_starts.clone(),
-        Refine::BestStart => {
-            let cost = |s: f64| project(&Sums::at(design, data, s, false), s, tson).cost;
-            let best = config.sigma_starts.iter().copied().min_by(|&a, &b| cost(a).total_cmp(&cost(b)));
-            best.into_iter().collect()
-        }
-    };
+    let starts = config
+        .refine
+        .select(config.sigma_starts.iter().copied(), |&s| project(&Sums::at(design, data, s, false), s, tson).cost);
     for start in starts {
         let r = minimize_sigma(design, data, tson, config, start);
         if best.as_ref().is_none_or(|b| r.0.cost < b.0.cost) {
