@@ -15,9 +15,9 @@ struct FitParams {
 // SIMD CPU, a coalesced read on a GPU), and an image of a capture set is one observation of every
 // texel already. Each kernel states its layout.
 @group(0) @binding(1) var<storage, read> values: array<f32>;
-// Weights in the same layout (a 1-element placeholder when HAS_WEIGHTS is false).
+// Weights in the same layout (a 1-element buffer, never read, when HAS_WEIGHTS is false).
 @group(0) @binding(2) var<storage, read> weights: array<f32>;
-// Observation constants for passes generated as loops (a placeholder when all are unrolled):
+// Observation constants for passes generated as loops (bound, but not read, where a pass is unrolled):
 // per observation [ts.gain, ts.theta_a2, on.c, on.e] and [on.ir, factor, 0, 0].
 @group(0) @binding(3) var<storage, read> observations: array<vec4<f32>>;
 // RESULT_STRIDE floats per fit, see each kernel's `write_result`.

@@ -343,7 +343,8 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
         bytemuck::cast_slice(&observation_buffer(design)),
         wgpu::BufferUsages::STORAGE,
     );
-    let placeholder = ctx.buffer_with("fit no weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
+    // Bound where a batch has no weights (the kernel then reads none).
+    let unit_weights = ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
 
     // Tiles: a tile's values (and weights) within one binding, its fits within one 2-D dispatch.
     let per_tile = ((ctx.max_binding_bytes() / (4 * m as u64)) as usize).clamp(1, 1 << 22);
@@ -352,30 +353,11 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
         let count = per_tile.min(n - first);
         // The tile's own observation-major block, written straight into the mapped upload buffer;
         // invalid fits are fitted on zeros (and reported as invalid), NaN under weight 0 becomes 0.
-        let upload = |label: &str, src: &[f32]| {
-            let tile_checks = &checks[first..first + count];
-            let any_invalid = tile_checks.iter().any(Option::is_none);
-            ctx.buffer_filled(label, (count * m * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
-                for j in 0..m {
-                    let row = &src[j * n + first..j * n + first + count];
-                    let at = j * count * 4..(j + 1) * count * 4;
-                    if any_invalid || row.iter().any(|v| !v.is_finite()) {
-                        let clean: Vec<f32> = row
-                            .iter()
-                            .zip(tile_checks)
-                            .map(|(&v, c)| if v.is_finite() && c.is_some() { v } else { 0.0 })
-                            .collect();
-                        view.slice(at).copy_from_slice(bytemuck::cast_slice(&clean));
-                    } else {
-                        view.slice(at).copy_from_slice(bytemuck::cast_slice(row));
-                    }
-                }
-            })
-        };
-        let values = upload("fit values", batch.values);
-        let weights = batch.weights.map(|w| upload("fit weights", w));
+        let tile_checks = &checks[first..first + count];
+        let values = upload_tile(ctx, "fit values", batch.values, n, m, first, tile_checks);
+        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, tile_checks));
         // Straight from the mapped readback into the results.
-        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &placeholder, count, RESULT_STRIDE, |raw| {
+        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &unit_weights, count, RESULT_STRIDE, |raw| {
             raw.par_chunks(RESULT_STRIDE)
                 .zip(&checks[first..first + count])
                 .map(|(r, check)| to_result(r, *check, design.form, &config))
@@ -387,6 +369,36 @@ pub fn fit_batch(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &F
     Ok(results)
 }
 
+/// Uploads the fits `first .. first + checks.len()` of an observation-major array with `rows`
+/// rows of `n` values (observations, or channels × observations) as the tile's own block, written
+/// straight into the mapped buffer. Invalid fits (`checks` None) are uploaded as zeros (and
+/// reported as invalid), NaN under weight 0 becomes 0.
+pub(crate) fn upload_tile(
+    ctx: &GpuContext,
+    label: &str,
+    src: &[f32],
+    n: usize,
+    rows: usize,
+    first: usize,
+    checks: &[Option<usize>],
+) -> wgpu::Buffer {
+    let count = checks.len();
+    let any_invalid = checks.iter().any(Option::is_none);
+    ctx.buffer_filled(label, (count * rows * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        for j in 0..rows {
+            let row = &src[j * n + first..j * n + first + count];
+            let at = j * count * 4..(j + 1) * count * 4;
+            if any_invalid || row.iter().any(|v| !v.is_finite()) {
+                let clean: Vec<f32> =
+                    row.iter().zip(checks).map(|(&v, c)| if v.is_finite() && c.is_some() { v } else { 0.0 }).collect();
+                view.slice(at).copy_from_slice(bytemuck::cast_slice(&clean));
+            } else {
+                view.slice(at).copy_from_slice(bytemuck::cast_slice(row));
+            }
+        }
+    })
+}
+
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run_tile<R>(
     ctx: &GpuContext,
@@ -394,7 +406,7 @@ pub(crate) fn run_tile<R>(
     values: &wgpu::Buffer,
     weights: Option<&wgpu::Buffer>,
     observations: &wgpu::Buffer,
-    placeholder: &wgpu::Buffer,
+    unit_weights: &wgpu::Buffer,
     count: usize,
     stride: usize,
     consume: impl FnOnce(&[f32]) -> R,
@@ -406,7 +418,7 @@ pub(crate) fn run_tile<R>(
     let results = ctx.storage_buffer("fit results", size);
     let encoder = kernel.dispatch(
         ctx,
-        &[&params_buf, values, weights.unwrap_or(placeholder), observations, &results],
+        &[&params_buf, values, weights.unwrap_or(unit_weights), observations, &results],
         (x, y, 1),
     );
     let staging = ctx.staging_buffer(size);

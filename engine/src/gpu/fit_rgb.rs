@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use rayon::prelude::*;
 
-use super::fit::{batch_constants, gpu_config, hash_source, observation_buffer, pass, run_tile, ObservationCode, UNROLL_MAX};
+use super::fit::{batch_constants, gpu_config, hash_source, observation_buffer, pass, run_tile, upload_tile, ObservationCode, UNROLL_MAX};
 use super::{shaders, Binding, GpuContext};
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
@@ -123,7 +123,8 @@ pub fn fit_rgb_batch(ctx: &GpuContext, design: &Design, batch: RgbBatch<'_>, con
     use Binding::*;
     let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some()), "fit_rgb_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
     let observations = ctx.buffer_with("fit observations", bytemuck::cast_slice(&observation_buffer(design)), wgpu::BufferUsages::STORAGE);
-    let placeholder = ctx.buffer_with("fit no weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
+    // Bound where a batch has no weights (the kernel then reads none).
+    let unit_weights = ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
 
     let rows = CHANNELS * m;
     let per_tile = ((ctx.max_binding_bytes() / (4 * rows as u64)) as usize).clamp(1, 1 << 22);
@@ -131,19 +132,9 @@ pub fn fit_rgb_batch(ctx: &GpuContext, design: &Design, batch: RgbBatch<'_>, con
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
         let tile_checks = &checks[first..first + count];
-        let upload = |label: &str, src: &[f32]| {
-            ctx.buffer_filled(label, (count * rows * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
-                for row in 0..rows {
-                    let part = &src[row * n + first..row * n + first + count];
-                    let clean: Vec<f32> =
-                        part.iter().zip(tile_checks).map(|(&v, c)| if v.is_finite() && c.is_some() { v } else { 0.0 }).collect();
-                    view.slice(row * count * 4..(row + 1) * count * 4).copy_from_slice(bytemuck::cast_slice(&clean));
-                }
-            })
-        };
-        let values = upload("fit values", batch.values);
-        let weights = batch.weights.map(|w| upload("fit weights", w));
-        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &placeholder, count, RESULT_STRIDE, |raw| {
+        let values = upload_tile(ctx, "fit values", batch.values, n, rows, first, tile_checks);
+        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, rows, first, tile_checks));
+        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &unit_weights, count, RESULT_STRIDE, |raw| {
             raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)).collect::<Vec<_>>()
         })?;
         results.extend(tile);
