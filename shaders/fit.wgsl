@@ -511,6 +511,7 @@ fn fit_batch(@builtin(global_invocation_id) id: vec3<u32>) {
         || (HAS_WEIGHTS && N_OBS * params.n_fits > arrayLength(&weights))) {
         return;
     }
+    FIT_INDEX = i;
     load_fit(i);
     write_result(i, solve(i));
 }

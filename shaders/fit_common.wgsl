@@ -22,3 +22,16 @@ struct FitParams {
 @group(0) @binding(3) var<storage, read> observations: array<vec4<f32>>;
 // RESULT_STRIDE floats per fit, see each kernel's `write_result`.
 @group(0) @binding(4) var<storage, read_write> results: array<f32>;
+
+// The fit this invocation works on, set by the entry point.
+var<private> FIT_INDEX: u32;
+
+// Observation j's constants (half 0: [gain, θa², c, e], half 1: [ir, factor, 0, 0]) for the loop
+// passes: shared by the batch, or with GEOMETRY_PER_FIT (near-field capture sets) each fit's own,
+// observation-major like the values.
+fn observation(j: u32, half: u32) -> vec4<f32> {
+    if (GEOMETRY_PER_FIT) {
+        return observations[2u * (j * params.n_fits + FIT_INDEX) + half];
+    }
+    return observations[2u * j + half];
+}

@@ -281,6 +281,7 @@ fn fit_rgb_batch(@builtin(global_invocation_id) id: vec3<u32>) {
         || (HAS_WEIGHTS && 3u * N_OBS * params.n_fits > arrayLength(&weights))) {
         return;
     }
+    FIT_INDEX = i;
     load_texel(i);
     write_result(i, solve());
 }

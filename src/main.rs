@@ -27,6 +27,7 @@ enum Command {
     FitPoints(commands::fit_points::FitPointsArgs),
     Fit(commands::fit_maps::FitArgs),
     Simulate(commands::simulate::SimulateArgs),
+    Plan(commands::plan::PlanArgs),
     Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
 }
@@ -37,6 +38,11 @@ fn main() {
     if std::env::var_os("NODEVICE_SELECT").is_none() {
         std::env::set_var("NODEVICE_SELECT", "1");
     }
+    // Output piped into `head` ends quietly, as a Unix tool does, rather than panicking on EPIPE.
+    // SAFETY: restores the default disposition of one signal before any thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Eval(args) => commands::eval::run(args, cli.verbose),
@@ -44,6 +50,7 @@ fn main() {
         Command::FitPoints(args) => commands::fit_points::run(args, cli.verbose),
         Command::Fit(args) => commands::fit_maps::run(args, cli.verbose),
         Command::Simulate(args) => commands::simulate::run(args, cli.verbose),
+        Command::Plan(args) => commands::plan::run(args, cli.verbose),
         Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
     };

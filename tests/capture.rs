@@ -143,6 +143,10 @@ fn bad_capture_sets_are_named_and_left_untouched() {
         (variant("nofile", &|m| m["images"][3]["file"] = "nothere.png".into()), vec!["nothere.png", "images[3]"]),
         (variant("exposure", &|m| m["images"][0]["exposure"] = (-1.0).into()), vec!["images[0]", "exposure"]),
         (variant("outside", &|m| m["images"][0]["file"] = "../x.png".into()), vec!["images[0]", "inside the capture set"]),
+        (variant("corners", &|m| { m["images"][5]["rectified"] = false.into(); m["images"][5]["corners"] = serde_json::json!([[0, 0], [8, 0], [0, 8], [8, 8]]); }), vec!["images[5]", "corners", "convex"]),
+        (variant("cornersonly", &|m| m["images"][5]["corners"] = serde_json::json!([[0, 0], [8, 0], [8, 8], [0, 8]])), vec!["images[5]", "rectified"]),
+        (variant("near", &|m| m["sample"]["camera_distance_mm"] = 10.0.into()), vec!["captures.json", "camera_distance_mm", "within the sample"]),
+        (variant("nearneg", &|m| m["sample"]["light_distance_mm"] = (-5.0).into()), vec!["captures.json", "light_distance_mm", "positive"]),
     ];
     // An unreadable image and one of another size.
     let garbage = variant("garbage", &|_| {});
@@ -226,4 +230,136 @@ fn eight_bit_srgb_and_exr_images() {
             assert!((x - y).abs() <= 1e-6 * x.abs().max(1e-3), "{x} vs {y}");
         }
     }
+}
+
+fn fit_maps(set: &Path, out: &Path, extra: &[&str]) -> Maps {
+    let mut args = vec!["fit", set.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    ok(&args);
+    Maps::read_exr(&out.join("maps.exr")).unwrap()
+}
+
+fn edit_manifest(set: &Path, edit: &dyn Fn(&mut serde_json::Value)) {
+    let path = set.join("captures.json");
+    let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    edit(&mut m);
+    std::fs::write(&path, serde_json::to_string_pretty(&m).unwrap()).unwrap();
+}
+
+#[test]
+fn raw_oblique_views_are_rectified_with_or_without_corners() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("oblique");
+    ok(&["simulate", "--preset", "smooth-tile", "--size", "48", "--noise", "0", "--unrectified", "--out", set.to_str().unwrap()]);
+    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
+    let oblique = m["images"].as_array().unwrap().iter().filter(|im| im["rectified"] == false).count();
+    assert_eq!(oblique, 66, "every view but the three normal ones is raw");
+    let truth = Maps::read_exr(&set.join("truth.exr")).unwrap();
+    for backend in ["gpu", "cpu"] {
+        let maps = fit_maps(&set, &dir.path().join(format!("maps-{backend}")), &["--backend", backend]);
+        // Resampling twice (the camera's view, then its rectification) mixes neighbouring texels:
+        // harmless within the glaze, not where it meets a grout line (σ 0.11 against 0.42) or at
+        // the sample's edge, whose texels lose some oblique views. Rectified sets' bounds hold for
+        // the median over all texels, and for the 95th percentile away from those boundaries.
+        let t = truth.get("sigma").unwrap();
+        let away = |i: usize| {
+            let (x, y) = ((i % 48) as isize, (i / 48) as isize);
+            (-1..=1).all(|dy| {
+                (-1..=1).all(|dx| {
+                    let (u, v) = (x + dx, y + dy);
+                    (0..48).contains(&u) && (0..48).contains(&v) && (t[(v * 48 + u) as usize] - t[i]).abs() < 0.05
+                })
+            })
+        };
+        for layer in ["sigma", "k"] {
+            let (a, b) = (maps.get(layer).unwrap(), truth.get(layer).unwrap());
+            let all: Vec<f64> = a.iter().zip(b).map(|(x, y)| (*x as f64 - *y as f64).abs()).collect();
+            let inner: Vec<f64> = all.iter().enumerate().filter(|(i, _)| away(*i)).map(|(_, e)| *e).collect();
+            assert!(inner.len() > all.len() / 2, "{} texels away from boundaries", inner.len());
+            let (median, _) = quantiles(all);
+            let (_, p95) = quantiles(inner);
+            assert!(median <= 0.005 && p95 <= 0.03, "{backend} {layer}: median {median:.2e}, p95 away from boundaries {p95:.2e}");
+        }
+    }
+    // Without corners the engine projects the sample from the view direction, as the simulator did.
+    let with = Maps::read_exr(&dir.path().join("maps-gpu/maps.exr")).unwrap();
+    edit_manifest(&set, &|m| {
+        for im in m["images"].as_array_mut().unwrap() {
+            im.as_object_mut().unwrap().remove("corners");
+        }
+    });
+    let without = fit_maps(&set, &dir.path().join("maps-nocorners"), &[]);
+    let (a, b) = (with.get("sigma").unwrap(), without.get("sigma").unwrap());
+    let worst = a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0f32, f32::max);
+    assert!(worst < 1e-3, "corners given vs derived: |Δσ| up to {worst}");
+}
+
+#[test]
+fn near_field_sets_fit_each_texel_with_its_own_directions() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("near");
+    ok(&[
+        "simulate", "--preset", "smooth-tile", "--size", "32", "--noise", "0", "--camera-distance", "150", "--light-distance", "200",
+        "--out", set.to_str().unwrap(),
+    ]);
+    let truth = Maps::read_exr(&set.join("truth.exr")).unwrap();
+    let mut per_backend = Vec::new();
+    for backend in ["gpu", "cpu"] {
+        let maps = fit_maps(&set, &dir.path().join(format!("maps-{backend}")), &["--backend", backend]);
+        for layer in ["sigma", "k"] {
+            let (median, p95) = errors(&maps, &truth, layer);
+            assert!(median <= 0.005 && p95 <= 0.03, "{backend} {layer}: median {median:.2e}, p95 {p95:.2e}");
+        }
+        per_backend.push(maps);
+    }
+    let (g, c) = (per_backend[0].get("sigma").unwrap(), per_backend[1].get("sigma").unwrap());
+    let (median, _) = quantiles(g.iter().zip(c).map(|(x, y)| (*x as f64 - *y as f64).abs()).collect());
+    assert!(median < 1e-3, "GPU vs CPU near-field σ: median |Δ| {median}");
+    // The same images read as far-field (distances removed) fit worse: the geometry is used.
+    edit_manifest(&set, &|m| {
+        let s = m["sample"].as_object_mut().unwrap();
+        s.remove("camera_distance_mm");
+        s.remove("light_distance_mm");
+    });
+    let far = fit_maps(&set, &dir.path().join("maps-far"), &["--backend", "cpu"]);
+    let (near_rms, _) = quantiles(per_backend[1].get("rms").unwrap().iter().map(|&v| v as f64).collect());
+    let (far_rms, _) = quantiles(far.get("rms").unwrap().iter().map(|&v| v as f64).collect());
+    assert!(far_rms > 20.0 * near_rms, "far-field reading rms {far_rms:.2e} vs near-field {near_rms:.2e}");
+}
+
+#[test]
+fn sets_larger_than_a_band_fit_band_by_band_to_the_same_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = simulate(dir.path(), "mixed", "40", "0.01");
+    for backend in ["gpu", "cpu"] {
+        let whole = dir.path().join(format!("whole-{backend}"));
+        let banded = dir.path().join(format!("banded-{backend}"));
+        fit_maps(&set, &whole, &["--backend", backend, "--rgb"]);
+        // 40 × 3 × 69 × 8 bytes a row: 1 MiB holds 15 rows, three bands.
+        fit_maps(&set, &banded, &["--backend", backend, "--rgb", "--band-mib", "1"]);
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(banded.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(summary["bands"], 3);
+        assert_eq!(std::fs::read(whole.join("maps.exr")).unwrap(), std::fs::read(banded.join("maps.exr")).unwrap(), "{backend}");
+    }
+}
+
+#[test]
+fn simulated_views_from_a_plan_file_or_a_face_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.json");
+    ok(&["plan", "--faces", "30", "--incident", "30,180", "--out", plan.to_str().unwrap()]);
+    let p: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&plan).unwrap()).unwrap();
+    let n = p["captures"].as_array().unwrap().len();
+    for views in [plan.to_str().unwrap(), "30"] {
+        let set = dir.path().join(format!("set-{}", views.len()));
+        ok(&["simulate", "--preset", "rough-tile", "--size", "8", "--views", views, "--out", set.to_str().unwrap()]);
+        let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
+        let count = m["images"].as_array().unwrap().len();
+        // One incident direction from the file, the paper's three from a face count.
+        assert_eq!(count, if views == "30" { 3 * n } else { n });
+        fit_maps(&set, &dir.path().join(format!("maps-{}", views.len())), &[]);
+    }
+    let out = dir.path().join("x");
+    expect_input_error(&["simulate", "--preset", "brick", "--views", "nonsense", "--out", out.to_str().unwrap()], &["--views", "nonsense"]);
+    expect_input_error(&["simulate", "--preset", "brick", "--camera-distance", "20", "--out", out.to_str().unwrap()], &["--camera-distance", "20"]);
 }

@@ -59,3 +59,19 @@ mod tests {
         assert!((c - 1.0f64.cos()).abs() < 1e-14);
     }
 }
+
+/// A direction as a person writes it: (θ, φ) in degrees (manifests, plan files).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Angles {
+    /// Degrees, [0, 90].
+    pub theta: f64,
+    /// Degrees.
+    pub phi: f64,
+}
+
+impl Angles {
+    pub fn direction(&self) -> DVec3 {
+        direction(self.theta.to_radians(), self.phi.to_radians())
+    }
+}

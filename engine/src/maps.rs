@@ -36,6 +36,20 @@ impl Maps {
         self.layers.push((name.to_string(), values));
     }
 
+    /// Appends the rows of `below` (same width and layers, in the same order) under these.
+    pub fn append_rows(&mut self, below: Maps) {
+        assert_eq!(below.width, self.width, "append_rows: widths differ");
+        if self.layers.is_empty() {
+            self.layers = below.layers;
+        } else {
+            for ((name, v), (other, w)) in self.layers.iter_mut().zip(below.layers) {
+                assert_eq!(*name, other, "append_rows: layers differ");
+                v.extend(w);
+            }
+        }
+        self.height += below.height;
+    }
+
     pub fn get(&self, name: &str) -> Option<&[f32]> {
         self.layers.iter().find(|(n, _)| n == name).map(|(_, v)| v.as_slice())
     }

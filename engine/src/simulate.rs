@@ -1,6 +1,8 @@
 //! Simulated capture sets with known truth: procedural samples whose σ, k and albedo vary per
 //! texel around the paper's Fig. 3 values (SPEC.md §2.5), rendered with the TSON model at each
-//! capture's directions, exposed so that the specular peak saturates, with photon and read noise.
+//! capture's directions (each texel's own for a near-field set), exposed so that the specular
+//! peak saturates, with photon and read noise; optionally as raw oblique views of a distant camera
+//! (`"rectified": false` with the sample's corners), which `tson fit` rectifies.
 
 use std::path::Path;
 
@@ -8,6 +10,8 @@ use rand::{Rng, SeedableRng};
 use serde_json::json;
 
 use crate::capture;
+use crate::capture::near_field::NearField;
+use crate::capture::rectify::{distant_corners, distant_projection, projected_extent, Homography, FILL};
 use crate::maps::Maps;
 use crate::model::ObservationGeometry;
 use crate::{Error, Result};
@@ -110,6 +114,45 @@ pub struct SimulateOptions {
     pub seed: u64,
     /// 8 (sRGB) or 16 (linear).
     pub bits: u8,
+    /// Write every oblique view (θ > 0) as a distant camera sees it, the sample's corners in
+    /// captures.json and the background black (masked with `"black": 0`).
+    pub unrectified: bool,
+    /// Near-field geometry: the camera's and the lamp's distances from the sample's centre, mm.
+    pub near_field: NearField,
+}
+
+/// The simulated sample's size, mm.
+pub const SAMPLE_MM: f64 = 50.0;
+
+/// Camera pixels per texel along the sample's most foreshortened direction in an oblique view:
+/// a camera at θ sees the sample shrunk by cos θ, and a real rig frames grazing views with more
+/// pixels (or a longer lens) for that reason; 2 keeps the two resamplings (the view, then its
+/// rectification) from blurring more than a texel.
+const OBLIQUE_OVERSAMPLING: f64 = 2.0;
+
+/// `rectified` (size × size texels, interleaved RGB) as a distant camera in direction `view`
+/// sees it: each pixel centre mapped back onto the sample and shown the radiance of the texel
+/// there, black outside the sample. Returns the image, its size, and the sample's corners in it.
+#[allow(clippy::type_complexity)]
+fn oblique_view(rectified: &[[f64; 3]], size: usize, view: glam::DVec3) -> (Vec<Option<[f64; 3]>>, (usize, usize), [[f64; 2]; 4]) {
+    let extent = projected_extent(&distant_projection(view, SAMPLE_MM, SAMPLE_MM));
+    let px_per_mm = OBLIQUE_OVERSAMPLING * size as f64 / SAMPLE_MM / view.z.max(0.05);
+    let dims = ((extent.x * px_per_mm / FILL).ceil() as usize, (extent.y * px_per_mm / FILL).ceil() as usize);
+    let corners = distant_corners(view, SAMPLE_MM, SAMPLE_MM, dims);
+    let to_sample = Homography::square_to_quad(corners).expect("a distant view is convex").inverse();
+    let at = |x: isize, y: isize| rectified[(y.clamp(0, size as isize - 1) as usize) * size + x.clamp(0, size as isize - 1) as usize];
+    let image = (0..dims.0 * dims.1)
+        .map(|p| {
+            let uv = to_sample.apply((p % dims.0) as f64 + 0.5, (p / dims.0) as f64 + 0.5);
+            if !(0.0..=1.0).contains(&uv.x) || !(0.0..=1.0).contains(&uv.y) {
+                return None;
+            }
+            // The sample is texels of constant reflectance: the pixel shows the one its centre sees.
+            let v = at((uv.x * size as f64).floor() as isize, (uv.y * size as f64).floor() as isize);
+            Some(v)
+        })
+        .collect();
+    (image, dims, corners)
 }
 
 /// Writes a capture set (images, captures.json) and its truth.exr into `dir`, which must exist.
@@ -120,19 +163,32 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
     if !(o.noise.is_finite() && o.noise >= 0.0) {
         return Err(Error::invalid("--noise", format!("must be ≥ 0, got {}", o.noise)));
     }
+    if o.unrectified && !o.near_field.is_far() {
+        return Err(Error::invalid("--unrectified", "oblique views are simulated for a distant camera and lamp (no --camera-distance, --light-distance)"));
+    }
     let texels = truth(o.preset, o.size, o.seed);
-    let n = texels.len();
-    // Radiance per capture and channel.
+
+    let grid = (o.size, o.size);
+    // Radiance per capture and channel, each texel at its own directions.
     let radiance: Vec<Vec<[f64; 3]>> = o
         .views
         .iter()
         .map(|&((ti, pi), (tr, pr))| {
             let l = crate::geometry::direction(ti.to_radians(), pi.to_radians());
             let v = crate::geometry::direction(tr.to_radians(), pr.to_radians());
-            let g = ObservationGeometry::new(l, v);
+            let shared = ObservationGeometry::new(l, v);
+            use rayon::prelude::*;
             texels
-                .iter()
-                .map(|t| {
+                .par_iter()
+                .enumerate()
+                .map(|(i, t)| {
+                    let g = if o.near_field.is_far() {
+                        shared
+                    } else {
+                        let p = NearField::texel_position(i % o.size, i / o.size, grid, (SAMPLE_MM, SAMPLE_MM));
+                        let (l, v) = o.near_field.texel_pairs(&[(l, v)], p)[0];
+                        ObservationGeometry::new(l, v)
+                    };
                     let (s, d) = (g.ts.value(t.sigma), g.on.value(t.sigma, false));
                     t.albedo.map(|a| t.specular() * s + a * d)
                 })
@@ -154,36 +210,58 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
     for (j, ((light, view), rad)) in o.views.iter().zip(&radiance).enumerate() {
         let file = format!("{j:03}.png");
         let path = dir.join(&file);
-        let mut pixels = Vec::with_capacity(n * 3);
-        for p in rad {
+        let oblique = o.unrectified && view.0 > 0.0;
+        let (image, (width, height), corners): (Vec<Option<[f64; 3]>>, _, _) = if oblique {
+            let (image, dims, corners) = oblique_view(rad, o.size, crate::geometry::direction(view.0.to_radians(), view.1.to_radians()));
+            (image, dims, Some(corners))
+        } else {
+            (rad.iter().map(|&p| Some(p)).collect(), (o.size, o.size), None)
+        };
+        let mut pixels = Vec::with_capacity(image.len() * 3);
+        for p in &image {
             for c in 0..3 {
-                let v = p[c] * exposure;
-                let noisy = v + o.noise * (v.max(0.0).sqrt() * normal() + 0.1 * normal());
-                pixels.push(noisy.clamp(0.0, 1.0));
+                match p {
+                    None => pixels.push(0.0),
+                    Some(p) => {
+                        let v = p[c] * exposure;
+                        let noisy = v + o.noise * (v.max(0.0).sqrt() * normal() + 0.1 * normal());
+                        // Inside the sample nothing is exactly black (the background's mask).
+                        pixels.push(noisy.clamp(1.0 / 65535.0, 1.0));
+                    }
+                }
             }
         }
-        let size = o.size as u32;
+        let (width, height) = (width as u32, height as u32);
         let result = if o.bits == 8 {
             let bytes: Vec<u8> = pixels.iter().map(|&v| (linear_to_srgb(v) * 255.0).round() as u8).collect();
-            image::RgbImage::from_raw(size, size, bytes).expect("size").save(&path)
+            image::RgbImage::from_raw(width, height, bytes).expect("size").save(&path)
         } else {
             let words: Vec<u16> = pixels.iter().map(|&v| (v * 65535.0).round() as u16).collect();
-            image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(size, size, words).expect("size").save(&path)
+            image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(width, height, words).expect("size").save(&path)
         };
         result.map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
-        images.push(json!({
+        let mut entry = json!({
             "file": file,
             "light": {"theta": light.0, "phi": light.1},
             "view": {"theta": view.0, "phi": view.1},
             "exposure": exposure,
             "encoding": if o.bits == 8 { "srgb" } else { "linear" },
-        }));
+        });
+        if let Some(corners) = corners {
+            entry["rectified"] = false.into();
+            entry["corners"] = json!(corners);
+            entry["black"] = 0.into();
+        }
+        images.push(entry);
     }
-    let manifest = json!({
-        "format": capture::FORMAT,
-        "sample": {"name": o.preset.name(), "width_mm": 50.0, "height_mm": 50.0},
-        "images": images,
-    });
+    let mut sample = json!({"name": o.preset.name(), "width_mm": SAMPLE_MM, "height_mm": SAMPLE_MM});
+    if let Some(d) = o.near_field.camera_mm {
+        sample["camera_distance_mm"] = d.into();
+    }
+    if let Some(d) = o.near_field.light_mm {
+        sample["light_distance_mm"] = d.into();
+    }
+    let manifest = json!({"format": capture::FORMAT, "sample": sample, "images": images});
     let path = dir.join(capture::MANIFEST);
     std::fs::write(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n").map_err(|e| Error::io(&path, e))?;
 

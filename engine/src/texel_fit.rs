@@ -1,5 +1,6 @@
 //! From a capture set's pixels to per-texel maps: every texel fitted at once (GPU batch or CPU
-//! threads) with the capture set's directions shared by all texels.
+//! threads), band by band (`capture::Bands`), with the capture set's directions shared by all
+//! texels or, for near-field sets, each texel's own.
 //!
 //! Layers: `sigma`, `k`, `albedo` (the diffuse albedo a·(1−k); with colour, `albedo.R/G/B` and
 //! the shared `specular` weight), `rms`, `status` and `model` (the codes of `fit::Status` and
@@ -9,12 +10,12 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::capture::Pixels;
+use crate::capture::{Bands, CaptureSet, Pixels};
 use crate::eval::Backend;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
-use crate::fit::{self, Data, Design, FitConfig, FitModel, FitResult, Status};
-use crate::gpu::fit::{fit_batch, Batch};
-use crate::gpu::fit_rgb::{fit_rgb_batch, RgbBatch};
+use crate::fit::{self, Data, Design, FitConfig, FitModel, FitResult, Form, Status};
+use crate::gpu::fit::{fit_batch_with, Batch, FitDesigns};
+use crate::gpu::fit_rgb::{fit_rgb_batch_with, RgbBatch};
 use crate::maps::Maps;
 use crate::Result;
 
@@ -39,29 +40,55 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-fn status_name(s: Status) -> String {
-    serde_json::to_value(s).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+impl MapStats {
+    /// Counts per status and model, and the medians, read off finished maps.
+    pub fn of(maps: &Maps) -> MapStats {
+        let layer = |name: &str| maps.get(name).unwrap_or(&[]);
+        let mut stats = MapStats { texels: maps.width * maps.height, ..Default::default() };
+        for &code in layer("status") {
+            let name = Status::from_code(code as u32).map_or("unknown", Status::name);
+            *stats.status.entry(name.to_string()).or_default() += 1;
+        }
+        for &code in layer("model") {
+            *stats.model.entry(FitModel::from_code(code as u32).name().to_string()).or_default() += 1;
+        }
+        let values = |name: &str| layer(name).iter().map(|&v| v as f64).collect::<Vec<_>>();
+        stats.median_sigma = median(values("sigma"));
+        stats.median_k = median(values("k"));
+        stats.median_albedo = if maps.get("albedo").is_some() {
+            median(values("albedo"))
+        } else {
+            let (r, g, b) = (layer("albedo.R"), layer("albedo.G"), layer("albedo.B"));
+            median((0..r.len()).map(|i| 0.2126 * r[i] as f64 + 0.7152 * g[i] as f64 + 0.0722 * b[i] as f64).collect())
+        };
+        stats.median_rms = median(values("rms"));
+        stats
+    }
 }
 
 fn se(v: Option<f64>) -> f32 {
     v.map_or(-1.0, |x| x as f32)
 }
 
-/// Fits every texel; `rgb` fits the three channels (σ and specular shared), else the luminance.
-pub fn fit_texels(design: &Design, pixels: &Pixels, backend: Backend<'_>, config: &FitConfig, rgb: bool) -> Result<(Maps, MapStats)> {
+/// Fits every texel of one band; `rgb` fits the three channels (σ and specular shared), else the
+/// luminance. `designs`: each texel's own design (by its index in the band), for near-field sets.
+pub fn fit_texels(
+    design: &Design,
+    designs: Option<FitDesigns<'_>>,
+    pixels: &Pixels,
+    backend: Backend<'_>,
+    config: &FitConfig,
+    rgb: bool,
+) -> Result<Maps> {
     let n = pixels.texels();
     let m = pixels.captures;
     let mut maps = Maps::new(pixels.width, pixels.height);
-    let mut stats = MapStats { texels: n, ..Default::default() };
-    let count = |stats: &mut MapStats, status: Status, model: FitModel| {
-        *stats.status.entry(status_name(status)).or_default() += 1;
-        *stats.model.entry(model.name().to_string()).or_default() += 1;
-    };
+    let design_of = |i: usize| designs.map(|d| d(i));
     if rgb && pixels.channels == 3 {
         let results: Vec<RgbFitResult> = match backend {
             Backend::Gpu(ctx) => {
                 let weights = pixels.weights.iter().any(|&w| w != 1.0).then_some(pixels.weights.as_slice());
-                fit_rgb_batch(ctx, design, RgbBatch { n_fits: n, values: &pixels.values, weights }, config)?
+                fit_rgb_batch_with(ctx, design, RgbBatch { n_fits: n, values: &pixels.values, weights }, designs, config)?
             }
             Backend::Cpu => (0..n)
                 .into_par_iter()
@@ -70,13 +97,10 @@ pub fn fit_texels(design: &Design, pixels: &Pixels, backend: Backend<'_>, config
                     let y = [0, 1, 2].map(|c| column(&pixels.values, c));
                     let w = [0, 1, 2].map(|c| column(&pixels.weights, c));
                     let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
-                    fit_rgb(design, &data, config)
+                    fit_rgb(design_of(i).as_ref().unwrap_or(design), &data, config)
                 })
                 .collect(),
         };
-        for r in &results {
-            count(&mut stats, r.status, r.model);
-        }
         let lum = |r: &RgbFitResult| 0.2126 * r.albedo[0] + 0.7152 * r.albedo[1] + 0.0722 * r.albedo[2];
         maps.push("sigma", results.iter().map(|r| r.sigma as f32).collect());
         maps.push("k", results.iter().map(|r| { let a = lum(r); if r.specular + a > 0.0 { (r.specular / (r.specular + a)) as f32 } else { 0.0 } }).collect());
@@ -90,26 +114,20 @@ pub fn fit_texels(design: &Design, pixels: &Pixels, backend: Backend<'_>, config
         maps.push("sigma_stderr", results.iter().map(|r| se(r.stderr.sigma)).collect());
         maps.push("k_stderr", vec![-1.0; n]);
         maps.push("n_valid", results.iter().map(|r| r.n_valid as f32).collect());
-        stats.median_sigma = median(results.iter().map(|r| r.sigma).collect());
-        stats.median_albedo = median(results.iter().map(lum).collect());
-        stats.median_rms = median(results.iter().map(|r| r.rms).collect());
     } else {
         let (y, w) = pixels.luminance();
         let weights = w.iter().any(|&x| x != 1.0).then_some(w.as_slice());
         let results: Vec<FitResult> = match backend {
-            Backend::Gpu(ctx) => fit_batch(ctx, design, Batch { n_fits: n, values: &y, weights }, config)?,
+            Backend::Gpu(ctx) => fit_batch_with(ctx, design, Batch { n_fits: n, values: &y, weights }, designs, config)?,
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {
                     let yi: Vec<f64> = (0..m).map(|j| y[j * n + i] as f64).collect();
                     let wi: Vec<f64> = (0..m).map(|j| w[j * n + i] as f64).collect();
-                    fit::fit(design, Data { values: &yi, weights: Some(&wi) }, config)
+                    fit::fit(design_of(i).as_ref().unwrap_or(design), Data { values: &yi, weights: Some(&wi) }, config)
                 })
                 .collect(),
         };
-        for r in &results {
-            count(&mut stats, r.status, r.model);
-        }
         maps.push("sigma", results.iter().map(|r| r.sigma as f32).collect());
         maps.push("k", results.iter().map(|r| r.k as f32).collect());
         maps.push("albedo", results.iter().map(|r| (r.scale * (1.0 - r.k)) as f32).collect());
@@ -119,13 +137,39 @@ pub fn fit_texels(design: &Design, pixels: &Pixels, backend: Backend<'_>, config
         maps.push("sigma_stderr", results.iter().map(|r| se(r.stderr.sigma)).collect());
         maps.push("k_stderr", results.iter().map(|r| se(r.stderr.k)).collect());
         maps.push("n_valid", results.iter().map(|r| r.n_valid as f32).collect());
-        stats.median_sigma = median(results.iter().map(|r| r.sigma).collect());
-        stats.median_k = median(results.iter().map(|r| r.k).collect());
-        stats.median_albedo = median(results.iter().map(|r| r.scale * (1.0 - r.k)).collect());
-        stats.median_rms = median(results.iter().map(|r| r.rms).collect());
     }
-    if stats.median_k == 0.0 {
-        stats.median_k = median(maps.get("k").unwrap_or(&[]).iter().map(|&v| v as f64).collect());
+    Ok(maps)
+}
+
+/// Fits every texel of a capture set loaded in `bands`, calling `progress(texels done)` after
+/// each band; near-field sets fit each texel with its own directions.
+pub fn fit_capture_set(
+    set: &CaptureSet,
+    bands: &Bands,
+    backend: Backend<'_>,
+    config: &FitConfig,
+    rgb: bool,
+    progress: &dyn Fn(usize),
+) -> Result<(Maps, MapStats)> {
+    let pairs = set.directions();
+    let design = Design::new(&pairs, Form::Scaled, false);
+    let grid = (bands.width, bands.height);
+    let near = !set.near_field().is_far();
+    let mut maps = Maps::new(bands.width, 0);
+    for b in 0..bands.count() {
+        let pixels = bands.band(b)?;
+        let first = bands.first_row(b) * bands.width;
+        let texel_design = move |i: usize| Design::new(&set.texel_directions(grid, first + i), Form::Scaled, false);
+        let designs: Option<FitDesigns<'_>> = if near { Some(&texel_design) } else { None };
+        let band = fit_texels(&design, designs, &pixels, backend, config, rgb)?;
+        drop(pixels);
+        maps.append_rows(band);
+        progress((first + band_texels(bands, b)).min(grid.0 * grid.1));
     }
+    let stats = MapStats::of(&maps);
     Ok((maps, stats))
+}
+
+fn band_texels(bands: &Bands, b: usize) -> usize {
+    bands.rows_per_band.min(bands.height - bands.first_row(b)) * bands.width
 }

@@ -36,9 +36,9 @@ fn generated_kernels_validate() {
         for model in [ModelChoice::Auto, ModelChoice::Fixed(FitModel::Tson), ModelChoice::Fixed(FitModel::OrenNayar), ModelChoice::Fixed(FitModel::Lambert)] {
             for solver in [Solver::Separable, Solver::Plain] {
                 for refine in [Refine::AllStarts, Refine::BestStart] {
-                    for weights in [false, true] {
+                    for (weights, per_fit) in [(false, false), (true, false), (true, true)] {
                         let config = FitConfig { model, solver, refine, ..Default::default() };
-                        let source = gpu_fit::kernel_source(design, &gpu_fit::gpu_config(&config), weights);
+                        let source = gpu_fit::kernel_source(design, &gpu_fit::gpu_config(&config), weights, per_fit);
                         let module = naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
                         naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
                             .validate(&module)
@@ -243,9 +243,9 @@ fn colour_fits_on_the_gpu_match_the_cpu() {
     let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
     let m = design.len();
     for model in [ModelChoice::Auto, ModelChoice::Fixed(FitModel::Tson), ModelChoice::Fixed(FitModel::Lambert)] {
-        for weights in [false, true] {
+        for (weights, per_fit) in [(false, false), (true, false), (true, true)] {
             let config = FitConfig { model, ..Default::default() };
-            let source = fit_rgb::kernel_source(&design, &gpu_fit::gpu_config(&config), weights);
+            let source = fit_rgb::kernel_source(&design, &gpu_fit::gpu_config(&config), weights, per_fit);
             let module = naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
             naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
                 .validate(&module)

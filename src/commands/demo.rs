@@ -38,13 +38,16 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
             noise: 0.01,
             seed: 1,
             bits: 16,
+            unrectified: false,
+            camera_distance: None,
+            light_distance: None,
             out: captures.clone(),
         },
         verbose,
     )?;
     println!("2. fitting TSON (σ and the specular weight shared, albedo per channel) to every texel");
     fit_maps::run(
-        FitArgs { dir: captures.clone(), out: maps.clone(), model: FitModelArg::Tson, backend: args.backend, rgb: true },
+        FitArgs { dir: captures.clone(), out: maps.clone(), model: FitModelArg::Tson, backend: args.backend, rgb: true, band_mib: 512 },
         verbose,
     )?;
     println!("3. done. Look at:");

@@ -6,9 +6,9 @@ use std::time::Instant;
 use clap::Args;
 use serde_json::json;
 use tson_engine::capture::CaptureSet;
-use tson_engine::fit::{self, Design, FitConfig, FitModel, Form, ModelChoice, Refine};
+use tson_engine::fit::{self, FitConfig, FitModel, ModelChoice, Refine};
 use tson_engine::gpu::fit as gpu_fit;
-use tson_engine::texel_fit::fit_texels;
+use tson_engine::texel_fit::fit_capture_set;
 
 use super::fit_points::FitModelArg;
 use super::output::Staged;
@@ -31,24 +31,29 @@ pub struct FitArgs {
     /// Fit the three channels (σ and the specular weight shared, the albedo per channel).
     #[arg(long)]
     pub rgb: bool,
+    /// Working memory for the pixels of one band of texel rows, MiB: larger sets are decoded
+    /// once to a scratch file and fitted band by band.
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u64).range(1..))]
+    pub band_mib: u64,
 }
 
 pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let started = Instant::now();
     let set = CaptureSet::open(&args.dir)?;
-    let bar = indicatif::ProgressBar::new(set.manifest.images.len() as u64).with_style(
-        indicatif::ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} images, {eta} left")
+    let style = |unit: &str| {
+        indicatif::ProgressStyle::with_template(&format!("{{msg:>8}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{eta}} left"))
             .expect("template")
-            .progress_chars("=> "),
-    );
+            .progress_chars("=> ")
+    };
+    let bar = indicatif::ProgressBar::new(set.manifest.images.len() as u64).with_style(style("images"));
     bar.set_message("loading");
-    let pixels = set.load_pixels_with(&|_| bar.inc(1))?;
+    let bands = set.load_bands((args.band_mib as usize).saturating_mul(1 << 20), &|_| bar.inc(1))?;
     bar.finish_and_clear();
     let load_s = started.elapsed().as_secs_f64();
-    if args.rgb && pixels.channels != 3 {
+    if args.rgb && bands.channels != 3 {
         return Err(CliError::input(format!("--rgb: the images of {} are gray", args.dir.display())));
     }
-    let design = Design::new(&set.directions(), Form::Scaled, false);
+    let texels = bands.width * bands.height;
     let opened = Opened::open(args.backend, verbose)?;
     let model = match args.model {
         FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
@@ -60,12 +65,11 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
     let staged = Staged::new(&args.out)?;
     let fit_started = Instant::now();
-    let spinner = indicatif::ProgressBar::new_spinner()
-        .with_style(indicatif::ProgressStyle::with_template("{spinner} fitting {msg} ({elapsed})").expect("template"));
-    spinner.set_message(format!("{} texels × {} captures on {}", pixels.texels(), pixels.captures, opened.describe()));
-    spinner.enable_steady_tick(std::time::Duration::from_millis(200));
-    let (maps, stats) = fit_texels(&design, &pixels, opened.backend(), &config, args.rgb)?;
-    spinner.finish_and_clear();
+    let bar = indicatif::ProgressBar::new(texels as u64).with_style(style("texels"));
+    bar.set_message("fitting");
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let (maps, stats) = fit_capture_set(&set, &bands, opened.backend(), &config, args.rgb, &|done| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
     let fit_s = fit_started.elapsed().as_secs_f64();
     let write_started = Instant::now();
     maps.write_exr(&staged.path().join("maps.exr"))?;
@@ -74,8 +78,11 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
         "format": "tson-maps/1",
         "captures": args.dir.display().to_string(),
         "sample": set.manifest.sample.name,
-        "width": pixels.width, "height": pixels.height, "channels": if args.rgb { 3 } else { 1 },
-        "n_captures": pixels.captures,
+        "width": bands.width, "height": bands.height, "channels": if args.rgb { 3 } else { 1 },
+        "n_captures": bands.captures,
+        "bands": bands.count(),
+        "near_field": !set.near_field().is_far(),
+        "unrectified_images": set.manifest.images.iter().filter(|im| im.rectified == Some(false)).count(),
         "backend": opened.describe(),
         "model": format!("{:?}", args.model).to_lowercase(),
         "solver": config.solver,
@@ -90,8 +97,8 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     staged.commit()?;
     println!(
         "fitted {} texels × {} captures in {fit_s:.2} s on {}; wrote {}/maps.exr and summary.json",
-        pixels.texels(),
-        pixels.captures,
+        texels,
+        bands.captures,
         opened.describe(),
         args.out.display()
     );

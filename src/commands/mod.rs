@@ -6,6 +6,7 @@ pub mod eval;
 pub mod fit_maps;
 pub mod fit_points;
 pub mod output;
+pub mod plan;
 pub mod simulate;
 pub mod grid;
 

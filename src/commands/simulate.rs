@@ -4,7 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use tson_engine::plan;
-use tson_engine::simulate::{write_capture_set, Preset, SimulateOptions};
+use tson_engine::capture::near_field::NearField;
+use tson_engine::simulate::{write_capture_set, Preset, SimulateOptions, SAMPLE_MM};
 
 use super::output::Staged;
 use crate::error::{CliError, CliResult};
@@ -28,7 +29,9 @@ pub struct SimulateArgs {
     #[arg(long, default_value_t = 128)]
     pub size: usize,
     /// Capture directions: `paper69` (the paper's 22 reduced positions and the normal view at
-    /// each of its three incident directions).
+    /// each of its three incident directions), a number N (`tson plan --faces N`: an equal-area
+    /// sampling of N faces, reduced, at the paper's incident directions) or a plan file
+    /// (`tson plan --json`).
     #[arg(long, default_value = "paper69")]
     pub views: String,
     /// Noise scale: photon noise noise·√v, read noise noise/10 (v in full-scale units); 0 for none.
@@ -39,6 +42,17 @@ pub struct SimulateArgs {
     /// 16: linear 16-bit PNG; 8: sRGB 8-bit PNG.
     #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u8).range(8..=16))]
     pub bits: u8,
+    /// Write the oblique views (θ > 0) raw, as a distant camera sees them (the sample's corners in
+    /// captures.json), for `tson fit` to rectify.
+    #[arg(long)]
+    pub unrectified: bool,
+    /// Near-field geometry: the camera's distance from the sample's centre, mm (the sample is
+    /// 50 mm × 50 mm).
+    #[arg(long, value_name = "MM")]
+    pub camera_distance: Option<f64>,
+    /// Near-field geometry: the lamp's distance from the sample's centre, mm.
+    #[arg(long, value_name = "MM")]
+    pub light_distance: Option<f64>,
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -49,11 +63,17 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
     }
     let views = match args.views.as_str() {
         "paper69" => plan::paper69_degrees(),
-        other => {
-            return Err(CliError::input(format!(
-                "--views: `{other}` is not supported yet (only `paper69`; plan files come with `tson plan`)"
-            )))
-        }
+        other => match other.parse::<usize>() {
+            Ok(n) => plan::Plan::equal_area(n, &plan::PAPER_INCIDENT)
+                .map_err(|e| CliError::input(format!("--views {other}: {e}")))?
+                .capture_degrees(),
+            Err(_) if std::path::Path::new(other).is_file() => plan::Plan::read(std::path::Path::new(other))?.capture_degrees(),
+            Err(_) => {
+                return Err(CliError::input(format!(
+                    "--views: `{other}` is neither `paper69`, a number of faces, nor a plan file"
+                )))
+            }
+        },
     };
     let preset = match args.preset {
         PresetArg::Brick => Preset::Brick,
@@ -63,7 +83,22 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
         PresetArg::Mixed => Preset::Mixed,
     };
     let staged = Staged::new(&args.out)?;
-    let options = SimulateOptions { preset, size: args.size, views, noise: args.noise, seed: args.seed, bits: args.bits };
+    for (flag, v) in [("--camera-distance", args.camera_distance), ("--light-distance", args.light_distance)] {
+        if let Some(d) = v.filter(|d| !(d.is_finite() && *d > 0.5 * SAMPLE_MM * std::f64::consts::SQRT_2)) {
+            return Err(CliError::input(format!("{flag}: {d} mm is within the 50 mm sample (must exceed its half diagonal, 35.4 mm)")));
+        }
+    }
+    let near_field = NearField { camera_mm: args.camera_distance, light_mm: args.light_distance };
+    let options = SimulateOptions {
+        preset,
+        size: args.size,
+        views,
+        noise: args.noise,
+        seed: args.seed,
+        bits: args.bits,
+        unrectified: args.unrectified,
+        near_field,
+    };
     write_capture_set(staged.path(), &options)?;
     staged.commit()?;
     println!(

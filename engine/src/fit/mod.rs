@@ -216,6 +216,22 @@ impl Status {
             Status::InvalidInput => crate::constants::FIT_STATUS_INVALID_INPUT,
         }
     }
+
+    pub const ALL: [Status; 4] = [Status::Converged, Status::IterationLimit, Status::Singular, Status::InvalidInput];
+
+    pub fn from_code(code: u32) -> Option<Status> {
+        Status::ALL.into_iter().find(|s| s.code() == code)
+    }
+
+    /// The name `summary.json` and `fit-points` write.
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::IterationLimit => "iteration_limit",
+            Status::Singular => "singular",
+            Status::InvalidInput => "invalid_input",
+        }
+    }
 }
 
 /// Standard errors; `None` where a parameter is not fitted, sits on a bound, or is undetermined.

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 
 use rayon::prelude::*;
 
-use super::fit::{batch_constants, gpu_config, hash_source, observation_buffer, pass, run_tile, upload_tile, ObservationCode, UNROLL_MAX};
+use super::fit::{batch_constants, gpu_config, hash_source, hot_code, observation_buffer, pass, run_tile, upload_designs, upload_tile, FitDesigns, ObservationCode};
 use super::{shaders, Binding, GpuContext};
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
@@ -53,13 +53,13 @@ const RGB_LAMBERT_NORMAL: &str = "        let l = f * on.c;
 ";
 
 /// The complete WGSL module of a colour batch.
-pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool) -> String {
-    let unroll = if design.len() <= UNROLL_MAX { ObservationCode::Unrolled } else { ObservationCode::Buffer };
+pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per_fit: bool) -> String {
+    let unroll = hot_code(design, per_fit);
     let (uses_lambert, uses_lm) = match config.model {
         ModelChoice::Auto => (true, true),
         ModelChoice::Fixed(m) => (m == FitModel::Lambert, m != FitModel::Lambert),
     };
-    let mut out = batch_constants(design, config, has_weights, "engine/src/gpu/fit_rgb.rs");
+    let mut out = batch_constants(design, config, has_weights, per_fit, "engine/src/gpu/fit_rgb.rs");
     let _ = write!(
         out,
         "fn solve() -> RgbChosen {{\n    return {};\n}}\n\n",
@@ -108,6 +108,18 @@ fn check_texels(batch: &RgbBatch<'_>, m: usize) -> Vec<Option<usize>> {
 /// Fits a colour batch on the GPU (scaled forms; `config` through `gpu_config`). The solver is
 /// LM over (σ, a_s, a_R, a_G, a_B), the GPU's default (`gpu::fit::DEFAULT_SOLVER`).
 pub fn fit_rgb_batch(ctx: &GpuContext, design: &Design, batch: RgbBatch<'_>, config: &FitConfig) -> Result<Vec<RgbFitResult>> {
+    fit_rgb_batch_with(ctx, design, batch, None, config)
+}
+
+/// `fit_rgb_batch`, each texel with its own design where `designs` is given (as
+/// `gpu::fit::fit_batch_with`).
+pub fn fit_rgb_batch_with(
+    ctx: &GpuContext,
+    design: &Design,
+    batch: RgbBatch<'_>,
+    designs: Option<FitDesigns<'_>>,
+    config: &FitConfig,
+) -> Result<Vec<RgbFitResult>> {
     if design.form == Form::Normalized {
         return Err(Error::invalid("--form", "colour fits are of the scaled form"));
     }
@@ -119,22 +131,25 @@ pub fn fit_rgb_batch(ctx: &GpuContext, design: &Design, batch: RgbBatch<'_>, con
     }
     let config = gpu_config(config);
     let checks = check_texels(&batch, m);
-    let name = format!("fit-rgb-{:016x}", hash_source(design, &config, batch.weights.is_some()));
+    let per_fit = designs.is_some();
+    let name = format!("fit-rgb-{:016x}", hash_source(design, &config, batch.weights.is_some(), per_fit));
     use Binding::*;
-    let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some()), "fit_rgb_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
+    let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some(), per_fit), "fit_rgb_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
     let observations = ctx.buffer_with("fit observations", bytemuck::cast_slice(&observation_buffer(design)), wgpu::BufferUsages::STORAGE);
     // Bound where a batch has no weights (the kernel then reads none).
     let unit_weights = ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
 
     let rows = CHANNELS * m;
-    let per_tile = ((ctx.max_binding_bytes() / (4 * rows as u64)) as usize).clamp(1, 1 << 22);
+    let per_fit_bytes = if per_fit { (4 * rows).max(32 * m) } else { 4 * rows } as u64;
+    let per_tile = ((ctx.max_binding_bytes() / per_fit_bytes) as usize).clamp(1, 1 << 22);
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
         let tile_checks = &checks[first..first + count];
         let values = upload_tile(ctx, "fit values", batch.values, n, rows, first, tile_checks);
         let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, rows, first, tile_checks));
-        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), &observations, &unit_weights, count, RESULT_STRIDE, |raw| {
+        let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
+        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
             raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)).collect::<Vec<_>>()
         })?;
         results.extend(tile);

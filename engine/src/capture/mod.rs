@@ -1,6 +1,8 @@
 //! Capture sets: a folder holding `captures.json` and the images it names, one image per (light,
-//! view) direction, every pixel (x, y) of every image showing the same point of the sample
-//! (rectified views).
+//! view) direction. By default every pixel (x, y) of every image shows the same point of the
+//! sample (rectified views); `"rectified": false` marks a raw oblique view of a distant camera,
+//! rectified from its view direction or from the sample's four `corners` in it (`rectify`).
+//! `camera_distance_mm` / `light_distance_mm` make the geometry near-field (`near_field`).
 //!
 //! ```text
 //! {"format": "tson-captures/1",
@@ -14,32 +16,30 @@
 //! `encoding` is "srgb" (default for 8-bit) or "linear" (default for 16-bit and EXR). Pixels at the
 //! format's maximum or at/above the image's `saturation`, and at/below its `black` level, are masked
 //! out per channel. Input files are only read.
+//!
+//! Large sets are loaded in bands of texel rows (`Bands`): each image is decoded once, and where
+//! one band does not hold every texel the decoded values go to an unlinked scratch file that each
+//! band reads back, so memory stays bounded by the band size, whatever the set's.
+
+mod bands;
+pub mod decode;
+pub mod near_field;
+pub mod rectify;
 
 use std::path::{Path, PathBuf};
 
 use glam::DVec3;
 use serde::Deserialize;
 
-use crate::geometry::direction;
+pub use self::bands::Bands;
+pub use self::decode::srgb_to_linear;
+use self::near_field::NearField;
+use self::rectify::{distant_corners, Plane};
+pub use crate::geometry::Angles;
 use crate::{Error, Result};
 
 pub const FORMAT: &str = "tson-captures/1";
 pub const MANIFEST: &str = "captures.json";
-
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Angles {
-    /// Degrees, [0, 90].
-    pub theta: f64,
-    /// Degrees.
-    pub phi: f64,
-}
-
-impl Angles {
-    pub fn direction(&self) -> DVec3 {
-        direction(self.theta.to_radians(), self.phi.to_radians())
-    }
-}
 
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
 #[serde(rename_all = "lowercase")]
@@ -131,7 +131,7 @@ fn manifest_error(path: &Path, what: impl std::fmt::Display) -> Error {
 
 impl CaptureSet {
     /// Reads and checks `DIR/captures.json` and that every image it names exists (their pixels
-    /// are read by `load_pixels`).
+    /// are read by `load_pixels` / `load_bands`).
     pub fn open(dir: &Path) -> Result<CaptureSet> {
         let path = dir.join(MANIFEST);
         let text = std::fs::read_to_string(&path).map_err(|e| manifest_error(&path, format!("cannot read it: {e}")))?;
@@ -140,14 +140,23 @@ impl CaptureSet {
             return Err(manifest_error(&path, format!("field `format` is `{}`; expected `{FORMAT}`", manifest.format)));
         }
         let s = &manifest.sample;
-        for (name, v) in [("sample.width_mm", s.width_mm), ("sample.height_mm", s.height_mm)] {
-            if !(v.is_finite() && v > 0.0) {
+        for (name, v) in [
+            ("sample.width_mm", Some(s.width_mm)),
+            ("sample.height_mm", Some(s.height_mm)),
+            ("sample.camera_distance_mm", s.camera_distance_mm),
+            ("sample.light_distance_mm", s.light_distance_mm),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
                 return Err(manifest_error(&path, format!("field `{name}` must be a positive number, got {v}")));
             }
         }
+        let half_diagonal = 0.5 * s.width_mm.hypot(s.height_mm);
         for (name, v) in [("sample.camera_distance_mm", s.camera_distance_mm), ("sample.light_distance_mm", s.light_distance_mm)] {
-            if v.is_some() {
-                return Err(manifest_error(&path, format!("field `{name}`: near-field geometry is not supported yet")));
+            if let Some(v) = v.filter(|&v| v <= half_diagonal) {
+                return Err(manifest_error(
+                    &path,
+                    format!("field `{name}` = {v} mm is within the sample (its half diagonal is {half_diagonal:.1} mm)"),
+                ));
             }
         }
         if manifest.images.is_empty() {
@@ -173,8 +182,19 @@ impl CaptureSet {
                     return Err(manifest_error(&path, format!("{} must be finite", at(field))));
                 }
             }
-            if im.rectified == Some(false) || im.corners.is_some() {
-                return Err(manifest_error(&path, format!("{}: unrectified views are not supported yet", at("rectified"))));
+            if let Some(corners) = im.corners {
+                if im.rectified != Some(false) {
+                    return Err(manifest_error(&path, format!("{}: corners are for unrectified images (add \"rectified\": false)", at("corners"))));
+                }
+                if corners.iter().flatten().any(|c| !c.is_finite()) || rectify::Homography::square_to_quad(corners).is_none() {
+                    return Err(manifest_error(
+                        &path,
+                        format!("{} = {corners:?} is not a convex quadrilateral (top-left, top-right, bottom-right, bottom-left)", at("corners")),
+                    ));
+                }
+            }
+            if im.rectified == Some(false) && im.corners.is_none() && im.view.theta >= 89.0 {
+                return Err(manifest_error(&path, format!("{}: a view at θ = {}° cannot be rectified without corners", at("rectified"), im.view.theta)));
             }
             if im.file.is_empty() || Path::new(&im.file).is_absolute() || im.file.split(['/', '\\']).any(|p| p == "..") {
                 return Err(manifest_error(&path, format!("{} must name a file inside the capture set", at("file"))));
@@ -187,123 +207,82 @@ impl CaptureSet {
         Ok(CaptureSet { dir: dir.to_path_buf(), manifest })
     }
 
-    /// (light, view) of each capture.
+    /// (light, view) of each capture, from the sample's centre.
     pub fn directions(&self) -> Vec<(DVec3, DVec3)> {
         self.manifest.images.iter().map(|im| (im.light.direction(), im.view.direction())).collect()
     }
 
-    /// Decodes every image into linear radiance with its masks.
-    pub fn load_pixels(&self) -> Result<Pixels> {
-        self.load_pixels_with(&|_| {})
+    pub fn near_field(&self) -> NearField {
+        NearField { camera_mm: self.manifest.sample.camera_distance_mm, light_mm: self.manifest.sample.light_distance_mm }
     }
 
-    /// `load_pixels`, calling `progress(j)` as image j is decoded (from several threads).
-    pub fn load_pixels_with(&self, progress: &(dyn Fn(usize) + Sync)) -> Result<Pixels> {
+    /// (light, view) of each capture as texel `i` of a `grid` sees them.
+    pub fn texel_directions(&self, grid: (usize, usize), i: usize) -> Vec<(DVec3, DVec3)> {
+        let s = &self.manifest.sample;
+        let p = NearField::texel_position(i % grid.0, i / grid.0, grid, (s.width_mm, s.height_mm));
+        self.near_field().texel_pairs(&self.directions(), p)
+    }
+
+    fn is_rectified(im: &ImageEntry) -> bool {
+        im.rectified != Some(false)
+    }
+
+    /// The texel grid (width, height) and channel count (1 if every image is gray, else 3), from
+    /// the images' headers: the size of the rectified images, which must all agree; with none,
+    /// the first image's width and the sample's aspect ratio.
+    pub fn grid(&self) -> Result<(usize, usize, usize)> {
         use rayon::prelude::*;
-        let decoded: Vec<Decoded> = self
-            .manifest
-            .images
-            .par_iter()
-            .enumerate()
-            .map(|(j, im)| {
-                let d = decode(&self.dir.join(&im.file), im);
-                progress(j);
-                d
-            })
-            .collect::<Result<_>>()?;
-        let (width, height) = (decoded[0].width, decoded[0].height);
-        for (d, im) in decoded.iter().zip(&self.manifest.images) {
-            if (d.width, d.height) != (width, height) {
-                return Err(Error::invalid(
-                    self.dir.join(&im.file).display().to_string(),
-                    format!("is {}×{} pixels; the first image, {}, is {width}×{height}", d.width, d.height, self.manifest.images[0].file),
-                ));
-            }
-        }
-        let channels = if decoded.iter().all(|d| d.channels == 1) { 1 } else { 3 };
-        let (m, n) = (decoded.len(), width * height);
-        let mut values = vec![0f32; channels * m * n];
-        let mut weights = vec![0f32; channels * m * n];
-        for (j, d) in decoded.iter().enumerate() {
-            for c in 0..channels {
-                let src = c.min(d.channels - 1);
-                let at = (c * m + j) * n;
-                for i in 0..n {
-                    values[at + i] = d.values[i * d.channels + src];
-                    weights[at + i] = d.weights[i * d.channels + src];
+        let headers: Vec<(usize, usize, usize)> =
+            self.manifest.images.par_iter().map(|im| decode::probe(&self.dir.join(&im.file))).collect::<Result<_>>()?;
+        let channels = if headers.iter().all(|h| h.2 == 1) { 1 } else { 3 };
+        let images = &self.manifest.images;
+        let first = images.iter().position(Self::is_rectified);
+        let grid = match first {
+            Some(f) => {
+                let (width, height) = (headers[f].0, headers[f].1);
+                for (h, im) in headers.iter().zip(images).filter(|(_, im)| Self::is_rectified(im)) {
+                    if (h.0, h.1) != (width, height) {
+                        return Err(Error::invalid(
+                            self.dir.join(&im.file).display().to_string(),
+                            format!("is {}×{} pixels; the first image, {}, is {width}×{height}", h.0, h.1, images[f].file),
+                        ));
+                    }
                 }
+                (width, height)
             }
-        }
-        Ok(Pixels { width, height, channels, captures: m, values, weights })
-    }
-}
-
-/// One decoded image: interleaved linear values / exposure and 0/1 weights.
-struct Decoded {
-    width: usize,
-    height: usize,
-    channels: usize,
-    values: Vec<f32>,
-    weights: Vec<f32>,
-}
-
-/// sRGB's electro-optical transfer function (IEC 61966-2-1).
-pub fn srgb_to_linear(v: f64) -> f64 {
-    if v <= 0.04045 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
-}
-
-fn decode(path: &Path, im: &ImageEntry) -> Result<Decoded> {
-    let bad = |why: String| Error::invalid(path.display().to_string(), why);
-    let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    let exposure = im.exposure.unwrap_or(1.0);
-    // (raw values, channels, format maximum, default encoding)
-    let (raw, channels, width, height, max, default): (Vec<f64>, usize, usize, usize, Option<f64>, Encoding) = if is_exr {
-        let image = exr::prelude::read_first_rgba_layer_from_file(
-            path,
-            |res, _| (res.width(), vec![[0f32; 3]; res.width() * res.height()]),
-            |(w, px), pos, (r, g, b, _a): (f32, f32, f32, f32)| px[pos.y() * *w + pos.x()] = [r, g, b],
-        )
-        .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
-        let size = image.layer_data.size;
-        let px = image.layer_data.channel_data.pixels.1;
-        (px.iter().flat_map(|p| p.map(f64::from)).collect(), 3, size.width(), size.height(), None, Encoding::Linear)
-    } else {
-        let img = image::ImageReader::open(path)
-            .map_err(|e| bad(format!("cannot open it: {e}")))?
-            .with_guessed_format()
-            .map_err(|e| bad(format!("cannot read it: {e}")))?
-            .decode()
-            .map_err(|e| bad(format!("cannot decode it: {e}")))?;
-        let (w, h) = (img.width() as usize, img.height() as usize);
-        use image::DynamicImage::*;
-        match img {
-            ImageLuma8(b) => (b.into_raw().into_iter().map(f64::from).collect(), 1, w, h, Some(255.0), Encoding::Srgb),
-            ImageRgb8(b) => (b.into_raw().into_iter().map(f64::from).collect(), 3, w, h, Some(255.0), Encoding::Srgb),
-            ImageLuma16(b) => (b.into_raw().into_iter().map(f64::from).collect(), 1, w, h, Some(65535.0), Encoding::Linear),
-            ImageRgb16(b) => (b.into_raw().into_iter().map(f64::from).collect(), 3, w, h, Some(65535.0), Encoding::Linear),
-            other => {
-                return Err(bad(format!(
-                    "has pixel format {:?}; expected gray or RGB (8 or 16 bits, no alpha)",
-                    other.color()
-                )))
+            None => {
+                let s = &self.manifest.sample;
+                let width = headers[0].0;
+                (width, ((width as f64 * s.height_mm / s.width_mm).round() as usize).max(1))
             }
-        }
-    };
-    let encoding = im.encoding.unwrap_or(default);
-    let scale = max.unwrap_or(1.0);
-    let mut values = Vec::with_capacity(raw.len());
-    let mut weights = Vec::with_capacity(raw.len());
-    for &v in &raw {
-        let saturated = max.is_some_and(|m| v >= m) || im.saturation.is_some_and(|s| v >= s);
-        let black = im.black.is_some_and(|b| v <= b);
-        let normalized = v / scale;
-        let linear = match encoding {
-            Encoding::Srgb => srgb_to_linear(normalized),
-            Encoding::Linear => normalized,
         };
-        let ok = !(saturated || black) && linear.is_finite();
-        values.push(if ok { (linear / exposure) as f32 } else { 0.0 });
-        weights.push(if ok { 1.0 } else { 0.0 });
+        Ok((grid.0, grid.1, channels))
     }
-    Ok(Decoded { width, height, channels, values, weights })
+
+    /// Image j decoded and, if raw, rectified onto the texel grid.
+    fn rectified_plane(&self, j: usize, grid: (usize, usize)) -> Result<Plane> {
+        let im = &self.manifest.images[j];
+        let path = self.dir.join(&im.file);
+        let plane = decode::decode(&path, im)?;
+        if Self::is_rectified(im) {
+            return Ok(plane);
+        }
+        let s = &self.manifest.sample;
+        let corners = im.corners.unwrap_or_else(|| distant_corners(im.view.direction(), s.width_mm, s.height_mm, (plane.width, plane.height)));
+        plane
+            .rectify(corners, grid.0, grid.1)
+            .ok_or_else(|| Error::invalid(path.display().to_string(), format!("images[{j}]: its corners {corners:?} cannot be rectified")))
+    }
+
+    /// Decodes every image into linear radiance with its masks, all texels at once.
+    pub fn load_pixels(&self) -> Result<Pixels> {
+        self.load_bands(usize::MAX, &|_| {})?.band(0)
+    }
+
+    /// Decodes every image once (calling `progress(j)` as image j is done, from several
+    /// threads) into bands of texel rows, each band's values and weights within `max_band_bytes`.
+    pub fn load_bands(&self, max_band_bytes: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<Bands> {
+        let (width, height, channels) = self.grid()?;
+        Bands::load(self, (width, height), channels, max_band_bytes, progress)
+    }
 }
