@@ -8,7 +8,7 @@ source scripts/setup.sh
 if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest" 2>/dev/null; then
   echo "== setting up .venv for the SciPy peer tests"
   python3 -m venv .venv || {
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >/dev/null && python3 -m venv .venv
+    apt_install "Python virtual environments" python3-venv && python3 -m venv .venv
   }
   .venv/bin/pip install -q --disable-pip-version-check -r tests/peer/requirements.txt
 fi
@@ -16,6 +16,16 @@ fi
 echo "== cargo test (engine, shaders, CLI; GPU tests on the Vulkan adapter, lavapipe without a GPU)"
 cargo test --release --workspace --locked
 
+# The browser tests drive Debian's Chromium (never a downloaded browser) with playwright-core.
+apt_install "the browser tests' headless Chromium" chromium
+if [ ! -d tests/browser/node_modules/playwright-core ]; then
+  echo "== installing the browser tests' npm packages"
+  (cd tests/browser && npm ci --no-audit --no-fund --silent)
+fi
+
 echo "== SciPy peer tests (tests/peer)"
 cargo build --release --locked --quiet
 TSON_BIN="$PWD/target/release/tson" .venv/bin/python -m pytest -q tests/peer
+
+echo "== browser tests (tests/browser: headless Chromium)"
+(cd tests/browser && TSON_BIN="$PWD/../../target/release/tson" node --test)

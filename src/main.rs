@@ -5,6 +5,7 @@
 mod backend;
 mod commands;
 mod error;
+mod figures;
 mod input;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +29,9 @@ enum Command {
     Fit(commands::fit_maps::FitArgs),
     Simulate(commands::simulate::SimulateArgs),
     Plan(commands::plan::PlanArgs),
+    Profile(commands::profile::ProfileArgs),
+    Texture(commands::texture::TextureArgs),
+    Report(commands::report::ReportArgs),
     Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
 }
@@ -51,6 +55,9 @@ fn main() {
         Command::Fit(args) => commands::fit_maps::run(args, cli.verbose),
         Command::Simulate(args) => commands::simulate::run(args, cli.verbose),
         Command::Plan(args) => commands::plan::run(args, cli.verbose),
+        Command::Profile(args) => commands::profile::run(args, cli.verbose),
+        Command::Texture(args) => commands::texture::run(args, cli.verbose),
+        Command::Report(args) => commands::report::run(args, cli.verbose),
         Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
     };

@@ -16,12 +16,16 @@ pub mod fit;
 pub mod eval;
 pub mod geometry;
 pub mod gpu;
+pub mod hemisphere;
+pub mod in_plane;
 pub mod grid;
 pub mod maps;
 pub mod model;
 pub mod plan;
+pub mod profile;
 pub mod simulate;
 pub mod texel_fit;
+pub mod texture;
 
 pub use error::{Error, Result};
 pub use model::{EvalOptions, Model, ObservationGeometry};

@@ -10,6 +10,7 @@ use rand::{Rng, SeedableRng};
 use serde_json::json;
 
 use crate::capture;
+use crate::capture::decode::linear_to_srgb;
 use crate::capture::near_field::NearField;
 use crate::capture::rectify::{distant_corners, distant_projection, projected_extent, Homography, FILL};
 use crate::maps::Maps;
@@ -119,6 +120,8 @@ pub struct SimulateOptions {
     pub unrectified: bool,
     /// Near-field geometry: the camera's and the lamp's distances from the sample's centre, mm.
     pub near_field: NearField,
+    /// Expose so that nothing saturates.
+    pub unsaturated: bool,
 }
 
 /// The simulated sample's size, mm.
@@ -196,11 +199,15 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
         })
         .collect();
     // One exposure for the set: the 90th percentile of the radiance at 45 % of full scale, so
-    // that diffuse captures are well exposed and the specular peaks of glossy texels saturate.
-    let mut all: Vec<f64> = radiance.iter().flatten().map(|p| p[1]).collect();
-    all.sort_by(f64::total_cmp);
-    let p90 = all[(all.len() * 9) / 10].max(1e-12);
-    let exposure = 0.45 / p90;
+    // that diffuse captures are well exposed and the specular peaks of glossy texels saturate;
+    // or, unsaturated, the brightest channel at 90 % (as an exposure series merged to HDR gives).
+    let exposure = if o.unsaturated {
+        0.9 / radiance.iter().flatten().flat_map(|p| *p).fold(0.0, f64::max).max(1e-12)
+    } else {
+        let mut green: Vec<f64> = radiance.iter().flatten().map(|p| p[1]).collect();
+        green.sort_by(f64::total_cmp);
+        0.45 / green[(green.len() * 9) / 10].max(1e-12)
+    };
     let mut rng = rand::rngs::StdRng::seed_from_u64(o.seed ^ 0x5eed);
     let mut normal = move || {
         let (u1, u2): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
@@ -275,18 +282,13 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
     maps.write_exr(&dir.join("truth.exr"))
 }
 
-/// The inverse of `capture::srgb_to_linear`.
-pub fn linear_to_srgb(v: f64) -> f64 {
-    if v <= 0.0031308 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 }
-}
-
 #[cfg(test)]
 mod tests {
     #[test]
     fn srgb_round_trips() {
         for i in 0..=100 {
             let v = i as f64 / 100.0;
-            assert!((crate::capture::srgb_to_linear(super::linear_to_srgb(v)) - v).abs() < 1e-12);
+            assert!((crate::capture::srgb_to_linear(crate::capture::decode::linear_to_srgb(v)) - v).abs() < 1e-12);
         }
     }
 }

@@ -41,6 +41,7 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
             unrectified: false,
             camera_distance: None,
             light_distance: None,
+            unsaturated: false,
             out: captures.clone(),
         },
         verbose,

@@ -76,7 +76,8 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let previews = maps.write_previews(staged.path())?;
     let summary = json!({
         "format": "tson-maps/1",
-        "captures": args.dir.display().to_string(),
+        // Absolute, so that `tson report MAPS` finds the captures from anywhere.
+        "captures": std::fs::canonicalize(&args.dir).unwrap_or_else(|_| args.dir.clone()).display().to_string(),
         "sample": set.manifest.sample.name,
         "width": bands.width, "height": bands.height, "channels": if args.rgb { 3 } else { 1 },
         "n_captures": bands.captures,

@@ -74,6 +74,51 @@ pub struct FitPointsArgs {
     pub input: PathBuf,
 }
 
+/// A points file: per row the (light, view) pair, in degrees and as vectors, its value and weight.
+pub struct Points {
+    pub degrees: Vec<[f64; 4]>,
+    pub pairs: Vec<(glam::DVec3, glam::DVec3)>,
+    pub values: Vec<f64>,
+    pub weights: Vec<f64>,
+    /// The file has a `weight` column.
+    pub has_weights: bool,
+}
+
+/// Reads `theta_i,phi_i,theta_r,phi_r,value[,weight]`; errors name the file, line and column.
+pub fn read_points(path: &std::path::Path, form: Form) -> CliResult<Points> {
+    let csv = CsvTable::read(path, "theta_i,phi_i,theta_r,phi_r,value")?;
+    let dirs = csv.direction_columns()?;
+    let value_col = csv.require("value")?;
+    let weight_col = csv.column("weight");
+    let n = csv.records.len();
+    let mut points = Points { degrees: Vec::with_capacity(n), pairs: Vec::with_capacity(n), values: Vec::with_capacity(n), weights: Vec::with_capacity(n), has_weights: weight_col.is_some() };
+    for record in &csv.records {
+        let [ti, pi, tr, pr] = csv.directions(record, &dirs)?;
+        if ti >= 90.0 && form != Form::Scaled {
+            return Err(CliError::input(format!(
+                "{}: θi = 90° has no irradiance; the {} form is undefined there",
+                csv.at(record, "theta_i"),
+                if form == Form::Normalized { "normalized" } else { "BRDF" }
+            )));
+        }
+        points.values.push(csv.number(record, value_col, "value")?);
+        let w = match weight_col {
+            Some(i) => {
+                let w = csv.number(record, i, "weight")?;
+                if w < 0.0 {
+                    return Err(CliError::input(format!("{}: weights must be ≥ 0, got {w}", csv.at(record, "weight"))));
+                }
+                w
+            }
+            None => 1.0,
+        };
+        points.weights.push(w);
+        points.degrees.push([ti, pi, tr, pr]);
+        points.pairs.push((direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())));
+    }
+    Ok(points)
+}
+
 pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
     if !(args.sigma_min > 0.0 && args.sigma_min < SIGMA_MAX) {
         return Err(CliError::input(format!("--sigma-min: must lie in (0, {SIGMA_MAX}), got {}", args.sigma_min)));
@@ -96,36 +141,7 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         (FormArg::Scaled, false) => Form::Scaled,
     };
 
-    let csv = CsvTable::read(&args.input, "theta_i,phi_i,theta_r,phi_r,value")?;
-    let dirs = csv.direction_columns()?;
-    let value_col = csv.require("value")?;
-    let weight_col = csv.column("weight");
-    let mut pairs = Vec::with_capacity(csv.records.len());
-    let mut values = Vec::with_capacity(csv.records.len());
-    let mut weights = Vec::with_capacity(csv.records.len());
-    for record in &csv.records {
-        let [ti, pi, tr, pr] = csv.directions(record, &dirs)?;
-        if ti >= 90.0 && form != Form::Scaled {
-            return Err(CliError::input(format!(
-                "{}: θi = 90° has no irradiance; the {} form is undefined there",
-                csv.at(record, "theta_i"),
-                if form == Form::Normalized { "normalized" } else { "BRDF" }
-            )));
-        }
-        values.push(csv.number(record, value_col, "value")?);
-        let w = match weight_col {
-            Some(i) => {
-                let w = csv.number(record, i, "weight")?;
-                if w < 0.0 {
-                    return Err(CliError::input(format!("{}: weights must be ≥ 0, got {w}", csv.at(record, "weight"))));
-                }
-                w
-            }
-            None => 1.0,
-        };
-        weights.push(w);
-        pairs.push((direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())));
-    }
+    let Points { pairs, values, weights, has_weights, .. } = read_points(&args.input, form)?;
 
     let model = match args.model {
         FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
@@ -149,7 +165,7 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         ..Default::default()
     };
     let design = Design::new(&pairs, form, args.interreflection);
-    let data = Data { values: &values, weights: weight_col.map(|_| weights.as_slice()) };
+    let data = Data { values: &values, weights: has_weights.then_some(weights.as_slice()) };
     let n_valid = weights.iter().filter(|&&w| w > 0.0).count();
     if args.backend == BackendArg::Gpu && form == Form::Normalized {
         return Err(CliError::input("--backend gpu: the normalized form is fitted on the CPU (--backend cpu)"));
@@ -160,7 +176,7 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         Opened::Gpu(ctx) => {
             let values32: Vec<f32> = values.iter().map(|&v| v as f32).collect();
             let weights32: Vec<f32> = weights.iter().map(|&w| w as f32).collect();
-            let batch = Batch { n_fits: 1, values: &values32, weights: weight_col.map(|_| weights32.as_slice()) };
+            let batch = Batch { n_fits: 1, values: &values32, weights: has_weights.then_some(weights32.as_slice()) };
             gpu_fit::fit_batch(ctx, &design, batch, &config)?.remove(0)
         }
     };
@@ -171,7 +187,7 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         };
         return Err(CliError::input(format!(
             "{}: {n_valid} observations with weight > 0; the model has {p} parameters",
-            csv.name
+            args.input.display()
         )));
     }
     let starts: Vec<_> = lm::starts(&design, data, result.model, &config)

@@ -7,7 +7,10 @@ pub mod fit_maps;
 pub mod fit_points;
 pub mod output;
 pub mod plan;
+pub mod profile;
+pub mod report;
 pub mod simulate;
+pub mod texture;
 pub mod grid;
 
 use clap::{Args, ValueEnum};

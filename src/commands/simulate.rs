@@ -53,6 +53,10 @@ pub struct SimulateArgs {
     /// Near-field geometry: the lamp's distance from the sample's centre, mm.
     #[arg(long, value_name = "MM")]
     pub light_distance: Option<f64>,
+    /// Expose for the brightest pixel at 90 % of full scale, so that no specular peak saturates
+    /// (the default lets glossy peaks saturate, as a single exposure does).
+    #[arg(long)]
+    pub unsaturated: bool,
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -98,6 +102,7 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
         bits: args.bits,
         unrectified: args.unrectified,
         near_field,
+        unsaturated: args.unsaturated,
     };
     write_capture_set(staged.path(), &options)?;
     staged.commit()?;

@@ -42,6 +42,11 @@ pub fn srgb_to_linear(v: f64) -> f64 {
     if v <= 0.04045 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
 }
 
+/// The inverse of `srgb_to_linear`.
+pub fn linear_to_srgb(v: f64) -> f64 {
+    if v <= 0.0031308 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 }
+}
+
 /// Decodes an image into interleaved linear values / exposure with 0/1 weights.
 pub fn decode(path: &Path, im: &ImageEntry) -> Result<Plane> {
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
