@@ -32,6 +32,9 @@ enum Command {
     Profile(commands::profile::ProfileArgs),
     Texture(commands::texture::TextureArgs),
     Report(commands::report::ReportArgs),
+    Instrument(commands::instrument::InstrumentArgs),
+    SimDevices(commands::sim_devices::SimDevicesArgs),
+    Acquire(commands::acquire::AcquireArgs),
     Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
 }
@@ -58,6 +61,9 @@ fn main() {
         Command::Profile(args) => commands::profile::run(args, cli.verbose),
         Command::Texture(args) => commands::texture::run(args, cli.verbose),
         Command::Report(args) => commands::report::run(args, cli.verbose),
+        Command::Instrument(args) => commands::instrument::run(args, cli.verbose),
+        Command::SimDevices(args) => commands::sim_devices::run(args, cli.verbose),
+        Command::Acquire(args) => commands::acquire::run(args, cli.verbose),
         Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
     };

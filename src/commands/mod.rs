@@ -1,5 +1,6 @@
 //! One module per subcommand, and the arguments several of them share.
 
+pub mod acquire;
 pub mod bench;
 pub mod demo;
 pub mod eval;
@@ -12,6 +13,8 @@ pub mod report;
 pub mod simulate;
 pub mod texture;
 pub mod grid;
+pub mod instrument;
+pub mod sim_devices;
 
 use clap::{Args, ValueEnum};
 use tson_engine::{EvalOptions, Model};

@@ -1,0 +1,204 @@
+//! Measurement runs: a plan of (light, view) captures executed on a rig, each record (requested and
+//! reached geometry, the raw and parsed reply, times) appended to a journal of JSON lines and
+//! synced to disk before the next move. `--resume` reads the journal back (dropping a torn last
+//! line left by a crash) and continues with the captures it lacks, so none is lost or recorded
+//! twice; Ctrl-C stops all motion between two steps and leaves the journal as it was.
+
+use std::collections::BTreeSet;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tson_engine::geometry::Angles;
+
+use crate::error::{DriverError, Result};
+use crate::rig::{Reached, Rig};
+
+pub const JOURNAL: &str = "journal.jsonl";
+pub const POINTS: &str = "points.csv";
+
+/// One measurement as the journal keeps it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Record {
+    /// The capture's index in the plan.
+    pub capture: usize,
+    pub requested: RequestedGeometry,
+    pub targets: std::collections::BTreeMap<String, f64>,
+    pub reached: ReachedGeometry,
+    /// The reply's header line as received.
+    pub raw: String,
+    pub peak_nm: f64,
+    pub integrated: f64,
+    pub spectrum_nm: Vec<f64>,
+    pub spectrum: Vec<f64>,
+    /// Seconds since the Unix epoch.
+    pub move_started: f64,
+    pub measured: f64,
+}
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize)]
+pub struct RequestedGeometry {
+    pub light: Angles,
+    pub view: Angles,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ReachedGeometry {
+    pub axes: std::collections::BTreeMap<String, f64>,
+    pub light: Angles,
+    pub view: Angles,
+}
+
+impl From<Reached> for ReachedGeometry {
+    fn from(r: Reached) -> Self {
+        ReachedGeometry { axes: r.axes, light: r.light, view: r.view }
+    }
+}
+
+fn now() -> f64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn file_error(path: &Path, e: impl std::fmt::Display) -> DriverError {
+    DriverError::File { path: path.display().to_string(), why: e.to_string() }
+}
+
+/// The journal's complete records. A last line without its newline (a crash mid-write) is cut
+/// off the file; any other unreadable line is an error naming it.
+pub fn read_journal(path: &Path) -> Result<Vec<Record>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(file_error(path, e)),
+    };
+    let complete = text.rfind('\n').map_or(0, |i| i + 1);
+    if complete < text.len() {
+        let f = std::fs::OpenOptions::new().write(true).open(path).map_err(|e| file_error(path, e))?;
+        f.set_len(complete as u64).map_err(|e| file_error(path, e))?;
+        f.sync_all().map_err(|e| file_error(path, e))?;
+    }
+    text[..complete]
+        .lines()
+        .enumerate()
+        .map(|(i, line)| serde_json::from_str(line).map_err(|e| file_error(path, format!("line {}: {e}", i + 1))))
+        .collect()
+}
+
+/// Appends records, each synced before `append` returns.
+pub struct Journal {
+    path: PathBuf,
+    file: std::fs::File,
+}
+
+impl Journal {
+    pub fn open(path: &Path) -> Result<Journal> {
+        let file = std::fs::OpenOptions::new().create(true).append(true).open(path).map_err(|e| file_error(path, e))?;
+        Ok(Journal { path: path.to_path_buf(), file })
+    }
+
+    pub fn append(&mut self, record: &Record) -> Result<()> {
+        let mut line = serde_json::to_string(record).expect("json");
+        line.push('\n');
+        // One write of the whole line, then fsync: a crash leaves at most a torn last line.
+        self.file.write_all(line.as_bytes()).map_err(|e| file_error(&self.path, e))?;
+        self.file.sync_data().map_err(|e| file_error(&self.path, e))
+    }
+}
+
+/// The points file for `tson fit-points` from the journal: reached directions and the integrated
+/// radiance, in plan order.
+pub fn write_points(dir: &Path, records: &[Record]) -> Result<()> {
+    let mut sorted: Vec<&Record> = records.iter().collect();
+    sorted.sort_by_key(|r| r.capture);
+    let mut text = String::from("theta_i,phi_i,theta_r,phi_r,value,capture\n");
+    for r in sorted {
+        let (l, v) = (r.reached.light, r.reached.view);
+        text += &format!("{},{},{},{},{},{}\n", l.theta, l.phi, v.theta, v.phi, r.integrated, r.capture);
+    }
+    let path = dir.join(POINTS);
+    let partial = dir.join(format!("{POINTS}.partial-{}", std::process::id()));
+    std::fs::write(&partial, text).map_err(|e| file_error(&partial, e))?;
+    std::fs::rename(&partial, &path).map_err(|e| file_error(&path, e))
+}
+
+/// What the run reports as it goes.
+pub trait Progress {
+    fn start(&self, total: usize, done: usize);
+    fn record(&self, record: &Record, done: usize);
+}
+
+/// Runs `plan` ((light, view) in degrees) on `rig` into `dir`: every capture the journal lacks,
+/// in order. Returns the journal's records (all of them). Unreachable captures are refused before
+/// anything moves; `interrupt` resolving stops the axes and returns `Interrupted`.
+pub async fn run(
+    rig: &mut Rig,
+    plan: &[((f64, f64), (f64, f64))],
+    dir: &Path,
+    progress: &dyn Progress,
+    interrupt: &mut (impl std::future::Future<Output = ()> + Unpin),
+) -> Result<Vec<Record>> {
+    let angles = |(theta, phi): (f64, f64)| Angles { theta, phi };
+    let mut targets = Vec::with_capacity(plan.len());
+    let mut unreachable = Vec::new();
+    for (i, &(l, v)) in plan.iter().enumerate() {
+        match rig.config.targets(angles(l).direction(), angles(v).direction()) {
+            Ok(t) => targets.push(t),
+            Err(why) => unreachable.push(format!("capture {i} (light {l:?}, view {v:?}): {why}")),
+        }
+    }
+    if !unreachable.is_empty() {
+        return Err(DriverError::Config(format!("{} of {} captures cannot be reached by this rig:\n  {}", unreachable.len(), plan.len(), unreachable.join("\n  "))));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| file_error(dir, e))?;
+    let journal_path = dir.join(JOURNAL);
+    let mut records = read_journal(&journal_path)?;
+    let done: BTreeSet<usize> = records.iter().map(|r| r.capture).collect();
+    if let Some(r) = records.iter().find(|r| r.capture >= plan.len()) {
+        return Err(DriverError::Config(format!("{}: capture {} is not in this plan of {}", journal_path.display(), r.capture, plan.len())));
+    }
+    let mut journal = Journal::open(&journal_path)?;
+    progress.start(plan.len(), done.len());
+
+    macro_rules! interruptible {
+        ($e:expr) => {
+            tokio::select! {
+                biased;
+                _ = &mut *interrupt => {
+                    rig.stop().await;
+                    return Err(DriverError::Interrupted);
+                }
+                r = $e => r,
+            }
+        };
+    }
+
+    if done.len() < plan.len() {
+        interruptible!(rig.home())?;
+    }
+    for (i, &(l, v)) in plan.iter().enumerate() {
+        if done.contains(&i) {
+            continue;
+        }
+        let move_started = now();
+        let reached = interruptible!(rig.set(&targets[i]))?;
+        let spectrum = interruptible!(rig.measure())?;
+        let record = Record {
+            capture: i,
+            requested: RequestedGeometry { light: angles(l), view: angles(v) },
+            targets: targets[i].clone(),
+            reached: reached.into(),
+            raw: spectrum.raw_header.clone(),
+            peak_nm: spectrum.peak_nm,
+            integrated: spectrum.integrated,
+            spectrum_nm: spectrum.wavelength_nm,
+            spectrum: spectrum.radiance,
+            move_started,
+            measured: now(),
+        };
+        journal.append(&record)?;
+        records.push(record);
+        progress.record(records.last().expect("pushed"), records.len());
+    }
+    write_points(dir, &records)?;
+    Ok(records)
+}

@@ -1,0 +1,115 @@
+//! `tson acquire`: runs a measurement plan on a rig, journaled and resumable, into a points file
+//! for `tson fit-points` (radiometer rigs).
+
+use std::path::PathBuf;
+
+use clap::Args;
+use tson_drivers::acquire::{self, Progress, Record, JOURNAL};
+use tson_drivers::rig::{Rig, RigConfig};
+use tson_drivers::DriverError;
+use tson_engine::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Refine};
+use tson_engine::plan::{self, Plan};
+
+use super::instrument::driver_error;
+use crate::error::{CliError, CliResult};
+
+/// Run a plan (`paper`: the paper's 69 captures, or a plan file of `tson plan --json`) on the rig
+/// of rig.toml. Each measurement is appended to DIR/journal.jsonl and synced before the next
+/// move; --resume continues an interrupted run; DIR/points.csv holds the reached directions and
+/// integrated radiances at the end. Ctrl-C stops all motion (exit code 130).
+#[derive(Args, Debug)]
+pub struct AcquireArgs {
+    #[arg(long)]
+    pub plan: String,
+    #[arg(long)]
+    pub rig: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue the run whose journal is in --out.
+    #[arg(long)]
+    pub resume: bool,
+    /// Refit TSON after every measurement (DIR/live.json).
+    #[arg(long)]
+    pub live: bool,
+}
+
+struct Bar {
+    bar: indicatif::ProgressBar,
+    live: Option<PathBuf>,
+}
+
+impl Progress for Bar {
+    fn start(&self, total: usize, done: usize) {
+        self.bar.set_length(total as u64);
+        self.bar.set_position(done as u64);
+        self.bar.reset_eta();
+    }
+
+    fn record(&self, record: &Record, done: usize) {
+        self.bar.set_position(done as u64);
+        self.bar.set_message(format!("θi {:.1} θr {:.1} φr {:.1}", record.reached.light.theta, record.reached.view.theta, record.reached.view.phi));
+        if let Some(dir) = &self.live {
+            if let Err(e) = live_fit(dir) {
+                self.bar.println(format!("live fit: {e}"));
+            }
+        }
+    }
+}
+
+/// Refits the journal so far (scaled TSON on the CPU) into DIR/live.json, written atomically.
+fn live_fit(dir: &std::path::Path) -> Result<(), String> {
+    let records = acquire::read_journal(&dir.join(JOURNAL)).map_err(|e| e.to_string())?;
+    if records.len() < 4 {
+        return Ok(());
+    }
+    let pairs: Vec<_> = records.iter().map(|r| (r.reached.light.direction(), r.reached.view.direction())).collect();
+    let values: Vec<f64> = records.iter().map(|r| r.integrated).collect();
+    let design = Design::new(&pairs, Form::Scaled, false);
+    let config = FitConfig { model: ModelChoice::Fixed(FitModel::Tson), refine: Refine::BestStart, ..Default::default() };
+    let r = fit::fit(&design, Data { values: &values, weights: None }, &config);
+    let text = serde_json::json!({"measurements": records.len(), "sigma": r.sigma, "k": r.k, "scale": r.scale, "rms": r.rms, "status": r.status}).to_string();
+    let (path, partial) = (dir.join("live.json"), dir.join("live.json.partial"));
+    std::fs::write(&partial, text).and_then(|_| std::fs::rename(&partial, &path)).map_err(|e| e.to_string())
+}
+
+pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
+    let config = RigConfig::read(&args.rig).map_err(driver_error)?;
+    let captures = if args.plan == "paper" { plan::paper69_degrees() } else { Plan::read(std::path::Path::new(&args.plan))?.capture_degrees() };
+    if config.radiometer().is_none() {
+        return Err(CliError::input(format!(
+            "{}: the rig has no radiometer (a [devices.X] of kind \"pr\"); camera acquisition is not supported yet",
+            args.rig.display()
+        )));
+    }
+    let journal = args.out.join(JOURNAL);
+    if journal.exists() && !args.resume {
+        return Err(CliError::input(format!("{}: a run is there already; continue it with --resume, or choose another --out", journal.display())));
+    }
+    if args.resume && !journal.exists() {
+        return Err(CliError::input(format!("--resume: {} does not exist", journal.display())));
+    }
+    let bar = indicatif::ProgressBar::new(captures.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template("{pos}/{len} [{bar:40}] {elapsed} elapsed, {eta} left  {msg}").expect("template").progress_chars("=> "),
+    );
+    let progress = Bar { bar, live: args.live.then(|| args.out.clone()) };
+    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
+    let result = runtime.block_on(async {
+        let mut rig = Rig::open(config);
+        let mut interrupt = Box::pin(async {
+            let _ = tokio::signal::ctrl_c().await;
+        });
+        acquire::run(&mut rig, &captures, &args.out, &progress, &mut interrupt).await
+    });
+    progress.bar.finish_and_clear();
+    match result {
+        Ok(records) => {
+            println!("{} measurements in {}/{JOURNAL}; points in {}/{}", records.len(), args.out.display(), args.out.display(), acquire::POINTS);
+            Ok(())
+        }
+        Err(DriverError::Interrupted) => {
+            eprintln!("tson: interrupted: motion stopped; the journal holds every finished measurement (continue with --resume)");
+            std::process::exit(130);
+        }
+        Err(e) => Err(driver_error(e)),
+    }
+}

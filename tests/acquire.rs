@@ -1,0 +1,280 @@
+//! Instrument drivers and acquisition over real pseudo-terminals: `tson sim-devices` simulates a
+//! rig (a GRBL lamp arm, an SMC100 chain, a Photo Research spectroradiometer); `tson instrument`
+//! and `tson acquire` drive it. Whole runs of the paper's plan, each fault with its recovery or its
+//! clear error, `kill -9` at random points then `--resume`, Ctrl-C.
+
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const TSON: &str = env!("CARGO_BIN_EXE_tson");
+
+/// A direct-mode rig: θi on a GRBL axis (φi fixed at 180°), θr and φr on two SMC100 axes.
+const RIG: &str = r#"
+[kinematics]
+mode = "direct"
+fixed = { light_phi = 180.0 }
+
+[devices.lamp]
+kind = "grbl"
+port = "unused"
+timeout_ms = 300
+retries = 8
+[devices.stage]
+kind = "smc100"
+port = "unused"
+timeout_ms = 300
+retries = 8
+[devices.spectro]
+kind = "pr"
+port = "unused"
+timeout_ms = 300
+measure_timeout_ms = 2000
+retries = 8
+
+[axes.light_theta]
+device = "lamp"
+axis = "X"
+min = 0.0
+max = 90.0
+[axes.view_theta]
+device = "stage"
+address = 1
+min = 0.0
+max = 90.0
+[axes.view_phi]
+device = "stage"
+address = 2
+
+[sample]
+sigma = 0.3524
+k = 0.0268
+albedo = 0.4
+"#;
+
+struct Sim {
+    child: Child,
+    rig: PathBuf,
+    links: PathBuf,
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts the simulators with extra flags; returns once every device is listed.
+fn simulate(dir: &Path, name: &str, flags: &[&str]) -> Sim {
+    let rig = dir.join(format!("{name}.toml"));
+    std::fs::write(&rig, RIG).unwrap();
+    let links = dir.join(format!("{name}-links"));
+    let out = dir.join(format!("{name}-sim.toml"));
+    let mut child = Command::new(TSON)
+        .args(["sim-devices", "--rig", rig.to_str().unwrap(), "--dir", links.to_str().unwrap(), "--rig-out", out.to_str().unwrap(), "--speed", "100"])
+        .args(flags)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    for _ in 0..3 {
+        let line = lines.next().unwrap().unwrap();
+        assert!(line.contains("\"device\""), "{line}");
+    }
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !out.exists() {
+        assert!(Instant::now() < deadline, "no simulated rig file");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    Sim { child, rig: out, links }
+}
+
+fn tson(args: &[&str]) -> Output {
+    Command::new(TSON).args(args).output().unwrap()
+}
+
+fn ok(args: &[&str]) -> String {
+    let o = tson(args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8(o.stdout).unwrap()
+}
+
+fn records(out: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(out.join("journal.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+/// Every planned capture exactly once, in the journal and in points.csv.
+fn assert_complete(out: &Path, n: usize) {
+    let mut captures: Vec<u64> = records(out).iter().map(|r| r["capture"].as_u64().unwrap()).collect();
+    captures.sort();
+    assert_eq!(captures, (0..n as u64).collect::<Vec<_>>(), "journal captures");
+    let points = std::fs::read_to_string(out.join("points.csv")).unwrap();
+    assert_eq!(points.lines().count(), n + 1);
+}
+
+#[test]
+fn instruments_answer_over_their_ports() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(dir.path(), "rig", &[]);
+    let port = |d: &str| sim.links.join(d).to_str().unwrap().to_string();
+    let id: serde_json::Value = serde_json::from_str(&ok(&["instrument", "pr", "--port", &port("spectro"), "identify", "--json"])).unwrap();
+    assert_eq!(id, serde_json::json!({"model": "PR-670", "serial": "67081234"}));
+    let m: serde_json::Value = serde_json::from_str(&ok(&["instrument", "pr", "--port", &port("spectro"), "measure", "--json"])).unwrap();
+    assert_eq!(m["wavelength_nm"].as_array().unwrap().len(), 101);
+    assert!(m["integrated"].as_f64().unwrap() > 0.0 && m["peak_nm"].as_f64().is_some());
+    let stage = port("stage");
+    let before: serde_json::Value = serde_json::from_str(&ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "position", "--json"])).unwrap();
+    assert_eq!(before["state"], "not referenced");
+    // A move before homing is refused with the reason.
+    let o = tson(&["instrument", "smc100", "--port", &stage, "--address", "1", "move", "10"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not referenced"));
+    ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "home"]);
+    let moved: serde_json::Value = serde_json::from_str(&ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "move", "-12.5", "--json"])).unwrap();
+    assert_eq!(moved, serde_json::json!({"position": -12.5, "state": "ready"}));
+    let lamp = port("lamp");
+    let status: serde_json::Value = serde_json::from_str(&ok(&["instrument", "grbl", "--port", &lamp, "status", "--json"])).unwrap();
+    assert_eq!(status["state"], "Alarm");
+    let o = tson(&["instrument", "grbl", "--port", &lamp, "move", "X=10"]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("error:9"), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(&["instrument", "grbl", "--port", &lamp, "home"]);
+    let moved: serde_json::Value = serde_json::from_str(&ok(&["instrument", "grbl", "--port", &lamp, "move", "X=30", "--json"])).unwrap();
+    assert_eq!(moved["state"], "Idle");
+    assert_eq!(moved["position"][0], 30.0);
+    let o = tson(&["instrument", "grbl", "--port", &lamp, "move", "Q=1"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = tson(&["instrument", "pr", "--port", dir.path().join("nothere").to_str().unwrap(), "identify"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot open"));
+}
+
+#[test]
+fn a_whole_acquisition_of_the_paper_plan_fits_the_simulated_sample() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(dir.path(), "rig", &[]);
+    let out = dir.path().join("run");
+    ok(&["acquire", "--plan", "paper", "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap(), "--live"]);
+    assert_complete(&out, 69);
+    let r = &records(&out)[0];
+    for field in ["requested", "targets", "reached", "raw", "peak_nm", "integrated", "spectrum", "move_started", "measured"] {
+        assert!(!r[field].is_null(), "record field {field}");
+    }
+    assert!(r["raw"].as_str().unwrap().starts_with("00000,"));
+    let fit: serde_json::Value = serde_json::from_str(&ok(&["fit-points", out.join("points.csv").to_str().unwrap()])).unwrap();
+    assert!((fit["sigma"].as_f64().unwrap() - 0.3524).abs() < 1e-4, "{fit}");
+    assert!((fit["k"].as_f64().unwrap() - 0.0268).abs() < 1e-4, "{fit}");
+    let live: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("live.json")).unwrap()).unwrap();
+    assert_eq!(live["measurements"], 69);
+    // A second run into the same folder must say --resume.
+    let o = tson(&["acquire", "--plan", "paper", "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+}
+
+#[test]
+fn faults_are_recovered_or_reported_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    // Dropped and garbled replies (timeouts, strict parsing, retries), a device that vanishes and
+    // comes back (reconnection), axes that lose their reference (re-homing): the run completes.
+    let sim = simulate(dir.path(), "faulty", &["--drop", "0.02", "--garble", "0.02", "--vanish-after", "150", "--unreference-after", "7", "--seed", "3"]);
+    let out = dir.path().join("faulty-run");
+    let plan = dir.path().join("plan.json");
+    ok(&["plan", "--faces", "24", "--incident", "37.4,180", "--out", plan.to_str().unwrap()]);
+    let n = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&plan).unwrap()).unwrap()["captures"].as_array().unwrap().len();
+    ok(&["acquire", "--plan", plan.to_str().unwrap(), "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_complete(&out, n);
+    drop(sim);
+
+    // A device error code: non-zero exit, the code and its meaning.
+    let sim = simulate(dir.path(), "weak", &["--device-error", "1", "--error-code", "1"]);
+    let o = tson(&["instrument", "pr", "--port", sim.links.join("spectro").to_str().unwrap(), "measure"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("00001") && err.contains("light too weak") && err.contains("M5"), "{err}");
+    drop(sim);
+
+    // Every reply garbled: the error names the device, the command and the bytes.
+    let sim = simulate(dir.path(), "garbled", &["--garble", "1"]);
+    let o = tson(&["instrument", "smc100", "--port", sim.links.join("stage").to_str().unwrap(), "--address", "1", "position"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("SMC100") && err.contains("1TP?") && (err.contains('#') || err.contains("no reply to")), "{err}");
+    drop(sim);
+
+    // A plan the rig cannot reach is refused before anything moves.
+    let sim = simulate(dir.path(), "reach", &[]);
+    let high = dir.path().join("high.json");
+    std::fs::write(&high, r#"{"hemisphere": [], "incident": [], "reduced": [], "captures": [{"light": {"theta": 30, "phi": 90}, "view": {"theta": 0, "phi": 0}}]}"#).unwrap();
+    let o = tson(&["acquire", "--plan", high.to_str().unwrap(), "--rig", sim.rig.to_str().unwrap(), "--out", dir.path().join("never").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("capture 0") && err.contains("light_phi is fixed at 180"), "{err}");
+    assert!(!dir.path().join("never").exists());
+    // A bad rig file names the field.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, RIG.replace("axis = \"X\"", "axis = \"Q\"")).unwrap();
+    let o = tson(&["acquire", "--plan", "paper", "--rig", bad.to_str().unwrap(), "--out", dir.path().join("x").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("bad.toml") && err.contains("[axes.light_theta]"), "{err}");
+}
+
+#[test]
+fn kill_9_at_random_points_then_resume_loses_and_repeats_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(dir.path(), "rig", &[]);
+    let out = dir.path().join("run");
+    let rig = sim.rig.to_str().unwrap().to_string();
+    let mut rng = 0x2545_f491_4f6c_dd1du64;
+    let mut kills = 0;
+    let mut first = true;
+    while kills < 10 {
+        let mut args = vec!["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap()];
+        if !first {
+            args.push("--resume");
+        }
+        first = false;
+        let mut child = Command::new(TSON).args(&args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        std::thread::sleep(Duration::from_millis(50 + rng % 400));
+        if child.try_wait().unwrap().is_some() {
+            break; // finished before the kill
+        }
+        // SIGKILL: no chance to clean up.
+        child.kill().unwrap();
+        child.wait().unwrap();
+        kills += 1;
+        // Whatever was recorded is complete records, each capture once.
+        let mut seen = std::collections::BTreeSet::new();
+        for r in records(&out) {
+            assert!(seen.insert(r["capture"].as_u64().unwrap()), "capture {} twice", r["capture"]);
+        }
+    }
+    assert!(kills >= 10, "only {kills} kills before the run finished");
+    ok(&["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_complete(&out, 69);
+}
+
+#[test]
+fn ctrl_c_stops_motion_and_leaves_the_journal_consistent() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(dir.path(), "rig", &[]);
+    let out = dir.path().join("run");
+    let rig = sim.rig.to_str().unwrap().to_string();
+    let child = Command::new(TSON).args(["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap()]).stderr(Stdio::piped()).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("motion stopped"));
+    let partial = records(&out).len();
+    assert!(partial > 0 && partial < 69, "{partial} records");
+    ok(&["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap(), "--resume"]);
+    assert_complete(&out, 69);
+}
