@@ -68,8 +68,12 @@ impl Drop for Sim {
 
 /// Starts the simulators with extra flags; returns once every device is listed.
 fn simulate(dir: &Path, name: &str, flags: &[&str]) -> Sim {
+    simulate_rig(dir, name, RIG, 3, flags)
+}
+
+fn simulate_rig(dir: &Path, name: &str, text: &str, devices: usize, flags: &[&str]) -> Sim {
     let rig = dir.join(format!("{name}.toml"));
-    std::fs::write(&rig, RIG).unwrap();
+    std::fs::write(&rig, text).unwrap();
     let links = dir.join(format!("{name}-links"));
     let out = dir.join(format!("{name}-sim.toml"));
     let mut child = Command::new(TSON)
@@ -80,7 +84,7 @@ fn simulate(dir: &Path, name: &str, flags: &[&str]) -> Sim {
         .spawn()
         .unwrap();
     let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
-    for _ in 0..3 {
+    for _ in 0..devices {
         let line = lines.next().unwrap().unwrap();
         assert!(line.contains("\"device\""), "{line}");
     }
@@ -159,10 +163,13 @@ fn a_whole_acquisition_of_the_paper_plan_fits_the_simulated_sample() {
     ok(&["acquire", "--plan", "paper", "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap(), "--live"]);
     assert_complete(&out, 69);
     let r = &records(&out)[0];
-    for field in ["requested", "targets", "reached", "raw", "peak_nm", "integrated", "spectrum", "move_started", "measured"] {
+    for field in ["requested", "targets", "reached", "spectrum", "move_started", "measured"] {
         assert!(!r[field].is_null(), "record field {field}");
     }
-    assert!(r["raw"].as_str().unwrap().starts_with("00000,"));
+    for field in ["raw", "peak_nm", "integrated", "wavelength_nm", "radiance"] {
+        assert!(!r["spectrum"][field].is_null(), "record field spectrum.{field}");
+    }
+    assert!(r["spectrum"]["raw"].as_str().unwrap().starts_with("00000,"));
     let fit: serde_json::Value = serde_json::from_str(&ok(&["fit-points", out.join("points.csv").to_str().unwrap()])).unwrap();
     assert!((fit["sigma"].as_f64().unwrap() - 0.3524).abs() < 1e-4, "{fit}");
     assert!((fit["k"].as_f64().unwrap() - 0.0268).abs() < 1e-4, "{fit}");
@@ -277,4 +284,53 @@ fn ctrl_c_stops_motion_and_leaves_the_journal_consistent() {
     assert!(partial > 0 && partial < 69, "{partial} records");
     ok(&["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap(), "--resume"]);
     assert_complete(&out, 69);
+}
+
+#[test]
+fn a_camera_rig_acquires_a_capture_set_that_fits_and_resumes_by_checksum() {
+    let dir = tempfile::tempdir().unwrap();
+    let incoming = dir.path().join("incoming");
+    // The same axes, a tethered camera writing into a folder instead of the radiometer.
+    let rig = RIG
+        .replace("[devices.spectro]\nkind = \"pr\"\nport = \"unused\"\ntimeout_ms = 300\nmeasure_timeout_ms = 2000\nretries = 8\n",
+            &format!("[devices.camera]\nkind = \"folder-camera\"\npath = \"{}\"\ntimeout_ms = 100\nmeasure_timeout_ms = 10000\n", incoming.display()))
+        .replace("sigma = 0.3524", "sigma = 0.3")
+        .replace("k = 0.0268", "k = 0.05");
+    assert!(rig.contains("folder-camera"));
+    let sim = simulate_rig(dir.path(), "camera", &rig, 2, &[]);
+    let plan = dir.path().join("plan.json");
+    ok(&["plan", "--faces", "12", "--incident", "30,180", "--incident", "60,180", "--out", plan.to_str().unwrap()]);
+    let n = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&plan).unwrap()).unwrap()["captures"].as_array().unwrap().len();
+    let out = dir.path().join("run");
+    let run = |resume: bool| {
+        let mut args = vec!["acquire", "--plan", plan.to_str().unwrap(), "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        if resume {
+            args.push("--resume");
+        }
+        Command::new(TSON).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap()
+    };
+    // Killed part way, then resumed.
+    let mut child = run(false);
+    std::thread::sleep(Duration::from_millis(1500));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = records(&out).len();
+    assert!(before < n, "{before} of {n} before the kill");
+    assert!(run(true).wait().unwrap().success());
+    let recs = records(&out);
+    let mut captures: Vec<u64> = recs.iter().map(|r| r["capture"].as_u64().unwrap()).collect();
+    captures.sort();
+    assert_eq!(captures, (0..n as u64).collect::<Vec<_>>());
+    for r in &recs {
+        let im = &r["image"];
+        let bytes = std::fs::read(out.join(im["file"].as_str().unwrap())).unwrap();
+        assert_eq!(bytes.len() as u64, im["bytes"].as_u64().unwrap());
+        assert_eq!(im["sha256"].as_str().unwrap().len(), 64);
+    }
+    // The capture set fits back to the simulated sample.
+    let maps = dir.path().join("maps");
+    ok(&["fit", out.to_str().unwrap(), "--out", maps.to_str().unwrap(), "--backend", "cpu"]);
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(maps.join("summary.json")).unwrap()).unwrap();
+    assert!((summary["stats"]["median_sigma"].as_f64().unwrap() - 0.3).abs() < 1e-3, "{summary}");
+    assert!((summary["stats"]["median_k"].as_f64().unwrap() - 0.05).abs() < 1e-3, "{summary}");
 }

@@ -1,6 +1,7 @@
 //! Measurement runs: a plan of (light, view) captures executed on a rig, each record (requested and
-//! reached geometry, the raw and parsed reply, times) appended to a journal of JSON lines and
-//! synced to disk before the next move. `--resume` reads the journal back (dropping a torn last
+//! reached geometry, the raw and parsed reply or the image and its checksum, times) appended to a
+//! journal of JSON lines and synced to disk before the next move. Radiometer rigs give a points
+//! file for `tson fit-points`; camera rigs a capture set (`captures.json` and the images). `--resume` reads the journal back (dropping a torn last
 //! line left by a crash) and continues with the captures it lacks, so none is lost or recorded
 //! twice; Ctrl-C stops all motion between two steps and leaves the journal as it was.
 
@@ -25,15 +26,33 @@ pub struct Record {
     pub requested: RequestedGeometry,
     pub targets: std::collections::BTreeMap<String, f64>,
     pub reached: ReachedGeometry,
+    /// A radiometer's reading.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spectrum: Option<SpectrumRecord>,
+    /// A camera's image.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub image: Option<ImageRecord>,
+    /// Seconds since the Unix epoch.
+    pub move_started: f64,
+    pub measured: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SpectrumRecord {
     /// The reply's header line as received.
     pub raw: String,
     pub peak_nm: f64,
     pub integrated: f64,
-    pub spectrum_nm: Vec<f64>,
-    pub spectrum: Vec<f64>,
-    /// Seconds since the Unix epoch.
-    pub move_started: f64,
-    pub measured: f64,
+    pub wavelength_nm: Vec<f64>,
+    pub radiance: Vec<f64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ImageRecord {
+    /// Inside the output folder.
+    pub file: String,
+    pub sha256: String,
+    pub bytes: u64,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
@@ -113,12 +132,47 @@ pub fn write_points(dir: &Path, records: &[Record]) -> Result<()> {
     let mut text = String::from("theta_i,phi_i,theta_r,phi_r,value,capture\n");
     for r in sorted {
         let (l, v) = (r.reached.light, r.reached.view);
-        text += &format!("{},{},{},{},{},{}\n", l.theta, l.phi, v.theta, v.phi, r.integrated, r.capture);
+        let value = r.spectrum.as_ref().map_or(f64::NAN, |s| s.integrated);
+        text += &format!("{},{},{},{},{},{}\n", l.theta, l.phi, v.theta, v.phi, value, r.capture);
     }
     let path = dir.join(POINTS);
     let partial = dir.join(format!("{POINTS}.partial-{}", std::process::id()));
     std::fs::write(&partial, text).map_err(|e| file_error(&partial, e))?;
     std::fs::rename(&partial, &path).map_err(|e| file_error(&path, e))
+}
+
+/// The capture set of a camera rig's run: captures.json naming each image with its reached
+/// directions (16-bit linear PNGs, exposure 1), written under a temporary name and renamed.
+pub fn write_capture_set(dir: &Path, records: &[Record], sample: &str) -> Result<()> {
+    let mut sorted: Vec<&Record> = records.iter().filter(|r| r.image.is_some()).collect();
+    sorted.sort_by_key(|r| r.capture);
+    let images: Vec<serde_json::Value> = sorted
+        .iter()
+        .map(|r| {
+            let (l, v) = (r.reached.light, r.reached.view);
+            serde_json::json!({
+                "file": r.image.as_ref().expect("filtered").file,
+                "light": {"theta": l.theta, "phi": l.phi},
+                "view": {"theta": v.theta, "phi": v.phi},
+            })
+        })
+        .collect();
+    let manifest = serde_json::json!({
+        "format": tson_engine::capture::FORMAT,
+        "sample": {"name": sample, "width_mm": 50.0, "height_mm": 50.0},
+        "images": images,
+    });
+    let path = dir.join(tson_engine::capture::MANIFEST);
+    let partial = dir.join(format!("captures.json.partial-{}", std::process::id()));
+    std::fs::write(&partial, serde_json::to_string_pretty(&manifest).expect("json") + "\n").map_err(|e| file_error(&partial, e))?;
+    std::fs::rename(&partial, &path).map_err(|e| file_error(&path, e))
+}
+
+fn sha256(path: &Path) -> Result<(String, u64)> {
+    use sha2::Digest;
+    let bytes = std::fs::read(path).map_err(|e| file_error(path, e))?;
+    let digest = sha2::Sha256::digest(&bytes);
+    Ok((digest.iter().map(|b| format!("{b:02x}")).collect(), bytes.len() as u64))
 }
 
 /// What the run reports as it goes.
@@ -152,6 +206,8 @@ pub async fn run(
     std::fs::create_dir_all(dir).map_err(|e| file_error(dir, e))?;
     let journal_path = dir.join(JOURNAL);
     let mut records = read_journal(&journal_path)?;
+    // An image whose file is gone or changed since it was recorded is taken again.
+    records.retain(|r| r.image.as_ref().is_none_or(|im| sha256(&dir.join(&im.file)).is_ok_and(|(h, _)| h == im.sha256)));
     let done: BTreeSet<usize> = records.iter().map(|r| r.capture).collect();
     if let Some(r) = records.iter().find(|r| r.capture >= plan.len()) {
         return Err(DriverError::Config(format!("{}: capture {} is not in this plan of {}", journal_path.display(), r.capture, plan.len())));
@@ -180,18 +236,33 @@ pub async fn run(
             continue;
         }
         let move_started = now();
+        let before = rig.camera.as_ref().map(|c| c.snapshot());
         let reached = interruptible!(rig.set(&targets[i]))?;
-        let spectrum = interruptible!(rig.measure())?;
+        let spectrum = match rig.radiometer.is_some() {
+            true => {
+                let s = interruptible!(rig.measure())?;
+                Some(SpectrumRecord { raw: s.raw_header, peak_nm: s.peak_nm, integrated: s.integrated, wavelength_nm: s.wavelength_nm, radiance: s.radiance })
+            }
+            false => None,
+        };
+        let image = match (rig.camera.as_ref(), before) {
+            (Some(camera), Some(before)) => {
+                let file = format!("images/{i:03}.png");
+                std::fs::create_dir_all(dir.join("images")).map_err(|e| file_error(dir, e))?;
+                let target = dir.join(&file);
+                interruptible!(camera.take(&before, &target))?;
+                let (sha256, bytes) = sha256(&dir.join(&file))?;
+                Some(ImageRecord { file, sha256, bytes })
+            }
+            _ => None,
+        };
         let record = Record {
             capture: i,
             requested: RequestedGeometry { light: angles(l), view: angles(v) },
             targets: targets[i].clone(),
             reached: reached.into(),
-            raw: spectrum.raw_header.clone(),
-            peak_nm: spectrum.peak_nm,
-            integrated: spectrum.integrated,
-            spectrum_nm: spectrum.wavelength_nm,
-            spectrum: spectrum.radiance,
+            spectrum,
+            image,
             move_started,
             measured: now(),
         };
@@ -199,6 +270,11 @@ pub async fn run(
         records.push(record);
         progress.record(records.last().expect("pushed"), records.len());
     }
-    write_points(dir, &records)?;
+    if rig.radiometer.is_some() {
+        write_points(dir, &records)?;
+    }
+    if rig.camera.is_some() {
+        write_capture_set(dir, &records, rig.config.name.as_deref().unwrap_or("acquired"))?;
+    }
     Ok(records)
 }

@@ -32,6 +32,7 @@ use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use tson_engine::geometry::{polar_angle, Angles};
 
+use crate::camera::{FolderCamera, Gphoto2Camera};
 use crate::error::{DriverError, Result};
 use crate::grbl::Grbl;
 use crate::kinematics::{FourAxis, Unreachable};
@@ -411,6 +412,31 @@ pub struct Rig {
     pub config: RigConfig,
     movers: BTreeMap<String, Mover>,
     pub radiometer: Option<PhotoResearch>,
+    pub camera: Option<RigCamera>,
+}
+
+/// The rig's camera.
+pub enum RigCamera {
+    Folder(FolderCamera),
+    Gphoto2(Gphoto2Camera),
+}
+
+impl RigCamera {
+    /// What the folder holds before a capture (a gphoto2 camera needs nothing).
+    pub fn snapshot(&self) -> Vec<std::path::PathBuf> {
+        match self {
+            RigCamera::Folder(f) => f.snapshot(),
+            RigCamera::Gphoto2(_) => Vec::new(),
+        }
+    }
+
+    /// The capture's image into `target`.
+    pub async fn take(&self, before: &[std::path::PathBuf], target: &Path) -> Result<()> {
+        match self {
+            RigCamera::Folder(f) => f.take(before, target).await,
+            RigCamera::Gphoto2(g) => g.take(target).await,
+        }
+    }
 }
 
 /// Where the axes went and what direction pair that is.
@@ -435,6 +461,7 @@ impl Rig {
     pub fn open(config: RigConfig) -> Rig {
         let mut movers = BTreeMap::new();
         let mut radiometer = None;
+        let mut camera = None;
         for (name, d) in &config.devices {
             match d.kind {
                 DeviceKind::Smc100 => {
@@ -446,10 +473,21 @@ impl Rig {
                 DeviceKind::Pr if radiometer.is_none() => {
                     radiometer = Some(PhotoResearch::new(LinePort::new(settings(name, d)), Duration::from_millis(d.measure_timeout_ms)));
                 }
+                DeviceKind::FolderCamera if camera.is_none() => {
+                    camera = Some(RigCamera::Folder(FolderCamera {
+                        device: name.clone(),
+                        folder: d.path.clone().unwrap_or_default().into(),
+                        settle: Duration::from_millis(d.timeout_ms.min(500)),
+                        timeout: Duration::from_millis(d.measure_timeout_ms),
+                    }));
+                }
+                DeviceKind::Gphoto2 if camera.is_none() => {
+                    camera = Some(RigCamera::Gphoto2(Gphoto2Camera { device: name.clone(), timeout: Duration::from_millis(d.measure_timeout_ms) }));
+                }
                 _ => {}
             }
         }
-        Rig { config, movers, radiometer }
+        Rig { config, movers, radiometer, camera }
     }
 
     fn device(&self, name: &str) -> &DeviceConfig {

@@ -66,6 +66,10 @@ struct World {
     config: RigConfig,
     axes: BTreeMap<String, Axis>,
     rng: rand::rngs::StdRng,
+    /// Moves commanded so far (a simulated camera shoots once after each that ends).
+    moves: u64,
+    /// When a positioner last heard a command (the camera waits until the rig is quiet).
+    last_command: Instant,
 }
 
 impl World {
@@ -146,10 +150,18 @@ impl Simulator {
             axes: config.axes.keys().map(|r| (r.clone(), Axis::new())).collect(),
             rng: rand::rngs::StdRng::seed_from_u64(seed),
             config: config.clone(),
+            moves: 0,
+            last_command: Instant::now(),
         }));
         let mut links = BTreeMap::new();
         let mut tasks = Vec::new();
         for (name, d) in &config.devices {
+            if d.kind == DeviceKind::FolderCamera {
+                let folder = PathBuf::from(d.path.clone().unwrap_or_default());
+                std::fs::create_dir_all(&folder).map_err(|e| DriverError::File { path: folder.display().to_string(), why: e.to_string() })?;
+                tasks.push(tokio::spawn(tethered_camera(world.clone(), folder)));
+                continue;
+            }
             if !matches!(d.kind, DeviceKind::Smc100 | DeviceKind::Grbl | DeviceKind::Pr) {
                 continue;
             }
@@ -211,6 +223,9 @@ async fn serve(mut master: SerialStream, kind: DeviceKind, name: &str, world: &A
                 if line.is_empty() {
                     continue;
                 }
+                if kind != DeviceKind::Pr {
+                    world.lock().expect("world").last_command = Instant::now();
+                }
                 let (delay, reply) = match kind {
                     DeviceKind::Pr => pr_reply(&line, &mut remote, world),
                     DeviceKind::Smc100 => (Duration::ZERO, smc100_reply(&line, name, world)),
@@ -233,6 +248,58 @@ async fn serve(mut master: SerialStream, kind: DeviceKind, name: &str, world: &A
             } else {
                 buffer.push(b);
             }
+        }
+    }
+}
+
+/// Side of the simulated camera's images, pixels.
+pub const CAMERA_SIZE: u32 = 24;
+
+/// Tethered-capture software with a camera over the sample: once the axes have been still, and the
+/// positioners unaddressed, for 150 ms after a move, it shoots and writes `IMG_NNNN.png` into `folder` (16-bit linear RGB, the
+/// sample's radiance × 0.25 with a ±10 % albedo grain), in two pieces as a real transfer does.
+async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
+    let mut shot = 0u64;
+    let mut count = 0u32;
+    loop {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        let (moves, still_since) = {
+            let w = world.lock().expect("world");
+            let now = Instant::now();
+            let last_end = w.axes.values().map(|a| a.end.max(a.homing_until.unwrap_or(a.end))).max().unwrap_or(now).max(w.last_command);
+            (w.moves, if w.axes.values().any(|a| a.moving(now) || a.homing_until.is_some_and(|u| now < u)) { None } else { Some(last_end) })
+        };
+        let Some(still) = still_since else { continue };
+        if moves == shot || Instant::now() < still + Duration::from_millis(150) {
+            continue;
+        }
+        shot = moves;
+        let (radiance, albedo) = {
+            let w = world.lock().expect("world");
+            (w.radiance() / w.config.sample.albedo.max(1e-12), w.config.sample.albedo)
+        };
+        let n = CAMERA_SIZE;
+        let pixels: Vec<u16> = (0..n * n)
+            .flat_map(|p| {
+                let grain = 1.0 + 0.1 * (((p * 2_654_435_761) % 1000) as f64 / 500.0 - 1.0);
+                let v = (radiance * albedo * grain * 0.25).clamp(1.0 / 65535.0, 1.0);
+                let q = (v * 65535.0).round() as u16;
+                [q, q, q]
+            })
+            .collect();
+        let mut png = Vec::new();
+        let image = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(n, n, pixels).expect("size");
+        if image::DynamicImage::ImageRgb16(image).write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).is_err() {
+            continue;
+        }
+        count += 1;
+        let path = folder.join(format!("IMG_{count:04}.png"));
+        let half = png.len() / 2;
+        let _ = std::fs::write(&path, &png[..half]);
+        tokio::time::sleep(Duration::from_millis(60)).await;
+        use std::io::Write;
+        if let Ok(mut f) = std::fs::OpenOptions::new().append(true).open(&path) {
+            let _ = f.write_all(&png[half..]);
         }
     }
 }
@@ -348,6 +415,7 @@ fn smc100_reply(line: &str, device: &str, world: &Arc<Mutex<World>>) -> Option<S
                         // A power glitch after the move: the reference is lost.
                         axis.referenced = false;
                     }
+                    w.moves += 1;
                 }
                 Ok(_) => error = 'H',
                 Err(_) => error = 'C',
@@ -377,6 +445,7 @@ fn smc100_reply(line: &str, device: &str, world: &Arc<Mutex<World>>) -> Option<S
 fn grbl_realtime(b: u8, device: &str, world: &Arc<Mutex<World>>) -> Option<String> {
     let mut w = world.lock().expect("world");
     let now = Instant::now();
+    w.last_command = now;
     let roles: Vec<(char, Option<String>)> = "XYZA".chars().map(|c| (c, w.role_of(device, None, Some(c)))).collect();
     match b {
         b'?' => {
@@ -437,6 +506,7 @@ fn grbl_line(line: &str, device: &str, world: &Arc<Mutex<World>>) -> (Duration, 
             a.start = now;
             a.end = now + Duration::from_secs_f64((target - p).abs() / speed);
             a.moves += 1;
+            w.moves += 1;
         }
         return (Duration::ZERO, Some("ok\r\n".into()));
     }

@@ -56,14 +56,19 @@ impl Progress for Bar {
     }
 }
 
-/// Refits the journal so far (scaled TSON on the CPU) into DIR/live.json, written atomically.
+/// Refits the journal so far into DIR/live.json (radiometer rigs: scaled TSON on the CPU) or
+/// DIR/live-maps/ (camera rigs: every texel, with the capture set of the images so far), each
+/// written under a temporary name and renamed.
 fn live_fit(dir: &std::path::Path) -> Result<(), String> {
     let records = acquire::read_journal(&dir.join(JOURNAL)).map_err(|e| e.to_string())?;
     if records.len() < 4 {
         return Ok(());
     }
+    if records.iter().any(|r| r.image.is_some()) {
+        return live_maps(dir, &records);
+    }
     let pairs: Vec<_> = records.iter().map(|r| (r.reached.light.direction(), r.reached.view.direction())).collect();
-    let values: Vec<f64> = records.iter().map(|r| r.integrated).collect();
+    let values: Vec<f64> = records.iter().map(|r| r.spectrum.as_ref().map_or(f64::NAN, |s| s.integrated)).collect();
     let design = Design::new(&pairs, Form::Scaled, false);
     let config = FitConfig { model: ModelChoice::Fixed(FitModel::Tson), refine: Refine::BestStart, ..Default::default() };
     let r = fit::fit(&design, Data { values: &values, weights: None }, &config);
@@ -72,14 +77,27 @@ fn live_fit(dir: &std::path::Path) -> Result<(), String> {
     std::fs::write(&partial, text).and_then(|_| std::fs::rename(&partial, &path)).map_err(|e| e.to_string())
 }
 
+fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
+    use tson_engine::capture::CaptureSet;
+    acquire::write_capture_set(dir, records, "live").map_err(|e| e.to_string())?;
+    let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
+    let bands = set.load_bands(256 << 20, &|_| {}).map_err(|e| e.to_string())?;
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    let (maps, stats) =
+        tson_engine::texel_fit::fit_capture_set(&set, &bands, tson_engine::eval::Backend::Cpu, &config, false, &|_| {}).map_err(|e| e.to_string())?;
+    let staged = super::output::Staged::new(&dir.join("live-maps")).map_err(|e| e.to_string())?;
+    maps.write_exr(&staged.path().join("maps.exr")).map_err(|e| e.to_string())?;
+    let summary = serde_json::json!({"format": "tson-maps/1", "captures": std::fs::canonicalize(dir).unwrap_or(dir.to_path_buf()).display().to_string(),
+        "width": maps.width, "height": maps.height, "n_captures": records.len(), "backend": "cpu (live)", "stats": stats});
+    std::fs::write(staged.path().join("summary.json"), summary.to_string()).map_err(|e| e.to_string())?;
+    staged.commit().map_err(|e| e.to_string())
+}
+
 pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
     let config = RigConfig::read(&args.rig).map_err(driver_error)?;
     let captures = if args.plan == "paper" { plan::paper69_degrees() } else { Plan::read(std::path::Path::new(&args.plan))?.capture_degrees() };
-    if config.radiometer().is_none() {
-        return Err(CliError::input(format!(
-            "{}: the rig has no radiometer (a [devices.X] of kind \"pr\"); camera acquisition is not supported yet",
-            args.rig.display()
-        )));
+    if config.radiometer().is_none() && config.camera().is_none() {
+        return Err(CliError::input(format!("{}: the rig has neither a radiometer (kind \"pr\") nor a camera (kind \"folder-camera\" or \"gphoto2\")", args.rig.display())));
     }
     let journal = args.out.join(JOURNAL);
     if journal.exists() && !args.resume {
@@ -103,7 +121,8 @@ pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
     progress.bar.finish_and_clear();
     match result {
         Ok(records) => {
-            println!("{} measurements in {}/{JOURNAL}; points in {}/{}", records.len(), args.out.display(), args.out.display(), acquire::POINTS);
+            let output = if records.iter().any(|r| r.image.is_some()) { "a capture set in it (captures.json, images/)".to_string() } else { format!("points in {}/{}", args.out.display(), acquire::POINTS) };
+            println!("{} measurements in {}/{JOURNAL}; {output}", records.len(), args.out.display());
             Ok(())
         }
         Err(DriverError::Interrupted) => {
