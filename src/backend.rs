@@ -40,6 +40,13 @@ impl Opened {
         }
     }
 
+    pub fn gpu(&self) -> Option<&GpuContext> {
+        match self {
+            Opened::Cpu => None,
+            Opened::Gpu(ctx) => Some(ctx),
+        }
+    }
+
     /// "cpu (f64, N threads)" or "gpu (adapter …)".
     pub fn describe(&self) -> String {
         match self {

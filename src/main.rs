@@ -35,6 +35,8 @@ enum Command {
     Instrument(commands::instrument::InstrumentArgs),
     SimDevices(commands::sim_devices::SimDevicesArgs),
     Acquire(commands::acquire::AcquireArgs),
+    Render(commands::render::RenderArgs),
+    View(commands::view::ViewArgs),
     Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
 }
@@ -64,6 +66,8 @@ fn main() {
         Command::Instrument(args) => commands::instrument::run(args, cli.verbose),
         Command::SimDevices(args) => commands::sim_devices::run(args, cli.verbose),
         Command::Acquire(args) => commands::acquire::run(args, cli.verbose),
+        Command::Render(args) => commands::render::run(args, cli.verbose),
+        Command::View(args) => commands::view::run(args, cli.verbose),
         Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
     };

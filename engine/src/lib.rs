@@ -23,6 +23,7 @@ pub mod maps;
 pub mod model;
 pub mod plan;
 pub mod profile;
+pub mod relight;
 pub mod simulate;
 pub mod texel_fit;
 pub mod texture;

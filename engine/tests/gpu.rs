@@ -32,8 +32,7 @@ fn every_wgsl_file_validates_with_naga() {
     for entry in std::fs::read_dir(dir).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         if name.ends_with(".wgsl") {
-            let known = shaders::MODEL_FILES.iter().chain(shaders::KERNEL_FILES.iter()).any(|(n, _)| *n == name)
-                || ["fit.wgsl", "fit_rgb.wgsl", "fit_common.wgsl"].contains(&name.as_str());
+            let known = shaders::all_files().iter().any(|(n, _)| *n == name);
             assert!(known, "shaders/{name} is not in engine/src/gpu/shaders.rs");
         }
     }
@@ -260,5 +259,51 @@ fn derivatives(@builtin(global_invocation_id) id: vec3<u32>) {
             let err = (g[q] as f64 - c[q]).abs();
             assert!(err <= 1e-4 * c[q].abs().max(1e-2 * scale) + 1e-30, "row {i} quantity {q}: GPU {} CPU {}", g[q], c[q]);
         }
+    }
+}
+
+#[test]
+fn render_relights_every_texel_as_the_f64_model_does() {
+    use tson_engine::capture::near_field::NearField;
+    use tson_engine::geometry::direction;
+    use tson_engine::gpu::render::{render, Output, Scene};
+    use tson_engine::maps::Maps;
+    use tson_engine::model::ObservationGeometry;
+    let ctx = gpu();
+    // Grey maps with σ, k and albedo varying over 16 × 12 texels.
+    let (w, h) = (16, 12);
+    let n = w * h;
+    let mut maps = Maps::new(w, h);
+    maps.push("sigma", (0..n).map(|i| 0.05 + 0.6 * (i % w) as f32 / w as f32).collect());
+    maps.push("k", (0..n).map(|i| 0.4 * (i / w) as f32 / h as f32).collect());
+    maps.push("albedo", (0..n).map(|i| 0.1 + 0.5 * ((i * 7) % n) as f32 / n as f32).collect());
+    maps.push("status", vec![0.0; n]);
+    let texels = tson_engine::relight::texels(&maps).unwrap();
+    let (l, v) = (direction(40f64.to_radians(), PI), direction(35f64.to_radians(), 0.2));
+    for (light_mm, camera_mm) in [(None, None), (Some(120.0), Some(300.0))] {
+        let scene = Scene { light: l, view: v, light_distance_mm: light_mm, camera_distance_mm: camera_mm, size_mm: (50.0, 37.5), grid: (w, h) };
+        let got = render(&ctx, &texels, &scene, 1.0, Output::Linear).unwrap();
+        let near = NearField { camera_mm, light_mm };
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            let p = NearField::texel_position(i % w, i / w, (w, h), (50.0, 37.5));
+            let (li, vi) = near.texel_pairs(&[(l, v)], p)[0];
+            let g = ObservationGeometry::new(li, vi);
+            let (sigma, k, albedo) = (maps.get("sigma").unwrap()[i] as f64, maps.get("k").unwrap()[i] as f64, maps.get("albedo").unwrap()[i] as f64);
+            // a·(k S + (1 − k) D) with a = albedo / (1 − k).
+            let want = albedo / (1.0 - k) * (k * g.ts.value(sigma) + (1.0 - k) * g.on.value(sigma, false));
+            for c in got[i] {
+                worst = worst.max((c as f64 - want).abs() / want.abs().max(1e-3));
+            }
+        }
+        assert!(worst < 1e-4, "near field {light_mm:?}/{camera_mm:?}: relative error {worst}");
+    }
+    // Display output: sRGB-encoded and clipped.
+    let scene = Scene { light: l, view: v, light_distance_mm: None, camera_distance_mm: None, size_mm: (50.0, 37.5), grid: (w, h) };
+    let linear = render(&ctx, &texels, &scene, 3.0, Output::Linear).unwrap();
+    let shown = render(&ctx, &texels, &scene, 3.0, Output::Display).unwrap();
+    for (a, b) in linear.iter().zip(&shown) {
+        let want = tson_engine::capture::decode::linear_to_srgb((a[0] as f64).clamp(0.0, 1.0));
+        assert!((b[0] as f64 - want).abs() < 1e-4, "{} vs {want}", b[0]);
     }
 }

@@ -32,7 +32,7 @@ pub struct PlanArgs {
     pub out: Option<PathBuf>,
 }
 
-fn parse_direction(flag: &str, text: &str) -> CliResult<(f64, f64)> {
+pub fn parse_direction(flag: &str, text: &str) -> CliResult<(f64, f64)> {
     let bad = || CliError::input(format!("{flag}: `{text}` is not THETA,PHI in degrees with θ in [0, 90]"));
     let (t, p) = text.split_once(',').ok_or_else(bad)?;
     let (t, p): (f64, f64) = (t.trim().parse().map_err(|_| bad())?, p.trim().parse().map_err(|_| bad())?);

@@ -14,11 +14,26 @@ pub const MODEL_FILES: [(&str, &str); 6] = [
     ("tson.wgsl", include_str!("../../../shaders/tson.wgsl")),
 ];
 
+/// Relighting from maps, after the model (for `render.wgsl` and the viewer's page).
+pub const RELIGHT: (&str, &str) = ("relight.wgsl", include_str!("../../../shaders/relight.wgsl"));
+
 /// Compute kernels; each is compiled together with the model.
-pub const KERNEL_FILES: [(&str, &str); 2] = [
+pub const KERNEL_FILES: [(&str, &str); 3] = [
     ("eval.wgsl", include_str!("../../../shaders/eval.wgsl")),
     ("grid.wgsl", include_str!("../../../shaders/grid.wgsl")),
+    ("render.wgsl", include_str!("../../../shaders/render.wgsl")),
 ];
+
+/// Every file of `shaders/` by name, as the viewer serves them under /shaders/NAME.wgsl.
+pub fn all_files() -> Vec<(&'static str, &'static str)> {
+    let mut files: Vec<(&str, &str)> = MODEL_FILES.to_vec();
+    files.push(RELIGHT);
+    files.extend_from_slice(&KERNEL_FILES);
+    files.push(("fit_common.wgsl", FIT_COMMON));
+    files.push(("fit.wgsl", FIT_KERNEL));
+    files.push(("fit_rgb.wgsl", FIT_RGB_KERNEL));
+    files
+}
 
 /// The fit kernels' shared dispatch parameters and bindings.
 pub const FIT_COMMON: &str = include_str!("../../../shaders/fit_common.wgsl");
@@ -39,8 +54,11 @@ pub fn with_model(kernel: &str) -> String {
     source
 }
 
-/// A kernel file by name, compiled with the model.
+/// A kernel file by name, compiled with the model (and, for `render.wgsl`, the relighting).
 pub fn kernel(name: &str) -> String {
     let (_, text) = KERNEL_FILES.iter().find(|(n, _)| *n == name).expect("known kernel file");
+    if name == "render.wgsl" {
+        return with_model(&format!("// ---- {}\n{}{text}", RELIGHT.0, RELIGHT.1));
+    }
     with_model(text)
 }

@@ -1,0 +1,197 @@
+// `tson view` in headless Chromium on WebGPU: the page loads with no error, its canvas matches
+// `tson render`, dragging the light moves a glossy sample's highlight toward the new mirror
+// point, layers and texel picking work, the maps refresh when refitted, the server refuses what it
+// must, and a browser without WebGPU is told so.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { execFileSync, spawn } from 'node:child_process';
+import { mkdtempSync, readFileSync, rmSync, copyFileSync, renameSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join } from 'node:path';
+import http from 'node:http';
+import { chromium } from 'playwright-core';
+
+import { launch, watchedPage, CHROMIUM, FLAGS } from './chromium.mjs';
+
+const TSON = process.env.TSON_BIN;
+let dir, server, url, browser;
+
+before(async () => {
+  assert.ok(TSON, 'TSON_BIN must name the tson binary');
+  dir = mkdtempSync(join(tmpdir(), 'tson-viewer-'));
+  const run = (...args) => execFileSync(TSON, args, { stdio: ['ignore', 'pipe', 'inherit'] });
+  run('simulate', '--preset', 'smooth-tile', '--size', '48', '--noise', '0', '--out', join(dir, 'set'));
+  run('fit', join(dir, 'set'), '--out', join(dir, 'maps'), '--backend', 'cpu');
+  run('simulate', '--preset', 'brick', '--size', '48', '--noise', '0', '--out', join(dir, 'brick'));
+  run('fit', join(dir, 'brick'), '--out', join(dir, 'brick-maps'), '--backend', 'cpu');
+  server = spawn(TSON, ['view', join(dir, 'maps'), '--port', '0'], { stdio: ['ignore', 'pipe', 'inherit'] });
+  url = await new Promise((resolve, reject) => {
+    server.stdout.on('data', (d) => { const m = /http:\/\/[^ ]+\//.exec(d.toString()); if (m) resolve(m[0]); });
+    server.on('exit', (code) => reject(new Error(`tson view exited with ${code}`)));
+  });
+  browser = await launch();
+});
+
+after(async () => {
+  await browser?.close();
+  server?.kill();
+  rmSync(dir, { recursive: true, force: true });
+});
+
+async function openViewer() {
+  const { page, errors } = await watchedPage(browser);
+  await page.goto(url, { waitUntil: 'load' });
+  await page.evaluate(() => window.tson.ready);
+  return { page, errors };
+}
+
+// The brightness-weighted centroid of the brightest 5 % of pixels, in texels.
+function highlight(px, width) {
+  const lum = [];
+  for (let i = 0; i < px.length / 4; i++) lum.push(px[4 * i] + px[4 * i + 1] + px[4 * i + 2]);
+  const cut = [...lum].sort((a, b) => b - a)[Math.floor(lum.length * 0.05)];
+  let sx = 0, sy = 0, s = 0;
+  lum.forEach((v, i) => { if (v >= cut) { sx += v * (i % width); sy += v * Math.floor(i / width); s += v; } });
+  return [sx / s, sy / s];
+}
+
+test('the page loads and its canvas matches tson render', async () => {
+  const { page, errors } = await openViewer();
+  const ref = join(dir, 'render.png');
+  execFileSync(TSON, ['render', join(dir, 'maps'), '--light', '37.4,180', '--view', '37.4,0', '--light-distance', '150', '--exposure', '2', '--out', ref]);
+  const state = await page.evaluate(() => ({ ...window.tson.state, info: undefined }));
+  assert.deepEqual([state.light, state.view, state.exposure, state.lightDistance, state.cameraDistance], [{ theta: 37.4, phi: 180 }, { theta: 37.4, phi: 0 }, 2, 150, 0]);
+  const diff = await page.evaluate(async (png) => {
+    const px = await window.tson.readPixels();
+    const img = new Image();
+    img.src = `data:image/png;base64,${png}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    [c.width, c.height] = [img.width, img.height];
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const want = g.getImageData(0, 0, c.width, c.height).data;
+    let sum = 0;
+    for (let i = 0; i < want.length; i++) if (i % 4 !== 3) sum += Math.abs(want[i] - px[i]);
+    return { mean: sum / (want.length * 0.75), n: want.length / 4 };
+  }, readFileSync(ref).toString('base64'));
+  assert.equal(diff.n, 48 * 48);
+  assert.ok(diff.mean <= 2, `mean |Δ| = ${diff.mean}/255`);
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('dragging the light moves the highlight toward the new mirror point', async () => {
+  const { page, errors } = await openViewer();
+  // Camera distant at (20°, 0°), lamp 150 mm away at (20°, 180°): the highlight is at the centre.
+  await page.evaluate(() => { Object.assign(window.tson.state, { view: { theta: 20, phi: 0 }, light: { theta: 20, phi: 180 }, exposure: 1 }); window.tson.render(); });
+  const before = highlight(await page.evaluate(async () => Array.from(await window.tson.readPixels())), 48);
+  // Drag the light's marker to (20°, 90°) on the disk.
+  const box = await page.locator('#light-disk').boundingBox();
+  const at = async (theta, phi) => {
+    const [x, y] = await page.evaluate(([t, p]) => window.tson.project(t, p), [theta, phi]);
+    return [box.x + box.width / 2 * (1 + 0.98 * x), box.y + box.height / 2 * (1 - 0.98 * y)];
+  };
+  const [x0, y0] = await at(20, 180);
+  const [x1, y1] = await at(20, 90);
+  await page.mouse.move(x0, y0);
+  await page.mouse.down();
+  await page.mouse.move(x1, y1, { steps: 8 });
+  await page.mouse.up();
+  const light = await page.evaluate(() => window.tson.state.light);
+  assert.ok(Math.abs(light.theta - 20) < 1.5 && Math.abs(light.phi - 90) < 4, JSON.stringify(light));
+  const after = highlight(await page.evaluate(async () => Array.from(await window.tson.readPixels())), 48);
+  // Where the mirror condition now holds (h = n), by geometry: the sample point P with
+  // normalize(D·l − P) the mirror image of v; in texels (image right +x, image down −y).
+  const rad = Math.PI / 180, d = 150;
+  const l = [Math.sin(20 * rad) * Math.cos(light.phi * rad), Math.sin(20 * rad) * Math.sin(light.phi * rad), Math.cos(20 * rad)].map((c) => c * d);
+  const mirror = [-Math.sin(20 * rad), 0, Math.cos(20 * rad)];
+  const t = l[2] / mirror[2];
+  const P = [l[0] - t * mirror[0], l[1] - t * mirror[1]];
+  const target = [(P[0] / 50 + 0.5) * 48 - 0.5, (0.5 - P[1] / 50) * 48 - 0.5];
+  const moved = [after[0] - before[0], after[1] - before[1]];
+  const toward = [target[0] - before[0], target[1] - before[1]];
+  const along = (moved[0] * toward[0] + moved[1] * toward[1]) / Math.hypot(...toward);
+  assert.ok(along >= 2, `the highlight moved ${moved.map((v) => v.toFixed(1))} texels; toward ${toward.map((v) => v.toFixed(1))}: ${along.toFixed(2)}`);
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('layers, captures and texel picking', async () => {
+  const { page, errors } = await openViewer();
+  await page.selectOption('#mode', 'layer:sigma');
+  await page.waitForFunction(() => window.tson.state.layer === 'sigma');
+  assert.match(await page.textContent('#legend-readout'), /^sigma: /);
+  const px = await page.evaluate(async () => Array.from(await window.tson.readPixels()));
+  const colormap = await page.evaluate(() => window.tson.state.info.colormap.map((c) => c.map((v) => Math.round(v * 255))));
+  // Every pixel is a colour of the map; grout (σ 0.42, texel 0) is further along it than glaze.
+  const index = (i) => colormap.findIndex((c) => Math.abs(c[0] - px[4 * i]) <= 1 && Math.abs(c[1] - px[4 * i + 1]) <= 1 && Math.abs(c[2] - px[4 * i + 2]) <= 1);
+  assert.ok(index(0) >= 0 && index(10 * 48 + 10) >= 0, 'colours from the colour map');
+  assert.ok(index(0) > index(10 * 48 + 10), `grout ${index(0)} vs glaze ${index(10 * 48 + 10)}`);
+  await page.selectOption('#mode', 'capture');
+  await page.waitForFunction(() => window.tson.state.capture >= 0);
+  assert.match(await page.textContent('#status'), /capture \d+ \(\d+\.png\)/);
+  await page.selectOption('#mode', 'residual');
+  await page.waitForFunction(() => window.tson.state.mode === 'residual');
+  // Picking a texel by clicking the canvas.
+  const box = await page.locator('#sample').boundingBox();
+  await page.mouse.click(box.x + box.width * (20.5 / 48), box.y + box.height * (30.5 / 48));
+  await page.waitForFunction(() => window.tson.state.picked !== null);
+  const picked = await page.evaluate(() => ({ x: window.tson.state.picked.x, y: window.tson.state.picked.y, n: window.tson.state.picked.captures.length }));
+  assert.deepEqual(picked, { x: 20, y: 30, n: 69 });
+  await page.waitForFunction(() => document.getElementById('texel-readout').textContent.startsWith('texel (20, 30)'));
+  const plot = await page.evaluate(() => window.tson.pickTexel(20, 30));
+  assert.equal(plot.curve.length, 179);
+  assert.ok(plot.data.length >= 3, `${plot.data.length} in-plane points`);
+  // The model at the measured in-plane points is close to the data (a noise-free fit).
+  for (const d of plot.data) {
+    const m = plot.curve.find((c) => c[0] === Math.round(d.s));
+    if (m && Math.abs(d.s - Math.round(d.s)) < 1e-6) assert.ok(Math.abs(m[1] - d.v) <= 0.05 * d.v + 1e-3, `θr ${d.s}: model ${m[1]} vs data ${d.v}`);
+  }
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('the maps refresh when they are refitted', async () => {
+  const { page, errors } = await openViewer();
+  const maps = join(dir, 'maps', 'maps.exr');
+  copyFileSync(join(dir, 'brick-maps', 'maps.exr'), `${maps}.new`);
+  renameSync(`${maps}.new`, maps);
+  await page.waitForFunction(() => (window.tson.state.refreshes || 0) >= 1, null, { timeout: 10000 });
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+function get(path, host) {
+  return new Promise((resolve, reject) => {
+    const u = new URL(url);
+    const req = http.request({ host: u.hostname, port: u.port, path, headers: host ? { Host: host } : {} }, (res) => { res.resume(); resolve(res.statusCode); });
+    req.on('error', reject);
+    req.end();
+  });
+}
+
+test('the server serves the shaders byte for byte and refuses the rest', async () => {
+  const served = await (await fetch(new URL('/shaders/oren_nayar.wgsl', url))).text();
+  assert.equal(served, readFileSync(new URL('../../shaders/oren_nayar.wgsl', import.meta.url), 'utf8'));
+  for (const path of ['/shaders/../Cargo.toml', '/shaders/%2e%2e%2fCargo.toml', '/shaders/..%2F..%2Fetc%2Fpasswd', '//etc/passwd', '/%2Fetc%2Fpasswd', '/shaders/nothere.wgsl', '/api/layer/nothere', '/api/texel/999/0']) {
+    assert.equal(await get(path), 404, path);
+  }
+  for (const host of ['evil.example', 'evil.example:80', 'localhost.evil.example', '10.0.0.1']) {
+    assert.equal(await get('/', host), 403, host);
+  }
+  assert.equal(await get('/', 'localhost'), 200);
+});
+
+test('without WebGPU the page says so and how to get it', async () => {
+  const plain = await chromium.launch({ executablePath: CHROMIUM, args: FLAGS.filter((f) => !f.includes('webgpu') && !f.includes('Vulkan')), headless: true });
+  try {
+    const page = await plain.newPage();
+    await page.goto(url, { waitUntil: 'load' });
+    await page.waitForFunction(() => document.getElementById('message').textContent.length > 0);
+    assert.match(await page.textContent('#message'), /WebGPU/);
+    assert.match(await page.textContent('#message'), /enable-unsafe-webgpu|Chrome/);
+  } finally {
+    await plain.close();
+  }
+});

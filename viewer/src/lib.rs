@@ -1,0 +1,239 @@
+//! The viewer's server: an HTTP server (axum on tokio) for the WebGPU page of `web/` that relights
+//! a fitted sample in the browser with the engine's own WGSL. It serves the page, the maps (raw
+//! little-endian float32), the captures, and every file of `shaders/` under /shaders/NAME.wgsl byte
+//! for byte. Only what it names is served: there is no path to the file system, so `..`, absolute
+//! and encoded paths find nothing (404); a Host header that is not a loopback name or address is
+//! refused (403), which defeats DNS rebinding. The maps are re-read when maps.exr changes (a live
+//! acquisition refits them), and the page polls `/api/info` for the version.
+
+use std::net::{IpAddr, SocketAddr};
+use std::path::PathBuf;
+use std::sync::{Arc, RwLock};
+
+use axum::extract::{Path, Request, State};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::Router;
+use serde_json::json;
+use tson_engine::capture::{CaptureSet, Pixels};
+use tson_engine::gpu::shaders;
+use tson_engine::maps::Maps;
+use tson_engine::relight;
+
+/// The page's own files, compiled in.
+const PAGE: [(&str, &str, &str); 4] = [
+    ("index.html", "text/html; charset=utf-8", include_str!("../web/index.html")),
+    ("viewer.js", "text/javascript; charset=utf-8", include_str!("../web/viewer.js")),
+    ("viewer.wgsl", "text/wgsl; charset=utf-8", include_str!("../web/viewer.wgsl")),
+    ("style.css", "text/css; charset=utf-8", include_str!("../web/style.css")),
+];
+
+pub struct Config {
+    pub maps: PathBuf,
+    pub captures: Option<PathBuf>,
+    pub bind: IpAddr,
+    pub port: u16,
+}
+
+struct Loaded {
+    version: u128,
+    maps: Maps,
+    texels: Vec<[f32; 4]>,
+    size_mm: (f64, f64),
+}
+
+struct AppState {
+    maps_dir: PathBuf,
+    loaded: RwLock<Loaded>,
+    captures: Option<(CaptureSet, Pixels)>,
+}
+
+fn maps_version(dir: &std::path::Path) -> u128 {
+    std::fs::metadata(dir.join("maps.exr")).and_then(|m| m.modified()).ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_nanos())
+}
+
+fn load(dir: &std::path::Path) -> Result<Loaded, String> {
+    let version = maps_version(dir);
+    let maps = Maps::read_exr(&dir.join("maps.exr")).map_err(|e| e.to_string())?;
+    let texels = relight::texels(&maps).map_err(|e| format!("{}: {e}", dir.join("maps.exr").display()))?;
+    let size_mm = relight::sample_size_mm(dir, &maps);
+    Ok(Loaded { version, maps, texels, size_mm })
+}
+
+impl AppState {
+    /// The maps, re-read first if maps.exr changed since.
+    fn current(&self) -> std::sync::RwLockReadGuard<'_, Loaded> {
+        let on_disk = maps_version(&self.maps_dir);
+        if on_disk != self.loaded.read().expect("maps").version {
+            if let Ok(fresh) = load(&self.maps_dir) {
+                *self.loaded.write().expect("maps") = fresh;
+            }
+        }
+        self.loaded.read().expect("maps")
+    }
+}
+
+/// Loopback names and addresses, with or without a port.
+pub fn is_loopback_host(host: &str) -> bool {
+    let name = if let Some(rest) = host.strip_prefix('[') {
+        rest.split(']').next().unwrap_or("")
+    } else {
+        host.rsplit_once(':').map_or(host, |(h, port)| if port.chars().all(|c| c.is_ascii_digit()) { h } else { host })
+    };
+    name.eq_ignore_ascii_case("localhost") || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
+}
+
+async fn host_check(headers: HeaderMap, request: Request, next: Next) -> Response {
+    let host = headers.get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("");
+    if !is_loopback_host(host) {
+        return (StatusCode::FORBIDDEN, format!("Host `{host}` is not a loopback name or address\n")).into_response();
+    }
+    next.run(request).await
+}
+
+fn bytes(content_type: &'static str, body: Vec<u8>) -> Response {
+    ([(header::CONTENT_TYPE, content_type), (header::CACHE_CONTROL, "no-store")], body).into_response()
+}
+
+fn not_found() -> Response {
+    (StatusCode::NOT_FOUND, "not found\n").into_response()
+}
+
+async fn page_file(Path(name): Path<String>) -> Response {
+    PAGE.iter().find(|(n, _, _)| *n == name).map_or_else(not_found, |(_, t, body)| bytes(t, body.as_bytes().to_vec()))
+}
+
+async fn index() -> Response {
+    page_file(Path("index.html".to_string())).await
+}
+
+async fn shader(Path(name): Path<String>) -> Response {
+    shaders::all_files().into_iter().find(|(n, _)| *n == name).map_or_else(not_found, |(_, text)| bytes("text/wgsl; charset=utf-8", text.as_bytes().to_vec()))
+}
+
+/// Viridis at 256 steps (the previews' colour map), for the page's layers and legends.
+fn colormap() -> Vec<[f32; 3]> {
+    (0..256).map(|i| { let c = colorous::VIRIDIS.eval_rational(i, 256); [c.r as f32 / 255.0, c.g as f32 / 255.0, c.b as f32 / 255.0] }).collect()
+}
+
+async fn info(State(app): State<Arc<AppState>>) -> Response {
+    let l = app.current();
+    let layers: Vec<serde_json::Value> = l
+        .maps
+        .layers
+        .iter()
+        .map(|(name, v)| {
+            let finite: Vec<f32> = v.iter().copied().filter(|x| x.is_finite()).collect();
+            let (lo, hi) = finite.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            json!({"name": name, "min": if lo.is_finite() { lo } else { 0.0 }, "max": if hi.is_finite() { hi } else { 1.0 }})
+        })
+        .collect();
+    let captures: Vec<serde_json::Value> = app
+        .captures
+        .as_ref()
+        .map(|(set, _)| set.manifest.images.iter().enumerate().map(|(i, im)| json!({"index": i, "file": im.file, "light": im.light, "view": im.view})).collect())
+        .unwrap_or_default();
+    let body = json!({
+        "width": l.maps.width, "height": l.maps.height, "version": l.version.to_string(),
+        "size_mm": [l.size_mm.0, l.size_mm.1], "layers": layers, "captures": captures, "colormap": colormap(),
+    });
+    ([(header::CACHE_CONTROL, "no-store")], axum::Json(body)).into_response()
+}
+
+async fn texels(State(app): State<Arc<AppState>>) -> Response {
+    bytes("application/octet-stream", bytemuck::cast_slice(&app.current().texels).to_vec())
+}
+
+async fn layer(State(app): State<Arc<AppState>>, Path(name): Path<String>) -> Response {
+    let l = app.current();
+    l.maps.get(&name).map_or_else(not_found, |v| bytes("application/octet-stream", bytemuck::cast_slice(v).to_vec()))
+}
+
+/// Capture j as [R, G, B, valid] per texel, linear radiance (exposure divided out).
+async fn capture(State(app): State<Arc<AppState>>, Path(index): Path<usize>) -> Response {
+    let Some((_, px)) = &app.captures else { return not_found() };
+    if index >= px.captures {
+        return not_found();
+    }
+    let (n, m) = (px.texels(), px.captures);
+    let mut out = Vec::with_capacity(4 * n);
+    for i in 0..n {
+        let at = |c: usize| (c.min(px.channels - 1) * m + index) * n + i;
+        let valid = (0..px.channels).all(|c| px.weights[at(c)] > 0.0);
+        out.extend_from_slice(&[px.values[at(0)], px.values[at(1)], px.values[at(2)], if valid { 1.0 } else { 0.0 }]);
+    }
+    bytes("application/octet-stream", bytemuck::cast_slice(&out).to_vec())
+}
+
+/// One texel: its fitted values and every capture's luminance there.
+async fn texel(State(app): State<Arc<AppState>>, Path((x, y)): Path<(usize, usize)>) -> Response {
+    let l = app.current();
+    if x >= l.maps.width || y >= l.maps.height {
+        return not_found();
+    }
+    let i = y * l.maps.width + x;
+    let fitted: serde_json::Map<String, serde_json::Value> = l.maps.layers.iter().map(|(n, v)| (n.clone(), json!(v[i]))).collect();
+    let samples: Vec<serde_json::Value> = match &app.captures {
+        Some((set, px)) if px.texels() == l.maps.width * l.maps.height => {
+            let (lum, w) = px.luminance();
+            let n = px.texels();
+            set.manifest.images.iter().enumerate().map(|(j, im)| json!({"light": im.light, "view": im.view, "value": lum[j * n + i], "valid": w[j * n + i] > 0.0})).collect()
+        }
+        _ => Vec::new(),
+    };
+    axum::Json(json!({"x": x, "y": y, "fitted": fitted, "captures": samples})).into_response()
+}
+
+/// The router (also for tests, which drive it without a socket).
+pub fn router(config: &Config) -> Result<Router, String> {
+    let loaded = load(&config.maps)?;
+    let captures = match &config.captures {
+        Some(dir) => {
+            let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
+            let px = set.load_pixels().map_err(|e| e.to_string())?;
+            if (px.width, px.height) != (loaded.maps.width, loaded.maps.height) {
+                return Err(format!("{}: {}×{} texels; the maps are {}×{}", dir.display(), px.width, px.height, loaded.maps.width, loaded.maps.height));
+            }
+            Some((set, px))
+        }
+        None => None,
+    };
+    let state = Arc::new(AppState { maps_dir: config.maps.clone(), loaded: RwLock::new(loaded), captures });
+    Ok(Router::new()
+        .route("/", get(index))
+        .route("/{name}", get(page_file))
+        .route("/shaders/{name}", get(shader))
+        .route("/api/info", get(info))
+        .route("/api/texels", get(texels))
+        .route("/api/layer/{name}", get(layer))
+        .route("/api/capture/{index}", get(capture))
+        .route("/api/texel/{x}/{y}", get(texel))
+        .fallback(|| async { not_found() })
+        .layer(middleware::from_fn(host_check))
+        .with_state(state))
+}
+
+/// Serves until `shutdown` resolves; `ready` gets the bound address first.
+pub async fn serve(config: Config, ready: impl FnOnce(SocketAddr), shutdown: impl std::future::Future<Output = ()> + Send + 'static) -> Result<(), String> {
+    let app = router(&config)?;
+    let listener = tokio::net::TcpListener::bind((config.bind, config.port)).await.map_err(|e| format!("cannot listen on {}:{}: {e}", config.bind, config.port))?;
+    ready(listener.local_addr().map_err(|e| e.to_string())?);
+    axum::serve(listener, app).with_graceful_shutdown(shutdown).await.map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_loopback_host;
+
+    #[test]
+    fn loopback_hosts() {
+        for h in ["localhost", "localhost:8080", "127.0.0.1", "127.0.0.1:9", "127.5.6.7:80", "[::1]:8080", "[::1]", "LOCALHOST:1"] {
+            assert!(is_loopback_host(h), "{h}");
+        }
+        for h in ["", "evil.com", "evil.com:8080", "localhost.evil.com", "10.0.0.1:80", "[::2]:80", "127.0.0.1.nip.io"] {
+            assert!(!is_loopback_host(h), "{h}");
+        }
+    }
+}
