@@ -16,6 +16,7 @@ pub mod fit;
 pub mod eval;
 pub mod geometry;
 pub mod gpu;
+pub mod hard_cases;
 pub mod hemisphere;
 pub mod in_plane;
 pub mod grid;

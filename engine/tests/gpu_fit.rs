@@ -297,3 +297,26 @@ fn colour_fits_on_the_gpu_match_the_cpu() {
         assert!((cpu.sigma - g.sigma).abs() <= 1e-4 * cpu.sigma, "texel {i}: CPU {cpu:?} GPU {g:?}");
     }
 }
+
+#[test]
+fn extended_hard_cases_give_no_non_finite_output_on_either_backend() {
+    use tson_engine::hard_cases::{all_finite, hard_cases};
+    let ctx = gpu();
+    let config = FitConfig::default();
+    for case in hard_cases() {
+        let cpu = tson_engine::fit::fit(&case.design, Data { values: &case.values, weights: case.weights.as_deref() }, &config);
+        let values32: Vec<f32> = case.values.iter().map(|&v| v as f32).collect();
+        let weights32: Option<Vec<f32>> = case.weights.as_ref().map(|w| w.iter().map(|&v| v as f32).collect());
+        let gpu = gpu_fit::fit_batch(&ctx, &case.design, Batch { n_fits: 1, values: &values32, weights: weights32.as_deref() }, &config).unwrap().remove(0);
+        eprintln!("{:<32} cpu {:?} σ {:.3e} k {:.3} a {:.3e} | gpu {:?} σ {:.3e} k {:.3} a {:.3e}", case.name, cpu.status, cpu.sigma, cpu.k, cpu.scale, gpu.status, gpu.sigma, gpu.k, gpu.scale);
+        assert!(all_finite(&cpu), "{}: cpu {cpu:?}", case.name);
+        assert!(all_finite(&gpu), "{}: gpu {gpu:?}", case.name);
+        assert_eq!(cpu.status, gpu.status, "{}", case.name);
+        if case.name.starts_with("values of") || case.name.starts_with("NaN and Inf") || case.name.starts_with("directions at") {
+            // Recovered whatever the magnitude, as for unit data.
+            for r in [&cpu, &gpu] {
+                assert!((r.sigma - 0.3).abs() < 2e-3 && (r.k - 0.2).abs() < 2e-3, "{}: {r:?}", case.name);
+            }
+        }
+    }
+}

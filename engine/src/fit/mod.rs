@@ -361,12 +361,58 @@ impl Data<'_> {
     }
 }
 
-/// Fits one set of values.
+/// Fits one set of values. Data far from unit magnitude (the scaled forms) are fitted divided by a
+/// power of two (`data_scale`: exact in binary floating point) and the result scaled back, so that
+/// 10⁻³⁰ and 10³⁰ radiances fit as well as unit ones.
 pub fn fit(design: &Design, data: Data<'_>, config: &FitConfig) -> FitResult {
-    match config.model {
+    let s = if design.form == Form::Normalized { 1.0 } else { data_scale(data.values, data.weights) };
+    let scaled: Vec<f64>;
+    let data = if s != 1.0 {
+        scaled = data.values.iter().map(|v| v / s).collect();
+        Data { values: &scaled, weights: data.weights }
+    } else {
+        data
+    };
+    let mut r = match config.model {
         ModelChoice::Fixed(model) => fit_model(design, data, model, config),
         ModelChoice::Auto => select::fit_auto(design, data, config),
+    };
+    rescale(&mut r, s);
+    r
+}
+
+/// Data whose largest valid magnitude lies outside [2⁻²⁰, 2²⁰] are fitted divided by the power of
+/// two nearest to it; others as they are (1).
+pub fn data_scale(values: &[f64], weights: Option<&[f64]>) -> f64 {
+    let mut largest = 0f64;
+    for (j, &y) in values.iter().enumerate() {
+        if weights.is_none_or(|w| w[j] > 0.0) && y.is_finite() {
+            largest = largest.max(y.abs());
+        }
     }
+    scale_for(largest)
+}
+
+/// The power of two `data_scale` divides by, for a largest magnitude.
+pub fn scale_for(largest: f64) -> f64 {
+    const RANGE: f64 = 1_048_576.0; // 2^20
+    if !(largest.is_finite() && largest > 0.0) || (1.0 / RANGE..=RANGE).contains(&largest) {
+        return 1.0;
+    }
+    2f64.powi(largest.log2().round() as i32)
+}
+
+/// A result of data divided by `s`, as the result of the data themselves.
+pub fn rescale(r: &mut FitResult, s: f64) {
+    if s == 1.0 || r.status == Status::InvalidInput {
+        return;
+    }
+    r.scale *= s;
+    r.cost *= s * s;
+    r.rms *= s;
+    r.stderr.scale = r.stderr.scale.map(|e| e * s);
+    // BIC = n ln(2·cost/n) + p ln n.
+    r.bic += r.n_valid as f64 * (s * s).ln();
 }
 
 /// Fits `values` (n_fits × design.len(), row-major) on every core.

@@ -371,6 +371,7 @@ pub fn fit_batch_with(
     }
     let config = gpu_config(&config.clone());
     let checks = check_fits(&batch, m);
+    let scales = fit_scales(&batch, m);
 
     let per_fit = designs.is_some();
     let name = format!("fit-{:016x}", hash_source(design, &config, batch.weights.is_some(), per_fit));
@@ -395,14 +396,22 @@ pub fn fit_batch_with(
         // The tile's own observation-major block, written straight into the mapped upload buffer;
         // invalid fits are fitted on zeros (and reported as invalid), NaN under weight 0 becomes 0.
         let tile_checks = &checks[first..first + count];
-        let values = upload_tile(ctx, "fit values", batch.values, n, m, first, tile_checks);
-        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, tile_checks));
+        let tile_scales = scales.as_ref().map(|s| &s[first..first + count]);
+        let values = upload_tile(ctx, "fit values", batch.values, n, m, first, tile_checks, tile_scales);
+        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, tile_checks, None));
         let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
         // Straight from the mapped readback into the results.
         let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
             raw.par_chunks(RESULT_STRIDE)
                 .zip(&checks[first..first + count])
-                .map(|(r, check)| to_result(r, *check, design.form, &config))
+                .enumerate()
+                .map(|(i, (r, check))| {
+                    let mut result = to_result(r, *check, design.form, &config);
+                    if let Some(s) = tile_scales {
+                        crate::fit::rescale(&mut result, s[i]);
+                    }
+                    result
+                })
                 .collect::<Vec<_>>()
         })?;
         results.extend(tile);
@@ -411,10 +420,35 @@ pub fn fit_batch_with(
     Ok(results)
 }
 
+/// Per fit, the power of two its values are divided by (`fit::data_scale`), where any fit's data
+/// lie far from unit magnitude; None (the common case, checked at memory speed) where none do.
+fn fit_scales(batch: &Batch<'_>, m: usize) -> Option<Vec<f64>> {
+    let ordinary = |v: &f32| *v == 0.0 || !v.is_finite() || (1.0 / 1_048_576.0..=1_048_576.0).contains(&v.abs());
+    if batch.values.par_chunks(1 << 16).all(|c| c.iter().all(ordinary)) {
+        return None;
+    }
+    let n = batch.n_fits;
+    let mut largest = vec![0f64; n];
+    largest.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
+        let first = c * 4096;
+        for j in 0..m {
+            for (o, l) in chunk.iter_mut().enumerate() {
+                let idx = j * n + first + o;
+                let (y, w) = (batch.values[idx], batch.weights.map_or(1.0, |w| w[idx]));
+                if w > 0.0 && y.is_finite() {
+                    *l = l.max(y.abs() as f64);
+                }
+            }
+        }
+    });
+    Some(largest.into_iter().map(crate::fit::scale_for).collect())
+}
+
 /// Uploads the fits `first .. first + checks.len()` of an observation-major array with `rows`
 /// rows of `n` values (observations, or channels × observations) as the tile's own block, written
-/// straight into the mapped buffer. Invalid fits (`checks` None) are uploaded as zeros (and
-/// reported as invalid), NaN under weight 0 becomes 0.
+/// straight into the mapped buffer, each fit divided by its `scales` entry where given. Invalid
+/// fits (`checks` None) are uploaded as zeros (and reported as invalid), NaN under weight 0 becomes 0.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn upload_tile(
     ctx: &GpuContext,
     label: &str,
@@ -423,6 +457,7 @@ pub(crate) fn upload_tile(
     rows: usize,
     first: usize,
     checks: &[Option<usize>],
+    scales: Option<&[f64]>,
 ) -> wgpu::Buffer {
     let count = checks.len();
     let any_invalid = checks.iter().any(Option::is_none);
@@ -430,7 +465,15 @@ pub(crate) fn upload_tile(
         for j in 0..rows {
             let row = &src[j * n + first..j * n + first + count];
             let at = j * count * 4..(j + 1) * count * 4;
-            if any_invalid || row.iter().any(|v| !v.is_finite()) {
+            if let Some(s) = scales {
+                let scaled: Vec<f32> = row
+                    .iter()
+                    .zip(checks)
+                    .zip(s)
+                    .map(|((&v, c), &s)| if v.is_finite() && c.is_some() { (v as f64 / s) as f32 } else { 0.0 })
+                    .collect();
+                view.slice(at).copy_from_slice(bytemuck::cast_slice(&scaled));
+            } else if any_invalid || row.iter().any(|v| !v.is_finite()) {
                 let clean: Vec<f32> =
                     row.iter().zip(checks).map(|(&v, c)| if v.is_finite() && c.is_some() { v } else { 0.0 }).collect();
                 view.slice(at).copy_from_slice(bytemuck::cast_slice(&clean));

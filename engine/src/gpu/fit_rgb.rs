@@ -146,8 +146,8 @@ pub fn fit_rgb_batch_with(
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
         let tile_checks = &checks[first..first + count];
-        let values = upload_tile(ctx, "fit values", batch.values, n, rows, first, tile_checks);
-        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, rows, first, tile_checks));
+        let values = upload_tile(ctx, "fit values", batch.values, n, rows, first, tile_checks, None);
+        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, rows, first, tile_checks, None));
         let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
         let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
             raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)).collect::<Vec<_>>()
