@@ -305,7 +305,7 @@ fn a_camera_rig_acquires_a_capture_set_that_fits_and_resumes_by_checksum() {
     let run = |resume: bool| {
         let mut args = vec!["acquire", "--plan", plan.to_str().unwrap(), "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()];
         if resume {
-            args.push("--resume");
+            args.extend(["--resume", "--live"]);
         }
         Command::new(TSON).args(args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap()
     };
@@ -327,6 +327,11 @@ fn a_camera_rig_acquires_a_capture_set_that_fits_and_resumes_by_checksum() {
         assert_eq!(bytes.len() as u64, im["bytes"].as_u64().unwrap());
         assert_eq!(im["sha256"].as_str().unwrap().len(), 64);
     }
+    // --live kept maps of the images so far, in the form `tson view` serves (and refreshes).
+    let live = out.join("live-maps");
+    assert!(live.join("maps.exr").is_file() && live.join("summary.json").is_file());
+    let live_summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(live.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(live_summary["n_captures"].as_u64().unwrap() as usize, n);
     // The capture set fits back to the simulated sample.
     let maps = dir.path().join("maps");
     ok(&["fit", out.to_str().unwrap(), "--out", maps.to_str().unwrap(), "--backend", "cpu"]);

@@ -375,3 +375,26 @@ fn no_vulkan_driver_names_the_fix() {
     assert!(o.stdout.is_empty());
     assert!(run("cpu").status.success());
 }
+
+#[test]
+fn the_bench_report_has_every_section_and_no_non_finite_hard_case() {
+    // Structure only: speed figures belong to benchmarks, not to tests.
+    let dir = tempfile::tempdir().unwrap();
+    let (md, json, plot) = (dir.path().join("B.md"), dir.path().join("b.json"), dir.path().join("plots/speed-error.png"));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tson"))
+        .args(["bench", "--quick", "--markdown", md.to_str().unwrap(), "--json", json.to_str().unwrap(), "--plot", plot.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&md).unwrap();
+    for section in ["## The same fits on every path", "## Scaling", "## Speed against error", "## Share of the adapter's peak", "## Grid evaluation", "## Hard cases", "## Memory"] {
+        assert!(text.contains(section), "no `{section}`");
+    }
+    assert!(plot.is_file() && plot.with_extension("svg").is_file());
+    let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(j["hard_cases"].as_array().unwrap().len(), 14);
+    assert!(j["hard_cases"].as_array().unwrap().iter().all(|c| c["non_finite"] == false));
+    assert!(j["speed_vs_error"].as_array().unwrap().iter().any(|p| p["pareto"] == true));
+    assert!(j["peak"]["flops_per_s"].as_f64().unwrap() > 0.0 && j["peak"]["share"].as_f64().unwrap() > 0.0);
+    assert_eq!(j["paths"].as_array().unwrap().len() >= 4, true);
+}

@@ -27,12 +27,13 @@ fn every_wgsl_file_validates_with_naga() {
     for (name, _) in shaders::KERNEL_FILES {
         validate_wgsl(name, &shaders::kernel(name));
     }
+    validate_wgsl("peak.wgsl", &shaders::with_model(include_str!("../../shaders/peak.wgsl")));
     // And no WGSL file in shaders/ is left out of the engine's lists.
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../shaders");
     for entry in std::fs::read_dir(dir).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
         if name.ends_with(".wgsl") {
-            let known = shaders::all_files().iter().any(|(n, _)| *n == name);
+            let known = shaders::all_files().iter().any(|(n, _)| *n == name) || name == "peak.wgsl";
             assert!(known, "shaders/{name} is not in engine/src/gpu/shaders.rs");
         }
     }

@@ -20,10 +20,14 @@ use tson_engine::{EvalOptions, Model};
 
 use crate::error::{CliError, CliResult};
 
+/// Speed against error. With no subcommand, the whole report (`--quick` for a short run,
+/// `--markdown BENCHMARKS.md --plot benchmarks/speed-error.png` for the repository's page).
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     #[command(subcommand)]
-    pub what: BenchWhat,
+    pub what: Option<BenchWhat>,
+    #[command(flatten)]
+    pub suite: super::bench_suite::SuiteArgs,
 }
 
 #[derive(Subcommand, Debug)]
@@ -75,8 +79,9 @@ pub struct GridBenchArgs {
 
 pub fn run(args: BenchArgs, verbose: bool) -> CliResult {
     match args.what {
-        BenchWhat::Grid(a) => grid(a, verbose),
-        BenchWhat::Fit(a) => fit_bench(a, verbose),
+        Some(BenchWhat::Grid(a)) => grid(a, verbose),
+        Some(BenchWhat::Fit(a)) => fit_bench(a, verbose),
+        None => super::bench_suite::run(args.suite, verbose),
     }
 }
 
@@ -328,14 +333,37 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
     Ok(())
 }
 
-/// Runs tests/peer/bench_scipy.py on the first texels; (fits/s, max |Δσ| against the truth).
-fn scipy_rate(args: &FitBenchArgs, design: &Design, values: &[f32], truth: &[[f64; 3]], m: usize) -> Result<(f64, f64), String> {
+/// Where the shared data are: `TSON_SHARED`, else `../shared` beside the source tree.
+pub fn shared_dir() -> PathBuf {
+    std::env::var_os("TSON_SHARED").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"))
+}
+
+/// GPU against the CPU on all cores for a dense grid of about `values` values: (values, ratio of
+/// the medians, lowest and highest ratio of the extreme timings).
+pub fn grid_ratio(ctx: &GpuContext, values: u64, repeats: usize) -> CliResult<(u64, f64, f64, f64)> {
+    let spec = bench_spec(values);
+    let consume = |backend: Backend<'_>| -> CliResult {
+        let mut sum = 0f64;
+        spec.evaluate_tiles(backend, |t| {
+            sum += t.iter().map(|&v| v as f64).sum::<f64>();
+            Ok(())
+        })?;
+        std::hint::black_box(sum);
+        Ok(())
+    };
+    let gpu = time_runs(repeats, || consume(Backend::Gpu(ctx)))?;
+    let cpu = time_runs(repeats, || consume(Backend::Cpu))?;
+    Ok((spec.len(), cpu.median / gpu.median, cpu.min / gpu.max, cpu.max / gpu.min))
+}
+
+/// SciPy's least_squares (tests/peer/bench_scipy.py, 6 starts) on the first `n` texels of
+/// fit-major `values` at the paper's 69 captures: (fits/s, (σ, k) per texel).
+pub fn scipy_fits(python: Option<&std::path::Path>, values: &[f32], m: usize, n: usize) -> Result<(f64, Vec<(f64, f64)>), String> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let python = args.python.clone().unwrap_or_else(|| root.join(".venv/bin/python"));
+    let python = python.map(|p| p.to_path_buf()).unwrap_or_else(|| root.join(".venv/bin/python"));
     if !python.exists() {
         return Err(format!("{} not found; `bash scripts/test.sh` sets it up", python.display()));
     }
-    let n = args.scipy_texels.min(args.texels);
     let pairs = plan::paper69_degrees();
     let column = |f: &dyn Fn(&((f64, f64), (f64, f64))) -> f64| pairs.iter().map(|p| f(p).to_radians()).collect::<Vec<_>>();
     let spec = json!({
@@ -344,7 +372,6 @@ fn scipy_rate(args: &FitBenchArgs, design: &Design, values: &[f32], truth: &[[f6
         "values": (0..n).map(|i| values[i * m..(i + 1) * m].to_vec()).collect::<Vec<_>>(),
         "starts": fit::DEFAULT_SIGMA_STARTS,
     });
-    debug_assert_eq!(design.len(), m);
     let dir = std::env::temp_dir().join(format!("tson-bench-scipy-{}", std::process::id()));
     std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
     let input = dir.join("texels.json");
@@ -360,9 +387,14 @@ fn scipy_rate(args: &FitBenchArgs, design: &Design, values: &[f32], truth: &[[f6
         return Err(String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("failed").to_string());
     }
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|e| e.to_string())?;
-    let sigma_err = v["sigma"]
-        .as_array()
-        .map(|a| a.iter().zip(truth).map(|(s, t)| (s.as_f64().unwrap_or(f64::NAN) - t[0]).abs()).fold(0.0, f64::max))
-        .unwrap_or(f64::NAN);
-    Ok((v["fits_per_s"].as_f64().unwrap_or(f64::NAN), sigma_err))
+    let column = |k: &str| v[k].as_array().map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect::<Vec<_>>()).unwrap_or_default();
+    let (sigma, k) = (column("sigma"), column("k"));
+    Ok((v["fits_per_s"].as_f64().unwrap_or(f64::NAN), sigma.into_iter().zip(k).collect()))
+}
+
+/// `scipy_fits` for `tson bench fit`: (fits/s, max |Δσ| against the truth).
+fn scipy_rate(args: &FitBenchArgs, design: &Design, values: &[f32], truth: &[[f64; 3]], m: usize) -> Result<(f64, f64), String> {
+    debug_assert_eq!(design.len(), m);
+    let (rate, fits) = scipy_fits(args.python.as_deref(), values, m, args.scipy_texels.min(args.texels))?;
+    Ok((rate, fits.iter().zip(truth).map(|(f, t)| (f.0 - t[0]).abs()).fold(0.0, f64::max)))
 }

@@ -10,6 +10,7 @@ pub mod eval;
 pub mod fit;
 pub mod fit_rgb;
 pub mod grid;
+pub mod peak;
 pub mod render;
 pub mod shaders;
 

@@ -1,0 +1,46 @@
+//! Host side of `shaders/peak.wgsl`: the adapter's measured fused-multiply-add and exp throughput.
+
+use std::time::Instant;
+
+use bytemuck::{Pod, Zeroable};
+
+use super::{Binding, GpuContext};
+use crate::Result;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct PeakParams {
+    iterations: u32,
+    count: u32,
+    _pad: [u32; 2],
+}
+
+/// Measured throughput: flops/s (an FMA counts 2) and exps/s, best of `repeats` runs.
+#[derive(Clone, Copy, Debug)]
+pub struct Peak {
+    pub flops_per_s: f64,
+    pub exps_per_s: f64,
+}
+
+pub fn measure(ctx: &GpuContext, repeats: usize) -> Result<Peak> {
+    use Binding::*;
+    let source = || super::shaders::with_model(include_str!("../../../shaders/peak.wgsl"));
+    let rate = |entry: &str, per_iteration: f64| -> Result<f64> {
+        let kernel = ctx.kernel(&format!("peak-{entry}"), source, entry, &[Uniform, ReadWrite])?;
+        let (count, iterations) = (1u32 << 16, 2048u32);
+        let params = PeakParams { iterations, count, _pad: [0; 2] };
+        let params_buf = ctx.buffer_with("peak params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+        let out = ctx.storage_buffer("peak out", u64::from(count) * 4);
+        let mut best = f64::INFINITY;
+        for r in 0..=repeats {
+            let t = Instant::now();
+            let encoder = kernel.dispatch(ctx, &[&params_buf, &out], (count / 64, 1, 1));
+            ctx.read_buffer(encoder, &out, 16)?;
+            if r > 0 {
+                best = best.min(t.elapsed().as_secs_f64());
+            }
+        }
+        Ok(f64::from(count) * f64::from(iterations) * per_iteration / best)
+    };
+    Ok(Peak { flops_per_s: rate("peak_fma", 64.0)?, exps_per_s: rate("peak_exp", 16.0)? })
+}
