@@ -131,6 +131,17 @@ fn bench_spec(values: u64) -> GridSpec {
     }
 }
 
+/// Evaluates the whole grid and consumes every value (so that nothing is optimized away).
+fn evaluate_all(spec: &GridSpec, backend: Backend<'_>) -> CliResult {
+    let mut sum = 0f64;
+    spec.evaluate_tiles(backend, |t| {
+        sum += t.iter().map(|&v| v as f64).sum::<f64>();
+        Ok(())
+    })?;
+    std::hint::black_box(sum);
+    Ok(())
+}
+
 fn grid(args: GridBenchArgs, verbose: bool) -> CliResult {
     let spec = bench_spec(args.values);
     let n = spec.len() as f64;
@@ -138,15 +149,7 @@ fn grid(args: GridBenchArgs, verbose: bool) -> CliResult {
     if verbose {
         eprintln!("tson: adapter: {}", ctx.describe());
     }
-    let consume = |backend: Backend<'_>| -> CliResult {
-        let mut sum = 0f64;
-        spec.evaluate_tiles(backend, |t| {
-            sum += t.iter().map(|&v| v as f64).sum::<f64>();
-            Ok(())
-        })?;
-        std::hint::black_box(sum);
-        Ok(())
-    };
+    let consume = |backend: Backend<'_>| evaluate_all(&spec, backend);
     let gpu = time_runs(args.repeats, || consume(Backend::Gpu(&ctx)))?;
     let all_cores = time_runs(args.repeats, || consume(Backend::Cpu))?;
     let one_thread_pool = rayon::ThreadPoolBuilder::new()
@@ -342,17 +345,8 @@ pub fn shared_dir() -> PathBuf {
 /// the medians, lowest and highest ratio of the extreme timings).
 pub fn grid_ratio(ctx: &GpuContext, values: u64, repeats: usize) -> CliResult<(u64, f64, f64, f64)> {
     let spec = bench_spec(values);
-    let consume = |backend: Backend<'_>| -> CliResult {
-        let mut sum = 0f64;
-        spec.evaluate_tiles(backend, |t| {
-            sum += t.iter().map(|&v| v as f64).sum::<f64>();
-            Ok(())
-        })?;
-        std::hint::black_box(sum);
-        Ok(())
-    };
-    let gpu = time_runs(repeats, || consume(Backend::Gpu(ctx)))?;
-    let cpu = time_runs(repeats, || consume(Backend::Cpu))?;
+    let gpu = time_runs(repeats, || evaluate_all(&spec, Backend::Gpu(ctx)))?;
+    let cpu = time_runs(repeats, || evaluate_all(&spec, Backend::Cpu))?;
     Ok((spec.len(), cpu.median / gpu.median, cpu.min / gpu.max, cpu.max / gpu.min))
 }
 
