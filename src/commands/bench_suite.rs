@@ -398,21 +398,28 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     report.insert("speed_vs_error".into(), json!(points.iter().map(|p| json!({"label": p.label, "seconds_per_fit": p.seconds_per_fit, "error": p.error, "pareto": p.pareto})).collect::<Vec<_>>()));
     println!("speed vs error: {} configurations, {} on the Pareto front", points.len(), points.iter().filter(|p| p.pareto).count());
 
-    // 4. The share of the adapter's peak.
+    // 4. The share of the adapter's peak: the kernel alone (one tile, data on the device, nothing
+    // read back) on the sweep's noise-free texels, against the bound its own operation count sets.
     let peak = tson_engine::gpu::peak::measure(&ctx, repeats)?;
-    let p = &paths[0];
-    let iterations = p.results.iter().map(|r| r.iterations as f64).sum::<f64>() / p.results.len().max(1) as f64;
-    let flops = p.n as f64 * m as f64 * (6.0 * VALUE_PASS_FLOPS + (iterations + 1.0) * NORMAL_PASS_FLOPS);
-    let exps = p.n as f64 * m as f64 * (6.0 + iterations + 1.0);
+    let obs = gpu_fit::observation_major(&data.values, m);
+    let batch = gpu_fit::Batch { n_fits: n_sweep, values: &obs, weights: None };
+    let fitted = gpu_fit::fit_batch(&ctx, &data.design, batch, &gpu_default)?;
+    let iterations = fitted.iter().map(|r| r.iterations as f64).sum::<f64>() / fitted.len().max(1) as f64;
+    let (kernel_s, tile) = gpu_fit::time_kernel(&ctx, &data.design, batch, &gpu_default, repeats)?;
+    let flops = tile as f64 * m as f64 * (6.0 * VALUE_PASS_FLOPS + (iterations + 1.0) * NORMAL_PASS_FLOPS);
+    let exps = tile as f64 * m as f64 * (6.0 + iterations + 1.0);
     let bound = flops / peak.flops_per_s + exps / peak.exps_per_s;
-    let share = bound / p.spread.median;
+    let share = bound / kernel_s;
+    let end_to_end = paths[0].spread.median / paths[0].n as f64 * tile as f64;
     let _ = writeln!(md, "\n## Share of the adapter's peak\n\nMeasured in the same run by shaders/peak.wgsl: **{:.2} GFLOP/s** (fused multiply-adds, 2 flops each) and **{:.2} G exp/s**. \
-        The plain fit kernel's own operation count, counted by hand in its passes (≈{VALUE_PASS_FLOPS} flops + 1 exp per observation per start-scan pass, ≈{NORMAL_PASS_FLOPS} flops + 1 exp per observation per LM pass; \
-        {iterations:.1} LM iterations on average): {:.3e} flops and {:.3e} exps for the {} fits, a bound of {bound:.3} s at that peak against {:.3} s measured: **{:.0} %** of the bound \
-        (an estimate: the counts are by hand and the microbenchmark's FMA chains are the adapter's best case; the rest is the host's upload, checks and readback, and branches).\n",
-        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, flops, exps, p.n, p.spread.median, 100.0 * share);
-    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel at {:.0} % of its bound", peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share);
-    report.insert("peak".into(), json!({"flops_per_s": peak.flops_per_s, "exps_per_s": peak.exps_per_s, "fit_flops": flops, "fit_exps": exps, "bound_s": bound, "measured_s": p.spread.median, "share": share}));
+        The plain fit kernel alone (one tile of {tile} noise-free texels with its data on the device, nothing read back; {iterations:.1} LM iterations on average) takes {kernel_s:.3} s. \
+        Its own operation count, counted by hand in its passes (≈{VALUE_PASS_FLOPS} flops + 1 exp per observation per start-scan pass, ≈{NORMAL_PASS_FLOPS} flops + 1 exp per observation per LM pass), is \
+        {flops:.3e} flops and {exps:.3e} exps: a bound of {bound:.3} s at that peak, so the kernel runs at **{:.0} %** of its bound \
+        ({:.0} % counting the end-to-end time, with the host's checks, upload and readback). An estimate: the counts are by hand, and FMA chains are the adapter's best case.\n",
+        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * bound / end_to_end);
+    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone at {:.0} % of its bound", peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share);
+    report.insert("peak".into(), json!({"flops_per_s": peak.flops_per_s, "exps_per_s": peak.exps_per_s, "tile": tile, "kernel_s": kernel_s, "fit_flops": flops, "fit_exps": exps,
+        "bound_s": bound, "share": share, "share_end_to_end": bound / end_to_end}));
 
     // 5. Grid evaluation against the CPU.
     let grid = super::bench::grid_ratio(&ctx, if q { 2_000_000 } else { 8_000_000 }, repeats)?;

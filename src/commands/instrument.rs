@@ -13,6 +13,8 @@ use tson_drivers::DriverError;
 
 use crate::error::{CliError, CliResult};
 
+/// Talk to one instrument over its serial port: identify and measure with a spectroradiometer, home
+/// and move an axis (for setting up and checking a rig).
 #[derive(Args, Debug)]
 pub struct InstrumentArgs {
     #[command(subcommand)]

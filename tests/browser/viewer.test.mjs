@@ -58,9 +58,16 @@ function highlight(px, width) {
 test('the page loads and its canvas matches tson render', async () => {
   const { page, errors } = await openViewer();
   const ref = join(dir, 'render.png');
-  execFileSync(TSON, ['render', join(dir, 'maps'), '--light', '37.4,180', '--view', '37.4,0', '--light-distance', '150', '--exposure', '2', '--out', ref]);
+  // The page opens with the capture set's geometry (distant here).
   const state = await page.evaluate(() => ({ ...window.tson.state, info: undefined }));
-  assert.deepEqual([state.light, state.view, state.exposure, state.lightDistance, state.cameraDistance], [{ theta: 37.4, phi: 180 }, { theta: 37.4, phi: 0 }, 2, 150, 0]);
+  assert.deepEqual([state.light, state.view, state.exposure, state.lightDistance, state.cameraDistance], [{ theta: 37.4, phi: 180 }, { theta: 37.4, phi: 0 }, 2, 0, 0]);
+  // Compared with a near lamp (each texel its own directions) and with distant ones.
+  for (const [distance, name] of [['150', 'near'], [null, 'distant']]) {
+    const args = ['render', join(dir, 'maps'), '--light', '37.4,180', '--view', '37.4,0', '--exposure', '2', '--out', `${ref}.${name}.png`];
+    if (distance) args.push('--light-distance', distance);
+    execFileSync(TSON, args);
+  }
+  await page.evaluate(() => { window.tson.state.lightDistance = 150; });
   const diff = await page.evaluate(async (png) => {
     const px = await window.tson.readPixels();
     const img = new Image();
@@ -74,9 +81,25 @@ test('the page loads and its canvas matches tson render', async () => {
     let sum = 0;
     for (let i = 0; i < want.length; i++) if (i % 4 !== 3) sum += Math.abs(want[i] - px[i]);
     return { mean: sum / (want.length * 0.75), n: want.length / 4 };
-  }, readFileSync(ref).toString('base64'));
+  }, readFileSync(`${ref}.near.png`).toString('base64'));
   assert.equal(diff.n, 48 * 48);
-  assert.ok(diff.mean <= 2, `mean |Δ| = ${diff.mean}/255`);
+  assert.ok(diff.mean <= 2, `near lamp: mean |Δ| = ${diff.mean}/255`);
+  await page.evaluate(() => { window.tson.state.lightDistance = 0; });
+  const far = await page.evaluate(async (png) => {
+    const px = await window.tson.readPixels();
+    const img = new Image();
+    img.src = `data:image/png;base64,${png}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    [c.width, c.height] = [img.width, img.height];
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const want = g.getImageData(0, 0, c.width, c.height).data;
+    let sum = 0;
+    for (let i = 0; i < want.length; i++) if (i % 4 !== 3) sum += Math.abs(want[i] - px[i]);
+    return sum / (want.length * 0.75);
+  }, readFileSync(`${ref}.distant.png`).toString('base64'));
+  assert.ok(far <= 2, `distant lamp: mean |Δ| = ${far}/255`);
   assert.deepEqual(errors, []);
   await page.close();
 });
@@ -84,7 +107,7 @@ test('the page loads and its canvas matches tson render', async () => {
 test('dragging the light moves the highlight toward the new mirror point', async () => {
   const { page, errors } = await openViewer();
   // Camera distant at (20°, 0°), lamp 150 mm away at (20°, 180°): the highlight is at the centre.
-  await page.evaluate(() => { Object.assign(window.tson.state, { view: { theta: 20, phi: 0 }, light: { theta: 20, phi: 180 }, exposure: 1 }); window.tson.render(); });
+  await page.evaluate(() => { Object.assign(window.tson.state, { view: { theta: 20, phi: 0 }, light: { theta: 20, phi: 180 }, exposure: 1, lightDistance: 150 }); window.tson.render(); });
   const before = highlight(await page.evaluate(async () => Array.from(await window.tson.readPixels())), 48);
   // Drag the light's marker to (20°, 90°) on the disk.
   const box = await page.locator('#light-disk').boundingBox();

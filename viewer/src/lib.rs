@@ -135,9 +135,11 @@ async fn info(State(app): State<Arc<AppState>>) -> Response {
         .as_ref()
         .map(|(set, _)| set.manifest.images.iter().enumerate().map(|(i, im)| json!({"index": i, "file": im.file, "light": im.light, "view": im.view})).collect())
         .unwrap_or_default();
+    let sample = app.captures.as_ref().map(|(set, _)| &set.manifest.sample);
     let body = json!({
         "width": l.maps.width, "height": l.maps.height, "version": l.version.to_string(),
         "size_mm": [l.size_mm.0, l.size_mm.1], "layers": layers, "captures": captures, "colormap": colormap(),
+        "light_distance_mm": sample.and_then(|s| s.light_distance_mm), "camera_distance_mm": sample.and_then(|s| s.camera_distance_mm),
     });
     ([(header::CACHE_CONTROL, "no-store")], axum::Json(body)).into_response()
 }

@@ -45,7 +45,8 @@ const state = {
   light: { theta: 37.4, phi: 180 },
   view: { theta: 37.4, phi: 0 },
   exposure: 2 ** 1,
-  lightDistance: 150,
+  // The capture set's own geometry (distant unless its captures.json says otherwise).
+  lightDistance: 0,
   cameraDistance: 0,
   mode: 'model',
   layer: null,
@@ -408,7 +409,7 @@ async function refreshIfChanged() {
   }
 }
 
-// Frames per second at SIZE × SIZE over FRAMES frames (each waited for).
+// Frames per second at SIZE × SIZE over FRAMES frames, every one of them finished.
 async function benchmark(size, frames) {
   const c = gpu.canvas;
   const [w, h, light] = [c.width, c.height, { ...state.light }];
@@ -416,12 +417,18 @@ async function benchmark(size, frames) {
   c.style.width = c.style.height = `${size}px`;
   render();
   await gpu.device.queue.onSubmittedWorkDone();
+  // Two frames in flight, as a browser's frame loop keeps them: each frame is submitted before
+  // the one before it is waited for.
   const start = performance.now();
+  let previous = Promise.resolve();
   for (let i = 0; i < frames; i++) {
     state.light.phi = (state.light.phi + 3) % 360;
     render();
-    await gpu.device.queue.onSubmittedWorkDone();
+    const done = gpu.device.queue.onSubmittedWorkDone();
+    await previous;
+    previous = done;
   }
+  await previous;
   const fps = frames / ((performance.now() - start) / 1000);
   c.width = w;
   c.height = h;
@@ -447,8 +454,8 @@ async function main() {
   for (const [id, key] of [['light-distance', 'lightDistance'], ['camera-distance', 'cameraDistance']]) {
     $(id).addEventListener('change', (e) => { state[key] = Math.max(0, Number(e.target.value) || 0); render(); });
   }
-  state.lightDistance = Number($('light-distance').value);
-  state.cameraDistance = Number($('camera-distance').value);
+  $('light-distance').value = state.lightDistance = state.info.light_distance_mm || 0;
+  $('camera-distance').value = state.cameraDistance = state.info.camera_distance_mm || 0;
   diskControl($('light-disk'), 'light');
   diskControl($('view-disk'), 'view');
   gpu.canvas.addEventListener('click', (e) => {

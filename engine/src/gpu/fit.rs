@@ -565,3 +565,35 @@ pub(crate) fn hash_source(design: &Design, config: &FitConfig, has_weights: bool
     per_fit.hash(&mut h);
     h.finish()
 }
+
+/// Seconds the fit kernel alone takes for one tile of a batch (the data already on the device,
+/// nothing read back), best of `repeats`, and the tile's number of fits: what a kernel-level
+/// throughput figure is measured on (`tson bench`).
+pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &FitConfig, repeats: usize) -> Result<(f64, usize)> {
+    let m = design.len();
+    let config = gpu_config(config);
+    let name = format!("fit-{:016x}", hash_source(design, &config, batch.weights.is_some(), false));
+    use Binding::*;
+    let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some(), false), "fit_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
+    let per_tile = ((ctx.max_binding_bytes() / (4 * m as u64)) as usize).clamp(1, 1 << 22);
+    let count = per_tile.min(batch.n_fits);
+    let checks = vec![Some(m); count];
+    let values = upload_tile(ctx, "fit values", batch.values, batch.n_fits, m, 0, &checks, None);
+    let observations = ctx.buffer_with("fit observations", bytemuck::cast_slice(&observation_buffer(design)), wgpu::BufferUsages::STORAGE);
+    let unit = ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
+    let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
+    let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
+    let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
+    let results = ctx.storage_buffer("fit results", (count * RESULT_STRIDE * 4) as u64);
+    let mut best = f64::INFINITY;
+    for r in 0..=repeats {
+        let started = std::time::Instant::now();
+        let encoder = kernel.dispatch(ctx, &[&params_buf, &values, &unit, &observations, &results], (x, y, 1));
+        ctx.queue.submit([encoder.finish()]);
+        ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        if r > 0 {
+            best = best.min(started.elapsed().as_secs_f64());
+        }
+    }
+    Ok((best, count))
+}
