@@ -300,10 +300,10 @@ pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
 
 /// Per fit: the number of valid observations, or None if a value or weight is invalid (as
 /// `fit::Data::n_valid`).
-fn check_fits(batch: &Batch<'_>, m: usize) -> Vec<Option<usize>> {
+fn check_fits(batch: &Batch<'_>, m: usize, all_finite: bool) -> Vec<Option<usize>> {
     let n = batch.n_fits;
-    // The common case, checked at memory speed: no weights and every value finite.
-    if batch.weights.is_none() && batch.values.par_chunks(1 << 16).all(|c| c.iter().all(|v| v.is_finite())) {
+    // The common case: no weights and every value finite.
+    if batch.weights.is_none() && all_finite {
         return vec![Some(m); n];
     }
     let mut checks = vec![Some(0usize); n];
@@ -370,8 +370,9 @@ pub fn fit_batch_with(
         return Err(Error::invalid("values", format!("expected n_fits × {m} values (and weights)")));
     }
     let config = gpu_config(&config.clone());
-    let checks = check_fits(&batch, m);
-    let scales = fit_scales(&batch, m);
+    let (all_finite, all_ordinary) = scan_values(batch.values);
+    let checks = check_fits(&batch, m, all_finite);
+    let scales = if all_ordinary { None } else { Some(fit_scales(&batch, m)) };
 
     let per_fit = designs.is_some();
     let name = format!("fit-{:016x}", hash_source(design, &config, batch.weights.is_some(), per_fit));
@@ -420,13 +421,21 @@ pub fn fit_batch_with(
     Ok(results)
 }
 
-/// Per fit, the power of two its values are divided by (`fit::data_scale`), where any fit's data
-/// lie far from unit magnitude; None (the common case, checked at memory speed) where none do.
-fn fit_scales(batch: &Batch<'_>, m: usize) -> Option<Vec<f64>> {
-    let ordinary = |v: &f32| *v == 0.0 || !v.is_finite() || (1.0 / 1_048_576.0..=1_048_576.0).contains(&v.abs());
-    if batch.values.par_chunks(1 << 16).all(|c| c.iter().all(ordinary)) {
-        return None;
-    }
+/// One pass over the values at memory speed: (every value finite, every finite value zero or
+/// within [2⁻²⁰, 2²⁰], so that no fit needs scaling).
+fn scan_values(values: &[f32]) -> (bool, bool) {
+    values
+        .par_chunks(1 << 16)
+        .map(|c| {
+            c.iter().fold((true, true), |(finite, ordinary), v| {
+                (finite && v.is_finite(), ordinary && (!v.is_finite() || *v == 0.0 || (1.0 / 1_048_576.0..=1_048_576.0).contains(&v.abs())))
+            })
+        })
+        .reduce(|| (true, true), |a, b| (a.0 && b.0, a.1 && b.1))
+}
+
+/// Per fit, the power of two its values are divided by (`fit::data_scale`).
+fn fit_scales(batch: &Batch<'_>, m: usize) -> Vec<f64> {
     let n = batch.n_fits;
     let mut largest = vec![0f64; n];
     largest.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
@@ -441,7 +450,7 @@ fn fit_scales(batch: &Batch<'_>, m: usize) -> Option<Vec<f64>> {
             }
         }
     });
-    Some(largest.into_iter().map(crate::fit::scale_for).collect())
+    largest.into_iter().map(crate::fit::scale_for).collect()
 }
 
 /// Uploads the fits `first .. first + checks.len()` of an observation-major array with `rows`
