@@ -398,3 +398,18 @@ fn the_bench_report_has_every_section_and_no_non_finite_hard_case() {
     assert!(j["peak"]["flops_per_s"].as_f64().unwrap() > 0.0 && j["peak"]["share"].as_f64().unwrap() > 0.0);
     assert_eq!(j["paths"].as_array().unwrap().len() >= 4, true);
 }
+
+#[test]
+fn the_demo_simulates_fits_and_reports() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("demo");
+    let o = tson(&["demo", "--out", out.to_str().unwrap(), "--size", "32"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("tson view") && stdout.contains("index.html"), "{stdout}");
+    for f in ["captures/captures.json", "captures/truth.exr", "maps/maps.exr", "maps/summary.json", "report/index.html", "report/report.json"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("maps/summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["stats"]["texels"], 1024);
+}

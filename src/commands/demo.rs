@@ -51,7 +51,15 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
         FitArgs { dir: captures.clone(), out: maps.clone(), model: FitModelArg::Tson, backend: args.backend, rgb: true, band_mib: 512 },
         verbose,
     )?;
-    println!("3. done. Look at:");
+    let report = args.out.join("report");
+    println!("3. drawing the paper's figures for the fit (in-plane plots, hemisphere graphs, histograms, PCA)");
+    super::report::run(
+        super::report::ReportArgs { inputs: vec![maps.clone()], out: report.clone(), backend: args.backend, window: 64, subsample: 32 },
+        verbose,
+    )?;
+    println!("4. done. Look at:");
+    println!("   {}/index.html     the report (any browser, no network needed)", report.display());
+    println!("   tson view {}     relights the sample in the browser (WebGPU), beside the captures", maps.display());
     println!("   {}/maps.exr      σ, k, albedo.R/G/B, specular, rms, status, … (any EXR viewer, or Python: OpenEXR/imageio)", maps.display());
     println!("   {}/summary.json  timings, adapter, counts per status and model, medians", maps.display());
     println!("   {}/truth.exr  what the fit should find; {}/captures.json the capture set", captures.display(), captures.display());
