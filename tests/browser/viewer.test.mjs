@@ -45,6 +45,24 @@ async function openViewer() {
   return { page, errors };
 }
 
+// Mean |Δ| over RGB (in 1/255) between the page's pixels and a PNG, and the pixel count.
+async function meanDifference(page, file) {
+  return page.evaluate(async (png) => {
+    const px = await window.tson.readPixels();
+    const img = new Image();
+    img.src = `data:image/png;base64,${png}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    [c.width, c.height] = [img.width, img.height];
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const want = g.getImageData(0, 0, c.width, c.height).data;
+    let sum = 0;
+    for (let i = 0; i < want.length; i++) if (i % 4 !== 3) sum += Math.abs(want[i] - px[i]);
+    return { mean: sum / (want.length * 0.75), n: want.length / 4 };
+  }, readFileSync(file).toString('base64'));
+}
+
 // The brightness-weighted centroid of the brightest 5 % of pixels, in texels.
 function highlight(px, width) {
   const lum = [];
@@ -68,37 +86,11 @@ test('the page loads and its canvas matches tson render', async () => {
     execFileSync(TSON, args);
   }
   await page.evaluate(() => { window.tson.state.lightDistance = 150; });
-  const diff = await page.evaluate(async (png) => {
-    const px = await window.tson.readPixels();
-    const img = new Image();
-    img.src = `data:image/png;base64,${png}`;
-    await img.decode();
-    const c = document.createElement('canvas');
-    [c.width, c.height] = [img.width, img.height];
-    const g = c.getContext('2d');
-    g.drawImage(img, 0, 0);
-    const want = g.getImageData(0, 0, c.width, c.height).data;
-    let sum = 0;
-    for (let i = 0; i < want.length; i++) if (i % 4 !== 3) sum += Math.abs(want[i] - px[i]);
-    return { mean: sum / (want.length * 0.75), n: want.length / 4 };
-  }, readFileSync(`${ref}.near.png`).toString('base64'));
+  const diff = await meanDifference(page, `${ref}.near.png`);
   assert.equal(diff.n, 48 * 48);
   assert.ok(diff.mean <= 2, `near lamp: mean |Δ| = ${diff.mean}/255`);
   await page.evaluate(() => { window.tson.state.lightDistance = 0; });
-  const far = await page.evaluate(async (png) => {
-    const px = await window.tson.readPixels();
-    const img = new Image();
-    img.src = `data:image/png;base64,${png}`;
-    await img.decode();
-    const c = document.createElement('canvas');
-    [c.width, c.height] = [img.width, img.height];
-    const g = c.getContext('2d');
-    g.drawImage(img, 0, 0);
-    const want = g.getImageData(0, 0, c.width, c.height).data;
-    let sum = 0;
-    for (let i = 0; i < want.length; i++) if (i % 4 !== 3) sum += Math.abs(want[i] - px[i]);
-    return sum / (want.length * 0.75);
-  }, readFileSync(`${ref}.distant.png`).toString('base64'));
+  const far = (await meanDifference(page, `${ref}.distant.png`)).mean;
   assert.ok(far <= 2, `distant lamp: mean |Δ| = ${far}/255`);
   assert.deepEqual(errors, []);
   await page.close();
