@@ -136,9 +136,7 @@ pub fn write_points(dir: &Path, records: &[Record]) -> Result<()> {
         text += &format!("{},{},{},{},{},{}\n", l.theta, l.phi, v.theta, v.phi, value, r.capture);
     }
     let path = dir.join(POINTS);
-    let partial = dir.join(format!("{POINTS}.partial-{}", std::process::id()));
-    std::fs::write(&partial, text).map_err(|e| file_error(&partial, e))?;
-    std::fs::rename(&partial, &path).map_err(|e| file_error(&path, e))
+    tson_engine::files::write_atomic(&path, text).map_err(|e| file_error(&path, e))
 }
 
 /// The capture set of a camera rig's run: captures.json naming each image with its reached
@@ -163,9 +161,7 @@ pub fn write_capture_set(dir: &Path, records: &[Record], sample: &str) -> Result
         "images": images,
     });
     let path = dir.join(tson_engine::capture::MANIFEST);
-    let partial = dir.join(format!("captures.json.partial-{}", std::process::id()));
-    std::fs::write(&partial, serde_json::to_string_pretty(&manifest).expect("json") + "\n").map_err(|e| file_error(&partial, e))?;
-    std::fs::rename(&partial, &path).map_err(|e| file_error(&path, e))
+    tson_engine::files::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n").map_err(|e| file_error(&path, e))
 }
 
 fn sha256(path: &Path) -> Result<(String, u64)> {

@@ -6,7 +6,7 @@
 use serde::Serialize;
 
 use crate::capture::CaptureSet;
-use crate::geometry::Angles;
+use crate::geometry::{azimuth_difference, Angles};
 use crate::model::{self, EvalOptions, Model};
 use crate::{Error, Result};
 
@@ -21,15 +21,6 @@ pub struct CaptureValue {
     pub texels: usize,
 }
 
-fn same(a: Angles, b: Angles) -> bool {
-    (a.theta - b.theta).abs() < 1e-6 && (a.theta == 0.0 || angle_diff(a.phi, b.phi).abs() < 1e-6)
-}
-
-/// φ difference folded into (−180°, 180°].
-fn angle_diff(a: f64, b: f64) -> f64 {
-    let d = (a - b).rem_euclid(360.0);
-    if d > 180.0 { d - 360.0 } else { d }
-}
 
 /// The normalized median of every capture whose light also has a normal-view capture, from at most
 /// `max_texels` texels spread evenly over the sample.
@@ -37,7 +28,7 @@ pub fn normalized_medians(set: &CaptureSet, max_texels: usize) -> Result<Vec<Cap
     let images = &set.manifest.images;
     let normal_of: Vec<Option<usize>> = images
         .iter()
-        .map(|im| images.iter().position(|o| o.view.theta == 0.0 && same(o.light, im.light)))
+        .map(|im| images.iter().position(|o| o.view.theta == 0.0 && o.light.same_direction(&im.light)))
         .collect();
     if normal_of.iter().all(Option::is_none) {
         return Err(Error::invalid(
@@ -89,7 +80,7 @@ pub fn signed_theta_r(light: Angles, view: Angles) -> Option<f64> {
     if view.theta == 0.0 {
         return Some(0.0);
     }
-    let d = angle_diff(view.phi, light.phi);
+    let d = azimuth_difference(view.phi, light.phi);
     if d.abs() < 0.5 {
         Some(view.theta)
     } else if d.abs() > 179.5 {
@@ -104,7 +95,7 @@ pub fn in_plane(values: &[CaptureValue]) -> Vec<InPlaneCurve> {
     let mut curves: Vec<InPlaneCurve> = Vec::new();
     for v in values {
         let Some(t) = signed_theta_r(v.light, v.view) else { continue };
-        match curves.iter_mut().find(|c| same(c.light, v.light)) {
+        match curves.iter_mut().find(|c| c.light.same_direction(&v.light)) {
             Some(c) => c.points.push((t, v.value)),
             None => curves.push(InPlaneCurve { light: v.light, points: vec![(t, v.value)] }),
         }

@@ -12,6 +12,7 @@ pub mod capture;
 pub mod constants;
 pub mod curet;
 pub mod error;
+pub mod files;
 pub mod fit;
 pub mod eval;
 pub mod geometry;

@@ -266,12 +266,11 @@ pub fn analyze(set: &CaptureSet, window: usize, subsample_to: usize) -> Result<T
             histogram: histogram(subsampled[j].iter().map(|v| v.round() as u8)),
         })
         .collect();
-    let same = |a: Angles, b: Angles| (a.theta - b.theta).abs() < 1e-6 && (a.theta == 0.0 || ((a.phi - b.phi).rem_euclid(360.0)).min((b.phi - a.phi).rem_euclid(360.0)) < 1e-6);
     let mut sets = Vec::new();
     for (kind, key) in [("I", &(|im: &crate::capture::ImageEntry| im.view) as &dyn Fn(&crate::capture::ImageEntry) -> Angles), ("II", &|im| im.light)] {
         let mut groups: Vec<(Angles, Vec<usize>)> = Vec::new();
         for (j, im) in images.iter().enumerate() {
-            match groups.iter_mut().find(|(a, _)| same(*a, key(im))) {
+            match groups.iter_mut().find(|(a, _)| a.same_direction(&key(im))) {
                 Some((_, v)) => v.push(j),
                 None => groups.push((key(im), vec![j])),
             }

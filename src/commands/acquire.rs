@@ -73,8 +73,7 @@ fn live_fit(dir: &std::path::Path) -> Result<(), String> {
     let config = FitConfig { model: ModelChoice::Fixed(FitModel::Tson), refine: Refine::BestStart, ..Default::default() };
     let r = fit::fit(&design, Data { values: &values, weights: None }, &config);
     let text = serde_json::json!({"measurements": records.len(), "sigma": r.sigma, "k": r.k, "scale": r.scale, "rms": r.rms, "status": r.status}).to_string();
-    let (path, partial) = (dir.join("live.json"), dir.join("live.json.partial"));
-    std::fs::write(&partial, text).and_then(|_| std::fs::rename(&partial, &path)).map_err(|e| e.to_string())
+    tson_engine::files::write_atomic(&dir.join("live.json"), text).map_err(|e| e.to_string())
 }
 
 fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {

@@ -65,9 +65,7 @@ pub fn run(args: PlanArgs, _verbose: bool) -> CliResult {
     };
     let json = serde_json::to_string_pretty(&plan).expect("json") + "\n";
     if let Some(out) = &args.out {
-        let partial = out.with_extension(format!("partial-{}", std::process::id()));
-        std::fs::write(&partial, &json).map_err(|e| CliError::Failure(format!("{}: {e}", partial.display())))?;
-        std::fs::rename(&partial, out).map_err(|e| CliError::Failure(format!("{}: {e}", out.display())))?;
+        tson_engine::files::write_atomic(out, &json)?;
     }
     if args.json {
         print!("{json}");

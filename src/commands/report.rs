@@ -181,7 +181,7 @@ fn finish(mut s: Section, dir: &Path, stem: &str) -> CliResult<Section> {
     }
     let mut lights: Vec<Angles> = Vec::new();
     for v in &s.values {
-        if !lights.iter().any(|l| (l.theta - v.light.theta).abs() < 1e-6 && (l.phi - v.light.phi).abs() < 1e-6) {
+        if !lights.iter().any(|l| l.same_direction(&v.light)) {
             lights.push(v.light);
         }
     }
@@ -189,7 +189,7 @@ fn finish(mut s: Section, dir: &Path, stem: &str) -> CliResult<Section> {
     let panels: Vec<HemispherePanel> = lights
         .iter()
         .map(|&light| {
-            let measured = s.values.iter().filter(|v| v.light == light).map(|v| (v.view, v.value, label(v))).collect::<Vec<_>>();
+            let measured = s.values.iter().filter(|v| v.light.same_direction(&light)).map(|v| (v.view, v.value, label(v))).collect::<Vec<_>>();
             let (sigma, k) = (s.sigma, s.k);
             let l = light.direction();
             let model = Box::new(move |w: glam::DVec3| model::value(Model::Tson, EvalOptions { normalized: true, ..Default::default() }, l, w, sigma, k));

@@ -86,8 +86,7 @@ pub fn run(args: SimDevicesArgs, _verbose: bool) -> CliResult {
         }
         if let Some(path) = &args.rig_out {
             let text = toml::to_string(&out).expect("toml");
-            let partial = path.with_extension("partial");
-            std::fs::write(&partial, text).and_then(|_| std::fs::rename(&partial, path)).map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
+            tson_engine::files::write_atomic(path, text)?;
         }
         use std::io::Write;
         let _ = std::io::stdout().flush();
