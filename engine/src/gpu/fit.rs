@@ -402,8 +402,9 @@ pub fn fit_batch_with(
         let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, tile_checks, None));
         let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
         // Straight from the mapped readback into the results.
-        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
-            raw.par_chunks(RESULT_STRIDE)
+        run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
+            let tile = raw
+                .par_chunks(RESULT_STRIDE)
                 .zip(&checks[first..first + count])
                 .enumerate()
                 .map(|(i, (r, check))| {
@@ -412,26 +413,39 @@ pub fn fit_batch_with(
                         crate::fit::rescale(&mut result, s[i]);
                     }
                     result
-                })
-                .collect::<Vec<_>>()
+                });
+            results.par_extend(tile)
         })?;
-        results.extend(tile);
     }
 
     Ok(results)
 }
 
 /// One pass over the values at memory speed: (every value finite, every finite value zero or
-/// within [2⁻²⁰, 2²⁰], so that no fit needs scaling).
+/// within [2⁻²⁰, 2²⁰], so that no fit needs scaling). On the bits of |v|, which order as the
+/// values do: the largest and the smallest nonzero magnitude of each chunk are two integer
+/// reductions the compiler vectorizes, where a test per value does not.
 fn scan_values(values: &[f32]) -> (bool, bool) {
-    values
+    const INF: u32 = 0x7f80_0000;
+    let (low, high) = ((1.0f32 / 1_048_576.0).to_bits(), 1_048_576f32.to_bits());
+    let (largest, smallest) = values
         .par_chunks(1 << 16)
         .map(|c| {
-            c.iter().fold((true, true), |(finite, ordinary), v| {
-                (finite && v.is_finite(), ordinary && (!v.is_finite() || *v == 0.0 || (1.0 / 1_048_576.0..=1_048_576.0).contains(&v.abs())))
+            c.iter().fold((0u32, u32::MAX), |(largest, smallest), v| {
+                let bits = v.to_bits() & 0x7fff_ffff;
+                // Zero wraps to u32::MAX, out of the minimum's way.
+                (largest.max(bits), smallest.min(bits.wrapping_sub(1)))
             })
         })
-        .reduce(|| (true, true), |a, b| (a.0 && b.0, a.1 && b.1))
+        .reduce(|| (0, u32::MAX), |a, b| (a.0.max(b.0), a.1.min(b.1)));
+    let all_finite = largest < INF;
+    let all_ordinary = if all_finite {
+        largest <= high && (smallest == u32::MAX || smallest + 1 >= low)
+    } else {
+        // Non-finite values are reported per fit, not scaled: the finite ones decide.
+        values.par_chunks(1 << 16).all(|c| c.iter().all(|v| !v.is_finite() || *v == 0.0 || (low..=high).contains(&(v.to_bits() & 0x7fff_ffff))))
+    };
+    (all_finite, all_ordinary)
 }
 
 /// Per fit, the power of two its values are divided by (`fit::data_scale`).
@@ -471,9 +485,9 @@ pub(crate) fn upload_tile(
     let count = checks.len();
     let any_invalid = checks.iter().any(Option::is_none);
     ctx.buffer_filled(label, (count * rows * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
-        for j in 0..rows {
+        // Row by row on all cores: one copy at memory speed, the largest host cost of a fit.
+        super::write_rows(view, count * 4, rows).into_par_iter().enumerate().for_each(|(j, super::MappedRow(mut out))| {
             let row = &src[j * n + first..j * n + first + count];
-            let at = j * count * 4..(j + 1) * count * 4;
             if let Some(s) = scales {
                 let scaled: Vec<f32> = row
                     .iter()
@@ -481,15 +495,15 @@ pub(crate) fn upload_tile(
                     .zip(s)
                     .map(|((&v, c), &s)| if v.is_finite() && c.is_some() { (v as f64 / s) as f32 } else { 0.0 })
                     .collect();
-                view.slice(at).copy_from_slice(bytemuck::cast_slice(&scaled));
+                out.copy_from_slice(bytemuck::cast_slice(&scaled));
             } else if any_invalid || row.iter().any(|v| !v.is_finite()) {
                 let clean: Vec<f32> =
                     row.iter().zip(checks).map(|(&v, c)| if v.is_finite() && c.is_some() { v } else { 0.0 }).collect();
-                view.slice(at).copy_from_slice(bytemuck::cast_slice(&clean));
+                out.copy_from_slice(bytemuck::cast_slice(&clean));
             } else {
-                view.slice(at).copy_from_slice(bytemuck::cast_slice(row));
+                out.copy_from_slice(bytemuck::cast_slice(row));
             }
-        }
+        });
     })
 }
 
@@ -605,4 +619,33 @@ pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: 
         }
     }
     Ok((best, count))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::scan_values;
+
+    #[test]
+    fn the_value_scan_finds_what_needs_scaling_and_what_is_not_finite() {
+        let ordinary = [1.0f32, -3.5, 0.0, -0.0, 1_048_576.0, 1.0 / 1_048_576.0, 0.25];
+        assert_eq!(scan_values(&ordinary), (true, true));
+        for extreme in [1e-30f32, -1e30, 2_000_000.0, f32::MIN_POSITIVE / 4.0, 1.0 / 2_000_000.0] {
+            let mut v = ordinary.to_vec();
+            v.insert(3, extreme);
+            assert_eq!(scan_values(&v), (true, false), "{extreme:e}");
+        }
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let mut v = ordinary.to_vec();
+            v.push(bad);
+            assert_eq!(scan_values(&v), (false, true), "{bad}");
+            v.push(1e30);
+            assert_eq!(scan_values(&v), (false, false), "{bad} and 1e30");
+        }
+        // Across chunk boundaries: the reductions combine every chunk.
+        let mut long = vec![0.5f32; 3 << 16];
+        long[(2 << 16) + 7] = 1e-25;
+        assert_eq!(scan_values(&long), (true, false));
+        assert_eq!(scan_values(&[]), (true, true));
+        assert_eq!(scan_values(&[0.0; 9]), (true, true));
+    }
 }

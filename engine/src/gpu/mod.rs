@@ -74,6 +74,8 @@ pub struct GpuContext {
     /// Compiled kernels by name: drivers compile at the first dispatch (lavapipe: 0.1 s and more),
     /// so each kernel is built once per context.
     kernels: Mutex<HashMap<String, Arc<Kernel>>>,
+    /// The adapter runs on the host (lavapipe): kernel buffers are mapped directly.
+    host_memory: bool,
 }
 
 impl GpuContext {
@@ -96,10 +98,15 @@ impl GpuContext {
             .await
             .map_err(|e| Error::NoAdapter(format!("{NO_ADAPTER_HELP} ({e})")))?;
         let limits = adapter.limits();
+        let info = adapter.get_info();
+        // A software adapter's "device memory" is host memory: buffers the kernels read can be
+        // mapped and written in place, saving wgpu's staging copy (and its zeroing) per upload.
+        let host_memory = info.device_type == wgpu::DeviceType::Cpu
+            && adapter.features().contains(wgpu::Features::MAPPABLE_PRIMARY_BUFFERS);
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("tson"),
-                required_features: wgpu::Features::empty(),
+                required_features: if host_memory { wgpu::Features::MAPPABLE_PRIMARY_BUFFERS } else { wgpu::Features::empty() },
                 required_limits: limits.clone(),
                 experimental_features: wgpu::ExperimentalFeatures::disabled(),
                 memory_hints: wgpu::MemoryHints::Performance,
@@ -107,7 +114,7 @@ impl GpuContext {
             })
             .await
             .map_err(|e| Error::Gpu(format!("cannot open the device: {e}")))?;
-        Ok(GpuContext { device, queue, info: adapter.get_info(), limits, kernels: Mutex::default() })
+        Ok(GpuContext { device, queue, info, limits, host_memory, kernels: Mutex::default() })
     }
 
     /// One line naming the adapter, for `--verbose` and reports.
@@ -280,6 +287,7 @@ impl GpuContext {
         fill: impl FnOnce(&mut wgpu::BufferViewMut),
     ) -> wgpu::Buffer {
         let size = size.max(4).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
+        let usage = if self.host_memory { usage | wgpu::BufferUsages::MAP_WRITE } else { usage };
         let buffer = self.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: true });
         {
             let mut view = buffer.slice(..).get_mapped_range_mut().expect("mapped at creation");
@@ -293,4 +301,25 @@ impl GpuContext {
         use wgpu::util::DeviceExt;
         self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
     }
+}
+
+/// One row of a mapped view, for a thread to fill.
+pub(crate) struct MappedRow<'a>(pub wgpu::WriteOnly<'a, [u8]>);
+
+// SAFETY: a `WriteOnly<[u8]>` is an exclusive pointer to bytes, as `&mut [u8]` is, which is
+// Send; wgpu-types 30 only implements Send for sized targets (`impl<T: Send>`), an oversight
+// for slices. The rows of `write_rows` are disjoint and live no longer than the mapping.
+unsafe impl Send for MappedRow<'_> {}
+
+/// The first `rows` rows of `row_bytes` bytes of a mapped view, as disjoint slices that threads
+/// can fill at once.
+pub(crate) fn write_rows<'a>(view: &'a mut wgpu::BufferViewMut, row_bytes: usize, rows: usize) -> Vec<MappedRow<'a>> {
+    let mut rest = view.slice(..row_bytes * rows);
+    let mut out = Vec::with_capacity(rows);
+    for _ in 0..rows {
+        let (row, tail) = rest.split_at(row_bytes);
+        out.push(MappedRow(row));
+        rest = tail;
+    }
+    out
 }
