@@ -1,6 +1,6 @@
 // The viewer's frame rate (a benchmark, not a test): frames per second of the relit sample at
-// canvas sizes 512 × 512 and 1024 × 1024 (two frames in flight, every frame finished), in headless
-// Chromium (SwiftShader's software WebGPU here). Usage: TSON_BIN=… node bench_viewer.mjs [SIZE]
+// canvas sizes 512 × 512 and 1024 × 1024 (two frames in flight, every frame finished, the light
+// moving every frame), in headless Chromium (SwiftShader's software WebGPU here). Usage: TSON_BIN=… node bench_viewer.mjs [SIZE]
 // where SIZE is the simulated sample's texels per side (default 512).
 import { execFileSync, spawn } from 'node:child_process';
 import { mkdtempSync, rmSync } from 'node:fs';

@@ -63,6 +63,23 @@ async function meanDifference(page, file) {
   }, readFileSync(file).toString('base64'));
 }
 
+// Texels whose colour differs between the two ways the page draws (shaded per pixel at one pixel
+// per texel; shaded per texel by the compute pass and drawn over 2 × 2 pixels): none may.
+async function pathsDiffer(page) {
+  return page.evaluate(async () => {
+    const [one, two] = [await window.tson.readPixels(1), await window.tson.readPixels(2)];
+    const { width, height } = window.tson.state.info;
+    let differ = 0;
+    for (let y = 0; y < 2 * height; y++) {
+      for (let x = 0; x < 2 * width; x++) {
+        const [a, b] = [4 * ((y >> 1) * width + (x >> 1)), 4 * (y * 2 * width + x)];
+        if ([0, 1, 2].some((c) => one[a + c] !== two[b + c])) differ++;
+      }
+    }
+    return differ;
+  });
+}
+
 // The brightness-weighted centroid of the brightest 5 % of pixels, in texels.
 function highlight(px, width) {
   const lum = [];
@@ -89,9 +106,11 @@ test('the page loads and its canvas matches tson render', async () => {
   const diff = await meanDifference(page, `${ref}.near.png`);
   assert.equal(diff.n, 48 * 48);
   assert.ok(diff.mean <= 2, `near lamp: mean |Δ| = ${diff.mean}/255`);
+  assert.equal(await pathsDiffer(page), 0, 'near lamp: per-pixel and per-texel shading differ');
   await page.evaluate(() => { window.tson.state.lightDistance = 0; });
   const far = (await meanDifference(page, `${ref}.distant.png`)).mean;
   assert.ok(far <= 2, `distant lamp: mean |Δ| = ${far}/255`);
+  assert.equal(await pathsDiffer(page), 0, 'distant lamp: per-pixel and per-texel shading differ');
   assert.deepEqual(errors, []);
   await page.close();
 });
@@ -143,11 +162,14 @@ test('layers, captures and texel picking', async () => {
   const index = (i) => colormap.findIndex((c) => Math.abs(c[0] - px[4 * i]) <= 1 && Math.abs(c[1] - px[4 * i + 1]) <= 1 && Math.abs(c[2] - px[4 * i + 2]) <= 1);
   assert.ok(index(0) >= 0 && index(10 * 48 + 10) >= 0, 'colours from the colour map');
   assert.ok(index(0) > index(10 * 48 + 10), `grout ${index(0)} vs glaze ${index(10 * 48 + 10)}`);
+  assert.equal(await pathsDiffer(page), 0, 'layer: per-pixel and per-texel shading differ');
   await page.selectOption('#mode', 'capture');
   await page.waitForFunction(() => window.tson.state.capture >= 0);
   assert.match(await page.textContent('#status'), /capture \d+ \(\d+\.png\)/);
+  assert.equal(await pathsDiffer(page), 0, 'capture: per-pixel and per-texel shading differ');
   await page.selectOption('#mode', 'residual');
   await page.waitForFunction(() => window.tson.state.mode === 'residual');
+  assert.equal(await pathsDiffer(page), 0, 'residual: per-pixel and per-texel shading differ');
   // Picking a texel by clicking the canvas.
   const box = await page.locator('#sample').boundingBox();
   await page.mouse.click(box.x + box.width * (20.5 / 48), box.y + box.height * (30.5 / 48));

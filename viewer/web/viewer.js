@@ -5,9 +5,13 @@
 
 const MODEL_FILES = ['constants', 'geometry', 'torrance_sparrow', 'oren_nayar', 'lambert', 'tson', 'relight'];
 const MODES = [['model', 'model (TSON relit)'], ['capture', 'nearest measured capture'], ['residual', 'residual (model − capture)']];
+// viewer.wgsl's MODE values, in order.
+const MODES_IN_SHADER = ['model', 'capture', 'residual', 'layer'];
 const RAD = Math.PI / 180;
 
 const $ = (id) => document.getElementById(id);
+// Text set only when it changes: each change costs the page a layout.
+const setText = (id, text) => { const e = $(id); if (e.textContent !== text) e.textContent = text; };
 
 function direction(thetaDeg, phiDeg) {
   const t = thetaDeg * RAD, p = phiDeg * RAD;
@@ -76,11 +80,13 @@ async function setup() {
   state.info = info;
   $('title').textContent = `${info.width} × ${info.height} texels, ${info.captures.length} captures`;
 
-  // The compute pass reads the maps and writes each texel's colour; the draw reads the colours.
+  // Shading reads the maps: in the compute pass, which writes each texel's colour for the draw
+  // to read (`drawLayout`), or in the fragment stage directly.
+  const maps = GPUShaderStage.COMPUTE | GPUShaderStage.FRAGMENT;
   const layout = device.createBindGroupLayout({
     entries: [
-      { binding: 0, visibility: GPUShaderStage.COMPUTE, buffer: { type: 'uniform' } },
-      ...[1, 2, 3, 4].map((b) => ({ binding: b, visibility: GPUShaderStage.COMPUTE, buffer: { type: 'read-only-storage' } })),
+      { binding: 0, visibility: maps, buffer: { type: 'uniform' } },
+      ...[1, 2, 3, 4].map((b) => ({ binding: b, visibility: maps, buffer: { type: 'read-only-storage' } })),
       { binding: 5, visibility: GPUShaderStage.COMPUTE, buffer: { type: 'storage' } },
     ],
   });
@@ -90,16 +96,28 @@ async function setup() {
       { binding: 6, visibility: GPUShaderStage.FRAGMENT, buffer: { type: 'read-only-storage' } },
     ],
   });
-  const shadePipeline = device.createComputePipeline({
-    layout: device.createPipelineLayout({ bindGroupLayouts: [layout] }),
-    compute: { module, entryPoint: 'shade_texels' },
-  });
-  const pipelineFor = (format) => device.createRenderPipeline({
-    layout: device.createPipelineLayout({ bindGroupLayouts: [drawLayout] }),
-    vertex: { module, entryPoint: 'vs_main' },
-    fragment: { module, entryPoint: 'fs_main', targets: [{ format }] },
-    primitive: { topology: 'triangle-list' },
-  });
+  // One pipeline per display mode (viewer.wgsl's MODE) and target format, built at first use.
+  const built = new Map();
+  const once = (key, make) => { if (!built.has(key)) built.set(key, make()); return built.get(key); };
+  const constants = (mode) => ({ MODE: MODES_IN_SHADER.indexOf(mode) });
+  const pipelines = {
+    shade: (mode) => once(`shade ${mode}`, () => device.createComputePipeline({
+      layout: device.createPipelineLayout({ bindGroupLayouts: [layout] }),
+      compute: { module, entryPoint: 'shade_texels', constants: constants(mode) },
+    })),
+    draw: (format) => once(`draw ${format}`, () => device.createRenderPipeline({
+      layout: device.createPipelineLayout({ bindGroupLayouts: [drawLayout] }),
+      vertex: { module, entryPoint: 'vs_main' },
+      fragment: { module, entryPoint: 'fs_main', targets: [{ format }] },
+      primitive: { topology: 'triangle-list' },
+    })),
+    direct: (mode, format) => once(`direct ${mode} ${format}`, () => device.createRenderPipeline({
+      layout: device.createPipelineLayout({ bindGroupLayouts: [layout] }),
+      vertex: { module, entryPoint: 'vs_main' },
+      fragment: { module, entryPoint: 'fs_shade', targets: [{ format }], constants: constants(mode) },
+      primitive: { topology: 'triangle-list' },
+    })),
+  };
   const canvas = $('sample');
   const context = canvas.getContext('webgpu');
   const format = navigator.gpu.getPreferredCanvasFormat();
@@ -112,9 +130,8 @@ async function setup() {
   const colormap = new Float32Array(256 * 4);
   info.colormap.forEach((c, i) => colormap.set([c[0], c[1], c[2], 1], 4 * i));
   gpu = {
-    device, layout, drawLayout, shadePipeline, context, canvas, format,
+    device, layout, drawLayout, pipelines, context, canvas, format,
     shaded: device.createBuffer({ size: Math.max(16, 16 * info.width * info.height), usage: GPUBufferUsage.STORAGE }),
-    pipelines: { [format]: pipelineFor(format), rgba8unorm: pipelineFor('rgba8unorm') },
     uniform: device.createBuffer({ size: 80, usage: GPUBufferUsage.UNIFORM | GPUBufferUsage.COPY_DST }),
     texels: storage(new Float32Array(await (await fetchOk('/api/texels')).arrayBuffer())),
     capture: storage(new Float32Array(4)),
@@ -147,23 +164,27 @@ function writeUniform(targetW, targetH) {
   f.set(info.size_mm, 8);
   w.set([info.width, info.height], 10);
   f.set([targetW, targetH, state.exposure], 12);
-  w[15] = ['model', 'capture', 'residual', 'layer'].indexOf(state.mode);
   const layer = info.layers.find((l) => l.name === state.layer);
   f.set([layer ? layer.min : 0, layer ? layer.max : 1], 16);
   gpu.device.queue.writeBuffer(gpu.uniform, 0, u);
 }
 
+// The frame into `view`: shaded per pixel where each texel covers at most one pixel, else per
+// texel by the compute pass and then drawn.
 function encodePass(view, format, width, height) {
   writeUniform(width, height);
   const encoder = gpu.device.createCommandEncoder();
-  const shade = encoder.beginComputePass();
-  shade.setPipeline(gpu.shadePipeline);
-  shade.setBindGroup(0, gpu.bindGroup);
-  shade.dispatchWorkgroups(Math.ceil((state.info.width * state.info.height) / 64));
-  shade.end();
+  const direct = width <= state.info.width && height <= state.info.height;
+  if (!direct) {
+    const shade = encoder.beginComputePass();
+    shade.setPipeline(gpu.pipelines.shade(state.mode));
+    shade.setBindGroup(0, gpu.bindGroup);
+    shade.dispatchWorkgroups(Math.ceil((state.info.width * state.info.height) / 64));
+    shade.end();
+  }
   const pass = encoder.beginRenderPass({ colorAttachments: [{ view, loadOp: 'clear', storeOp: 'store', clearValue: { r: 0, g: 0, b: 0, a: 1 } }] });
-  pass.setPipeline(gpu.pipelines[format]);
-  pass.setBindGroup(0, gpu.drawGroup);
+  pass.setPipeline(direct ? gpu.pipelines.direct(state.mode, format) : gpu.pipelines.draw(format));
+  pass.setBindGroup(0, direct ? gpu.bindGroup : gpu.drawGroup);
   pass.draw(3);
   pass.end();
   return encoder;
@@ -174,13 +195,14 @@ function render() {
   const c = gpu.canvas;
   gpu.device.queue.submit([encodePass(gpu.context.getCurrentTexture().createView(), gpu.format, c.width, c.height).finish()]);
   drawDisks();
-  $('status').textContent = `${state.mode === 'layer' ? `layer ${state.layer}` : state.mode}` +
-    (state.capture >= 0 && state.mode !== 'model' && state.mode !== 'layer' ? `, capture ${state.capture} (${state.info.captures[state.capture].file})` : '');
+  setText('status', `${state.mode === 'layer' ? `layer ${state.layer}` : state.mode}` +
+    (state.capture >= 0 && state.mode !== 'model' && state.mode !== 'layer' ? `, capture ${state.capture} (${state.info.captures[state.capture].file})` : ''));
 }
 
-// The sample as RGBA8 at one pixel per texel, drawn by the same pipeline (for tests).
-async function readPixels() {
-  const { width, height } = state.info;
+// The sample as RGBA8 at `scale` × `scale` pixels per texel, drawn by the canvas's own passes
+// (for tests: 1 shades per pixel, more goes through the compute pass and the draw).
+async function readPixels(scale = 1) {
+  const [width, height] = [state.info.width * scale, state.info.height * scale];
   const texture = gpu.device.createTexture({ size: [width, height], format: 'rgba8unorm', usage: GPUTextureUsage.RENDER_ATTACHMENT | GPUTextureUsage.COPY_SRC });
   const bytesPerRow = Math.ceil(width * 4 / 256) * 256;
   const buffer = gpu.device.createBuffer({ size: bytesPerRow * height, usage: GPUBufferUsage.COPY_DST | GPUBufferUsage.MAP_READ });
@@ -249,7 +271,12 @@ function drawLegend() {
   $('legend-readout').textContent = `${layer.name}: ${layer.min.toPrecision(4)} … ${layer.max.toPrecision(4)}`;
 }
 
+// Redrawn only when its direction moved: while the light is dragged the view disk stays as it is
+// (2-D canvas work shares the cores with software WebGPU).
 function drawDisk(canvas, dir, marks) {
+  const key = `${dir.theta} ${dir.phi} ${marks.length}`;
+  if (canvas.dataset.drawn === key) return;
+  canvas.dataset.drawn = key;
   const g = canvas.getContext('2d'), s = canvas.width / 2;
   g.fillStyle = '#111';
   g.fillRect(0, 0, canvas.width, canvas.height);
@@ -275,8 +302,8 @@ function drawDisks() {
   const caps = state.info.captures;
   drawDisk($('light-disk'), state.light, caps.map((c) => c.light));
   drawDisk($('view-disk'), state.view, caps.map((c) => c.view));
-  $('light-readout').textContent = `θi ${state.light.theta.toFixed(1)}°  φi ${state.light.phi.toFixed(1)}°`;
-  $('view-readout').textContent = `θr ${state.view.theta.toFixed(1)}°  φr ${state.view.phi.toFixed(1)}°`;
+  setText('light-readout', `θi ${state.light.theta.toFixed(1)}°  φi ${state.light.phi.toFixed(1)}°`);
+  setText('view-readout', `θr ${state.view.theta.toFixed(1)}°  φr ${state.view.phi.toFixed(1)}°`);
 }
 
 function diskControl(canvas, key) {

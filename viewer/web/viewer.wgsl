@@ -1,8 +1,15 @@
-// The viewer page's passes: a compute pass shades every texel once — the model relit
-// (relight.wgsl, the engine's functions), the nearest measured capture, the residual between them,
-// or a map layer through a colour map — and a full-screen triangle shows each texel's colour over
-// its pixels (so the cost follows the texels, not the canvas). The page prepends the model files
-// and relight.wgsl, fetched from /shaders/. `tson render` runs the same functions.
+// The viewer page's passes. Each texel's colour is the model relit (relight.wgsl, the engine's
+// functions), the nearest measured capture, the residual between them, or a map layer through a
+// colour map. Where every texel covers at most one pixel, `fs_shade` shades each pixel's texel
+// directly; where texels cover several pixels, a compute pass (`shade_texels`) shades every texel
+// once and `fs_main` shows each texel's colour over its pixels: either way the cost follows the
+// smaller of the texel and pixel counts. The page prepends the model files and relight.wgsl,
+// fetched from /shaders/. `tson render` runs the same functions.
+
+// 0 model, 1 capture, 2 residual, 3 layer: a pipeline per mode, because software WebGPU
+// (SwiftShader) runs every case of a switch on a uniform value, masked, and the model is shaded
+// twice over (default and residual) where only one case is wanted.
+override MODE: u32 = 0u;
 
 struct ViewParams {
     // xyz: direction from the sample's centre; w: distance in mm (0 = distant).
@@ -13,8 +20,7 @@ struct ViewParams {
     // The render target's size in pixels.
     target_px: vec2<f32>,
     exposure: f32,
-    // 0 model, 1 capture, 2 residual, 3 layer.
-    mode: u32,
+    _pad2: u32,
     layer_min: f32,
     layer_max: f32,
     _pad0: u32,
@@ -46,7 +52,7 @@ fn shade(x: u32, y: u32) -> vec3<f32> {
     let i = y * p.grid.x + x;
     let at = texel_position(x, y, p.grid, p.size_mm);
     let g = observation_geometry(texel_direction(p.light.xyz, p.light.w, at), texel_direction(p.view.xyz, p.view.w, at));
-    switch p.mode {
+    switch MODE {
         case 1u: {
             return display(capture[i].xyz, p.exposure);
         }
@@ -80,9 +86,21 @@ fn shade_texels(@builtin(global_invocation_id) id: vec3<u32>) {
     shaded_out[i] = vec4<f32>(shade(i % p.grid.x, i / p.grid.x), 1.0);
 }
 
-@fragment
-fn fs_main(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+// The texel under a pixel of the render target.
+fn texel_at(pos: vec4<f32>) -> vec2<u32> {
     let x = min(u32(pos.x * f32(p.grid.x) / p.target_px.x), p.grid.x - 1u);
     let y = min(u32(pos.y * f32(p.grid.y) / p.target_px.y), p.grid.y - 1u);
-    return shaded[y * p.grid.x + x];
+    return vec2<u32>(x, y);
+}
+
+@fragment
+fn fs_main(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let t = texel_at(pos);
+    return shaded[t.y * p.grid.x + t.x];
+}
+
+@fragment
+fn fs_shade(@builtin(position) pos: vec4<f32>) -> @location(0) vec4<f32> {
+    let t = texel_at(pos);
+    return vec4<f32>(shade(t.x, t.y), 1.0);
 }
