@@ -45,7 +45,7 @@ impl EvalKernel {
         let params_buf = ctx.buffer_with("eval params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
         let rows_buf = ctx.buffer_with("eval rows", bytemuck::cast_slice(rows), wgpu::BufferUsages::STORAGE);
         let size = (n as u64 * 4).max(4);
-        let values_buf = ctx.storage_buffer("eval values", size);
+        let values_buf = ctx.output_buffer("eval values", size);
         let encoder = self.kernel.dispatch(ctx, &[&params_buf, &rows_buf, &values_buf], (x, y, 1));
         debug_assert!(x as u64 * y as u64 * WORKGROUP_SIZE as u64 >= n as u64);
         let bytes = ctx.read_buffer(encoder, &values_buf, size)?;

@@ -298,17 +298,13 @@ pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
     out
 }
 
-/// Per fit: the number of valid observations, or None if a value or weight is invalid (as
-/// `fit::Data::n_valid`).
-fn check_fits(batch: &Batch<'_>, m: usize, all_finite: bool) -> Vec<Option<usize>> {
+/// Per fit of `first .. first + count`: the number of valid observations, or None if a value or
+/// weight is invalid (as `fit::Data::n_valid`).
+fn check_fits(batch: &Batch<'_>, m: usize, first: usize, count: usize) -> Vec<Option<usize>> {
     let n = batch.n_fits;
-    // The common case: no weights and every value finite.
-    if batch.weights.is_none() && all_finite {
-        return vec![Some(m); n];
-    }
-    let mut checks = vec![Some(0usize); n];
+    let mut checks = vec![Some(0usize); count];
     checks.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
-        let first = c * 4096;
+        let first = first + c * 4096;
         for j in 0..m {
             for (o, check) in chunk.iter_mut().enumerate() {
                 let idx = j * n + first + o;
@@ -370,9 +366,6 @@ pub fn fit_batch_with(
         return Err(Error::invalid("values", format!("expected n_fits × {m} values (and weights)")));
     }
     let config = gpu_config(&config.clone());
-    let (all_finite, all_ordinary) = scan_values(batch.values);
-    let checks = check_fits(&batch, m, all_finite);
-    let scales = if all_ordinary { None } else { Some(fit_scales(&batch, m)) };
 
     let per_fit = designs.is_some();
     let name = format!("fit-{:016x}", hash_source(design, &config, batch.weights.is_some(), per_fit));
@@ -394,18 +387,29 @@ pub fn fit_batch_with(
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
-        // The tile's own observation-major block, written straight into the mapped upload buffer;
-        // invalid fits are fitted on zeros (and reported as invalid), NaN under weight 0 becomes 0.
-        let tile_checks = &checks[first..first + count];
-        let tile_scales = scales.as_ref().map(|s| &s[first..first + count]);
-        let values = upload_tile(ctx, "fit values", batch.values, n, m, first, tile_checks, tile_scales);
-        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, tile_checks, None));
+        // The tile's own observation-major block, written straight into the mapped upload buffer.
+        // Without weights, copied as it is and checked on the way (one pass over the data); where
+        // that finds a value not finite or far from unit magnitude, or with weights, each fit is
+        // checked and the tile uploaded again: invalid fits as zeros (reported as invalid), NaN
+        // under weight 0 as 0, fits far from unit magnitude divided by their power of two.
+        let plain = if batch.weights.is_none() { upload_plain(ctx, "fit values", batch.values, n, m, first, count) } else { None };
+        let (values, tile_checks, tile_scales) = match plain {
+            Some(values) => (values, vec![Some(m); count], None),
+            None => {
+                let checks = check_fits(&batch, m, first, count);
+                let scales = fit_scales(&batch, m, first, count);
+                let scales = scales.iter().any(|&s| s != 1.0).then_some(scales);
+                (upload_tile(ctx, "fit values", batch.values, n, m, first, &checks, scales.as_deref()), checks, scales)
+            }
+        };
+        let tile_scales = tile_scales.as_deref();
+        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, &tile_checks, None));
         let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
         // Straight from the mapped readback into the results.
         run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
             let tile = raw
                 .par_chunks(RESULT_STRIDE)
-                .zip(&checks[first..first + count])
+                .zip(&tile_checks)
                 .enumerate()
                 .map(|(i, (r, check))| {
                     let mut result = to_result(r, *check, design.form, &config);
@@ -421,39 +425,13 @@ pub fn fit_batch_with(
     Ok(results)
 }
 
-/// One pass over the values at memory speed: (every value finite, every finite value zero or
-/// within [2⁻²⁰, 2²⁰], so that no fit needs scaling). On the bits of |v|, which order as the
-/// values do: the largest and the smallest nonzero magnitude of each chunk are two integer
-/// reductions the compiler vectorizes, where a test per value does not.
-fn scan_values(values: &[f32]) -> (bool, bool) {
-    const INF: u32 = 0x7f80_0000;
-    let (low, high) = ((1.0f32 / 1_048_576.0).to_bits(), 1_048_576f32.to_bits());
-    let (largest, smallest) = values
-        .par_chunks(1 << 16)
-        .map(|c| {
-            c.iter().fold((0u32, u32::MAX), |(largest, smallest), v| {
-                let bits = v.to_bits() & 0x7fff_ffff;
-                // Zero wraps to u32::MAX, out of the minimum's way.
-                (largest.max(bits), smallest.min(bits.wrapping_sub(1)))
-            })
-        })
-        .reduce(|| (0, u32::MAX), |a, b| (a.0.max(b.0), a.1.min(b.1)));
-    let all_finite = largest < INF;
-    let all_ordinary = if all_finite {
-        largest <= high && (smallest == u32::MAX || smallest + 1 >= low)
-    } else {
-        // Non-finite values are reported per fit, not scaled: the finite ones decide.
-        values.par_chunks(1 << 16).all(|c| c.iter().all(|v| !v.is_finite() || *v == 0.0 || (low..=high).contains(&(v.to_bits() & 0x7fff_ffff))))
-    };
-    (all_finite, all_ordinary)
-}
-
-/// Per fit, the power of two its values are divided by (`fit::data_scale`).
-fn fit_scales(batch: &Batch<'_>, m: usize) -> Vec<f64> {
+/// Per fit of `first .. first + count`, the power of two its values are divided by
+/// (`fit::data_scale`).
+fn fit_scales(batch: &Batch<'_>, m: usize, first: usize, count: usize) -> Vec<f64> {
     let n = batch.n_fits;
-    let mut largest = vec![0f64; n];
+    let mut largest = vec![0f64; count];
     largest.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
-        let first = c * 4096;
+        let first = first + c * 4096;
         for j in 0..m {
             for (o, l) in chunk.iter_mut().enumerate() {
                 let idx = j * n + first + o;
@@ -465,6 +443,48 @@ fn fit_scales(batch: &Batch<'_>, m: usize) -> Vec<f64> {
         }
     });
     largest.into_iter().map(crate::fit::scale_for).collect()
+}
+
+/// The magnitudes of `values` as two integers, on the bits of |v| (which order as the values
+/// do): the largest, and the smallest nonzero one less one (zero wraps to u32::MAX, out of the
+/// minimum's way). Two reductions the compiler vectorizes, where a test per value does not.
+fn magnitudes(values: &[f32]) -> (u32, u32) {
+    values.iter().fold((0u32, u32::MAX), |(largest, smallest), v| {
+        let bits = v.to_bits() & 0x7fff_ffff;
+        (largest.max(bits), smallest.min(bits.wrapping_sub(1)))
+    })
+}
+
+/// Whether values of these `magnitudes` can be fitted as they are: every one finite, and zero or
+/// within [2⁻²⁰, 2²⁰] (`fit::data_scale` leaves them unscaled).
+fn plain_magnitudes((largest, smallest): (u32, u32)) -> bool {
+    let (low, high) = ((1.0f32 / 1_048_576.0).to_bits(), 1_048_576f32.to_bits());
+    largest <= high && (smallest == u32::MAX || smallest + 1 >= low)
+}
+
+/// The fits `first .. first + count` of an observation-major array with `rows` rows of `n`
+/// values, uploaded as they are, row by row on all cores, each piece checked as it is copied:
+/// the buffer if every value is plain (`plain_magnitudes`), else None.
+fn upload_plain(ctx: &GpuContext, label: &str, src: &[f32], n: usize, rows: usize, first: usize, count: usize) -> Option<wgpu::Buffer> {
+    const PIECE: usize = 4096;
+    let mut plain = true;
+    let buffer = ctx.buffer_filled(label, (count * rows * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        plain = super::write_rows(view, count * 4, rows)
+            .into_par_iter()
+            .enumerate()
+            .map(|(j, super::MappedRow(mut out))| {
+                let row = &src[j * n + first..j * n + first + count];
+                let mut range = (0u32, u32::MAX);
+                for (p, piece) in row.chunks(PIECE).enumerate() {
+                    let (l, s) = magnitudes(piece);
+                    range = (range.0.max(l), range.1.min(s));
+                    out.slice(p * PIECE * 4..p * PIECE * 4 + piece.len() * 4).copy_from_slice(bytemuck::cast_slice(piece));
+                }
+                plain_magnitudes(range)
+            })
+            .reduce(|| true, |a, b| a && b);
+    });
+    plain.then_some(buffer)
 }
 
 /// Uploads the fits `first .. first + checks.len()` of an observation-major array with `rows`
@@ -523,14 +543,13 @@ pub(crate) fn run_tile<R>(
     let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
     let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
     let size = (count * stride * 4) as u64;
-    let results = ctx.storage_buffer("fit results", size);
+    let results = ctx.output_buffer("fit results", size);
     let encoder = kernel.dispatch(
         ctx,
         &[&params_buf, values, weights.unwrap_or(unit_weights), observations, &results],
         (x, y, 1),
     );
-    let staging = ctx.staging_buffer(size);
-    ctx.read_with(encoder, &results, &staging, size, |bytes| consume(bytemuck::cast_slice(bytes)))
+    ctx.read_output(encoder, &results, size, |bytes| consume(bytemuck::cast_slice(bytes)))
 }
 
 /// The kernel's output of one fit as a `FitResult`.
@@ -623,29 +642,25 @@ pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: 
 
 #[cfg(test)]
 mod tests {
-    use super::scan_values;
+    use super::{magnitudes, plain_magnitudes};
+
+    fn plain(values: &[f32]) -> bool {
+        plain_magnitudes(magnitudes(values))
+    }
 
     #[test]
-    fn the_value_scan_finds_what_needs_scaling_and_what_is_not_finite() {
+    fn values_are_uploaded_as_they_are_only_when_finite_and_near_unit_magnitude() {
         let ordinary = [1.0f32, -3.5, 0.0, -0.0, 1_048_576.0, 1.0 / 1_048_576.0, 0.25];
-        assert_eq!(scan_values(&ordinary), (true, true));
-        for extreme in [1e-30f32, -1e30, 2_000_000.0, f32::MIN_POSITIVE / 4.0, 1.0 / 2_000_000.0] {
+        assert!(plain(&ordinary));
+        for odd in [1e-30f32, -1e30, 2_000_000.0, f32::MIN_POSITIVE / 4.0, 1.0 / 2_000_000.0, f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
             let mut v = ordinary.to_vec();
-            v.insert(3, extreme);
-            assert_eq!(scan_values(&v), (true, false), "{extreme:e}");
+            v.insert(3, odd);
+            assert!(!plain(&v), "{odd:e}");
         }
-        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
-            let mut v = ordinary.to_vec();
-            v.push(bad);
-            assert_eq!(scan_values(&v), (false, true), "{bad}");
-            v.push(1e30);
-            assert_eq!(scan_values(&v), (false, false), "{bad} and 1e30");
-        }
-        // Across chunk boundaries: the reductions combine every chunk.
-        let mut long = vec![0.5f32; 3 << 16];
-        long[(2 << 16) + 7] = 1e-25;
-        assert_eq!(scan_values(&long), (true, false));
-        assert_eq!(scan_values(&[]), (true, true));
-        assert_eq!(scan_values(&[0.0; 9]), (true, true));
+        // Pieces combine as the whole does.
+        let (a, b) = (magnitudes(&[0.5, 2.0]), magnitudes(&[1e-25, 0.0]));
+        assert!(!plain_magnitudes((a.0.max(b.0), a.1.min(b.1))));
+        assert!(plain(&[]));
+        assert!(plain(&[0.0; 9]));
     }
 }

@@ -220,10 +220,9 @@ impl GpuContext {
         }
     }
 
-    /// Copies `size` bytes of `buffer` (which must allow COPY_SRC) back to the host.
+    /// Copies `size` bytes of `buffer` (an `output_buffer`) back to the host.
     pub fn read_buffer(&self, encoder: wgpu::CommandEncoder, buffer: &wgpu::Buffer, size: u64) -> Result<Vec<u8>> {
-        let staging = self.staging_buffer(size);
-        self.read_with(encoder, buffer, &staging, size, |bytes| bytes.to_vec())
+        self.read_output(encoder, buffer, size, |bytes| bytes.to_vec())
     }
 
     /// A buffer to read results back through.
@@ -247,8 +246,29 @@ impl GpuContext {
         f: impl FnOnce(&[u8]) -> R,
     ) -> Result<R> {
         encoder.copy_buffer_to_buffer(buffer, 0, staging, 0, size);
+        self.submit_and_map(encoder, staging, size, f)
+    }
+
+    /// A storage buffer that a kernel writes and the host reads back (`read_output`): on a
+    /// software adapter mappable itself, so that no staging copy is made.
+    pub fn output_buffer(&self, label: &str, size: u64) -> wgpu::Buffer {
+        let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
+        let usage = if self.host_memory { usage | wgpu::BufferUsages::MAP_READ } else { usage };
+        self.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+    }
+
+    /// Submits `encoder`, waits, and hands the first `size` bytes of `buffer` (an `output_buffer`)
+    /// to `f`: mapped in place where the buffer is mappable, else through a staging copy.
+    pub fn read_output<R>(&self, encoder: wgpu::CommandEncoder, buffer: &wgpu::Buffer, size: u64, f: impl FnOnce(&[u8]) -> R) -> Result<R> {
+        if buffer.usage().contains(wgpu::BufferUsages::MAP_READ) {
+            return self.submit_and_map(encoder, buffer, size, f);
+        }
+        self.read_with(encoder, buffer, &self.staging_buffer(size), size, f)
+    }
+
+    fn submit_and_map<R>(&self, encoder: wgpu::CommandEncoder, mappable: &wgpu::Buffer, size: u64, f: impl FnOnce(&[u8]) -> R) -> Result<R> {
         self.queue.submit([encoder.finish()]);
-        let slice = staging.slice(..size);
+        let slice = mappable.slice(..size);
         let (tx, rx) = mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
@@ -263,7 +283,7 @@ impl GpuContext {
             let view = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("{e}")))?;
             f(&view)
         };
-        staging.unmap();
+        mappable.unmap();
         Ok(result)
     }
 

@@ -30,7 +30,7 @@ pub fn measure(ctx: &GpuContext, repeats: usize) -> Result<Peak> {
         let (count, iterations) = (1u32 << 16, 2048u32);
         let params = PeakParams { iterations, count, _pad: [0; 2] };
         let params_buf = ctx.buffer_with("peak params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
-        let out = ctx.storage_buffer("peak out", u64::from(count) * 4);
+        let out = ctx.output_buffer("peak out", u64::from(count) * 4);
         let mut best = f64::INFINITY;
         for r in 0..=repeats {
             let t = Instant::now();

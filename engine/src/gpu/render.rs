@@ -61,7 +61,7 @@ pub fn render(ctx: &GpuContext, texels: &[[f32; 4]], scene: &Scene, exposure: f6
     let params_buf = ctx.buffer_with("render params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
     let texels_buf = ctx.buffer_with("render texels", bytemuck::cast_slice(texels), wgpu::BufferUsages::STORAGE);
     let size = (u64::from(n) * 16).max(16);
-    let pixels = ctx.storage_buffer("render pixels", size);
+    let pixels = ctx.output_buffer("render pixels", size);
     let encoder = kernel.dispatch(ctx, &[&params_buf, &texels_buf, &pixels], (x, y, 1));
     let bytes = ctx.read_buffer(encoder, &pixels, size)?;
     Ok(bytemuck::cast_slice::<u8, [f32; 4]>(&bytes)[..n as usize].iter().map(|p| [p[0], p[1], p[2]]).collect())
