@@ -62,6 +62,10 @@ pub struct FitBenchArgs {
     /// Also write the figures as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Multiplicative noise on the simulated values, relative standard deviation (`tson bench`
+    /// uses 0.01).
+    #[arg(long, default_value_t = 0.0)]
+    pub noise: f64,
 }
 
 #[derive(Args, Debug)]
@@ -202,25 +206,6 @@ fn grid(args: GridBenchArgs, verbose: bool) -> CliResult {
     Ok(())
 }
 
-/// Noise-free texels of the paper's 69 captures at random parameters around the paper's samples.
-fn fit_bench_data(design: &Design, n: usize) -> (Vec<[f64; 3]>, Vec<f32>) {
-    let mut seed = 0x9e3779b97f4a7c15u64;
-    let mut uniform = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let mut truth = Vec::with_capacity(n);
-    let mut values = Vec::with_capacity(n * design.len());
-    for _ in 0..n {
-        let t = [0.08 + 0.5 * uniform(), 0.02 + 0.4 * uniform(), 0.2 + 0.8 * uniform()];
-        values.extend((0..design.len()).map(|j| design.predict(j, FitModel::Tson, t[0], t[1], t[2]) as f32));
-        truth.push(t);
-    }
-    (truth, values)
-}
-
 fn errors(results: &[FitResult], truth: &[[f64; 3]]) -> (f64, f64, f64, f64) {
     let mut ds: Vec<f64> = results.iter().zip(truth).map(|(r, t)| (r.sigma - t[0]).abs()).collect();
     let mut dk: Vec<f64> = results.iter().zip(truth).map(|(r, t)| (r.k - t[1]).abs()).collect();
@@ -236,13 +221,13 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
     }
     let design = Design::new(&plan::paper69(), Form::Scaled, false);
     let m = design.len();
-    let (truth, values) = fit_bench_data(&design, args.texels);
+    let super::bench_suite::Data69 { design, truth, values } = super::bench_suite::texels(design, args.texels, 7, args.noise);
     let cpu_n = args.cpu_texels.min(args.texels);
     let cpu_values: Vec<f64> = values[..cpu_n * m].iter().map(|&v| v as f64).collect();
     let by_observation = gpu_fit::observation_major(&values, m);
     let batch = gpu_fit::Batch { n_fits: args.texels, values: &by_observation, weights: None };
     let first = gpu_fit::Batch { n_fits: 1, values: &values[..m], weights: None };
-    println!("per-texel TSON fits, scaled form, the paper's 69 captures, noise-free; best start refined");
+    println!("per-texel TSON fits, scaled form, the paper's 69 captures, {}; best start refined", if args.noise > 0.0 { format!("{} % noise", 100.0 * args.noise) } else { "noise-free".into() });
     println!("adapter: {}", ctx.describe());
     println!("{:<34} {:>12} {:>24} {:>22} {:>22}", "path", "fits/s", "seconds: median [min,max]", "|Δσ| median / max", "|Δk| median / max");
     let mut report = Vec::new();

@@ -51,11 +51,11 @@ const NORMAL_PASS_FLOPS: f64 = 57.0;
 /// Alternating rounds of the peak and fit-kernel timings (the share of the peak).
 const PEAK_ROUNDS: usize = 7;
 
-struct Data69 {
-    design: Design,
-    truth: Vec<[f64; 3]>,
-    /// Fit-major, f32 (what the GPU reads) and f64.
-    values: Vec<f32>,
+pub(crate) struct Data69 {
+    pub design: Design,
+    pub truth: Vec<[f64; 3]>,
+    /// Fit-major, f32 (what the GPU reads).
+    pub values: Vec<f32>,
 }
 
 fn rng(seed: u64) -> impl FnMut() -> f64 {
@@ -70,7 +70,7 @@ fn rng(seed: u64) -> impl FnMut() -> f64 {
 
 /// `n` texels of TSON with parameters around the paper's samples, with multiplicative noise of
 /// relative standard deviation `noise`.
-fn texels(design: Design, n: usize, seed: u64, noise: f64) -> Data69 {
+pub(crate) fn texels(design: Design, n: usize, seed: u64, noise: f64) -> Data69 {
     let mut u = rng(seed);
     let m = design.len();
     let mut truth = Vec::with_capacity(n);
