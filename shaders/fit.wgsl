@@ -344,10 +344,16 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
         var status = FIT_STATUS_ITERATION_LIMIT;
         for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
             let q = normal_of(base, model, trial);
+            let moved = all(abs(trial - x) <= XTOL * (abs(x) + vec3<f32>(XTOL)));
+            if (q.cost >= cur.cost && moved) {
+                // A step within XTOL that does not lower the cost: more damping only shortens it
+                // (in f32 the cost's rounding decides such steps), as lm.rs.
+                status = FIT_STATUS_CONVERGED;
+                break;
+            }
             if (q.cost < cur.cost) {
                 let first = cur.cost >= 3.4e38;
                 let rel = (cur.cost - q.cost) / cur.cost;
-                let moved = all(abs(trial - x) <= XTOL * (abs(x) + vec3<f32>(XTOL)));
                 x = trial;
                 cur = q;
                 if (!first) {

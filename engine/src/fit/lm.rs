@@ -5,8 +5,9 @@
 //! 1e-3, is divided by 10 after an accepted step and multiplied by 10 after a rejected one.
 //! Constraints: each step is projected onto the box; a parameter on a bound whose gradient points
 //! out of the box is held there (active set). Convergence, any of: an accepted step lowered the cost
-//! by less than `ftol` relative; a step moved the parameters by less than `xtol` relative; the
-//! projected gradient is below `gtol` (relative to the cost); no damping finds a lower cost.
+//! by less than `ftol` relative; a step, accepted or not, moved the parameters by less than `xtol`
+//! relative; the projected gradient is below `gtol` (relative to the cost); no damping finds a
+//! lower cost.
 
 use super::nnls::nnls2;
 use super::{Data, Design, FitConfig, FitModel, FitResult, Form, Status, StdErrors, SIGMA_MAX};
@@ -204,12 +205,17 @@ pub fn minimize(design: &Design, data: Data<'_>, model: FitModel, config: &FitCo
                     xn[slot(name)] = (x[slot(name)] + d[a]).clamp(lo, hi);
                 }
                 let sn = eval(&xn);
+                let moved = names.iter().all(|n| {
+                    let i = slot(n);
+                    (xn[i] - x[i]).abs() <= config.xtol * (x[i].abs() + config.xtol)
+                });
+                if sn.cost >= st.cost && moved {
+                    // A step within xtol that does not lower the cost: more damping only shortens
+                    // it, so the cost has reached its working precision here.
+                    return (x, iteration, Status::Converged);
+                }
                 if sn.cost < st.cost {
                     let rel = (st.cost - sn.cost) / st.cost;
-                    let moved = names.iter().all(|n| {
-                        let i = slot(n);
-                        (xn[i] - x[i]).abs() <= config.xtol * (x[i].abs() + config.xtol)
-                    });
                     x = xn;
                     st = sn;
                     lambda = (lambda / 10.0).max(1e-15);
