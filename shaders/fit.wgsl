@@ -278,7 +278,12 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
     return Chosen(s, normal_of(base, model, vec3<f32>(s.sigma, s.k, s.scale)));
 }
 
+// The normal-equation passes this invocation has run (LM trial points, accepted or not, and
+// final passes): result slot 15, by which `tson bench` counts the kernel's operations.
+var<private> NORMAL_PASSES: u32;
+
 fn normal_of(base: u32, model: u32, x: vec3<f32>) -> Normal {
+    NORMAL_PASSES += 1u;
     if (model == FIT_MODEL_TSON) {
         return normal_tson(base, x.x, x.y, x.z);
     }
@@ -484,7 +489,8 @@ fn fit_fixed(base: u32) -> Chosen {
 }
 
 // Per fit: σ, k, a, cost, Σw, n_valid, iterations, status, model, then JᵀJ (6 entries) at the
-// solution, from a final pass with the residuals computed directly (accurate in f32).
+// solution, from a final pass with the residuals computed directly (accurate in f32), and the
+// number of normal-equation passes run.
 fn write_result(i: u32, c: Chosen) {
     let o = i * RESULT_STRIDE;
     let s = c.s;
@@ -504,7 +510,7 @@ fn write_result(i: u32, c: Chosen) {
     results[o + 12u] = n.j11;
     results[o + 13u] = n.j12;
     results[o + 14u] = n.j22;
-    results[o + 15u] = 0.0;
+    results[o + 15u] = f32(NORMAL_PASSES);
 }
 
 // 64 invocations: a multiple of every subgroup width we run on (8 on lavapipe, 32/64 on GPUs).

@@ -1,6 +1,10 @@
 // The adapter's arithmetic and exp throughput, for `tson bench` to state what share of it the fit
-// kernel reaches: each invocation runs `iterations` rounds of 8 independent vec4 fused
-// multiply-adds (64 flops) or of 4 independent vec4 exps (16 exps). Host side: engine/src/gpu/peak.rs.
+// kernel reaches. Each invocation runs `iterations` rounds of straight-line code on three
+// independent vec4 chains: 32 fused multiply-adds per chain (768 flops per invocation and round)
+// or 8 exps per chain (96 exps). Few live values and long straight-line rounds are this adapter's
+// best case: on lavapipe eight vec4 chains, a shorter round or a nested loop measured a half to a
+// seventh of this (register spills, and SIMD lane masks on every assignment inside a loop).
+// Host side: engine/src/gpu/peak.rs.
 
 struct PeakParams {
     iterations: u32,
@@ -20,13 +24,42 @@ fn peak_fma(@builtin(global_invocation_id) id: vec3<u32>) {
     }
     let m = vec4<f32>(0.999999);
     let c = vec4<f32>(1e-7);
-    var a0 = vec4<f32>(f32(i) * 1e-9); var a1 = a0 + 0.1; var a2 = a0 + 0.2; var a3 = a0 + 0.3;
-    var a4 = a0 + 0.4; var a5 = a0 + 0.5; var a6 = a0 + 0.6; var a7 = a0 + 0.7;
+    var a0 = vec4<f32>(f32(i) * 1e-9); var a1 = a0 + 0.1; var a2 = a0 + 0.2;
     for (var k = 0u; k < params.iterations; k++) {
-        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c); a3 = fma(a3, m, c);
-        a4 = fma(a4, m, c); a5 = fma(a5, m, c); a6 = fma(a6, m, c); a7 = fma(a7, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
+        a0 = fma(a0, m, c); a1 = fma(a1, m, c); a2 = fma(a2, m, c);
     }
-    let s = a0 + a1 + a2 + a3 + a4 + a5 + a6 + a7;
+    let s = a0 + a1 + a2;
     out[i] = s.x + s.y + s.z + s.w;
 }
 
@@ -36,10 +69,17 @@ fn peak_exp(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= params.count || i >= arrayLength(&out)) {
         return;
     }
-    var a0 = vec4<f32>(f32(i) * 1e-9); var a1 = a0 + 0.1; var a2 = a0 + 0.2; var a3 = a0 + 0.3;
+    var a0 = vec4<f32>(f32(i) * 1e-9); var a1 = a0 + 0.1; var a2 = a0 + 0.2;
     for (var k = 0u; k < params.iterations; k++) {
-        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2); a3 = exp(-a3);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
+        a0 = exp(-a0); a1 = exp(-a1); a2 = exp(-a2);
     }
-    let s = a0 + a1 + a2 + a3;
+    let s = a0 + a1 + a2;
     out[i] = s.x + s.y + s.z + s.w;
 }

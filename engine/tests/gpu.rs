@@ -308,3 +308,12 @@ fn render_relights_every_texel_as_the_f64_model_does() {
         assert!((b[0] as f64 - want).abs() < 1e-4, "{} vs {want}", b[0]);
     }
 }
+
+#[test]
+fn the_peak_kernels_run_and_report_rates() {
+    let ctx = gpu();
+    let peak = tson_engine::gpu::peak::measure(&ctx, 1).unwrap();
+    // Rates, not targets: any adapter does well over 10⁸ of each per second.
+    assert!(peak.flops_per_s.is_finite() && peak.flops_per_s > 1e8, "{} flops/s", peak.flops_per_s);
+    assert!(peak.exps_per_s.is_finite() && peak.exps_per_s > 1e8, "{} exps/s", peak.exps_per_s);
+}

@@ -42,12 +42,15 @@ pub struct SuiteArgs {
     pub python: Option<PathBuf>,
 }
 
-/// Operations per observation of the fit kernel's passes, counted by hand in the generated WGSL
-/// (shaders/fit.wgsl and gpu/fit.rs) with the loop-invariant σ terms hoisted: a value pass (the
-/// start scan) is ~26 flops and one exp, a normal-equation pass (TSON, one per LM iteration and one
-/// at the end) ~57 flops and one exp. Estimates: the bound they give is approximate.
-const VALUE_PASS_FLOPS: f64 = 26.0;
-const NORMAL_PASS_FLOPS: f64 = 57.0;
+/// Arithmetic instructions per observation of the plain fit kernel's passes, counted by hand in the
+/// generated WGSL (shaders/fit.wgsl and gpu/fit.rs) as the driver compiles it: the observation's
+/// constants folded, weight 1 folded away, σ-only terms hoisted, each `t += a·b` one fused
+/// multiply-add. A value pass (the start scan: S, D and six sums) is 12 and one exp; a
+/// normal-equation pass (S, S′, D, D′, the residual, its Jacobian row and nine sums) is 32 and one
+/// exp. Each instruction is bounded by the measured fused multiply-add rate (every one of them is
+/// a multiply, an add or a fused multiply-add of the same cost).
+const VALUE_PASS_OPS: f64 = 12.0;
+const NORMAL_PASS_OPS: f64 = 32.0;
 /// Alternating rounds of the peak and fit-kernel timings (the share of the peak).
 const PEAK_ROUNDS: usize = 7;
 
@@ -407,44 +410,49 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     // moment with a busy one (shares from 77 to 90 % between runs).
     let obs = gpu_fit::observation_major(&data.values, m);
     let batch = gpu_fit::Batch { n_fits: n_sweep, values: &obs, weights: None };
-    let fitted = gpu_fit::fit_batch(&ctx, &data.design, batch, &gpu_default)?;
-    let iterations = fitted.iter().map(|r| r.iterations as f64).sum::<f64>() / fitted.len().max(1) as f64;
-    // What the adapter executes: fit i runs on lane i of a SIMD group of `lanes` consecutive
-    // invocations, and a group runs LM passes until its slowest lane has converged, the others
-    // masked. The useful count (`iterations`) and the executed one bound the kernel two ways.
-    let lanes = (ctx.info.subgroup_max_size as usize).max(1);
-    let executed = fitted.chunks(lanes).map(|g| g.iter().map(|r| r.iterations).max().unwrap_or(0) as f64 * g.len() as f64).sum::<f64>()
-        / fitted.len().max(1) as f64;
     let mut peak = tson_engine::gpu::peak::Peak { flops_per_s: 0.0, exps_per_s: 0.0 };
-    let (mut kernel_s, mut tile) = (f64::INFINITY, 0);
+    let (mut kernel_s, mut passes) = (f64::INFINITY, Vec::new());
     for _ in 0..PEAK_ROUNDS {
         let p = tson_engine::gpu::peak::measure(&ctx, 1)?;
         peak = tson_engine::gpu::peak::Peak { flops_per_s: peak.flops_per_s.max(p.flops_per_s), exps_per_s: peak.exps_per_s.max(p.exps_per_s) };
-        let (s, t) = gpu_fit::time_kernel(&ctx, &data.design, batch, &gpu_default, 1)?;
-        (kernel_s, tile) = (kernel_s.min(s), t);
+        let timing = gpu_fit::time_kernel(&ctx, &data.design, batch, &gpu_default, 1)?;
+        (kernel_s, passes) = (kernel_s.min(timing.seconds), timing.normal_passes);
     }
-    let bound_at = |iterations: f64| {
-        let flops = tile as f64 * m as f64 * (6.0 * VALUE_PASS_FLOPS + (iterations + 1.0) * NORMAL_PASS_FLOPS);
-        let exps = tile as f64 * m as f64 * (6.0 + iterations + 1.0);
-        (flops, exps, flops / peak.flops_per_s + exps / peak.exps_per_s)
+    let tile = passes.len();
+    // The normal-equation passes each fit needs (LM trial points, accepted or not, and the final
+    // pass), as the kernel counts them, and what the adapter executes: fit i runs on lane i of a
+    // SIMD group of `lanes` consecutive invocations, and a group runs passes until its slowest
+    // lane has converged, the others masked.
+    let lanes = (ctx.info.subgroup_max_size as usize).max(1);
+    let useful = passes.iter().map(|&p| p as f64).sum::<f64>() / tile.max(1) as f64;
+    let executed = passes.chunks(lanes).map(|g| g.iter().copied().max().unwrap_or(0) as f64 * g.len() as f64).sum::<f64>() / tile.max(1) as f64;
+    // Instructions per second: the peak's fused multiply-adds count 2 flops each.
+    let ops_per_s = peak.flops_per_s / 2.0;
+    let bound_at = |normal_passes: f64| {
+        let ops = tile as f64 * m as f64 * (6.0 * VALUE_PASS_OPS + normal_passes * NORMAL_PASS_OPS);
+        let exps = tile as f64 * m as f64 * (6.0 + normal_passes);
+        (ops, exps, ops / ops_per_s + exps / peak.exps_per_s)
     };
-    let (flops, exps, bound) = bound_at(executed);
-    let (useful_flops, _, useful_bound) = bound_at(iterations);
+    let (ops, exps, bound) = bound_at(executed);
+    let (useful_ops, _, useful_bound) = bound_at(useful);
     let share = bound / kernel_s;
     let useful_share = useful_bound / kernel_s;
     let end_to_end = paths[0].spread.median / paths[0].n as f64 * tile as f64;
-    let _ = writeln!(md, "\n## Share of the adapter's peak\n\nMeasured in the same run by shaders/peak.wgsl: **{:.2} GFLOP/s** (fused multiply-adds, 2 flops each) and **{:.2} G exp/s**. \
+    let _ = writeln!(md, "\n## Share of the adapter's peak\n\nMeasured in the same run by shaders/peak.wgsl: **{:.2} GFLOP/s** ({:.2} G fused multiply-adds/s, 2 flops each) and **{:.2} G exp/s**. \
         The plain fit kernel alone (one tile of {tile} noise-free texels with its data on the device, nothing read back) takes {kernel_s:.3} s (peak and kernel each the best of {PEAK_ROUNDS} rounds, timed in alternation). \
-        Its operations, counted by hand in its passes (≈{VALUE_PASS_FLOPS} flops + 1 exp per observation per start-scan pass, ≈{NORMAL_PASS_FLOPS} flops + 1 exp per observation per LM pass), \
-        as the adapter executes them — SIMD groups of {lanes} lanes (the adapter's subgroup size), each running LM passes until its slowest fit converges: {executed:.2} iterations per fit executed, \
-        against {iterations:.2} that each fit needs on average — come to {flops:.3e} flops and {exps:.3e} exps: a bound of {bound:.3} s at that peak, so the kernel runs at **{:.0} %** of it. \
-        Counting only each fit's own iterations ({useful_flops:.3e} flops), the useful work is {:.0} % of the peak's worth; the difference is the masked lanes of a group waiting for its slowest fit. \
-        End to end, with the host's checks, upload and readback: {:.0} %. An estimate: the counts are by hand, and FMA chains are the adapter's best case.\n",
-        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * useful_bound / end_to_end);
-    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone at {:.0} % of the bound of what it executes ({:.0} % counting useful work only; {lanes}-lane groups, {executed:.2} vs {iterations:.2} iterations)",
+        Its arithmetic instructions, counted by hand in its passes as the driver compiles them ({VALUE_PASS_OPS} + 1 exp per observation per start-scan pass, {NORMAL_PASS_OPS} + 1 exp per observation per normal-equation pass; \
+        each a multiply, an add or a fused multiply-add, bounded by the fused multiply-add rate), \
+        as the adapter executes them — SIMD groups of {lanes} lanes (the adapter's subgroup size), each running normal-equation passes until its slowest fit converges: {executed:.2} per fit executed, \
+        against {useful:.2} that each fit needs on average (LM trial points, accepted or not, and the final pass, as the kernel counts them) — come to {ops:.3e} instructions and {exps:.3e} exps: \
+        a bound of {bound:.3} s at that peak, so the kernel runs at **{:.0} %** of it. \
+        Counting only each fit's own passes ({useful_ops:.3e} instructions), the useful work is {:.0} % of the peak's worth; the difference is the masked lanes of a group waiting for its slowest fit. \
+        End to end, with the host's checks, upload and readback: {:.0} %. An estimate: the counts are by hand, and the peak is the adapter's best case \
+        (three vec4 chains of straight-line code; eight chains or a nested loop measured a half to a seventh of it, which is what the kernel's accumulators and loops are up against).\n",
+        peak.flops_per_s / 1e9, ops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * useful_bound / end_to_end);
+    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone at {:.0} % of the bound of what it executes ({:.0} % counting useful work only; {lanes}-lane groups, {executed:.2} vs {useful:.2} normal passes per fit)",
         peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share);
-    report.insert("peak".into(), json!({"flops_per_s": peak.flops_per_s, "exps_per_s": peak.exps_per_s, "tile": tile, "kernel_s": kernel_s, "fit_flops": flops, "fit_exps": exps,
-        "bound_s": bound, "share": share, "simd_lanes": lanes, "iterations_executed": executed, "iterations_useful": iterations,
+    report.insert("peak".into(), json!({"flops_per_s": peak.flops_per_s, "exps_per_s": peak.exps_per_s, "tile": tile, "kernel_s": kernel_s, "fit_instructions": ops, "fit_exps": exps,
+        "bound_s": bound, "share": share, "simd_lanes": lanes, "normal_passes_executed": executed, "normal_passes_useful": useful,
         "useful_bound_s": useful_bound, "useful_share": useful_share, "useful_share_end_to_end": useful_bound / end_to_end}));
 
     // 5. Grid evaluation against the CPU.

@@ -608,10 +608,18 @@ pub(crate) fn hash_source(design: &Design, config: &FitConfig, has_weights: bool
     h.finish()
 }
 
-/// Seconds the fit kernel alone takes for one tile of a batch (the data already on the device,
-/// nothing read back), best of `repeats`, and the tile's number of fits: what a kernel-level
-/// throughput figure is measured on (`tson bench`).
-pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &FitConfig, repeats: usize) -> Result<(f64, usize)> {
+/// The fit kernel alone on one tile of a batch (`time_kernel`).
+pub struct KernelTiming {
+    /// Best of the repeats, the data already on the device, nothing read back.
+    pub seconds: f64,
+    /// Per fit of the tile, in order: the normal-equation passes the kernel ran for it (LM trial
+    /// points, accepted or not, and final passes).
+    pub normal_passes: Vec<u32>,
+}
+
+/// Times the fit kernel alone on one tile of a batch: what a kernel-level throughput figure is
+/// measured on (`tson bench`).
+pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &FitConfig, repeats: usize) -> Result<KernelTiming> {
     let m = design.len();
     let config = gpu_config(config);
     let name = format!("fit-{:016x}", hash_source(design, &config, batch.weights.is_some(), false));
@@ -626,18 +634,24 @@ pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: 
     let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
     let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
     let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
-    let results = ctx.storage_buffer("fit results", (count * RESULT_STRIDE * 4) as u64);
+    let size = (count * RESULT_STRIDE * 4) as u64;
+    let results = ctx.output_buffer("fit results", size);
+    let buffers = [&params_buf, &values, &unit, &observations, &results];
     let mut best = f64::INFINITY;
     for r in 0..=repeats {
         let started = std::time::Instant::now();
-        let encoder = kernel.dispatch(ctx, &[&params_buf, &values, &unit, &observations, &results], (x, y, 1));
+        let encoder = kernel.dispatch(ctx, &buffers, (x, y, 1));
         ctx.queue.submit([encoder.finish()]);
         ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
         if r > 0 {
             best = best.min(started.elapsed().as_secs_f64());
         }
     }
-    Ok((best, count))
+    let encoder = kernel.dispatch(ctx, &buffers, (x, y, 1));
+    let normal_passes = ctx.read_output(encoder, &results, size, |bytes| {
+        bytemuck::cast_slice::<u8, f32>(bytes).chunks(RESULT_STRIDE).map(|r| r[15] as u32).collect()
+    })?;
+    Ok(KernelTiming { seconds: best, normal_passes })
 }
 
 #[cfg(test)]

@@ -25,9 +25,9 @@ pub struct Peak {
 pub fn measure(ctx: &GpuContext, repeats: usize) -> Result<Peak> {
     use Binding::*;
     let source = || super::shaders::with_model(include_str!("../../../shaders/peak.wgsl"));
-    let rate = |entry: &str, per_iteration: f64| -> Result<f64> {
+    let rate = |entry: &str, per_iteration: f64, iterations: u32| -> Result<f64> {
         let kernel = ctx.kernel(&format!("peak-{entry}"), source, entry, &[Uniform, ReadWrite])?;
-        let (count, iterations) = (1u32 << 16, 2048u32);
+        let count = 1u32 << 16;
         let params = PeakParams { iterations, count, _pad: [0; 2] };
         let params_buf = ctx.buffer_with("peak params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);
         let out = ctx.output_buffer("peak out", u64::from(count) * 4);
@@ -42,5 +42,7 @@ pub fn measure(ctx: &GpuContext, repeats: usize) -> Result<Peak> {
         }
         Ok(f64::from(count) * f64::from(iterations) * per_iteration / best)
     };
-    Ok(Peak { flops_per_s: rate("peak_fma", 64.0)?, exps_per_s: rate("peak_exp", 16.0)? })
+    // Per invocation and round (shaders/peak.wgsl): 3 chains × 32 vec4 FMAs × 4 lanes × 2 flops;
+    // 3 chains × 8 vec4 exps × 4 lanes.
+    Ok(Peak { flops_per_s: rate("peak_fma", 768.0, 256)?, exps_per_s: rate("peak_exp", 96.0, 512)? })
 }
