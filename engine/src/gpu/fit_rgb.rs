@@ -149,10 +149,10 @@ pub fn fit_rgb_batch_with(
         let values = upload_tile(ctx, "fit values", batch.values, n, rows, first, tile_checks, None);
         let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, rows, first, tile_checks, None));
         let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
-        let tile = run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
-            raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)).collect::<Vec<_>>()
+        // Straight from the mapped readback into the results.
+        run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
+            results.par_extend(raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)))
         })?;
-        results.extend(tile);
     }
     Ok(results)
 }
