@@ -164,11 +164,12 @@ test('layers, captures and texel picking', async () => {
   assert.ok(index(0) > index(10 * 48 + 10), `grout ${index(0)} vs glaze ${index(10 * 48 + 10)}`);
   assert.equal(await pathsDiffer(page), 0, 'layer: per-pixel and per-texel shading differ');
   await page.selectOption('#mode', 'capture');
-  await page.waitForFunction(() => window.tson.state.capture >= 0);
-  assert.match(await page.textContent('#status'), /capture \d+ \(\d+\.png\)/);
+  // The status changes when the capture is drawn (state.capture is set before it is fetched).
+  await page.waitForFunction(() => /^capture, capture \d+ \(\d+\.png\)/.test(document.getElementById('status').textContent));
+  assert.ok(await page.evaluate(() => window.tson.state.capture >= 0));
   assert.equal(await pathsDiffer(page), 0, 'capture: per-pixel and per-texel shading differ');
   await page.selectOption('#mode', 'residual');
-  await page.waitForFunction(() => window.tson.state.mode === 'residual');
+  await page.waitForFunction(() => document.getElementById('status').textContent.startsWith('residual, capture '));
   assert.equal(await pathsDiffer(page), 0, 'residual: per-pixel and per-texel shading differ');
   // Picking a texel by clicking the canvas.
   const box = await page.locator('#sample').boundingBox();
