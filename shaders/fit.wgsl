@@ -2,11 +2,15 @@
 // one dispatch. Host side: engine/src/gpu/fit.rs, the f64 twins: engine/src/fit/.
 //
 // The host generates, ahead of this file, the constants of the batch (N_OBS, FIT_MODEL, STARTS, …),
-// `solve` (fit_auto or fit_fixed), and the observation passes: `sums`, `sums_full_tson`,
-// `sums_full_on`, `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs over the N_OBS observations shared by every fit of the
-// batch, with each observation's direction-only constants (TsTerms, OnTerms, BRDF factor, computed
-// in f64 on the host) folded into the code as literals and the loop unrolled: per observation and
-// pass that leaves one exp and a few multiply-adds, and the values read from this fit's row.
+// `solve` (fit_auto or fit_fixed), `start_sigma`, and the observation passes: `start_sums` and
+// `probe_sums` (the start scan's value sums), `sums`, `sums_full_tson`, `sums_full_on`,
+// `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs over the N_OBS observations
+// shared by every fit of the batch, with each observation's direction-only constants (TsTerms,
+// OnTerms, BRDF factor, computed in f64 on the host) folded into the code as literals and the loop
+// unrolled: per observation and pass that leaves one exp and a few multiply-adds, and the values
+// read from this fit's row. The start scan needs no exp at all: at the fixed σ starts S and D of
+// every observation are constants too, folded in as literals (and without weights, so are their
+// sums ΣS², ΣSD, ΣD²), which leaves two multiply-adds per observation and start.
 //
 // Separable solver (SOLVER_PLAIN = false), as engine/src/fit/separable.rs: the linear parameters
 // a·k and a·(1−k) come from a 2×2 non-negative least squares on weighted sums at each σ, and σ is
@@ -41,6 +45,11 @@ fn load_fit(i: u32) {
             WS[j] = weights[i + j * params.n_fits];
         }
     }
+}
+
+// The value sums of the start scan at one start: Σw·S², Σw·S·D, Σw·D², Σw·S·y, Σw·D·y, Σw·y².
+struct ValueSums {
+    ss: f32, sd: f32, dd: f32, sy: f32, dy: f32, yy: f32,
 }
 
 // Weighted sums of one pass (S, D with the BRDF factor; ′ = ∂/∂σ).
@@ -168,20 +177,15 @@ struct Scan {
     cost: f32,
 }
 
-// The value pass at the starts (all, or only `only` when it is < N_STARTS): the start of lowest
-// projected cost, with its linear parameters. With `sigma_d` > 0, D is held at that σ (the auto
-// model's lobe probe).
-fn scan(base: u32, tson: bool, sigma_d: f32, only: u32) -> Scan {
+// The start of lowest projected cost among the value sums at the starts (all of them, or only
+// `only` when it is < N_STARTS), with its linear parameters.
+fn scan(all: array<ValueSums, N_STARTS>, tson: bool, only: u32) -> Scan {
     var best = Scan(0u, vec2<f32>(0.0, 0.0), 3.4e38);
     for (var i = 0u; i < N_STARTS; i++) {
         if (only < N_STARTS && i != only) {
             continue;
         }
-        var sd = STARTS[i];
-        if (sigma_d > 0.0) {
-            sd = sigma_d;
-        }
-        let t = sums(base, STARTS[i], sd, tson);
+        let t = all[i];
         var x = vec2<f32>(0.0, 0.0);
         var objective = 0.0;
         if (tson) {
@@ -210,13 +214,14 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
     if (refine_all) {
         runs = N_STARTS;
     }
+    let at_starts = start_sums(base, tson);
     for (var run = 0u; run < runs; run++) {
         var only = only_start;
         if (refine_all) {
             only = run;
         }
-        let start = scan(base, tson, -1.0, only);
-        var trial = STARTS[start.index];
+        let start = scan(at_starts, tson, only);
+        var trial = start_sigma(start.index);
         var xhat = start.x;
         var cur = Projected(0.0, 0.0, 0.0, 3.4e38, 0.0, 0.0);
         var lambda = 1e-3;
@@ -326,12 +331,13 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
     if (refine_all) {
         runs = N_STARTS;
     }
+    let at_starts = start_sums(base, tson);
     for (var run = 0u; run < runs; run++) {
         var only = only_start;
         if (refine_all) {
             only = run;
         }
-        let start = scan(base, tson, -1.0, only);
+        let start = scan(at_starts, tson, only);
         let a0 = start.x.x + start.x.y;
         var k0 = 0.5;
         if (tson && a0 > 0.0) {
@@ -340,7 +346,7 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
         if (!tson) {
             k0 = 0.0;
         }
-        var trial = clamp(vec3<f32>(STARTS[start.index], k0, a0), lo, hi);
+        var trial = clamp(vec3<f32>(start_sigma(start.index), k0, a0), lo, hi);
         var x = trial;
         var cur = Normal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         var lambda = 1e-3;
@@ -468,7 +474,7 @@ fn fit_auto(base: u32) -> Chosen {
     let break_even = on.n.cost * pow(n, -2.0 / n);
     var probe = Scan(N_STARTS, vec2<f32>(0.0, 0.0), 0.0);
     if (LOBE_PROBE) {
-        probe = scan(base, true, max(on.s.sigma, SIGMA_MIN), N_STARTS);
+        probe = scan(probe_sums(base, max(on.s.sigma, SIGMA_MIN)), true, N_STARTS);
     }
     if (probe.cost < break_even) {
         // The probe's best lobe width is TSON's start (point fits still run every start).

@@ -82,6 +82,51 @@ fn recovers_noise_free_parameters() {
     }
 }
 
+/// The shared design's kernel folds the σ starts' S and D into literals (a start scan without
+/// exp); per-fit designs run the loop passes at run time. Given the same directions both scans
+/// choose the same start (refining the best start only, one LM step from it lands on the same
+/// point; a scan with S at the wrong σ fails here), and the fits agree, with and without weights,
+/// for fixed and auto models.
+#[test]
+fn the_literal_start_scan_makes_the_loop_passes_choices() {
+    let ctx = gpu();
+    let c = curet_data();
+    let design = Design::new(&c.pairs[..80], Form::ScaledBrdf, false);
+    let m = design.len();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    let mut values = Vec::new();
+    let mut weights = Vec::new();
+    for _ in 0..64 {
+        let (sigma, k, scale) = (rng.random_range(0.05..1.0), rng.random_range(0.0..0.9), rng.random_range(0.3..3.0));
+        values.extend((0..m).map(|j| (design.predict(j, FitModel::Tson, sigma, k, scale) * (1.0 + 0.02 * rng.random_range(-1.0..1.0))) as f32));
+        weights.extend((0..m).map(|j| if j % 7 == 3 { 0.0 } else { rng.random_range(0.5f32..2.0) }));
+    }
+    let values = observation_major(&values, m);
+    let weights = observation_major(&weights, m);
+    let same: &(dyn Fn(usize) -> Design + Sync) = &|_| design.clone();
+    // Within a tenth of a standard error (f32 sums against f64 literals, where f32 stops each LM run).
+    let close = |x: f64, y: f64, se: Option<f64>| (x - y).abs() <= (0.1 * se.unwrap_or(0.0)).max(1e-5 * y.abs().max(1e-3));
+    let same_point = |a: &fit::FitResult, b: &fit::FitResult| {
+        a.model == b.model && close(a.sigma, b.sigma, b.stderr.sigma) && close(a.k, b.k, b.stderr.k) && close(a.scale, b.scale, b.stderr.scale)
+    };
+    let both = |config: &FitConfig, w: Option<&[f32]>| {
+        let batch = Batch { n_fits: 64, values: &values, weights: w };
+        let literal = gpu_fit::fit_batch(&ctx, &design, batch, config).unwrap();
+        let looped = gpu_fit::fit_batch_with(&ctx, &design, batch, Some(same), config).unwrap();
+        literal.into_iter().zip(looped).enumerate()
+    };
+    // (Oren–Nayar's scan is the auto model's first.)
+    for (model, w) in [(ModelChoice::Fixed(FitModel::Tson), None), (ModelChoice::Fixed(FitModel::Tson), Some(weights.as_slice())), (ModelChoice::Auto, Some(weights.as_slice()))] {
+        let config = FitConfig { model, max_iterations: 1, refine: Refine::BestStart, ..Default::default() };
+        for (i, (a, b)) in both(&config, w) {
+            assert!(same_point(&a, &b), "{model:?} weights {}: one step from the start of fit {i}: {a:?} vs {b:?}", w.is_some());
+        }
+    }
+    for (i, (a, b)) in both(&FitConfig::default(), Some(weights.as_slice())) {
+        assert!(a.status == b.status && same_point(&a, &b) && (a.cost - b.cost).abs() <= 1e-4 * b.cost + 1e-9, "fit {i}: {a:?} vs {b:?}");
+    }
+}
+
 #[test]
 fn reaches_the_cpu_cost_on_every_curet_sample() {
     let ctx = gpu();

@@ -42,15 +42,6 @@ pub struct SuiteArgs {
     pub python: Option<PathBuf>,
 }
 
-/// Arithmetic instructions per observation of the plain fit kernel's passes, counted by hand in the
-/// generated WGSL (shaders/fit.wgsl and gpu/fit.rs) as the driver compiles it: the observation's
-/// constants folded, weight 1 folded away, σ-only terms hoisted, each `t += a·b` one fused
-/// multiply-add. A value pass (the start scan: S, D and six sums) is 12 and one exp; a
-/// normal-equation pass (S, S′, D, D′, the residual, its Jacobian row and nine sums) is 32 and one
-/// exp. Each instruction is bounded by the measured fused multiply-add rate (every one of them is
-/// a multiply, an add or a fused multiply-add of the same cost).
-const VALUE_PASS_OPS: f64 = 12.0;
-const NORMAL_PASS_OPS: f64 = 32.0;
 /// Alternating rounds of the peak and fit-kernel timings (the share of the peak).
 const PEAK_ROUNDS: usize = 7;
 
@@ -426,32 +417,40 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let lanes = (ctx.info.subgroup_max_size as usize).max(1);
     let useful = passes.iter().map(|&p| p as f64).sum::<f64>() / tile.max(1) as f64;
     let executed = passes.chunks(lanes).map(|g| g.iter().copied().max().unwrap_or(0) as f64 * g.len() as f64).sum::<f64>() / tile.max(1) as f64;
-    // Instructions per second: the peak's fused multiply-adds count 2 flops each.
-    let ops_per_s = peak.flops_per_s / 2.0;
+    // Operations: the multiplies and adds of the start scan (counted as generated) and of each
+    // normal-equation pass, and the pass's one exp per observation. Each multiply or add is one
+    // flop at the measured rate: lavapipe fuses none (its NIR lowers fma to a multiply and an
+    // add, in the peak kernel too), so a flop is an instruction on this adapter.
+    let scan_flops = gpu_fit::start_scan_flops(&data.design, &gpu_default, false).unwrap_or(0) as f64;
     let bound_at = |normal_passes: f64| {
-        let ops = tile as f64 * m as f64 * (6.0 * VALUE_PASS_OPS + normal_passes * NORMAL_PASS_OPS);
-        let exps = tile as f64 * m as f64 * (6.0 + normal_passes);
-        (ops, exps, ops / ops_per_s + exps / peak.exps_per_s)
+        let flops = tile as f64 * (scan_flops + normal_passes * m as f64 * gpu_fit::NORMAL_TSON_FLOPS);
+        let exps = tile as f64 * m as f64 * normal_passes;
+        (flops, exps, flops / peak.flops_per_s + exps / peak.exps_per_s)
     };
-    let (ops, exps, bound) = bound_at(executed);
-    let (useful_ops, _, useful_bound) = bound_at(useful);
+    let (flops, exps, bound) = bound_at(executed);
+    let (useful_flops, _, useful_bound) = bound_at(useful);
     let share = bound / kernel_s;
     let useful_share = useful_bound / kernel_s;
     let end_to_end = paths[0].spread.median / paths[0].n as f64 * tile as f64;
-    let _ = writeln!(md, "\n## Share of the adapter's peak\n\nMeasured in the same run by shaders/peak.wgsl: **{:.2} GFLOP/s** ({:.2} G fused multiply-adds/s, 2 flops each) and **{:.2} G exp/s**. \
-        The plain fit kernel alone (one tile of {tile} noise-free texels with its data on the device, nothing read back) takes {kernel_s:.3} s (peak and kernel each the best of {PEAK_ROUNDS} rounds, timed in alternation). \
-        Its arithmetic instructions, counted by hand in its passes as the driver compiles them ({VALUE_PASS_OPS} + 1 exp per observation per start-scan pass, {NORMAL_PASS_OPS} + 1 exp per observation per normal-equation pass; \
-        each a multiply, an add or a fused multiply-add, bounded by the fused multiply-add rate), \
+    let normal_flops = gpu_fit::NORMAL_TSON_FLOPS;
+    let _ = writeln!(md, "\n## Share of the adapter's peak\n\nMeasured in the same run by shaders/peak.wgsl: **{:.2} GFLOP/s** and **{:.2} G exp/s**. \
+        On this adapter a flop is an instruction: lavapipe fuses no multiply-add (its compiler lowers `fma` to a multiply and an add, in the peak kernel as in the fit kernel; seen in their compiled x86 code), so the peak counts multiplies and adds, each one flop. \
+        The plain fit kernel alone (one tile of {tile} noise-free texels with its data on the device, nothing read back) takes {kernel_s:.4} s (peak and kernel each the best of {PEAK_ROUNDS} rounds, timed in alternation). \
+        Its operations: the start scan's {scan_flops:.0} multiplies and adds per fit (counted as the kernel is generated: S and D at the σ starts are constants, so the scan has no exp), \
+        and per normal-equation pass {normal_flops:.0} multiplies and adds and one exp per observation (counted in the generated code; lavapipe's compiled loop has 41.4 per observation, its LM step included), \
         as the adapter executes them — SIMD groups of {lanes} lanes (the adapter's subgroup size), each running normal-equation passes until its slowest fit converges: {executed:.2} per fit executed, \
-        against {useful:.2} that each fit needs on average (LM trial points, accepted or not, and the final pass, as the kernel counts them) — come to {ops:.3e} instructions and {exps:.3e} exps: \
-        a bound of {bound:.3} s at that peak, so the kernel runs at **{:.0} %** of it. \
-        Counting only each fit's own passes ({useful_ops:.3e} instructions), the useful work is {:.0} % of the peak's worth; the difference is the masked lanes of a group waiting for its slowest fit. \
-        End to end, with the host's checks, upload and readback: {:.0} %. An estimate: the counts are by hand, and the peak is the adapter's best case \
-        (three vec4 chains of straight-line code; eight chains or a nested loop measured a half to a seventh of it, which is what the kernel's accumulators and loops are up against).\n",
-        peak.flops_per_s / 1e9, ops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * useful_bound / end_to_end);
-    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone at {:.0} % of the bound of what it executes ({:.0} % counting useful work only; {lanes}-lane groups, {executed:.2} vs {useful:.2} normal passes per fit)",
+        against {useful:.2} that each fit needs on average (LM trial points, accepted or not, and the final pass, as the kernel counts them) — come to {flops:.3e} flops and {exps:.3e} exps: \
+        a bound of {bound:.4} s at that peak, so the kernel runs at **{:.0} %** of it. \
+        Counting only each fit's own passes ({useful_flops:.3e} flops), the useful work is {:.0} % of the peak's worth; the difference is the masked lanes of a group waiting for its slowest fit. \
+        End to end, with the host's checks, upload and readback: {:.0} %. \
+        The peak is the adapter's best case (three vec4 chains of straight-line code; eight chains or a nested loop measured a half to a seventh of it). \
+        Where the rest of the kernel's time goes (sampled with perf in its compiled code): copying each fit's values from the storage buffer, which lavapipe reads lane by lane (about a fifth), \
+        and in the passes the moves between registers and the stack that the unrolled code needs beside its arithmetic.\n",
+        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * useful_bound / end_to_end);
+    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone ({kernel_s:.4} s) at {:.0} % of the bound of what it executes ({:.0} % counting useful work only; {lanes}-lane groups, {executed:.2} vs {useful:.2} normal passes per fit)",
         peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share);
-    report.insert("peak".into(), json!({"flops_per_s": peak.flops_per_s, "exps_per_s": peak.exps_per_s, "tile": tile, "kernel_s": kernel_s, "fit_instructions": ops, "fit_exps": exps,
+    report.insert("peak".into(), json!({"flops_per_s": peak.flops_per_s, "exps_per_s": peak.exps_per_s, "tile": tile, "kernel_s": kernel_s,
+        "scan_flops_per_fit": scan_flops, "normal_pass_flops_per_observation": normal_flops, "fit_flops": flops, "fit_exps": exps,
         "bound_s": bound, "share": share, "simd_lanes": lanes, "normal_passes_executed": executed, "normal_passes_useful": useful,
         "useful_bound_s": useful_bound, "useful_share": useful_share, "useful_share_end_to_end": useful_bound / end_to_end}));
 

@@ -100,6 +100,44 @@ pub fn jacobian_stats(design: &Design, data: Data<'_>, model: FitModel, sigma: f
     st
 }
 
+/// A pivot of the unit-diagonal (correlation) form of a JᵀJ accumulated in f32 below this is a
+/// rank deficiency to f32 precision: its sums are good to some 1e-7 relative, so columns that are
+/// parallel in exact arithmetic leave pivots of that size (seen: −3e-7 to 1e-7, where the
+/// smallest of the well-posed fits in the GPU tests is 9e-4).
+pub const F32_PIVOT_MIN: f64 = 1e-5;
+
+/// The smallest pivot of the block `idx` of `m` scaled to unit diagonal (1 − ρ² for two columns,
+/// ρ their correlation): a measure of rank that does not depend on the columns' scales. 0 where
+/// a diagonal entry is not positive.
+pub fn smallest_unit_pivot<const N: usize>(m: &[[f64; N]; N], idx: &[usize]) -> f64 {
+    let n = idx.len();
+    let mut a = [[0.0; N]; N];
+    for (r, &i) in idx.iter().enumerate() {
+        for (c, &j) in idx.iter().enumerate() {
+            let d = m[i][i] * m[j][j];
+            if !(d > 0.0) || !d.is_finite() {
+                return 0.0;
+            }
+            a[r][c] = m[i][j] / d.sqrt();
+        }
+    }
+    let mut smallest = f64::INFINITY;
+    for c in 0..n {
+        let p = a[c][c];
+        smallest = smallest.min(p);
+        if !(p > 0.0) {
+            return smallest.min(0.0);
+        }
+        for r in c + 1..n {
+            let f = a[r][c] / p;
+            for k in c..n {
+                a[r][k] -= f * a[c][k];
+            }
+        }
+    }
+    smallest
+}
+
 /// The inverse of the sub-matrix of `m` on `idx` (Gauss–Jordan with pivoting; entry [a][b] of the
 /// result belongs to idx[a], idx[b]), or None when it is singular to working precision (a pivot
 /// below 1e-12 of the largest diagonal). Fixed-size: it runs once per fit of a batch of millions.
@@ -305,4 +343,25 @@ pub const NORMALIZED_K_STARTS: [f64; 3] = [0.02, 0.2, 0.6];
 /// The normalized form: LM over (σ, k) from every σ start × k start.
 pub fn fit_normalized(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig) -> FitResult {
     best_of(design, data, model, config, refined_starts(design, data, model, config).into_iter())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{smallest_unit_pivot, F32_PIVOT_MIN};
+
+    #[test]
+    fn the_unit_pivot_finds_parallel_columns_at_any_scale() {
+        // Two parallel columns summed in f32: JᵀJ of rows (u, c·u).
+        let sum = |f: &dyn Fn(f32) -> f32| (1..=20).map(|k| f(0.1 * k as f32)).fold(0f32, |a, b| a + b) as f64;
+        let c = 3.7e4f32;
+        let parallel = [[sum(&|u| u * u), sum(&|u| u * (c * u))], [sum(&|u| u * (c * u)), sum(&|u| (c * u) * (c * u))]];
+        assert!(smallest_unit_pivot(&parallel, &[0, 1]) < F32_PIVOT_MIN, "{parallel:?}");
+        // Independent columns of very different scales: well posed whatever the scales.
+        let posed = [[sum(&|u| u * u), sum(&|u| u * 1e-4)], [sum(&|u| u * 1e-4), sum(&|_| 1e-8)]];
+        let p = smallest_unit_pivot(&posed, &[0, 1]);
+        assert!(p > 0.1, "{p}");
+        // One column alone, and a column of zeros.
+        assert_eq!(smallest_unit_pivot(&posed, &[1]), 1.0);
+        assert_eq!(smallest_unit_pivot(&[[0.0, 0.0], [0.0, 1.0]], &[0, 1]), 0.0);
+    }
 }

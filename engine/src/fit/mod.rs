@@ -445,7 +445,7 @@ pub fn fit_model(design: &Design, data: Data<'_>, model: FitModel, config: &FitC
 }
 
 /// Cost, RMS, bounds, standard errors, BIC and the singular status, from the final parameters.
-fn finish(design: &Design, data: Data<'_>, r: &mut FitResult, config: &FitConfig) {
+pub(crate) fn finish(design: &Design, data: Data<'_>, r: &mut FitResult, config: &FitConfig) {
     let stats = lm::jacobian_stats(design, data, r.model, r.sigma, r.k, r.scale);
     finish_from_stats(r, &stats, design.form, config);
 }

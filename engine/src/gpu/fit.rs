@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use super::{shaders, Binding, GpuContext, Kernel};
 use crate::fit::{
-    finish_from_stats, lm, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status,
+    finish_from_stats, lm, Data, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status,
     StdErrors, SIGMA_MAX,
 };
 use crate::{Error, Result};
@@ -141,6 +141,14 @@ const SUMS_FULL: &str = "        let d = f * oren_nayar(on, sigma, INTERREFLECTI
         t.rr += w * r * r; t.sr += w * s * r; t.dr += w * d * r; t.s1r += w * s1 * r; t.d1r += w * d1 * r;
 ";
 
+/// Multiplies and adds per observation of the plain TSON fit's normal-equation pass as generated
+/// (NORMAL_TERMS_TSON and NORMAL_ACCUMULATE without weights: weight 1 and factor 1 folded away,
+/// σ-only factors computed once per pass), besides its one exp: S 2, S′ 2, D 3, D′ 3, L 3, the
+/// prediction 1, ∂/∂σ 4, ∂/∂k 2, the residual 1, the cost 3, nine sums of 2 = 42, less the one
+/// the compiler finds in common (lavapipe's compiled LM loop has 41.4 per observation, its LM
+/// step included; it fuses no multiply-add: its NIR lowers fma to a multiply and an add).
+pub const NORMAL_TSON_FLOPS: f64 = 41.0;
+
 const NORMAL_TERMS_TSON: &str = "        let s = f * torrance_sparrow(ts, sigma);
         let s1 = f * torrance_sparrow_dsigma(ts, sigma);
         let d = f * oren_nayar(on, sigma, INTERREFLECTION);
@@ -224,14 +232,19 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
         "fn solve(base: u32) -> Chosen {{\n    return {}(base);\n}}\n\n",
         if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" }
     );
-    out.push_str("fn sums(base: u32, sigma_s: f32, sigma_d: f32, specular: bool) -> Sums {\n    var t: Sums;\n");
+    out.push_str(&start_sigma(config));
+    // The value pass at any σ, a loop: the start scan where the design is not shared or too long
+    // to unroll, and the auto model's lobe probe in batches that do not run it.
+    out.push_str("fn sums(base: u32, sigma_s: f32, sigma_d: f32, specular: bool) -> ValueSums {\n    var t: ValueSums;\n");
     let s_code = match config.model {
         ModelChoice::Auto => SUMS_S_EITHER,
         ModelChoice::Fixed(FitModel::Tson) => SUMS_S_TSON,
         ModelChoice::Fixed(_) => SUMS_S_NONE,
     };
-    pass(&mut out, design, code(true), &format!("{s_code}{SUMS_VALUE}"));
+    pass(&mut out, design, ObservationCode::Buffer, &format!("{s_code}{SUMS_VALUE}"));
     out.push_str("    return t;\n}\n\n");
+    let probe = config.model == ModelChoice::Auto && config.lobe_probe;
+    start_passes(&mut out, design, config, has_weights, hot, probe);
     for (name, terms, use_it) in [
         ("sums_full_tson", SUMS_FULL_TERMS_TSON, used.sums_full_tson),
         ("sums_full_on", SUMS_FULL_TERMS_ON, used.sums_full_on),
@@ -250,6 +263,153 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
         out.push_str("    return t;\n}\n\n");
     }
     shaders::with_model(&(out + shaders::FIT_COMMON + shaders::FIT_KERNEL))
+}
+
+/// `start_sigma(i)`: start i's σ as a chain of selects (indexing the constant array STARTS at run
+/// time makes lavapipe copy the array, lane by lane, at every use).
+fn start_sigma(config: &FitConfig) -> String {
+    let mut out = String::from("fn start_sigma(i: u32) -> f32 {\n    var sigma = STARTS[0];\n");
+    for k in 1..config.sigma_starts.len() {
+        let _ = writeln!(out, "    sigma = select(sigma, STARTS[{k}], i == {k}u);");
+    }
+    out.push_str("    return sigma;\n}\n\n");
+    out
+}
+
+/// A start's σ as the kernel holds it (an f32 literal).
+fn start_at(config: &FitConfig, i: usize) -> f64 {
+    config.sigma_starts[i] as f32 as f64
+}
+
+/// A literal that is 0 where the value is below f32's normal range (as the device's f32 exp
+/// would have it), so that the term can be left out.
+fn normal_f32(x: f64) -> f64 {
+    if (x as f32).abs() < f32::MIN_POSITIVE { 0.0 } else { x }
+}
+
+/// The start scan's passes, `start_sums(base, specular)` (S and D at every start's σ) and
+/// `probe_sums(base, sigma_d)` (S at every start's σ, D at `sigma_d`), each one pass over the
+/// observations for all starts. With the design's constants folded in (`hot` unrolled), S and D at
+/// a start's σ are literals computed in f64 here: per observation and start that leaves two
+/// multiply-adds and no exp, and without weights ΣS², ΣSD and ΣD² at the starts are literals too.
+/// Otherwise both run the loop pass `sums` at each start. Returns the multiplies and adds that the
+/// unrolled `start_sums` runs per fit with `specular` (None for the loop).
+fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weights: bool, hot: ObservationCode, probe: bool) -> Option<usize> {
+    let n = config.sigma_starts.len();
+    let loop_version = |out: &mut String, name: &str, sigma_d: &str, specular: &str| {
+        let _ = write!(
+            out,
+            "fn {name} -> array<ValueSums, N_STARTS> {{\n    var all: array<ValueSums, N_STARTS>;\n    \
+             for (var i = 0u; i < N_STARTS; i++) {{\n        let sigma = start_sigma(i);\n        \
+             all[i] = sums(base, sigma, {sigma_d}, {specular});\n    }}\n    return all;\n}}\n\n"
+        );
+    };
+    if hot != ObservationCode::Unrolled {
+        loop_version(out, "start_sums(base: u32, specular: bool)", "sigma", "specular");
+        loop_version(out, "probe_sums(base: u32, sigma_d: f32)", "sigma_d", "true");
+        return None;
+    }
+    // Each `x += a * b` a multiply and an add (this adapter fuses none), w·y one more with weights.
+    let mut flops = 0;
+    let m = design.len();
+    let s_at = |i: usize, j: usize| normal_f32(design.factor[j] * design.geometry[j].ts.value(start_at(config, i)));
+    let d_at = |i: usize, j: usize| normal_f32(design.factor[j] * design.geometry[j].on.value(start_at(config, i), design.interreflection));
+    // Per start, the sums that are literals without weights (or variables with them).
+    let fixed_sum = |f: &dyn Fn(usize) -> f64| lit((0..m).map(f).sum::<f64>());
+
+    // start_sums: S and D at each start.
+    out.push_str("fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {\n    var yy = 0.0;\n");
+    for i in 0..n {
+        let _ = writeln!(out, "    var sy{i} = 0.0; var dy{i} = 0.0;");
+        if has_weights {
+            let _ = writeln!(out, "    var ss{i} = 0.0; var sd{i} = 0.0; var dd{i} = 0.0;");
+        }
+    }
+    for j in 0..m {
+        let _ = write!(out, "    {{\n        let w = weight({j}u);\n        let wy = w * YS[{j}u];\n        yy += wy * YS[{j}u];\n");
+        flops += 2 + usize::from(has_weights);
+        for i in 0..n {
+            let (sv, dv) = (s_at(i, j), d_at(i, j));
+            if dv != 0.0 {
+                let _ = writeln!(out, "        dy{i} += {} * wy;", lit(dv));
+                flops += 2;
+            }
+            if sv != 0.0 {
+                let _ = writeln!(out, "        if (specular) {{ sy{i} += {} * wy; }}", lit(sv));
+                flops += 2;
+            }
+            if has_weights {
+                if dv != 0.0 {
+                    let _ = writeln!(out, "        dd{i} += {} * w;", lit(dv * dv));
+                    flops += 2;
+                }
+                if sv != 0.0 {
+                    let _ = writeln!(out, "        if (specular) {{ ss{i} += {} * w; sd{i} += {} * w; }}", lit(sv * sv), lit(sv * dv));
+                    flops += 4;
+                }
+            }
+        }
+        out.push_str("    }\n");
+    }
+    out.push_str("    return array<ValueSums, N_STARTS>(\n");
+    for i in 0..n {
+        let (ss, sd, dd) = if has_weights {
+            (format!("ss{i}"), format!("sd{i}"), format!("dd{i}"))
+        } else {
+            (fixed_sum(&|j| s_at(i, j) * s_at(i, j)), fixed_sum(&|j| s_at(i, j) * d_at(i, j)), fixed_sum(&|j| d_at(i, j) * d_at(i, j)))
+        };
+        let _ = writeln!(out, "        ValueSums({ss}, {sd}, {dd}, sy{i}, dy{i}, yy),");
+    }
+    out.push_str("    );\n}\n\n");
+
+    // probe_sums: S at each start, D at sigma_d (shared by the starts).
+    if !probe {
+        loop_version(out, "probe_sums(base: u32, sigma_d: f32)", "sigma_d", "true");
+        return Some(flops);
+    }
+    out.push_str("fn probe_sums(base: u32, sigma_d: f32) -> array<ValueSums, N_STARTS> {\n    var yy = 0.0; var dd = 0.0; var dy = 0.0;\n");
+    for i in 0..n {
+        let _ = writeln!(out, "    var sy{i} = 0.0; var sd{i} = 0.0;");
+        if has_weights {
+            let _ = writeln!(out, "    var ss{i} = 0.0;");
+        }
+    }
+    for (j, g) in design.geometry.iter().enumerate() {
+        let _ = write!(
+            out,
+            "    {{\n        let w = weight({j}u);\n        let y = YS[{j}u];\n        \
+             let d = {} * oren_nayar(OnTerms({}, {}, {}), sigma_d, INTERREFLECTION);\n        \
+             let wd = w * d;\n        let wy = w * y;\n        yy += wy * y;\n        dd += wd * d;\n        dy += wd * y;\n",
+            lit(design.factor[j]),
+            lit(g.on.c),
+            lit(g.on.e),
+            lit(g.on.ir),
+        );
+        for i in 0..n {
+            let sv = s_at(i, j);
+            if sv != 0.0 {
+                let _ = writeln!(out, "        sy{i} += {} * wy; sd{i} += {} * wd;", lit(sv), lit(sv));
+                if has_weights {
+                    let _ = writeln!(out, "        ss{i} += {} * w;", lit(sv * sv));
+                }
+            }
+        }
+        out.push_str("    }\n");
+    }
+    out.push_str("    return array<ValueSums, N_STARTS>(\n");
+    for i in 0..n {
+        let ss = if has_weights { format!("ss{i}") } else { fixed_sum(&|j| s_at(i, j) * s_at(i, j)) };
+        let _ = writeln!(out, "        ValueSums({ss}, sd{i}, dd, sy{i}, dy, yy),");
+    }
+    out.push_str("    );\n}\n\n");
+    Some(flops)
+}
+
+/// Multiplies and adds per fit of the start scan of the kernel `kernel_source` generates for this
+/// batch (`tson bench`'s operation count), or None where its passes are loops.
+pub fn start_scan_flops(design: &Design, config: &FitConfig, has_weights: bool) -> Option<usize> {
+    let probe = config.model == ModelChoice::Auto && config.lobe_probe;
+    start_passes(&mut String::new(), design, config, has_weights, hot_code(design, false), probe)
 }
 
 /// Observation constants for the loop passes: [gain, θa², c, e] and [ir, factor, 0, 0].
@@ -412,9 +572,21 @@ pub fn fit_batch_with(
                 .zip(&tile_checks)
                 .enumerate()
                 .map(|(i, (r, check))| {
-                    let mut result = to_result(r, *check, design.form, &config);
+                    let (mut result, rank_deficient) = to_result(r, *check, design.form, &config);
                     if let Some(s) = tile_scales {
                         crate::fit::rescale(&mut result, s[i]);
+                    }
+                    if rank_deficient {
+                        // Columns parallel in exact arithmetic leave pivots of f32 rounding size in
+                        // the kernel's JᵀJ, and so do columns f64 still tells apart (directions at
+                        // 89.9°): the final statistics are taken again in f64 at the GPU's
+                        // parameters, as the CPU takes them (rare: 3 fits of some 1,800 in the GPU
+                        // tests: duplicated directions, all-zero data, directions at 89.9°).
+                        let fit = first + i;
+                        let own = designs.map(|d| d(fit));
+                        let values: Vec<f64> = (0..m).map(|j| f64::from(batch.values[j * n + fit])).collect();
+                        let weights: Option<Vec<f64>> = batch.weights.map(|w| (0..m).map(|j| f64::from(w[j * n + fit])).collect());
+                        crate::fit::finish(own.as_ref().unwrap_or(design), Data { values: &values, weights: weights.as_deref() }, &mut result, &config);
                     }
                     result
                 });
@@ -552,14 +724,15 @@ pub(crate) fn run_tile<R>(
     ctx.read_output(encoder, &results, size, |bytes| consume(bytemuck::cast_slice(bytes)))
 }
 
-/// The kernel's output of one fit as a `FitResult`.
-fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) -> FitResult {
+/// The kernel's output of one fit as a `FitResult`, and whether its JᵀJ is rank-deficient to f32
+/// precision (see `fit_batch_with`).
+fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) -> (FitResult, bool) {
     let model = FitModel::from_code(r[8] as u32);
     let p = model.n_params(form);
     let n_valid = match check {
         Some(n) if n >= p.max(1) => n,
-        Some(n) => return FitResult::invalid(model, n),
-        None => return FitResult::invalid(model, 0),
+        Some(n) => return (FitResult::invalid(model, n), false),
+        None => return (FitResult::invalid(model, 0), false),
     };
     let mut result = FitResult {
         model,
@@ -589,7 +762,10 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
         }
     }
     finish_from_stats(&mut result, &stats, form, config);
-    result
+    let fitted = lm::fitted_params(model, form);
+    let free: Vec<usize> = (0..fitted.len()).filter(|&i| !result.at_bound.contains(&fitted[i])).collect();
+    let rank_deficient = !free.is_empty() && lm::smallest_unit_pivot(&stats.jtj, &free) < lm::F32_PIVOT_MIN;
+    (result, rank_deficient)
 }
 
 /// A key for the kernel cache: everything `kernel_source` depends on.
