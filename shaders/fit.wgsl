@@ -2,7 +2,7 @@
 // one dispatch. Host side: engine/src/gpu/fit.rs, the f64 twins: engine/src/fit/.
 //
 // The host generates, ahead of this file, the constants of the batch (N_OBS, FIT_MODEL, STARTS, …),
-// `solve` (fit_auto or fit_fixed), `start_sigma`, and the observation passes: `start_sums` and
+// `solve` (fit_auto or fit_fixed), `load_fit`, `start_sigma`, and the observation passes: `start_sums` and
 // `probe_sums` (the start scan's value sums), `sums`, `sums_full_tson`, `sums_full_on`,
 // `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs over the N_OBS observations
 // shared by every fit of the batch, with each observation's direction-only constants (TsTerms,
@@ -21,7 +21,7 @@
 // Plain solver (SOLVER_PLAIN = true), as engine/src/fit/lm.rs: LM over (σ, k, a) with Marquardt
 // damping, a step projected onto the box and parameters held on a bound by an outward gradient.
 
-// FitParams and the bindings: fit_common.wgsl. Value j of fit i at j·n_fits + i.
+// FitParams and the bindings: fit_common.wgsl. Value j of fit i in row j of the fit's quads.
 
 const RESULT_STRIDE: u32 = 16u;
 
@@ -38,14 +38,6 @@ fn weight(j: u32) -> f32 {
     return 1.0;
 }
 
-fn load_fit(i: u32) {
-    for (var j = 0u; j < N_OBS; j++) {
-        YS[j] = values[i + j * params.n_fits];
-        if (HAS_WEIGHTS) {
-            WS[j] = weights[i + j * params.n_fits];
-        }
-    }
-}
 
 // The value sums of the start scan at one start: Σw·S², Σw·S·D, Σw·D², Σw·S·y, Σw·D·y, Σw·y².
 struct ValueSums {
@@ -525,8 +517,8 @@ fn fit_batch(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x + id.y * params.row_stride;
     // The last workgroup runs past the last fit; those invocations must not write.
     if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > arrayLength(&results)
-        || N_OBS * params.n_fits > arrayLength(&values)
-        || (HAS_WEIGHTS && N_OBS * params.n_fits > arrayLength(&weights))) {
+        || N_QUADS * params.n_fits > arrayLength(&values)
+        || (HAS_WEIGHTS && N_QUADS * params.n_fits > arrayLength(&weights))) {
         return;
     }
     FIT_INDEX = i;

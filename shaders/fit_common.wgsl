@@ -11,12 +11,14 @@ struct FitParams {
 }
 
 @group(0) @binding(0) var<uniform> params: FitParams;
-// Observation-major values: neighbouring invocations read neighbouring values (one vector load on a
-// SIMD CPU, a coalesced read on a GPU), and an image of a capture set is one observation of every
-// texel already. Each kernel states its layout.
-@group(0) @binding(1) var<storage, read> values: array<f32>;
-// Weights in the same layout (a 1-element buffer, never read, when HAS_WEIGHTS is false).
-@group(0) @binding(2) var<storage, read> weights: array<f32>;
+// Each fit's rows (observations, or channels × observations) in quads of four rows, observation-
+// major: quad q of fit i at q·n_fits + i, so that neighbouring invocations read neighbouring
+// vectors (a coalesced read on a GPU) and each reads four of its values at a time (lavapipe reads
+// a storage buffer lane by lane: a read of four costs little more than one). Written by
+// engine/src/gpu/fit.rs `upload_tile`, read by the generated `load_fit` / `load_texel`.
+@group(0) @binding(1) var<storage, read> values: array<vec4<f32>>;
+// Weights in the same layout (one quad, never read, when HAS_WEIGHTS is false).
+@group(0) @binding(2) var<storage, read> weights: array<vec4<f32>>;
 // Observation constants for passes generated as loops (bound, but not read, where a pass is unrolled):
 // per observation [ts.gain, ts.theta_a2, on.c, on.e] and [on.ir, factor, 0, 0].
 @group(0) @binding(3) var<storage, read> observations: array<vec4<f32>>;

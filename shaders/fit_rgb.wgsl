@@ -3,14 +3,14 @@
 // engine/src/gpu/fit_rgb.rs; the f64 twin: engine/src/fit/rgb.rs.
 //
 // As fit.wgsl, the host generates the constants (N_OBS, HAS_WEIGHTS, INTERREFLECTION, SIGMA_MIN,
-// SIGMA_MAX, N_STARTS, STARTS, REFINE_ALL, MAX_ITERATIONS, XTOL, FTOL, FIT_MODEL), `solve`, and the
-// unrolled passes `rgb_sums` (value sums at σ per channel), `rgb_normal` (cost and normal equations
+// SIGMA_MAX, N_STARTS, STARTS, REFINE_ALL, MAX_ITERATIONS, XTOL, FTOL, FIT_MODEL, N_QUADS), `solve`,
+// `load_texel`, and the unrolled passes `rgb_sums` (value sums at σ per channel), `rgb_normal` (cost and normal equations
 // at (σ, a_s, a)) and `rgb_lambert_normal`. The solver is Levenberg–Marquardt over (σ, a_s, a_R, a_G, a_B): the albedos are
 // coupled to each other only through σ and a_s, so the damped 5×5 system is solved by the Schur
 // complement of its diagonal albedo block, a 2×2 solve.
 
-// FitParams and the bindings: fit_common.wgsl. Value of channel c, observation j, texel i at
-// (c·N_OBS + j)·n_fits + i.
+// FitParams and the bindings: fit_common.wgsl. Value of channel c, observation j, texel i in row
+// c·N_OBS + j of the texel's quads.
 
 const RESULT_STRIDE: u32 = 32u;
 
@@ -25,15 +25,6 @@ fn weight(j: u32) -> vec3<f32> {
     return vec3<f32>(1.0);
 }
 
-fn load_texel(i: u32) {
-    let n = params.n_fits;
-    for (var j = 0u; j < N_OBS; j++) {
-        YS[j] = vec3<f32>(values[j * n + i], values[(N_OBS + j) * n + i], values[(2u * N_OBS + j) * n + i]);
-        if (HAS_WEIGHTS) {
-            WS[j] = vec3<f32>(weights[j * n + i], weights[(N_OBS + j) * n + i], weights[(2u * N_OBS + j) * n + i]);
-        }
-    }
-}
 
 // Per-channel value sums at one σ.
 struct RgbSums {
@@ -277,8 +268,8 @@ fn fit_rgb_batch(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x + id.y * params.row_stride;
     // The last workgroup runs past the last texel; those invocations must not write.
     if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > arrayLength(&results)
-        || 3u * N_OBS * params.n_fits > arrayLength(&values)
-        || (HAS_WEIGHTS && 3u * N_OBS * params.n_fits > arrayLength(&weights))) {
+        || N_QUADS * params.n_fits > arrayLength(&values)
+        || (HAS_WEIGHTS && N_QUADS * params.n_fits > arrayLength(&weights))) {
         return;
     }
     FIT_INDEX = i;

@@ -365,3 +365,54 @@ fn extended_hard_cases_give_no_non_finite_output_on_either_backend() {
         }
     }
 }
+
+/// Designs longer than `UNROLL_MAX` run their passes, and the copy of each fit's values from its
+/// quads, as loops: single-channel and colour fits still recover their truth, with weights and
+/// garbage under a zero weight.
+#[test]
+fn long_designs_run_as_loops_on_the_gpu() {
+    use tson_engine::gpu::fit_rgb::{fit_rgb_batch, RgbBatch};
+    let ctx = gpu();
+    let c = curet_data();
+    let design = Design::new(&[c.pairs.clone(), c.pairs.clone()].concat(), Form::Scaled, false);
+    let m = design.len();
+    assert!(m > gpu_fit::UNROLL_MAX);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+    let n = 24;
+    let truth: Vec<(f64, f64, f64)> = (0..n).map(|_| (rng.random_range(0.08..1.0), rng.random_range(0.05..0.9), rng.random_range(0.3..3.0))).collect();
+    // Observation-major, every fifth observation of every other fit masked over garbage.
+    let mut values = vec![0f32; m * n];
+    let mut weights = vec![1f32; m * n];
+    for (i, &(sigma, k, a)) in truth.iter().enumerate() {
+        for j in 0..m {
+            values[j * n + i] = design.predict(j, FitModel::Tson, sigma, k, a) as f32;
+            if i % 2 == 1 && j % 5 == 2 {
+                (values[j * n + i], weights[j * n + i]) = (f32::NAN, 0.0);
+            }
+        }
+    }
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    let fits = gpu_fit::fit_batch(&ctx, &design, Batch { n_fits: n, values: &values, weights: Some(&weights) }, &config).unwrap();
+    for (i, (r, &(sigma, k, a))) in fits.iter().zip(&truth).enumerate() {
+        assert_eq!(r.status, Status::Converged, "fit {i}: {r:?}");
+        assert!((r.sigma - sigma).abs() <= 1e-4 * sigma && (r.k - k).abs() <= 1e-4 && (r.scale - a).abs() <= 1e-4 * a, "fit {i}: truth {sigma} {k} {a}, {r:?}");
+    }
+    // Colour: channel c of observation j at row c·m + j, each channel its own albedo.
+    let mut rgb = vec![0f32; 3 * m * n];
+    let albedo = |i: usize, c: usize| 0.2 + 0.25 * ((i + c) % 3) as f64;
+    for (i, &(sigma, _, _)) in truth.iter().enumerate() {
+        for c in 0..3 {
+            for j in 0..m {
+                rgb[(c * m + j) * n + i] = design.predict(j, FitModel::Tson, sigma, 0.1 / (0.1 + albedo(i, c)), 0.1 + albedo(i, c)) as f32;
+            }
+        }
+    }
+    let colour = fit_rgb_batch(&ctx, &design, RgbBatch { n_fits: n, values: &rgb, weights: None }, &config).unwrap();
+    for (i, (g, &(sigma, _, _))) in colour.iter().zip(&truth).enumerate() {
+        assert_eq!(g.status, Status::Converged, "texel {i}: {g:?}");
+        assert!((g.sigma - sigma).abs() <= 1e-4 * sigma, "texel {i}: σ {} vs {sigma} ({g:?})", g.sigma);
+        for c in 0..3 {
+            assert!((g.albedo[c] - albedo(i, c)).abs() <= 1e-4 * albedo(i, c), "texel {i} channel {c}: {g:?}");
+        }
+    }
+}

@@ -232,6 +232,7 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
         "fn solve(base: u32) -> Chosen {{\n    return {}(base);\n}}\n\n",
         if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" }
     );
+    quad_loads(&mut out, "load_fit", design.len(), design.len(), has_weights, &|row, j| row(j));
     out.push_str(&start_sigma(config));
     // The value pass at any σ, a loop: the start scan where the design is not shared or too long
     // to unroll, and the auto model's lobe probe in batches that do not run it.
@@ -537,17 +538,16 @@ pub fn fit_batch_with(
         bytemuck::cast_slice(&observation_buffer(design)),
         wgpu::BufferUsages::STORAGE,
     );
-    // Bound where a batch has no weights (the kernel then reads none).
-    let unit_weights = ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
+    let unit_weights = unit_weights(ctx);
 
     // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits
     // within one 2-D dispatch.
-    let per_fit_bytes = if per_fit { 32 * m } else { 4 * m } as u64;
+    let per_fit_bytes = if per_fit { 32 * m } else { 16 * quads(m) } as u64;
     let per_tile = ((ctx.max_binding_bytes() / per_fit_bytes) as usize).clamp(1, 1 << 22);
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
-        // The tile's own observation-major block, written straight into the mapped upload buffer.
+        // The tile's own block in quads, written straight into the mapped upload buffer.
         // Without weights, copied as it is and checked on the way (one pass over the data); where
         // that finds a value not finite or far from unit magnitude, or with weights, each fit is
         // checked and the tile uploaded again: invalid fits as zeros (reported as invalid), NaN
@@ -634,35 +634,116 @@ fn plain_magnitudes((largest, smallest): (u32, u32)) -> bool {
     largest <= high && (smallest == u32::MAX || smallest + 1 >= low)
 }
 
+/// A tile's rows (observations, or channels × observations) on the device are in quads: four
+/// rows interleaved, row r of fit i at 4·((r / 4)·count + i) + r % 4 (the last quad's missing
+/// rows 0), so that an invocation reads four values of its fit in one vector load. lavapipe
+/// reads a storage buffer lane by lane, a branch per lane whatever the width of the read: four
+/// values a read cut the fit kernel's copy of its values by about ⅔.
+pub(crate) fn quads(rows: usize) -> usize {
+    rows.div_ceil(4)
+}
+
+/// The generated `fn {name}(i: u32)` that copies fit i's values (and weights) from their quads
+/// into the private arrays YS (and WS): `element(row)` is the WGSL of entry j's value given the
+/// expression of any row, for kernels whose entries gather several rows (a colour's channels).
+/// Unrolled up to `UNROLL_MAX` observations; beyond, a loop of scalar reads over j, in which
+/// `element` is called for entry 0 and its row r stands for row r + j.
+pub(crate) fn quad_loads(out: &mut String, name: &str, m: usize, rows: usize, has_weights: bool, element: &dyn Fn(&dyn Fn(usize) -> String, usize) -> String) {
+    let _ = writeln!(out, "const N_QUADS: u32 = {}u;\n\nfn {name}(i: u32) {{\n    let n = params.n_fits;", quads(rows));
+    let arrays: &[(&str, &str)] = if has_weights { &[("values", "YS"), ("weights", "WS")] } else { &[("values", "YS")] };
+    for &(buffer, array) in arrays {
+        if m <= UNROLL_MAX {
+            let prefix = &buffer[..1];
+            for q in 0..quads(rows) {
+                let _ = writeln!(out, "    let {prefix}{q} = {buffer}[{q}u * n + i];");
+            }
+            let row = |r: usize| format!("{prefix}{}.{}", r / 4, ["x", "y", "z", "w"][r % 4]);
+            for j in 0..m {
+                let _ = writeln!(out, "    {array}[{j}u] = {};", element(&row, j));
+            }
+        } else {
+            // Entry j's rows at run time: the element's row r stands for row r + j.
+            let row = |r: usize| format!("{buffer}[({r}u + j) / 4u * n + i][({r}u + j) % 4u]");
+            let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {array}[j] = {};\n    }}", element(&row, 0));
+        }
+    }
+    out.push_str("}\n\n");
+}
+
+/// Bound as the weights where a batch has none (the kernel then reads none): one quad.
+pub(crate) fn unit_weights(ctx: &GpuContext) -> wgpu::Buffer {
+    ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32; 4]), wgpu::BufferUsages::STORAGE)
+}
+
+/// Fits per piece of a quad that one thread interleaves (4 rows of it fit in L1).
+const PIECE: usize = 1024;
+
+/// Fills a tile's mapped buffer (`count` fits, `rows` rows) in quads on all cores, a piece of a
+/// quad at a time: `row(r, fits, out)` writes row r's values of the tile's fits `fits` to `out`
+/// and returns a T; the T are combined by `fold`, from `identity`.
+fn write_quads<T: Send>(
+    view: &mut wgpu::BufferViewMut,
+    count: usize,
+    rows: usize,
+    row: impl Fn(usize, std::ops::Range<usize>, &mut [f32]) -> T + Sync,
+    identity: impl Fn() -> T + Sync + Send,
+    fold: impl Fn(T, T) -> T + Sync + Send,
+) -> T {
+    let mut pieces = Vec::new();
+    for (q, super::MappedRow(mut rest)) in super::write_rows(view, count * 16, quads(rows)).into_iter().enumerate() {
+        for start in (0..count).step_by(PIECE) {
+            let len = PIECE.min(count - start);
+            let (piece, tail) = rest.split_at(len * 16);
+            pieces.push((q, start, super::MappedRow(piece)));
+            rest = tail;
+        }
+    }
+    pieces
+        .into_par_iter()
+        .map(|(q, start, super::MappedRow(mut out))| {
+            let len = out.len() / 16;
+            let mut four = [[0f32; PIECE]; 4];
+            let mut acc = identity();
+            for (r, values) in four.iter_mut().enumerate().filter(|(r, _)| 4 * q + r < rows) {
+                acc = fold(acc, row(4 * q + r, start..start + len, &mut values[..len]));
+            }
+            let mut quad = [[0f32; 4]; PIECE];
+            for (i, v) in quad[..len].iter_mut().enumerate() {
+                *v = [four[0][i], four[1][i], four[2][i], four[3][i]];
+            }
+            out.copy_from_slice(bytemuck::cast_slice(&quad[..len]));
+            acc
+        })
+        .reduce(&identity, &fold)
+}
+
 /// The fits `first .. first + count` of an observation-major array with `rows` rows of `n`
-/// values, uploaded as they are, row by row on all cores, each piece checked as it is copied:
+/// values, uploaded as they are (in quads) on all cores, each piece checked as it is copied:
 /// the buffer if every value is plain (`plain_magnitudes`), else None.
 fn upload_plain(ctx: &GpuContext, label: &str, src: &[f32], n: usize, rows: usize, first: usize, count: usize) -> Option<wgpu::Buffer> {
-    const PIECE: usize = 4096;
-    let mut plain = true;
-    let buffer = ctx.buffer_filled(label, (count * rows * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
-        plain = super::write_rows(view, count * 4, rows)
-            .into_par_iter()
-            .enumerate()
-            .map(|(j, super::MappedRow(mut out))| {
-                let row = &src[j * n + first..j * n + first + count];
-                let mut range = (0u32, u32::MAX);
-                for (p, piece) in row.chunks(PIECE).enumerate() {
-                    let (l, s) = magnitudes(piece);
-                    range = (range.0.max(l), range.1.min(s));
-                    out.slice(p * PIECE * 4..p * PIECE * 4 + piece.len() * 4).copy_from_slice(bytemuck::cast_slice(piece));
-                }
-                plain_magnitudes(range)
-            })
-            .reduce(|| true, |a, b| a && b);
+    let mut range = (0u32, u32::MAX);
+    let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        range = write_quads(
+            view,
+            count,
+            rows,
+            |r, fits, out| {
+                let piece = &src[r * n + first + fits.start..r * n + first + fits.end];
+                out.copy_from_slice(piece);
+                magnitudes(piece)
+            },
+            || (0u32, u32::MAX),
+            |a, b| (a.0.max(b.0), a.1.min(b.1)),
+        );
     });
-    plain.then_some(buffer)
+    plain_magnitudes(range).then_some(buffer)
 }
 
 /// Uploads the fits `first .. first + checks.len()` of an observation-major array with `rows`
-/// rows of `n` values (observations, or channels × observations) as the tile's own block, written
-/// straight into the mapped buffer, each fit divided by its `scales` entry where given. Invalid
-/// fits (`checks` None) are uploaded as zeros (and reported as invalid), NaN under weight 0 becomes 0.
+/// rows of `n` values (observations, or channels × observations) as the tile's own block in
+/// quads, written straight into the mapped buffer, each fit divided by its `scales` entry where
+/// given. Invalid fits (`checks` None) are uploaded as zeros (and reported as invalid), NaN under
+/// weight 0 becomes 0.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn upload_tile(
     ctx: &GpuContext,
@@ -676,26 +757,30 @@ pub(crate) fn upload_tile(
 ) -> wgpu::Buffer {
     let count = checks.len();
     let any_invalid = checks.iter().any(Option::is_none);
-    ctx.buffer_filled(label, (count * rows * 4) as u64, wgpu::BufferUsages::STORAGE, |view| {
-        // Row by row on all cores: one copy at memory speed, the largest host cost of a fit.
-        super::write_rows(view, count * 4, rows).into_par_iter().enumerate().for_each(|(j, super::MappedRow(mut out))| {
-            let row = &src[j * n + first..j * n + first + count];
-            if let Some(s) = scales {
-                let scaled: Vec<f32> = row
-                    .iter()
-                    .zip(checks)
-                    .zip(s)
-                    .map(|((&v, c), &s)| if v.is_finite() && c.is_some() { (v as f64 / s) as f32 } else { 0.0 })
-                    .collect();
-                out.copy_from_slice(bytemuck::cast_slice(&scaled));
-            } else if any_invalid || row.iter().any(|v| !v.is_finite()) {
-                let clean: Vec<f32> =
-                    row.iter().zip(checks).map(|(&v, c)| if v.is_finite() && c.is_some() { v } else { 0.0 }).collect();
-                out.copy_from_slice(bytemuck::cast_slice(&clean));
-            } else {
-                out.copy_from_slice(bytemuck::cast_slice(row));
-            }
-        });
+    ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        write_quads(
+            view,
+            count,
+            rows,
+            |r, fits, out| {
+                let row = &src[r * n + first + fits.start..r * n + first + fits.end];
+                let checks = &checks[fits.clone()];
+                let valid = |v: f32, c: &Option<usize>| v.is_finite() && c.is_some();
+                if let Some(s) = scales {
+                    for (((o, &v), c), &s) in out.iter_mut().zip(row).zip(checks).zip(&s[fits]) {
+                        *o = if valid(v, c) { (v as f64 / s) as f32 } else { 0.0 };
+                    }
+                } else if any_invalid || row.iter().any(|v| !v.is_finite()) {
+                    for ((o, &v), c) in out.iter_mut().zip(row).zip(checks) {
+                        *o = if valid(v, c) { v } else { 0.0 };
+                    }
+                } else {
+                    out.copy_from_slice(row);
+                }
+            },
+            || (),
+            |(), ()| (),
+        );
     })
 }
 
@@ -801,12 +886,12 @@ pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: 
     let name = format!("fit-{:016x}", hash_source(design, &config, batch.weights.is_some(), false));
     use Binding::*;
     let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some(), false), "fit_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
-    let per_tile = ((ctx.max_binding_bytes() / (4 * m as u64)) as usize).clamp(1, 1 << 22);
+    let per_tile = ((ctx.max_binding_bytes() / (16 * quads(m) as u64)) as usize).clamp(1, 1 << 22);
     let count = per_tile.min(batch.n_fits);
     let checks = vec![Some(m); count];
     let values = upload_tile(ctx, "fit values", batch.values, batch.n_fits, m, 0, &checks, None);
     let observations = ctx.buffer_with("fit observations", bytemuck::cast_slice(&observation_buffer(design)), wgpu::BufferUsages::STORAGE);
-    let unit = ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
+    let unit = unit_weights(ctx);
     let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
     let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
     let params_buf = ctx.buffer_with("fit params", bytemuck::bytes_of(&params), wgpu::BufferUsages::UNIFORM);

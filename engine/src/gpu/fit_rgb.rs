@@ -7,7 +7,10 @@ use std::fmt::Write as _;
 
 use rayon::prelude::*;
 
-use super::fit::{batch_constants, gpu_config, hash_source, hot_code, observation_buffer, pass, run_tile, upload_designs, upload_tile, FitDesigns, ObservationCode};
+use super::fit::{
+    batch_constants, gpu_config, hash_source, hot_code, observation_buffer, pass, quad_loads, quads, run_tile, unit_weights, upload_designs, upload_tile,
+    FitDesigns, ObservationCode,
+};
 use super::{shaders, Binding, GpuContext};
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
@@ -65,6 +68,8 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
         "fn solve() -> RgbChosen {{\n    return {};\n}}\n\n",
         if config.model == ModelChoice::Auto { "rgb_fit_auto()" } else { "rgb_fit_model(FIT_MODEL)" }
     );
+    let m = design.len();
+    quad_loads(&mut out, "load_texel", m, 3 * m, has_weights, &|row, j| format!("vec3<f32>({}, {}, {})", row(j), row(m + j), row(2 * m + j)));
     let code = |used: bool| if used { unroll } else { ObservationCode::Buffer };
     out.push_str("fn rgb_sums(sigma: f32, specular: bool) -> RgbSums {\n    var t: RgbSums;\n");
     pass(&mut out, design, code(uses_lm), RGB_SUMS);
@@ -137,10 +142,10 @@ pub fn fit_rgb_batch_with(
     let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some(), per_fit), "fit_rgb_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
     let observations = ctx.buffer_with("fit observations", bytemuck::cast_slice(&observation_buffer(design)), wgpu::BufferUsages::STORAGE);
     // Bound where a batch has no weights (the kernel then reads none).
-    let unit_weights = ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32]), wgpu::BufferUsages::STORAGE);
+    let unit_weights = unit_weights(ctx);
 
     let rows = CHANNELS * m;
-    let per_fit_bytes = if per_fit { (4 * rows).max(32 * m) } else { 4 * rows } as u64;
+    let per_fit_bytes = if per_fit { (16 * quads(rows)).max(32 * m) } else { 16 * quads(rows) } as u64;
     let per_tile = ((ctx.max_binding_bytes() / per_fit_bytes) as usize).clamp(1, 1 << 22);
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
