@@ -1,7 +1,8 @@
 // The adapter's arithmetic and exp throughput, for `tson bench` to state what share of it the fit
 // kernel reaches. Each invocation runs `iterations` rounds of straight-line code on three
-// independent vec4 chains: 32 fused multiply-adds per chain (768 flops per invocation and round)
-// or 8 exps per chain (96 exps). Few live values and long straight-line rounds are this adapter's
+// independent vec4 chains: 32 fma per chain (768 flops per invocation and round, an fma 2; lavapipe
+// compiles each to a multiply and an add, as it does the fit kernel's, so its rate is that of
+// multiplies and adds) or 8 exps per chain (96 exps). Few live values and long straight-line rounds are this adapter's
 // best case: on lavapipe eight vec4 chains, a shorter round or a nested loop measured a half to a
 // seventh of this (register spills, and SIMD lane masks on every assignment inside a loop).
 // Host side: engine/src/gpu/peak.rs.

@@ -444,8 +444,9 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
         Counting only each fit's own passes ({useful_flops:.3e} flops), the useful work is {:.0} % of the peak's worth; the difference is the masked lanes of a group waiting for its slowest fit. \
         End to end, with the host's checks, upload and readback: {:.0} %. \
         The peak is the adapter's best case (three vec4 chains of straight-line code; eight chains or a nested loop measured a half to a seventh of it). \
-        Where the rest of the kernel's time goes (sampled with perf in its compiled code): copying each fit's values from the storage buffer, which lavapipe reads lane by lane (about a fifth), \
-        and in the passes the moves between registers and the stack that the unrolled code needs beside its arithmetic.\n",
+        Where the rest goes, in this kernel's compiled code on lavapipe (Mesa 22.3.6, sampled with perf): copying each fit's values from the storage buffer, which lavapipe reads lane by lane (about an eighth of the kernel, four values a read), \
+        and in the normal-equation pass, per observation, about 20 moves between registers and the stack beside its 41 flops and the exp's 13 instructions (LLVM schedules the unrolled pass sum by sum, spilling each observation's terms): \
+        at the adapter's peak instruction rate (about the same for the exp kernel's instructions as for the multiply-adds) those alone hold the pass to about 79 % of its bound (60 flops' worth per observation in 76 instructions).\n",
         peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * useful_bound / end_to_end);
     println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone ({kernel_s:.4} s) at {:.0} % of the bound of what it executes ({:.0} % counting useful work only; {lanes}-lane groups, {executed:.2} vs {useful:.2} normal passes per fit)",
         peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share);

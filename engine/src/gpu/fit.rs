@@ -637,8 +637,8 @@ fn plain_magnitudes((largest, smallest): (u32, u32)) -> bool {
 /// A tile's rows (observations, or channels × observations) on the device are in quads: four
 /// rows interleaved, row r of fit i at 4·((r / 4)·count + i) + r % 4 (the last quad's missing
 /// rows 0), so that an invocation reads four values of its fit in one vector load. lavapipe
-/// reads a storage buffer lane by lane, a branch per lane whatever the width of the read: four
-/// values a read cut the fit kernel's copy of its values by about ⅔.
+/// reads a storage buffer lane by lane, a branch per lane and per component: four values a read
+/// halved the fit kernel's copy of its values (23 % of its time → 12 %, sampled with perf).
 pub(crate) fn quads(rows: usize) -> usize {
     rows.div_ceil(4)
 }

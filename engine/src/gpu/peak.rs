@@ -1,4 +1,4 @@
-//! Host side of `shaders/peak.wgsl`: the adapter's measured fused-multiply-add and exp throughput.
+//! Host side of `shaders/peak.wgsl`: the adapter's measured multiply-add and exp throughput.
 
 use std::time::Instant;
 
@@ -15,7 +15,8 @@ struct PeakParams {
     _pad: [u32; 2],
 }
 
-/// Measured throughput: flops/s (an FMA counts 2) and exps/s, best of `repeats` runs.
+/// Measured throughput: flops/s (an fma counts 2; on lavapipe it is a multiply and an add) and
+/// exps/s, best of `repeats` runs.
 #[derive(Clone, Copy, Debug)]
 pub struct Peak {
     pub flops_per_s: f64,
@@ -42,7 +43,7 @@ pub fn measure(ctx: &GpuContext, repeats: usize) -> Result<Peak> {
         }
         Ok(f64::from(count) * f64::from(iterations) * per_iteration / best)
     };
-    // Per invocation and round (shaders/peak.wgsl): 3 chains × 32 vec4 FMAs × 4 lanes × 2 flops;
+    // Per invocation and round (shaders/peak.wgsl): 3 chains × 32 vec4 fma × 4 lanes × 2 flops;
     // 3 chains × 8 vec4 exps × 4 lanes.
     Ok(Peak { flops_per_s: rate("peak_fma", 768.0, 256)?, exps_per_s: rate("peak_exp", 96.0, 512)? })
 }
