@@ -580,8 +580,8 @@ pub fn fit_batch_with(
                         // Columns parallel in exact arithmetic leave pivots of f32 rounding size in
                         // the kernel's JᵀJ, and so do columns f64 still tells apart (directions at
                         // 89.9°): the final statistics are taken again in f64 at the GPU's
-                        // parameters, as the CPU takes them (rare: 3 fits of some 1,800 in the GPU
-                        // tests: duplicated directions, all-zero data, directions at 89.9°).
+                        // parameters, as the CPU takes them (rare: 2 fits of some 1,800 in the GPU
+                        // tests: duplicated directions, directions at 89.9°).
                         let fit = first + i;
                         let own = designs.map(|d| d(fit));
                         let values: Vec<f64> = (0..m).map(|j| f64::from(batch.values[j * n + fit])).collect();
@@ -849,7 +849,8 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
     finish_from_stats(&mut result, &stats, form, config);
     let fitted = lm::fitted_params(model, form);
     let free: Vec<usize> = (0..fitted.len()).filter(|&i| !result.at_bound.contains(&fitted[i])).collect();
-    let rank_deficient = !free.is_empty() && lm::smallest_unit_pivot(&stats.jtj, &free) < lm::F32_PIVOT_MIN;
+    // (Where the f64 test already found it singular, as for all-zero texels, there is nothing to redo.)
+    let rank_deficient = result.status != Status::Singular && !free.is_empty() && lm::smallest_unit_pivot(&stats.jtj, &free) < lm::F32_PIVOT_MIN;
     (result, rank_deficient)
 }
 
