@@ -22,6 +22,7 @@ use crate::fit::{
     finish_from_stats, lm, Data, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status,
     StdErrors, SIGMA_MAX,
 };
+use crate::model::oren_nayar::OnTerms;
 use crate::{Error, Result};
 
 /// Above this many observations the passes are loops over a buffer.
@@ -318,33 +319,52 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
     // Per start, the sums that are literals without weights (or variables with them).
     let fixed_sum = |f: &dyn Fn(usize) -> f64| lit((0..m).map(f).sum::<f64>());
 
-    // start_sums: S and D at each start.
+    // start_sums: S and D at each start. D is linear in an observation's terms: D_ij = Σ_k t_k(j)
+    // u_k(i), with t = f·(c, e[, ir]) the observation's and u_k(i) the σ-only factors at start i
+    // (Oren–Nayar's value for a unit term), so Σw·D·y at every start comes from one sum Σw·t_k·y
+    // per term, and with weights Σw·D² from the sums of their products.
+    let unit = [OnTerms { c: 1.0, e: 0.0, ir: 0.0 }, OnTerms { c: 0.0, e: 1.0, ir: 0.0 }, OnTerms { c: 0.0, e: 0.0, ir: 1.0 }];
+    let n_terms = if design.interreflection { 3 } else { 2 };
+    let t_at = |k: usize, j: usize| {
+        let on = &design.geometry[j].on;
+        normal_f32(design.factor[j] * [on.c, on.e, on.ir][k])
+    };
+    let u_at = |k: usize, i: usize| unit[k].value(start_at(config, i), design.interreflection);
+    let pairs: Vec<(usize, usize)> = (0..n_terms).flat_map(|k| (k..n_terms).map(move |l| (k, l))).collect();
     out.push_str("fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {\n    var yy = 0.0;\n");
+    for k in 0..n_terms {
+        let _ = writeln!(out, "    var ty{k} = 0.0;");
+    }
+    if has_weights {
+        for &(k, l) in &pairs {
+            let _ = writeln!(out, "    var tt{k}{l} = 0.0;");
+        }
+    }
     for i in 0..n {
-        let _ = writeln!(out, "    var sy{i} = 0.0; var dy{i} = 0.0;");
+        let _ = writeln!(out, "    var sy{i} = 0.0;");
         if has_weights {
-            let _ = writeln!(out, "    var ss{i} = 0.0; var sd{i} = 0.0; var dd{i} = 0.0;");
+            let _ = writeln!(out, "    var ss{i} = 0.0; var sd{i} = 0.0;");
         }
     }
     for j in 0..m {
         let _ = write!(out, "    {{\n        let w = weight({j}u);\n        let wy = w * YS[{j}u];\n        yy += wy * YS[{j}u];\n");
         flops += 2 + usize::from(has_weights);
-        for i in 0..n {
-            let (sv, dv) = (s_at(i, j), d_at(i, j));
-            if dv != 0.0 {
-                let _ = writeln!(out, "        dy{i} += {} * wy;", lit(dv));
+        for k in (0..n_terms).filter(|&k| t_at(k, j) != 0.0) {
+            let _ = writeln!(out, "        ty{k} += {} * wy;", lit(t_at(k, j)));
+            flops += 2;
+        }
+        if has_weights {
+            for &(k, l) in pairs.iter().filter(|&&(k, l)| t_at(k, j) * t_at(l, j) != 0.0) {
+                let _ = writeln!(out, "        tt{k}{l} += {} * w;", lit(t_at(k, j) * t_at(l, j)));
                 flops += 2;
             }
+        }
+        for i in 0..n {
+            let (sv, dv) = (s_at(i, j), d_at(i, j));
             if sv != 0.0 {
                 let _ = writeln!(out, "        if (specular) {{ sy{i} += {} * wy; }}", lit(sv));
                 flops += 2;
-            }
-            if has_weights {
-                if dv != 0.0 {
-                    let _ = writeln!(out, "        dd{i} += {} * w;", lit(dv * dv));
-                    flops += 2;
-                }
-                if sv != 0.0 {
+                if has_weights {
                     let _ = writeln!(out, "        if (specular) {{ ss{i} += {} * w; sd{i} += {} * w; }}", lit(sv * sv), lit(sv * dv));
                     flops += 4;
                 }
@@ -354,12 +374,17 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
     }
     out.push_str("    return array<ValueSums, N_STARTS>(\n");
     for i in 0..n {
+        // Σw·D·y = Σ_k u_k·(Σw·t_k·y); with weights Σw·D² = Σ_kl u_k·u_l·(Σw·t_k·t_l).
+        let dy: Vec<String> = (0..n_terms).map(|k| format!("{} * ty{k}", lit(u_at(k, i)))).collect();
+        flops += 2 * n_terms - 1;
         let (ss, sd, dd) = if has_weights {
-            (format!("ss{i}"), format!("sd{i}"), format!("dd{i}"))
+            let dd: Vec<String> = pairs.iter().map(|&(k, l)| format!("{} * tt{k}{l}", lit(if k == l { 1.0 } else { 2.0 } * u_at(k, i) * u_at(l, i)))).collect();
+            flops += 2 * pairs.len() - 1;
+            (format!("ss{i}"), format!("sd{i}"), dd.join(" + "))
         } else {
             (fixed_sum(&|j| s_at(i, j) * s_at(i, j)), fixed_sum(&|j| s_at(i, j) * d_at(i, j)), fixed_sum(&|j| d_at(i, j) * d_at(i, j)))
         };
-        let _ = writeln!(out, "        ValueSums({ss}, {sd}, {dd}, sy{i}, dy{i}, yy),");
+        let _ = writeln!(out, "        ValueSums({ss}, {sd}, {dd}, sy{i}, {}, yy),", dy.join(" + "));
     }
     out.push_str("    );\n}\n\n");
 
