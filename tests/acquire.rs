@@ -339,3 +339,54 @@ fn a_camera_rig_acquires_a_capture_set_that_fits_and_resumes_by_checksum() {
     assert!((summary["stats"]["median_sigma"].as_f64().unwrap() - 0.3).abs() < 1e-3, "{summary}");
     assert!((summary["stats"]["median_k"].as_f64().unwrap() - 0.05).abs() < 1e-3, "{summary}");
 }
+
+/// The simulated tethered camera shoots once after each positioning move, not after homing: a
+/// move that homing cuts across owes no picture (else an acquirer resumed after a kill, idle a
+/// moment after homing, took the home pose's picture for its next capture, and the capture set
+/// fitted a σ off by 0.017).
+#[test]
+fn the_tethered_camera_shoots_after_positioning_not_after_homing() {
+    let dir = tempfile::tempdir().unwrap();
+    let incoming = dir.path().join("incoming");
+    let rig = RIG.replace(
+        "[devices.spectro]\nkind = \"pr\"\nport = \"unused\"\ntimeout_ms = 300\nmeasure_timeout_ms = 2000\nretries = 8\n",
+        &format!("[devices.camera]\nkind = \"folder-camera\"\npath = \"{}\"\ntimeout_ms = 100\nmeasure_timeout_ms = 10000\n", incoming.display()),
+    );
+    let rig_path = dir.path().join("shots.toml");
+    std::fs::write(&rig_path, rig).unwrap();
+    let links = dir.path().join("links");
+    // At speed 1 moves and homing take seconds, so the commands below overlap them for certain.
+    let mut child = Command::new(TSON)
+        .args(["sim-devices", "--rig", rig_path.to_str().unwrap(), "--dir", links.to_str().unwrap(), "--speed", "1"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stdout.take().unwrap()).lines();
+    for _ in 0..2 {
+        assert!(lines.next().unwrap().unwrap().contains("\"device\""));
+    }
+    let sim = Sim { child, rig: rig_path, links };
+    let (lamp, stage) = (sim.links.join("lamp").to_str().unwrap().to_string(), sim.links.join("stage").to_str().unwrap().to_string());
+    let pictures = || std::fs::read_dir(&incoming).map(|d| d.count()).unwrap_or(0);
+    ok(&["instrument", "grbl", "--port", &lamp, "home"]);
+    ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "home"]);
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(pictures(), 0, "homing is no capture");
+    ok(&["instrument", "grbl", "--port", &lamp, "move", "X=3"]);
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while pictures() == 0 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(pictures(), 1, "one picture after a positioning move");
+    // A two-second move, homed across a third of the way in (the other stage axis, not yet
+    // referenced: a referenced one is not homed again).
+    let mut long_move = Command::new(TSON).args(["instrument", "grbl", "--port", &lamp, "move", "X=60"]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    std::thread::sleep(Duration::from_millis(600));
+    ok(&["instrument", "smc100", "--port", &stage, "--address", "2", "home"]);
+    assert!(long_move.wait().unwrap().success());
+    std::thread::sleep(Duration::from_millis(800));
+    assert_eq!(pictures(), 1, "a move homed across owes no picture");
+    drop(sim);
+}

@@ -68,6 +68,11 @@ struct World {
     rng: rand::rngs::StdRng,
     /// Moves commanded so far (a simulated camera shoots once after each that ends).
     moves: u64,
+    /// `moves` when an axis was last sent home: homing is no capture, so the shot a move still
+    /// owed is dropped (else, were the rig idle a moment after homing, as an acquirer resumed
+    /// after a kill may be, the camera would shoot the home pose and the acquirer take that
+    /// picture for its next capture).
+    homed_at: u64,
     /// When a positioner last heard a command (the camera waits until the rig is quiet).
     last_command: Instant,
 }
@@ -151,6 +156,7 @@ impl Simulator {
             rng: rand::rngs::StdRng::seed_from_u64(seed),
             config: config.clone(),
             moves: 0,
+            homed_at: 0,
             last_command: Instant::now(),
         }));
         let mut links = BTreeMap::new();
@@ -256,19 +262,22 @@ async fn serve(mut master: SerialStream, kind: DeviceKind, name: &str, world: &A
 pub const CAMERA_SIZE: u32 = 24;
 
 /// Tethered-capture software with a camera over the sample: once the axes have been still, and the
-/// positioners unaddressed, for 150 ms after a move, it shoots and writes `IMG_NNNN.png` into `folder` (16-bit linear RGB, the
+/// positioners unaddressed, for 150 ms after a positioning move (not after homing), it shoots and writes `IMG_NNNN.png` into `folder` (16-bit linear RGB, the
 /// sample's radiance × 0.25 with a ±10 % albedo grain), in two pieces as a real transfer does.
 async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
     let mut shot = 0u64;
     let mut count = 0u32;
     loop {
         tokio::time::sleep(Duration::from_millis(20)).await;
-        let (moves, still_since) = {
+        let (moves, homed_at, still_since) = {
             let w = world.lock().expect("world");
             let now = Instant::now();
             let last_end = w.axes.values().map(|a| a.end.max(a.homing_until.unwrap_or(a.end))).max().unwrap_or(now).max(w.last_command);
-            (w.moves, if w.axes.values().any(|a| a.moving(now) || a.homing_until.is_some_and(|u| now < u)) { None } else { Some(last_end) })
+            (w.moves, w.homed_at, if w.axes.values().any(|a| a.moving(now) || a.homing_until.is_some_and(|u| now < u)) { None } else { Some(last_end) })
         };
+        if homed_at == moves {
+            shot = moves;
+        }
         let Some(still) = still_since else { continue };
         if moves == shot || Instant::now() < still + Duration::from_millis(150) {
             continue;
@@ -398,6 +407,7 @@ fn smc100_reply(line: &str, device: &str, world: &Arc<Mutex<World>>) -> Option<S
             axis.start = now;
             axis.end = now;
             axis.homing_until = Some(now + home_time);
+            w.homed_at = w.moves;
             None
         }
         ("PA", value) => {
@@ -485,6 +495,7 @@ fn grbl_line(line: &str, device: &str, world: &Arc<Mutex<World>>) -> (Duration, 
                 a.end = now;
             }
         }
+        w.homed_at = w.moves;
         return (t, Some("ok\r\n".into()));
     }
     let alarm = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| !w.axes[r].referenced);
