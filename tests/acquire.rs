@@ -342,8 +342,8 @@ fn a_camera_rig_acquires_a_capture_set_that_fits_and_resumes_by_checksum() {
 
 /// The simulated tethered camera shoots once after each positioning move, not after homing: a
 /// move that homing cuts across owes no picture (else an acquirer resumed after a kill, idle a
-/// moment after homing, took the home pose's picture for its next capture, and the capture set
-/// fitted a σ off by 0.017).
+/// moment after homing, would take the home pose's picture for its next capture: the likely
+/// cause of a camera rig's capture set once fitted with σ 0.017 off).
 #[test]
 fn the_tethered_camera_shoots_after_positioning_not_after_homing() {
     let dir = tempfile::tempdir().unwrap();
