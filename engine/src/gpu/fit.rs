@@ -292,8 +292,9 @@ fn normal_f32(x: f64) -> f64 {
 /// The start scan's passes, `start_sums(base, specular)` (S and D at every start's σ) and
 /// `probe_sums(base, sigma_d)` (S at every start's σ, D at `sigma_d`), each one pass over the
 /// observations for all starts. With the design's constants folded in (`hot` unrolled), S and D at
-/// a start's σ are literals computed in f64 here: per observation and start that leaves two
-/// multiply-adds and no exp, and without weights ΣS², ΣSD and ΣD² at the starts are literals too.
+/// a start's σ are literals computed in f64 here: per observation that leaves a multiply-add per
+/// start for Σw·S·y, one per Oren–Nayar term for all the starts' Σw·D·y, and no exp; without
+/// weights ΣS², ΣSD and ΣD² at the starts are literals too.
 /// Otherwise both run the loop pass `sums` at each start. Returns the multiplies and adds that the
 /// unrolled `start_sums` runs per fit with `specular` (None for the loop).
 fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weights: bool, hot: ObservationCode, probe: bool) -> Option<usize> {
@@ -669,8 +670,8 @@ pub(crate) fn quads(rows: usize) -> usize {
 }
 
 /// The generated `fn {name}(i: u32)` that copies fit i's values (and weights) from their quads
-/// into the private arrays YS (and WS): `element(row)` is the WGSL of entry j's value given the
-/// expression of any row, for kernels whose entries gather several rows (a colour's channels).
+/// into the private arrays YS (and WS): `element(row, j)` is the WGSL of entry j's value, `row(r)`
+/// the WGSL of row r, for kernels whose entries gather several rows (a colour's channels).
 /// Unrolled up to `UNROLL_MAX` observations; beyond, a loop of scalar reads over j, in which
 /// `element` is called for entry 0 and its row r stands for row r + j.
 pub(crate) fn quad_loads(out: &mut String, name: &str, m: usize, rows: usize, has_weights: bool, element: &dyn Fn(&dyn Fn(usize) -> String, usize) -> String) {
