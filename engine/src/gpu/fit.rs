@@ -55,6 +55,8 @@ struct PassUse {
     normal_tson: bool,
     normal_on: bool,
     normal_lambert: bool,
+    /// The auto model's lobe probe (`probe_sums`).
+    probe_sums: bool,
 }
 
 impl PassUse {
@@ -70,6 +72,7 @@ impl PassUse {
             normal_tson: tson,
             normal_on: on,
             normal_lambert: lambert,
+            probe_sums: config.model == ModelChoice::Auto && config.lobe_probe,
         }
     }
 }
@@ -245,8 +248,7 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
     };
     pass(&mut out, design, ObservationCode::Buffer, &format!("{s_code}{SUMS_VALUE}"));
     out.push_str("    return t;\n}\n\n");
-    let probe = config.model == ModelChoice::Auto && config.lobe_probe;
-    start_passes(&mut out, design, config, has_weights, hot, probe);
+    start_passes(&mut out, design, config, has_weights, hot, used.probe_sums);
     for (name, terms, use_it) in [
         ("sums_full_tson", SUMS_FULL_TERMS_TSON, used.sums_full_tson),
         ("sums_full_on", SUMS_FULL_TERMS_ON, used.sums_full_on),
@@ -435,8 +437,7 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
 /// Multiplies and adds per fit of the start scan of the kernel `kernel_source` generates for this
 /// batch (`tson bench`'s operation count), or None where its passes are loops.
 pub fn start_scan_flops(design: &Design, config: &FitConfig, has_weights: bool) -> Option<usize> {
-    let probe = config.model == ModelChoice::Auto && config.lobe_probe;
-    start_passes(&mut String::new(), design, config, has_weights, hot_code(design, false), probe)
+    start_passes(&mut String::new(), design, config, has_weights, hot_code(design, false), PassUse::of(config).probe_sums)
 }
 
 /// Observation constants for the loop passes: [gain, θa², c, e] and [ir, factor, 0, 0].
