@@ -490,25 +490,13 @@ fn fit_fixed(base: u32) -> Chosen {
 // solution, from a final pass with the residuals computed directly (accurate in f32), and the
 // number of normal-equation passes run.
 fn write_result(i: u32, c: Chosen) {
-    let o = i * RESULT_STRIDE;
+    let o = i * RESULT_STRIDE / 4u;
     let s = c.s;
     let n = c.n;
-    results[o + 0u] = s.sigma;
-    results[o + 1u] = s.k;
-    results[o + 2u] = s.scale;
-    results[o + 3u] = n.cost;
-    results[o + 4u] = n.wsum;
-    results[o + 5u] = n.n;
-    results[o + 6u] = f32(s.iterations);
-    results[o + 7u] = f32(s.status);
-    results[o + 8u] = f32(s.model);
-    results[o + 9u] = n.j00;
-    results[o + 10u] = n.j01;
-    results[o + 11u] = n.j02;
-    results[o + 12u] = n.j11;
-    results[o + 13u] = n.j12;
-    results[o + 14u] = n.j22;
-    results[o + 15u] = f32(NORMAL_PASSES);
+    results[o] = vec4<f32>(s.sigma, s.k, s.scale, n.cost);
+    results[o + 1u] = vec4<f32>(n.wsum, n.n, f32(s.iterations), f32(s.status));
+    results[o + 2u] = vec4<f32>(f32(s.model), n.j00, n.j01, n.j02);
+    results[o + 3u] = vec4<f32>(n.j11, n.j12, n.j22, f32(NORMAL_PASSES));
 }
 
 // 64 invocations: a multiple of every subgroup width we run on (8 on lavapipe, 32/64 on GPUs).
@@ -516,7 +504,7 @@ fn write_result(i: u32, c: Chosen) {
 fn fit_batch(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x + id.y * params.row_stride;
     // The last workgroup runs past the last fit; those invocations must not write.
-    if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > arrayLength(&results)
+    if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > 4u * arrayLength(&results)
         || N_QUADS * params.n_fits > arrayLength(&values)
         || (HAS_WEIGHTS && N_QUADS * params.n_fits > arrayLength(&weights))) {
         return;

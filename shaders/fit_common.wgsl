@@ -20,15 +20,18 @@ struct FitParams {
 // Weights in the same layout (one quad, never read, when HAS_WEIGHTS is false).
 @group(0) @binding(2) var<storage, read> weights: array<vec4<f32>>;
 // Observation constants for passes generated as loops (bound, but not read, where a pass is unrolled):
-// per observation [ts.gain, ts.theta_a2, on.c, on.e] and [on.ir, factor, 0, 0].
+// per observation [f·ts.gain, ts.theta_a2, f·on.c, f·on.e] and [f·on.ir, 0, 0, 0], the design's
+// factor f (1/cos θi for BRDF data) folded into the terms, S and D being linear in them.
 @group(0) @binding(3) var<storage, read> observations: array<vec4<f32>>;
-// RESULT_STRIDE floats per fit, see each kernel's `write_result`.
-@group(0) @binding(4) var<storage, read_write> results: array<f32>;
+// RESULT_STRIDE floats per fit, see each kernel's `write_result`, written four at a time (lavapipe
+// writes a storage buffer lane by lane, a branch per lane and store: one store of four costs
+// about what one of one does).
+@group(0) @binding(4) var<storage, read_write> results: array<vec4<f32>>;
 
 // The fit this invocation works on, set by the entry point.
 var<private> FIT_INDEX: u32;
 
-// Observation j's constants (half 0: [gain, θa², c, e], half 1: [ir, factor, 0, 0]) for the loop
+// Observation j's constants (half 0: [f·gain, θa², f·c, f·e], half 1: [f·ir, 0, 0, 0]) for the loop
 // passes: shared by the batch, or with GEOMETRY_PER_FIT (near-field capture sets) each fit's own,
 // observation-major like the values.
 fn observation(j: u32, half: u32) -> vec4<f32> {

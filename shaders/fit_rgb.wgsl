@@ -234,32 +234,15 @@ fn rgb_fit_auto() -> RgbChosen {
 // Per texel: σ, a_s, a_R, a_G, a_B, cost, Σw, n, iterations, status, model, then the normal
 // equations: pp00, pp01, pp11, pa0 (3), pa1 (3), aa (3).
 fn write_result(i: u32, c: RgbChosen) {
-    let o = i * RESULT_STRIDE;
+    let o = i * RESULT_STRIDE / 4u;
     let s = c.s;
     let n = c.n;
-    results[o + 0u] = s.sigma;
-    results[o + 1u] = s.specular;
-    results[o + 2u] = s.albedo.x;
-    results[o + 3u] = s.albedo.y;
-    results[o + 4u] = s.albedo.z;
-    results[o + 5u] = n.cost;
-    results[o + 6u] = n.wsum;
-    results[o + 7u] = n.n;
-    results[o + 8u] = f32(s.iterations);
-    results[o + 9u] = f32(s.status);
-    results[o + 10u] = f32(s.model);
-    results[o + 11u] = n.pp00;
-    results[o + 12u] = n.pp01;
-    results[o + 13u] = n.pp11;
-    results[o + 14u] = n.pa0.x;
-    results[o + 15u] = n.pa0.y;
-    results[o + 16u] = n.pa0.z;
-    results[o + 17u] = n.pa1.x;
-    results[o + 18u] = n.pa1.y;
-    results[o + 19u] = n.pa1.z;
-    results[o + 20u] = n.aa.x;
-    results[o + 21u] = n.aa.y;
-    results[o + 22u] = n.aa.z;
+    results[o] = vec4<f32>(s.sigma, s.specular, s.albedo.x, s.albedo.y);
+    results[o + 1u] = vec4<f32>(s.albedo.z, n.cost, n.wsum, n.n);
+    results[o + 2u] = vec4<f32>(f32(s.iterations), f32(s.status), f32(s.model), n.pp00);
+    results[o + 3u] = vec4<f32>(n.pp01, n.pp11, n.pa0.x, n.pa0.y);
+    results[o + 4u] = vec4<f32>(n.pa0.z, n.pa1.x, n.pa1.y, n.pa1.z);
+    results[o + 5u] = vec4<f32>(n.aa.x, n.aa.y, n.aa.z, 0.0);
 }
 
 // 64 invocations: a multiple of every subgroup width we run on (8 on lavapipe, 32/64 on GPUs).
@@ -267,7 +250,7 @@ fn write_result(i: u32, c: RgbChosen) {
 fn fit_rgb_batch(@builtin(global_invocation_id) id: vec3<u32>) {
     let i = id.x + id.y * params.row_stride;
     // The last workgroup runs past the last texel; those invocations must not write.
-    if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > arrayLength(&results)
+    if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > 4u * arrayLength(&results)
         || N_QUADS * params.n_fits > arrayLength(&values)
         || (HAS_WEIGHTS && N_QUADS * params.n_fits > arrayLength(&weights))) {
         return;

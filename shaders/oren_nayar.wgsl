@@ -63,26 +63,56 @@ fn oren_nayar_terms(l: vec3<f32>, v: vec3<f32>) -> OnTerms {
     return OnTerms(c, e, ir);
 }
 
-// D(σ), eq. 3 (plus L2 when `interreflection`). The σ-only factors are grouped on their own, so
-// that a pass over many observations at one σ computes them once.
-fn oren_nayar(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
-    let s = sigma * sigma;
-    var d = t.c * (1.0 - ON_C1_GAIN * (s / (s + ON_C1_SIGMA2))) + t.e * (s / (s + ON_C23_SIGMA2));
+// D and ∂D/∂σ are linear in an observation's terms, D = c·u.c + e·u.e [+ ir·u.ir], with factors u
+// that depend on σ alone: a pass over many observations at one σ computes u once, and may scale it.
+struct OnFactors {
+    c: f32,
+    e: f32,
+    ir: f32,
+}
+
+// D(σ), eq. 3 (plus L2 when `interreflection`), from its σ-only factors.
+fn oren_nayar_of(t: OnTerms, u: OnFactors, interreflection: bool) -> f32 {
+    var d = t.c * u.c + t.e * u.e;
     if (interreflection) {
-        d = d + t.ir * (s / (s + ON_L2_SIGMA2));
+        d = d + t.ir * u.ir;
     }
     return d;
 }
 
-// ∂D/∂σ = 2σ ∂D/∂s, with ∂/∂s [s/(s+a)] = a/(s+a)².
-fn oren_nayar_dsigma(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
+fn oren_nayar_scaled(u: OnFactors, scale: f32) -> OnFactors {
+    return OnFactors(u.c * scale, u.e * scale, u.ir * scale);
+}
+
+// D's factors: with s = σ², 1 − 0.5 s/(s+0.33), s/(s+0.09), s/(s+0.13) (0 without L2).
+fn oren_nayar_factors(sigma: f32, interreflection: bool) -> OnFactors {
+    let s = sigma * sigma;
+    var ir = 0.0;
+    if (interreflection) {
+        ir = s / (s + ON_L2_SIGMA2);
+    }
+    return OnFactors(1.0 - ON_C1_GAIN * (s / (s + ON_C1_SIGMA2)), s / (s + ON_C23_SIGMA2), ir);
+}
+
+// ∂D/∂σ's factors: 2σ ∂/∂s of D's, with ∂/∂s [s/(s+a)] = a/(s+a)².
+fn oren_nayar_dsigma_factors(sigma: f32, interreflection: bool) -> OnFactors {
     let s = sigma * sigma;
     let q1 = s + ON_C1_SIGMA2;
     let q2 = s + ON_C23_SIGMA2;
-    var d = t.c * (-2.0 * sigma * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1)) + t.e * (2.0 * sigma * ON_C23_SIGMA2 / (q2 * q2));
+    var ir = 0.0;
     if (interreflection) {
         let q3 = s + ON_L2_SIGMA2;
-        d = d + t.ir * (2.0 * sigma * ON_L2_SIGMA2 / (q3 * q3));
+        ir = 2.0 * sigma * ON_L2_SIGMA2 / (q3 * q3);
     }
-    return d;
+    return OnFactors(-2.0 * sigma * ON_C1_GAIN * ON_C1_SIGMA2 / (q1 * q1), 2.0 * sigma * ON_C23_SIGMA2 / (q2 * q2), ir);
+}
+
+// D(σ), eq. 3 (plus L2 when `interreflection`).
+fn oren_nayar(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
+    return oren_nayar_of(t, oren_nayar_factors(sigma, interreflection), interreflection);
+}
+
+// ∂D/∂σ.
+fn oren_nayar_dsigma(t: OnTerms, sigma: f32, interreflection: bool) -> f32 {
+    return oren_nayar_of(t, oren_nayar_dsigma_factors(sigma, interreflection), interreflection);
 }

@@ -50,5 +50,11 @@ fn torrance_sparrow(t: TsTerms, sigma: f32) -> f32 {
 
 // ∂S/∂σ = S · θa² / σ³.
 fn torrance_sparrow_dsigma(t: TsTerms, sigma: f32) -> f32 {
-    return torrance_sparrow(t, sigma) * (t.theta_a2 * (1.0 / (sigma * sigma * sigma)));
+    return torrance_sparrow_dsigma_of(torrance_sparrow(t, sigma), t, 1.0 / (sigma * sigma * sigma));
+}
+
+// ∂S/∂σ times a scale, from S at σ (`s`) and scale/σ³ (σ-only: a pass over many observations
+// computes it once).
+fn torrance_sparrow_dsigma_of(s: f32, t: TsTerms, scale_per_sigma3: f32) -> f32 {
+    return s * (t.theta_a2 * scale_per_sigma3);
 }

@@ -401,13 +401,22 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     // moment with a busy one (shares from 77 to 90 % between runs).
     let obs = gpu_fit::observation_major(&data.values, m);
     let batch = gpu_fit::Batch { n_fits: n_sweep, values: &obs, weights: None };
+    // The same texels with every observation taken twice (the same fits, each pass twice as long):
+    // the difference is the work that grows with the observations.
+    let twice = Design::new(&[plan::paper69(), plan::paper69()].concat(), Form::Scaled, false);
+    let twice_values: Vec<f32> = data.values.chunks(m).flat_map(|v| v.iter().chain(v).copied()).collect();
+    let twice_obs = gpu_fit::observation_major(&twice_values, 2 * m);
+    let twice_batch = gpu_fit::Batch { n_fits: n_sweep, values: &twice_obs, weights: None };
     let mut peak = tson_engine::gpu::peak::Peak { flops_per_s: 0.0, exps_per_s: 0.0 };
     let (mut kernel_s, mut passes) = (f64::INFINITY, Vec::new());
+    let (mut twice_s, mut twice_passes) = (f64::INFINITY, Vec::new());
     for _ in 0..PEAK_ROUNDS {
         let p = tson_engine::gpu::peak::measure(&ctx, 1)?;
         peak = tson_engine::gpu::peak::Peak { flops_per_s: peak.flops_per_s.max(p.flops_per_s), exps_per_s: peak.exps_per_s.max(p.exps_per_s) };
         let timing = gpu_fit::time_kernel(&ctx, &data.design, batch, &gpu_default, 1)?;
         (kernel_s, passes) = (kernel_s.min(timing.seconds), timing.normal_passes);
+        let timing = gpu_fit::time_kernel(&ctx, &twice, twice_batch, &gpu_default, 1)?;
+        (twice_s, twice_passes) = (twice_s.min(timing.seconds), timing.normal_passes);
     }
     let tile = passes.len();
     // The normal-equation passes each fit needs (LM trial points, accepted or not, and the final
@@ -416,44 +425,54 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     // lane has converged, the others masked.
     let lanes = (ctx.info.subgroup_max_size as usize).max(1);
     let useful = passes.iter().map(|&p| p as f64).sum::<f64>() / tile.max(1) as f64;
-    let executed = passes.chunks(lanes).map(|g| g.iter().copied().max().unwrap_or(0) as f64 * g.len() as f64).sum::<f64>() / tile.max(1) as f64;
+    let executed_of = |passes: &[u32]| passes.chunks(lanes).map(|g| g.iter().copied().max().unwrap_or(0) as f64 * g.len() as f64).sum::<f64>() / passes.len().max(1) as f64;
+    let executed = executed_of(&passes);
     // Operations: the multiplies and adds of the start scan (counted as generated) and of each
     // normal-equation pass, and the pass's one exp per observation. Each multiply or add is one
     // flop at the measured rate: lavapipe fuses none (its NIR lowers fma to a multiply and an
     // add, in the peak kernel too), so a flop is an instruction on this adapter.
-    let scan_flops = gpu_fit::start_scan_flops(&data.design, &gpu_default, false).unwrap_or(0) as f64;
-    let bound_at = |normal_passes: f64| {
-        let flops = tile as f64 * (scan_flops + normal_passes * m as f64 * gpu_fit::NORMAL_TSON_FLOPS);
-        let exps = tile as f64 * m as f64 * normal_passes;
+    let scan_flops_of = |design: &Design| gpu_fit::start_scan_flops(design, &gpu_default, false).unwrap_or(0) as f64;
+    let scan_flops = scan_flops_of(&data.design);
+    let bound_of = |design: &Design, normal_passes: f64| {
+        let m = design.len() as f64;
+        let flops = tile as f64 * (scan_flops_of(design) + normal_passes * m * gpu_fit::NORMAL_TSON_FLOPS);
+        let exps = tile as f64 * m * normal_passes;
         (flops, exps, flops / peak.flops_per_s + exps / peak.exps_per_s)
     };
-    let (flops, exps, bound) = bound_at(executed);
-    let (useful_flops, _, useful_bound) = bound_at(useful);
+    let (flops, exps, bound) = bound_of(&data.design, executed);
+    let (useful_flops, _, useful_bound) = bound_of(&data.design, useful);
     let share = bound / kernel_s;
     let useful_share = useful_bound / kernel_s;
+    // The work that doubling the observations adds, against the bound it adds.
+    let twice_executed = executed_of(&twice_passes);
+    let marginal_share = (bound_of(&twice, twice_executed).2 - bound) / (twice_s - kernel_s);
     let end_to_end = paths[0].spread.median / paths[0].n as f64 * tile as f64;
     let normal_flops = gpu_fit::NORMAL_TSON_FLOPS;
     let _ = writeln!(md, "\n## Share of the adapter's peak\n\nMeasured in the same run by shaders/peak.wgsl: **{:.2} GFLOP/s** and **{:.2} G exp/s**. \
         On this adapter a flop is an instruction: lavapipe fuses no multiply-add (its compiler lowers `fma` to a multiply and an add, in the peak kernel as in the fit kernel; seen in their compiled x86 code), so the peak counts multiplies and adds, each one flop. \
         The plain fit kernel alone (one tile of {tile} noise-free texels with its data on the device, nothing read back) takes {kernel_s:.4} s (peak and kernel each the best of {PEAK_ROUNDS} rounds, timed in alternation). \
         Its operations: the start scan's {scan_flops:.0} multiplies and adds per fit (counted as the kernel is generated: S and D at the σ starts are constants, so the scan has no exp), \
-        and per normal-equation pass {normal_flops:.0} multiplies and adds and one exp per observation (counted in the generated code; lavapipe's compiled loop has 41.4 per observation, its LM step included), \
+        and per normal-equation pass {normal_flops:.0} multiplies and adds and one exp per observation (counted in the generated code), \
         as the adapter executes them — SIMD groups of {lanes} lanes (the adapter's subgroup size), each running normal-equation passes until its slowest fit converges: {executed:.2} per fit executed, \
         against {useful:.2} that each fit needs on average (LM trial points, accepted or not, and the final pass, as the kernel counts them) — come to {flops:.3e} flops and {exps:.3e} exps: \
         a bound of {bound:.4} s at that peak, so the kernel runs at **{:.0} %** of it. \
         Counting only each fit's own passes ({useful_flops:.3e} flops), the useful work is {:.0} % of the peak's worth; the difference is the masked lanes of a group waiting for its slowest fit. \
         End to end, with the host's checks, upload and readback: {:.0} %. \
         The peak is the adapter's best case (three vec4 chains of straight-line code; eight chains or a nested loop measured a half to a seventh of it). \
-        Where the rest goes, in this kernel's compiled code on lavapipe (Mesa 22.3.6, sampled with perf): copying each fit's values from the storage buffer, which lavapipe reads lane by lane (about an eighth of the kernel, four values a read), \
-        and in the normal-equation pass, per observation, about 20 moves between registers and the stack beside its 41 flops and the exp's 13 instructions (LLVM schedules the unrolled pass sum by sum, spilling each observation's terms): \
-        at the adapter's peak instruction rate (about the same for the exp kernel's instructions as for the multiply-adds) those alone hold the pass to about 79 % of its bound (60 flops' worth per observation in 76 instructions).\n",
-        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * useful_bound / end_to_end);
-    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone ({kernel_s:.4} s) at {:.0} % of the bound of what it executes ({:.0} % counting useful work only; {lanes}-lane groups, {executed:.2} vs {useful:.2} normal passes per fit)",
-        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share);
+        Where the rest goes. The same texels with every observation taken twice (the same fits, each pass twice as long), timed in the same rounds, take {twice_s:.4} s: \
+        the work that doubling adds runs at **{:.0} %** of the bound it adds, so what costs the kernel its share is mostly work that does not grow with the observations as the passes do. \
+        In the compiled code (Mesa 22.3.6, this kernel on 100 000 texels sampled with perf): the normal-equation passes take about 63 % of the kernel's time, at about 75 % of their bound \
+        (per observation about 72 instructions: its 38 flops, the exp's 13 and about 19 moves between registers and the stack, LLVM scheduling the unrolled pass sum by sum and spilling each observation's terms); \
+        copying each fit's values from the storage buffer, which lavapipe reads lane by lane (four values a read), about 10 %; the start scan's sums 8 % and its choice of start 4 %; \
+        the LM step between passes 8 %; the design's constants, materialized once per SIMD group, 4 %; writing the results 3 %. Only the passes and the scan's sums are in the bound.\n",
+        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * useful_bound / end_to_end, 100.0 * marginal_share);
+    println!("peak: {:.2} GFLOP/s, {:.2} Gexp/s; the fit kernel alone ({kernel_s:.4} s) at {:.0} % of the bound of what it executes ({:.0} % counting useful work only; {lanes}-lane groups, {executed:.2} vs {useful:.2} normal passes per fit); the work that doubling the observations adds at {:.0} % of its bound",
+        peak.flops_per_s / 1e9, peak.exps_per_s / 1e9, 100.0 * share, 100.0 * useful_share, 100.0 * marginal_share);
     report.insert("peak".into(), json!({"flops_per_s": peak.flops_per_s, "exps_per_s": peak.exps_per_s, "tile": tile, "kernel_s": kernel_s,
         "scan_flops_per_fit": scan_flops, "normal_pass_flops_per_observation": normal_flops, "fit_flops": flops, "fit_exps": exps,
         "bound_s": bound, "share": share, "simd_lanes": lanes, "normal_passes_executed": executed, "normal_passes_useful": useful,
-        "useful_bound_s": useful_bound, "useful_share": useful_share, "useful_share_end_to_end": useful_bound / end_to_end}));
+        "useful_bound_s": useful_bound, "useful_share": useful_share, "useful_share_end_to_end": useful_bound / end_to_end,
+        "twice_observations_kernel_s": twice_s, "twice_observations_passes_executed": twice_executed, "added_work_share": marginal_share}));
 
     // 5. Grid evaluation against the CPU.
     let grid = super::bench::grid_ratio(&ctx, if q { 2_000_000 } else { 8_000_000 }, repeats)?;
@@ -483,12 +502,12 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let scipy_ratio = scipy_rate.map(|r| gpu_rate / r);
     let _ = writeln!(md, "\n## Targets (this run)\n\n| target | measured | |\n|---|---|---|\n\
         | 1 M texels × 69 in ≤ 1.5 s end to end | {one_m:.2} s{} | {} |\n\
-        | fit kernel ≥ 80 % of its arithmetic/exp bound | {:.0} % of what it executes, {:.0} % counting useful work only (estimated) | {} |\n\
+        | fit kernel ≥ 80 % of its arithmetic/exp bound | {:.0} % of what it executes, {:.0} % counting useful work only (estimated); the work that doubling the observations adds at {:.0} % | {} |\n\
         | GPU ≥ 5× CPU f64 on all cores, same algorithm | {:.1}× (plain) | {} |\n\
         | GPU ≥ 10 000× SciPy per fit | {} | {} |\n\
         | grid evaluation ≥ 3× the CPU | {:.2}× | {} |\n\
         | the same bench on a real GPU, against Gpufit's published 3 × 10⁶ fits/s (2-D Gaussian, 25 points) | not run: no device was lent to this task | — |\n",
-        if q { " (extrapolated)" } else { "" }, met(one_m <= 1.5), 100.0 * share, 100.0 * useful_share, met(share >= 0.8), gpu_rate / cpu_same, met(gpu_rate / cpu_same >= 5.0),
+        if q { " (extrapolated)" } else { "" }, met(one_m <= 1.5), 100.0 * share, 100.0 * useful_share, 100.0 * marginal_share, met(share >= 0.8), gpu_rate / cpu_same, met(gpu_rate / cpu_same >= 5.0),
         scipy_ratio.map_or("not timed".to_string(), |r| format!("{r:.0}×")), scipy_ratio.map_or("—", |r| met(r >= 10_000.0)), grid.1, met(grid.1 >= 3.0));
 
     // 7. Peak memory.

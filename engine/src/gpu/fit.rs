@@ -91,26 +91,27 @@ pub enum ObservationCode {
     Buffer,
 }
 
-/// The per-observation prelude (w, y, f, ts, on) and the loop or block around `body`.
+/// The per-observation prelude (w, y, ts, on) and the loop or block around `body`. The design's
+/// factor (1/cos θi for BRDF data) is folded into the terms: S and D are linear in them.
 pub(crate) fn pass(out: &mut String, design: &Design, code: ObservationCode, body: &str) {
     let prelude_loop = "let w = weight(j);\n        let y = YS[j];\n        \
         let o0 = observation(j, 0u);\n        let o1 = observation(j, 1u);\n        \
-        let f = o1.y;\n        let ts = TsTerms(o0.x, o0.y);\n        let on = OnTerms(o0.z, o0.w, o1.x);\n";
+        let ts = TsTerms(o0.x, o0.y);\n        let on = OnTerms(o0.z, o0.w, o1.x);\n";
     if code != ObservationCode::Unrolled {
         let _ = write!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {prelude_loop}{body}    }}\n");
         return;
     }
     for (j, g) in design.geometry.iter().enumerate() {
+        let f = design.factor[j];
         let _ = write!(
             out,
             "    {{\n        let w = weight({j}u);\n        let y = YS[{j}u];\n        \
-             let f = {};\n        let ts = TsTerms({}, {});\n        let on = OnTerms({}, {}, {});\n{body}    }}\n",
-            lit(design.factor[j]),
-            lit(g.ts.gain),
+             let ts = TsTerms({}, {});\n        let on = OnTerms({}, {}, {});\n{body}    }}\n",
+            lit(f * g.ts.gain),
             lit(g.ts.theta_a2),
-            lit(g.on.c),
-            lit(g.on.e),
-            lit(g.on.ir),
+            lit(f * g.on.c),
+            lit(f * g.on.e),
+            lit(f * g.on.ir),
         );
     }
 }
@@ -118,25 +119,25 @@ pub(crate) fn pass(out: &mut String, design: &Design, code: ObservationCode, bod
 /// The value pass's S: by a branch where the batch fits both kinds of model (auto), else fixed, so
 /// that the unrolled code has no branch per observation.
 const SUMS_S_EITHER: &str = "        var s = 0.0;
-        if (specular) { s = f * torrance_sparrow(ts, sigma_s); }
+        if (specular) { s = torrance_sparrow(ts, sigma_s); }
 ";
-const SUMS_S_TSON: &str = "        let s = f * torrance_sparrow(ts, sigma_s);
+const SUMS_S_TSON: &str = "        let s = torrance_sparrow(ts, sigma_s);
 ";
 const SUMS_S_NONE: &str = "        let s = 0.0;
 ";
-const SUMS_VALUE: &str = "        let d = f * oren_nayar(on, sigma_d, INTERREFLECTION);
+const SUMS_VALUE: &str = "        let d = oren_nayar(on, sigma_d, INTERREFLECTION);
         t.ss += w * s * s; t.sd += w * s * d; t.dd += w * d * d;
         t.sy += w * s * y; t.dy += w * d * y; t.yy += w * y * y;
 ";
 
-const SUMS_FULL_TERMS_TSON: &str = "        let s = f * torrance_sparrow(ts, sigma);
-        let s1 = f * torrance_sparrow_dsigma(ts, sigma);
+const SUMS_FULL_TERMS_TSON: &str = "        let s = torrance_sparrow(ts, sigma);
+        let s1 = torrance_sparrow_dsigma(ts, sigma);
 ";
 const SUMS_FULL_TERMS_ON: &str = "        let s = 0.0;
         let s1 = 0.0;
 ";
-const SUMS_FULL: &str = "        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
-        let d1 = f * oren_nayar_dsigma(on, sigma, INTERREFLECTION);
+const SUMS_FULL: &str = "        let d = oren_nayar(on, sigma, INTERREFLECTION);
+        let d1 = oren_nayar_dsigma(on, sigma, INTERREFLECTION);
         let r = xhat.x * s + xhat.y * d - y;
         t.ss += w * s * s; t.sd += w * s * d; t.dd += w * d * d;
         t.sy += w * s * y; t.dy += w * d * y; t.yy += w * y * y;
@@ -146,40 +147,70 @@ const SUMS_FULL: &str = "        let d = f * oren_nayar(on, sigma, INTERREFLECTI
 ";
 
 /// Multiplies and adds per observation of the plain TSON fit's normal-equation pass as generated
-/// (NORMAL_TERMS_TSON and NORMAL_ACCUMULATE without weights: weight 1 and factor 1 folded away,
-/// σ-only factors computed once per pass), besides its one exp: S 2, S′ 2, D 3, D′ 3, L 3, the
-/// prediction 1, ∂/∂σ 4, ∂/∂k 2, the residual 1, the cost 3, nine sums of 2 = 42, less the one
-/// the compiler finds in common (lavapipe's compiled LM loop has 41.4 per observation, its LM
-/// step included; it fuses no multiply-add: its NIR lowers fma to a multiply and an add).
-pub const NORMAL_TSON_FLOPS: f64 = 41.0;
+/// without weights (NORMAL_TSON and NORMAL_ACCUMULATE, weight 1 folded away, σ-only factors
+/// computed once per pass), besides its one exp: S 2, D 3, L 3, the prediction 1, ∂/∂σ 6 (S′ from
+/// S, D′ through its σ-only factors, each scaled once per pass by the parameter in front of it),
+/// ∂/∂k 2, the residual 1, the cost 2, nine sums of 2. lavapipe fuses no multiply-add (its NIR
+/// lowers fma to a multiply and an add), so each counts as one instruction.
+pub const NORMAL_TSON_FLOPS: f64 = 38.0;
 
-const NORMAL_TERMS_TSON: &str = "        let s = f * torrance_sparrow(ts, sigma);
-        let s1 = f * torrance_sparrow_dsigma(ts, sigma);
-        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
-        let d1 = f * oren_nayar_dsigma(on, sigma, INTERREFLECTION);
-        let l = k * s + (1.0 - k) * d;
+/// A normal-equation pass: its signature, what it computes once per pass (`per_pass`), and per
+/// observation the prediction `pred` and the Jacobian's columns over (σ, k, a), j0 … j2 (the k
+/// column is S − D scaled, also for models without k; the host picks the parameters each model
+/// fits).
+struct NormalPass {
+    signature: &'static str,
+    per_pass: &'static str,
+    terms: &'static str,
+}
+
+const NORMAL_TSON: NormalPass = NormalPass {
+    signature: "normal_tson(base: u32, sigma: f32, k: f32, a: f32)",
+    // ∂pred/∂σ = a·k·S′ + a·(1−k)·D′: both factors in front scaled into σ-only factors.
+    per_pass: "    let m = 1.0 - k;
+    let ak_per_sigma3 = a * k / (sigma * sigma * sigma);
+    let am_dd = oren_nayar_scaled(oren_nayar_dsigma_factors(sigma, INTERREFLECTION), a * m);
+",
+    terms: "        let s = torrance_sparrow(ts, sigma);
+        let d = oren_nayar(on, sigma, INTERREFLECTION);
+        let l = k * s + m * d;
         let pred = a * l;
-        let j0 = a * (k * s1 + (1.0 - k) * d1);
+        let j0 = torrance_sparrow_dsigma_of(s, ts, ak_per_sigma3) + oren_nayar_of(on, am_dd, INTERREFLECTION);
         let j1 = a * (s - d);
         let j2 = l;
-";
-const NORMAL_TERMS_ON: &str = "        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
+",
+};
+const NORMAL_ON: NormalPass = NormalPass {
+    signature: "normal_on(base: u32, sigma: f32, a: f32)",
+    per_pass: "    let a_dd = oren_nayar_scaled(oren_nayar_dsigma_factors(sigma, INTERREFLECTION), a);
+",
+    terms: "        let d = oren_nayar(on, sigma, INTERREFLECTION);
         let pred = a * d;
-        let j0 = a * f * oren_nayar_dsigma(on, sigma, INTERREFLECTION);
-        let j1 = -a * d;
+        let j0 = oren_nayar_of(on, a_dd, INTERREFLECTION);
+        let j1 = -pred;
         let j2 = d;
-";
-const NORMAL_TERMS_LAMBERT: &str = "        let l = f * on.c;
-        let pred = a * l;
+",
+};
+const NORMAL_LAMBERT: NormalPass = NormalPass {
+    signature: "normal_lambert(base: u32, a: f32)",
+    per_pass: "",
+    terms: "        let pred = a * on.c;
         let j0 = 0.0;
         let j1 = 0.0;
-        let j2 = l;
-";
+        let j2 = on.c;
+",
+};
+/// Without weights Σw and the count are N_OBS, set after the pass; the cost is halved there too.
 const NORMAL_ACCUMULATE: &str = "        let r = pred - y;
-        t.cost += 0.5 * w * r * r; t.wsum += w; t.n += select(0.0, 1.0, w > 0.0);
+        t.cost += w * r * r;
+        if (HAS_WEIGHTS) { t.wsum += w; t.n += select(0.0, 1.0, w > 0.0); }
         t.j00 += w * j0 * j0; t.j01 += w * j0 * j1; t.j02 += w * j0 * j2;
         t.j11 += w * j1 * j1; t.j12 += w * j1 * j2; t.j22 += w * j2 * j2;
         t.g0 += w * j0 * r; t.g1 += w * j1 * r; t.g2 += w * j2 * r;
+";
+const NORMAL_FINISH: &str = "    t.cost *= 0.5;
+    if (!HAS_WEIGHTS) { t.wsum = f32(N_OBS); t.n = f32(N_OBS); }
+    return t;
 ";
 
 /// The constants of a batch that both fit kernels read.
@@ -257,14 +288,10 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
         pass(&mut out, design, code(use_it), &format!("{terms}{SUMS_FULL}"));
         out.push_str("    return t;\n}\n\n");
     }
-    for (signature, terms, use_it) in [
-        ("normal_tson(base: u32, sigma: f32, k: f32, a: f32)", NORMAL_TERMS_TSON, used.normal_tson),
-        ("normal_on(base: u32, sigma: f32, a: f32)", NORMAL_TERMS_ON, used.normal_on),
-        ("normal_lambert(base: u32, a: f32)", NORMAL_TERMS_LAMBERT, used.normal_lambert),
-    ] {
-        let _ = writeln!(out, "fn {signature} -> Normal {{\n    var t: Normal;");
-        pass(&mut out, design, code(use_it), &format!("{terms}{NORMAL_ACCUMULATE}"));
-        out.push_str("    return t;\n}\n\n");
+    for (p, use_it) in [(NORMAL_TSON, used.normal_tson), (NORMAL_ON, used.normal_on), (NORMAL_LAMBERT, used.normal_lambert)] {
+        let _ = writeln!(out, "fn {} -> Normal {{\n    var t: Normal;\n{}", p.signature, p.per_pass);
+        pass(&mut out, design, code(use_it), &format!("{}{NORMAL_ACCUMULATE}", p.terms));
+        let _ = writeln!(out, "{NORMAL_FINISH}}}\n");
     }
     shaders::with_model(&(out + shaders::FIT_COMMON + shaders::FIT_KERNEL))
 }
@@ -407,12 +434,11 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
         let _ = write!(
             out,
             "    {{\n        let w = weight({j}u);\n        let y = YS[{j}u];\n        \
-             let d = {} * oren_nayar(OnTerms({}, {}, {}), sigma_d, INTERREFLECTION);\n        \
+             let d = oren_nayar(OnTerms({}, {}, {}), sigma_d, INTERREFLECTION);\n        \
              let wd = w * d;\n        let wy = w * y;\n        yy += wy * y;\n        dd += wd * d;\n        dy += wd * y;\n",
-            lit(design.factor[j]),
-            lit(g.on.c),
-            lit(g.on.e),
-            lit(g.on.ir),
+            lit(design.factor[j] * g.on.c),
+            lit(design.factor[j] * g.on.e),
+            lit(design.factor[j] * g.on.ir),
         );
         for i in 0..n {
             let sv = s_at(i, j);
@@ -440,18 +466,14 @@ pub fn start_scan_flops(design: &Design, config: &FitConfig, has_weights: bool) 
     start_passes(&mut String::new(), design, config, has_weights, hot_code(design, false), PassUse::of(config).probe_sums)
 }
 
-/// Observation constants for the loop passes: [gain, θa², c, e] and [ir, factor, 0, 0].
+/// Observation constants for the loop passes, the design's factor f folded in (as `pass` does):
+/// [f·gain, θa², f·c, f·e] and [f·ir, 0, 0, 0].
 pub(crate) fn observation_buffer(design: &Design) -> Vec<[f32; 4]> {
     design
         .geometry
         .iter()
         .zip(&design.factor)
-        .flat_map(|(g, &f)| {
-            [
-                [g.ts.gain, g.ts.theta_a2, g.on.c, g.on.e].map(|x| x as f32),
-                [g.on.ir as f32, f as f32, 0.0, 0.0],
-            ]
-        })
+        .flat_map(|(g, &f)| [[f * g.ts.gain, g.ts.theta_a2, f * g.on.c, f * g.on.e].map(|x| x as f32), [(f * g.on.ir) as f32, 0.0, 0.0, 0.0]])
         .collect()
 }
 

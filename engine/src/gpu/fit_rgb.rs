@@ -29,15 +29,15 @@ pub struct RgbBatch<'a> {
 }
 
 const RGB_SUMS: &str = "        var s = 0.0;
-        if (specular) { s = f * torrance_sparrow(ts, sigma); }
-        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
+        if (specular) { s = torrance_sparrow(ts, sigma); }
+        let d = oren_nayar(on, sigma, INTERREFLECTION);
         t.ss += w * s * s; t.sd += w * s * d; t.dd += w * d * d;
         t.sy += w * s * y; t.dy += w * d * y; t.yy += w * y * y;
 ";
-const RGB_NORMAL: &str = "        let s = f * torrance_sparrow(ts, sigma);
-        let s1 = f * torrance_sparrow_dsigma(ts, sigma);
-        let d = f * oren_nayar(on, sigma, INTERREFLECTION);
-        let d1 = f * oren_nayar_dsigma(on, sigma, INTERREFLECTION);
+const RGB_NORMAL: &str = "        let s = torrance_sparrow(ts, sigma);
+        let s1 = torrance_sparrow_dsigma(ts, sigma);
+        let d = oren_nayar(on, sigma, INTERREFLECTION);
+        let d1 = oren_nayar_dsigma(on, sigma, INTERREFLECTION);
         let r = x.x * s + x.yzw * d - y;
         let j0 = x.x * s1 + x.yzw * d1;
         let wr = w * r;
@@ -47,7 +47,7 @@ const RGB_NORMAL: &str = "        let s = f * torrance_sparrow(ts, sigma);
         t.pa0 += w * j0 * d; t.pa1 += w * s * d; t.aa += w * d * d;
         t.gp0 += dot(wr, j0); t.gp1 += s * (wr.x + wr.y + wr.z); t.ga += wr * d;
 ";
-const RGB_LAMBERT_NORMAL: &str = "        let l = f * on.c;
+const RGB_LAMBERT_NORMAL: &str = "        let l = on.c;
         let r = a * l - y;
         let wr = w * r;
         t.cost += 0.5 * dot(wr, r); t.wsum += w.x + w.y + w.z;
