@@ -460,7 +460,7 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
         End to end, with the host's checks, upload and readback: {:.0} %. \
         The peak is the adapter's best case (three vec4 chains of straight-line code; eight chains or a nested loop measured a half to a seventh of it). \
         Where the rest goes. The same texels with every observation taken twice (the same fits, each pass twice as long), timed in the same rounds, take {twice_s:.4} s: \
-        the work that doubling adds runs at **{:.0} %** of the bound it adds, so what costs the kernel its share is mostly work that does not grow with the observations as the passes do. \
+        the work that doubling adds runs at **{:.0} %** of the bound it adds (a pass over 138 observations costs less per observation than one over 69, so this is above the passes' own share below), so what costs the kernel its share is mostly work that does not grow with the observations as the passes do. \
         In the compiled code (Mesa 22.3.6, this kernel on 100 000 texels sampled with perf): the normal-equation passes take about 63 % of the kernel's time, at about 75 % of their bound \
         (per observation about 72 instructions: its 38 flops, the exp's 13 and about 19 moves between registers and the stack, LLVM scheduling the unrolled pass sum by sum and spilling each observation's terms); \
         copying each fit's values from the storage buffer, which lavapipe reads lane by lane (four values a read), about 10 %; the start scan's sums 8 % and its choice of start 4 %; \
