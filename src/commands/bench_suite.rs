@@ -403,7 +403,13 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let batch = gpu_fit::Batch { n_fits: n_sweep, values: &obs, weights: None };
     // The same texels with every observation taken twice (the same fits, each pass twice as long):
     // the difference is the work that grows with the observations.
-    let twice = Design::new(&[plan::paper69(), plan::paper69()].concat(), Form::Scaled, false);
+    let d = &data.design;
+    let twice = Design {
+        geometry: [&d.geometry[..], &d.geometry[..]].concat(),
+        normal_geometry: [&d.normal_geometry[..], &d.normal_geometry[..]].concat(),
+        factor: [&d.factor[..], &d.factor[..]].concat(),
+        ..d.clone()
+    };
     let twice_values: Vec<f32> = data.values.chunks(m).flat_map(|v| v.iter().chain(v).copied()).collect();
     let twice_obs = gpu_fit::observation_major(&twice_values, 2 * m);
     let twice_batch = gpu_fit::Batch { n_fits: n_sweep, values: &twice_obs, weights: None };
