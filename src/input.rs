@@ -26,10 +26,8 @@ impl CsvTable {
         }
         let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
         let headers = reader.headers().map_err(|e| CliError::input(format!("{name}: {e}")))?.clone();
-        let records = reader
-            .records()
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| CliError::input(format!("{name}: {e}")))?;
+        let records =
+            reader.records().collect::<Result<Vec<_>, _>>().map_err(|e| CliError::input(format!("{name}: {e}")))?;
         if records.is_empty() {
             return Err(CliError::input(format!("{name}: no data rows after the header")));
         }

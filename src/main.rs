@@ -10,7 +10,6 @@ mod input;
 
 use clap::{Parser, Subcommand};
 
-
 #[derive(Parser)]
 #[command(name = "tson", version, about = "GPU analysis engine for the reflectance of rough materials (TSON model)")]
 struct Cli {

@@ -77,7 +77,17 @@ fn simulate_rig(dir: &Path, name: &str, text: &str, devices: usize, flags: &[&st
     let links = dir.join(format!("{name}-links"));
     let out = dir.join(format!("{name}-sim.toml"));
     let mut child = Command::new(TSON)
-        .args(["sim-devices", "--rig", rig.to_str().unwrap(), "--dir", links.to_str().unwrap(), "--rig-out", out.to_str().unwrap(), "--speed", "100"])
+        .args([
+            "sim-devices",
+            "--rig",
+            rig.to_str().unwrap(),
+            "--dir",
+            links.to_str().unwrap(),
+            "--rig-out",
+            out.to_str().unwrap(),
+            "--speed",
+            "100",
+        ])
         .args(flags)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
@@ -107,7 +117,11 @@ fn ok(args: &[&str]) -> String {
 }
 
 fn records(out: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(out.join("journal.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    std::fs::read_to_string(out.join("journal.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
 }
 
 /// Every planned capture exactly once, in the journal and in points.csv.
@@ -124,28 +138,45 @@ fn instruments_answer_over_their_ports() {
     let dir = tempfile::tempdir().unwrap();
     let sim = simulate(dir.path(), "rig", &[]);
     let port = |d: &str| sim.links.join(d).to_str().unwrap().to_string();
-    let id: serde_json::Value = serde_json::from_str(&ok(&["instrument", "pr", "--port", &port("spectro"), "identify", "--json"])).unwrap();
+    let id: serde_json::Value =
+        serde_json::from_str(&ok(&["instrument", "pr", "--port", &port("spectro"), "identify", "--json"])).unwrap();
     assert_eq!(id, serde_json::json!({"model": "PR-670", "serial": "67081234"}));
-    let m: serde_json::Value = serde_json::from_str(&ok(&["instrument", "pr", "--port", &port("spectro"), "measure", "--json"])).unwrap();
+    let m: serde_json::Value =
+        serde_json::from_str(&ok(&["instrument", "pr", "--port", &port("spectro"), "measure", "--json"])).unwrap();
     assert_eq!(m["wavelength_nm"].as_array().unwrap().len(), 101);
     assert!(m["integrated"].as_f64().unwrap() > 0.0 && m["peak_nm"].as_f64().is_some());
     let stage = port("stage");
-    let before: serde_json::Value = serde_json::from_str(&ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "position", "--json"])).unwrap();
+    let before: serde_json::Value =
+        serde_json::from_str(&ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "position", "--json"]))
+            .unwrap();
     assert_eq!(before["state"], "not referenced");
     // A move before homing is refused with the reason.
     let o = tson(&["instrument", "smc100", "--port", &stage, "--address", "1", "move", "10"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not referenced"));
     ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "home"]);
-    let moved: serde_json::Value = serde_json::from_str(&ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "move", "-12.5", "--json"])).unwrap();
+    let moved: serde_json::Value = serde_json::from_str(&ok(&[
+        "instrument",
+        "smc100",
+        "--port",
+        &stage,
+        "--address",
+        "1",
+        "move",
+        "-12.5",
+        "--json",
+    ]))
+    .unwrap();
     assert_eq!(moved, serde_json::json!({"position": -12.5, "state": "ready"}));
     let lamp = port("lamp");
-    let status: serde_json::Value = serde_json::from_str(&ok(&["instrument", "grbl", "--port", &lamp, "status", "--json"])).unwrap();
+    let status: serde_json::Value =
+        serde_json::from_str(&ok(&["instrument", "grbl", "--port", &lamp, "status", "--json"])).unwrap();
     assert_eq!(status["state"], "Alarm");
     let o = tson(&["instrument", "grbl", "--port", &lamp, "move", "X=10"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("error:9"), "{}", String::from_utf8_lossy(&o.stderr));
     ok(&["instrument", "grbl", "--port", &lamp, "home"]);
-    let moved: serde_json::Value = serde_json::from_str(&ok(&["instrument", "grbl", "--port", &lamp, "move", "X=30", "--json"])).unwrap();
+    let moved: serde_json::Value =
+        serde_json::from_str(&ok(&["instrument", "grbl", "--port", &lamp, "move", "X=30", "--json"])).unwrap();
     assert_eq!(moved["state"], "Idle");
     assert_eq!(moved["position"][0], 30.0);
     let o = tson(&["instrument", "grbl", "--port", &lamp, "move", "Q=1"]);
@@ -170,10 +201,12 @@ fn a_whole_acquisition_of_the_paper_plan_fits_the_simulated_sample() {
         assert!(!r["spectrum"][field].is_null(), "record field spectrum.{field}");
     }
     assert!(r["spectrum"]["raw"].as_str().unwrap().starts_with("00000,"));
-    let fit: serde_json::Value = serde_json::from_str(&ok(&["fit-points", out.join("points.csv").to_str().unwrap()])).unwrap();
+    let fit: serde_json::Value =
+        serde_json::from_str(&ok(&["fit-points", out.join("points.csv").to_str().unwrap()])).unwrap();
     assert!((fit["sigma"].as_f64().unwrap() - 0.3524).abs() < 1e-4, "{fit}");
     assert!((fit["k"].as_f64().unwrap() - 0.0268).abs() < 1e-4, "{fit}");
-    let live: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("live.json")).unwrap()).unwrap();
+    let live: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("live.json")).unwrap()).unwrap();
     assert_eq!(live["measurements"], 69);
     // A second run into the same folder must say --resume.
     let o = tson(&["acquire", "--plan", "paper", "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()]);
@@ -186,12 +219,27 @@ fn faults_are_recovered_or_reported_clearly() {
     let dir = tempfile::tempdir().unwrap();
     // Dropped and garbled replies (timeouts, strict parsing, retries), a device that vanishes and
     // comes back (reconnection), axes that lose their reference (re-homing): the run completes.
-    let sim = simulate(dir.path(), "faulty", &["--drop", "0.02", "--garble", "0.02", "--vanish-after", "150", "--unreference-after", "7", "--seed", "3"]);
+    let sim = simulate(
+        dir.path(),
+        "faulty",
+        &["--drop", "0.02", "--garble", "0.02", "--vanish-after", "150", "--unreference-after", "7", "--seed", "3"],
+    );
     let out = dir.path().join("faulty-run");
     let plan = dir.path().join("plan.json");
     ok(&["plan", "--faces", "24", "--incident", "37.4,180", "--out", plan.to_str().unwrap()]);
-    let n = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&plan).unwrap()).unwrap()["captures"].as_array().unwrap().len();
-    ok(&["acquire", "--plan", plan.to_str().unwrap(), "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let n = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&plan).unwrap()).unwrap()["captures"]
+        .as_array()
+        .unwrap()
+        .len();
+    ok(&[
+        "acquire",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--rig",
+        sim.rig.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_complete(&out, n);
     drop(sim);
 
@@ -205,17 +253,36 @@ fn faults_are_recovered_or_reported_clearly() {
 
     // Every reply garbled: the error names the device, the command and the bytes.
     let sim = simulate(dir.path(), "garbled", &["--garble", "1"]);
-    let o = tson(&["instrument", "smc100", "--port", sim.links.join("stage").to_str().unwrap(), "--address", "1", "position"]);
+    let o = tson(&[
+        "instrument",
+        "smc100",
+        "--port",
+        sim.links.join("stage").to_str().unwrap(),
+        "--address",
+        "1",
+        "position",
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("SMC100") && err.contains("1TP?") && (err.contains('#') || err.contains("no reply to")), "{err}");
+    assert!(
+        err.contains("SMC100") && err.contains("1TP?") && (err.contains('#') || err.contains("no reply to")),
+        "{err}"
+    );
     drop(sim);
 
     // A plan the rig cannot reach is refused before anything moves.
     let sim = simulate(dir.path(), "reach", &[]);
     let high = dir.path().join("high.json");
     std::fs::write(&high, r#"{"hemisphere": [], "incident": [], "reduced": [], "captures": [{"light": {"theta": 30, "phi": 90}, "view": {"theta": 0, "phi": 0}}]}"#).unwrap();
-    let o = tson(&["acquire", "--plan", high.to_str().unwrap(), "--rig", sim.rig.to_str().unwrap(), "--out", dir.path().join("never").to_str().unwrap()]);
+    let o = tson(&[
+        "acquire",
+        "--plan",
+        high.to_str().unwrap(),
+        "--rig",
+        sim.rig.to_str().unwrap(),
+        "--out",
+        dir.path().join("never").to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("capture 0") && err.contains("light_phi is fixed at 180"), "{err}");
@@ -223,7 +290,15 @@ fn faults_are_recovered_or_reported_clearly() {
     // A bad rig file names the field.
     let bad = dir.path().join("bad.toml");
     std::fs::write(&bad, RIG.replace("axis = \"X\"", "axis = \"Q\"")).unwrap();
-    let o = tson(&["acquire", "--plan", "paper", "--rig", bad.to_str().unwrap(), "--out", dir.path().join("x").to_str().unwrap()]);
+    let o = tson(&[
+        "acquire",
+        "--plan",
+        "paper",
+        "--rig",
+        bad.to_str().unwrap(),
+        "--out",
+        dir.path().join("x").to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("bad.toml") && err.contains("[axes.light_theta]"), "{err}");
@@ -273,7 +348,11 @@ fn ctrl_c_stops_motion_and_leaves_the_journal_consistent() {
     let sim = simulate(dir.path(), "rig", &[]);
     let out = dir.path().join("run");
     let rig = sim.rig.to_str().unwrap().to_string();
-    let child = Command::new(TSON).args(["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap()]).stderr(Stdio::piped()).spawn().unwrap();
+    let child = Command::new(TSON)
+        .args(["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap()])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
     std::thread::sleep(Duration::from_millis(1500));
     // SAFETY: signalling our own child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
@@ -300,10 +379,21 @@ fn a_camera_rig_acquires_a_capture_set_that_fits_and_resumes_by_checksum() {
     let sim = simulate_rig(dir.path(), "camera", &rig, 2, &[]);
     let plan = dir.path().join("plan.json");
     ok(&["plan", "--faces", "12", "--incident", "30,180", "--incident", "60,180", "--out", plan.to_str().unwrap()]);
-    let n = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&plan).unwrap()).unwrap()["captures"].as_array().unwrap().len();
+    let n = serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(&plan).unwrap()).unwrap()["captures"]
+        .as_array()
+        .unwrap()
+        .len();
     let out = dir.path().join("run");
     let run = |resume: bool| {
-        let mut args = vec!["acquire", "--plan", plan.to_str().unwrap(), "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()];
+        let mut args = vec![
+            "acquire",
+            "--plan",
+            plan.to_str().unwrap(),
+            "--rig",
+            sim.rig.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
         if resume {
             args.extend(["--resume", "--live"]);
         }
@@ -330,12 +420,14 @@ fn a_camera_rig_acquires_a_capture_set_that_fits_and_resumes_by_checksum() {
     // --live kept maps of the images so far, in the form `tson view` serves (and refreshes).
     let live = out.join("live-maps");
     assert!(live.join("maps.exr").is_file() && live.join("summary.json").is_file());
-    let live_summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(live.join("summary.json")).unwrap()).unwrap();
+    let live_summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(live.join("summary.json")).unwrap()).unwrap();
     assert_eq!(live_summary["n_captures"].as_u64().unwrap() as usize, n);
     // The capture set fits back to the simulated sample.
     let maps = dir.path().join("maps");
     ok(&["fit", out.to_str().unwrap(), "--out", maps.to_str().unwrap(), "--backend", "cpu"]);
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(maps.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(maps.join("summary.json")).unwrap()).unwrap();
     assert!((summary["stats"]["median_sigma"].as_f64().unwrap() - 0.3).abs() < 1e-3, "{summary}");
     assert!((summary["stats"]["median_k"].as_f64().unwrap() - 0.05).abs() < 1e-3, "{summary}");
 }
@@ -367,7 +459,8 @@ fn the_tethered_camera_shoots_after_positioning_not_after_homing() {
         assert!(lines.next().unwrap().unwrap().contains("\"device\""));
     }
     let sim = Sim { child, rig: rig_path, links };
-    let (lamp, stage) = (sim.links.join("lamp").to_str().unwrap().to_string(), sim.links.join("stage").to_str().unwrap().to_string());
+    let (lamp, stage) =
+        (sim.links.join("lamp").to_str().unwrap().to_string(), sim.links.join("stage").to_str().unwrap().to_string());
     let pictures = || std::fs::read_dir(&incoming).map(|d| d.count()).unwrap_or(0);
     ok(&["instrument", "grbl", "--port", &lamp, "home"]);
     ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "home"]);
@@ -382,7 +475,12 @@ fn the_tethered_camera_shoots_after_positioning_not_after_homing() {
     assert_eq!(pictures(), 1, "one picture after a positioning move");
     // A two-second move, homed across a third of the way in (the other stage axis, not yet
     // referenced: a referenced one is not homed again).
-    let mut long_move = Command::new(TSON).args(["instrument", "grbl", "--port", &lamp, "move", "X=60"]).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let mut long_move = Command::new(TSON)
+        .args(["instrument", "grbl", "--port", &lamp, "move", "X=60"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     std::thread::sleep(Duration::from_millis(600));
     ok(&["instrument", "smc100", "--port", &stage, "--address", "2", "home"]);
     assert!(long_move.wait().unwrap().success());

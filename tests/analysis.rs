@@ -59,7 +59,8 @@ fn profile_parameters_of_files_and_their_mean() {
     let step: String = (0..100).map(|i| format!("{} {}\n", 2 * i, if i >= 70 { 7 } else { 0 })).collect();
     std::fs::write(dir.path().join("step.txt"), format!("# x z (µm)\n{step}")).unwrap();
     let (tri, stp) = (dir.path().join("triangle.csv"), dir.path().join("step.txt"));
-    let out: serde_json::Value = serde_json::from_str(&ok(&["profile", tri.to_str().unwrap(), stp.to_str().unwrap(), "--json"])).unwrap();
+    let out: serde_json::Value =
+        serde_json::from_str(&ok(&["profile", tri.to_str().unwrap(), stp.to_str().unwrap(), "--json"])).unwrap();
     let lines = out["lines"].as_array().unwrap();
     assert_eq!(lines.len(), 2);
     let sigma_tri = (4.0 * a / p).atan();
@@ -94,10 +95,35 @@ fn in_plane_plan(dir: &Path, theta_i: f64) -> String {
 fn in_plane_curve(dir: &Path, preset: &str, theta_i: f64) -> Vec<(f64, f64)> {
     let set = dir.join(preset);
     let plan = in_plane_plan(dir, theta_i);
-    ok(&["simulate", "--preset", preset, "--size", "16", "--noise", "0", "--unsaturated", "--views", &plan, "--out", set.to_str().unwrap()]);
+    ok(&[
+        "simulate",
+        "--preset",
+        preset,
+        "--size",
+        "16",
+        "--noise",
+        "0",
+        "--unsaturated",
+        "--views",
+        &plan,
+        "--out",
+        set.to_str().unwrap(),
+    ]);
     let report = dir.join(format!("report-{preset}"));
-    ok(&["report", set.to_str().unwrap(), "--out", report.to_str().unwrap(), "--backend", "cpu", "--window", "16", "--subsample", "8"]);
-    let data: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report.join("report.json")).unwrap()).unwrap();
+    ok(&[
+        "report",
+        set.to_str().unwrap(),
+        "--out",
+        report.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--window",
+        "16",
+        "--subsample",
+        "8",
+    ]);
+    let data: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(report.join("report.json")).unwrap()).unwrap();
     let curve = &data["inputs"][0]["in_plane"][0];
     assert_eq!(curve["light"]["theta"], theta_i);
     curve["points"].as_array().unwrap().iter().map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap())).collect()
@@ -119,7 +145,12 @@ fn in_plane_data_peaks_at_the_mirror_for_the_tile_and_rises_both_ways_for_the_br
     assert!((at(0.0) - 1.0).abs() < 1e-6);
     // Toward the source (back-scattering of the rough diffuse term) and toward the mirror.
     assert!(at(75.0) > at(30.0) && at(75.0) > 1.5, "toward the source: {} at 30°, {} at 75°", at(30.0), at(75.0));
-    assert!(at(-75.0) > at(-30.0) && at(-75.0) > 1.5, "toward the mirror: {} at −30°, {} at −75°", at(-30.0), at(-75.0));
+    assert!(
+        at(-75.0) > at(-30.0) && at(-75.0) > 1.5,
+        "toward the mirror: {} at −30°, {} at −75°",
+        at(-30.0),
+        at(-75.0)
+    );
 }
 
 #[test]

@@ -49,7 +49,10 @@ fn noise_free_sets_recover_the_truth_on_both_backends() {
             }
             for layer in ["sigma", "k"] {
                 let (median, p95) = errors(&maps, &truth, layer);
-                assert!(median <= 0.005 && p95 <= 0.03, "{preset} {backend} {layer}: median {median:.2e}, p95 {p95:.2e}");
+                assert!(
+                    median <= 0.005 && p95 <= 0.03,
+                    "{preset} {backend} {layer}: median {median:.2e}, p95 {p95:.2e}"
+                );
             }
             let summary: serde_json::Value =
                 serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -136,17 +139,48 @@ fn bad_capture_sets_are_named_and_left_untouched() {
         d
     };
     let cases: Vec<(PathBuf, Vec<&str>)> = vec![
-        (variant("unknown", &|m| m["images"][2]["expsoure"] = 1.0.into()), vec!["captures.json", "unknown field `expsoure`"]),
-        (variant("missing", &|m| { m["images"][1].as_object_mut().unwrap().remove("view"); }), vec!["captures.json", "missing field `view`"]),
-        (variant("theta", &|m| m["images"][4]["light"]["theta"] = 95.0.into()), vec!["images[4]", "004.png", "light.theta"]),
+        (
+            variant("unknown", &|m| m["images"][2]["expsoure"] = 1.0.into()),
+            vec!["captures.json", "unknown field `expsoure`"],
+        ),
+        (
+            variant("missing", &|m| {
+                m["images"][1].as_object_mut().unwrap().remove("view");
+            }),
+            vec!["captures.json", "missing field `view`"],
+        ),
+        (
+            variant("theta", &|m| m["images"][4]["light"]["theta"] = 95.0.into()),
+            vec!["images[4]", "004.png", "light.theta"],
+        ),
         (variant("format", &|m| m["format"] = "tson-captures/9".into()), vec!["captures.json", "format"]),
         (variant("nofile", &|m| m["images"][3]["file"] = "nothere.png".into()), vec!["nothere.png", "images[3]"]),
         (variant("exposure", &|m| m["images"][0]["exposure"] = (-1.0).into()), vec!["images[0]", "exposure"]),
-        (variant("outside", &|m| m["images"][0]["file"] = "../x.png".into()), vec!["images[0]", "inside the capture set"]),
-        (variant("corners", &|m| { m["images"][5]["rectified"] = false.into(); m["images"][5]["corners"] = serde_json::json!([[0, 0], [8, 0], [0, 8], [8, 8]]); }), vec!["images[5]", "corners", "convex"]),
-        (variant("cornersonly", &|m| m["images"][5]["corners"] = serde_json::json!([[0, 0], [8, 0], [8, 8], [0, 8]])), vec!["images[5]", "rectified"]),
-        (variant("near", &|m| m["sample"]["camera_distance_mm"] = 10.0.into()), vec!["captures.json", "camera_distance_mm", "within the sample"]),
-        (variant("nearneg", &|m| m["sample"]["light_distance_mm"] = (-5.0).into()), vec!["captures.json", "light_distance_mm", "positive"]),
+        (
+            variant("outside", &|m| m["images"][0]["file"] = "../x.png".into()),
+            vec!["images[0]", "inside the capture set"],
+        ),
+        (
+            variant("corners", &|m| {
+                m["images"][5]["rectified"] = false.into();
+                m["images"][5]["corners"] = serde_json::json!([[0, 0], [8, 0], [0, 8], [8, 8]]);
+            }),
+            vec!["images[5]", "corners", "convex"],
+        ),
+        (
+            variant("cornersonly", &|m| {
+                m["images"][5]["corners"] = serde_json::json!([[0, 0], [8, 0], [8, 8], [0, 8]])
+            }),
+            vec!["images[5]", "rectified"],
+        ),
+        (
+            variant("near", &|m| m["sample"]["camera_distance_mm"] = 10.0.into()),
+            vec!["captures.json", "camera_distance_mm", "within the sample"],
+        ),
+        (
+            variant("nearneg", &|m| m["sample"]["light_distance_mm"] = (-5.0).into()),
+            vec!["captures.json", "light_distance_mm", "positive"],
+        ),
     ];
     // An unreadable image and one of another size.
     let garbage = variant("garbage", &|_| {});
@@ -177,7 +211,9 @@ fn an_interrupted_fit_leaves_no_maps() {
     // Kill it once its partial output exists, mid-fit.
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
     loop {
-        let partial = std::fs::read_dir(dir.path()).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with("maps.partial"));
+        let partial = std::fs::read_dir(dir.path())
+            .unwrap()
+            .any(|e| e.unwrap().file_name().to_string_lossy().starts_with("maps.partial"));
         if partial || std::time::Instant::now() > deadline {
             break;
         }
@@ -193,12 +229,26 @@ fn eight_bit_srgb_and_exr_images() {
     let dir = tempfile::tempdir().unwrap();
     // 8-bit sRGB: quantization costs accuracy, within loose bounds.
     let set = dir.path().join("srgb");
-    ok(&["simulate", "--preset", "rough-tile", "--size", "16", "--noise", "0", "--bits", "8", "--out", set.to_str().unwrap()]);
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
+    ok(&[
+        "simulate",
+        "--preset",
+        "rough-tile",
+        "--size",
+        "16",
+        "--noise",
+        "0",
+        "--bits",
+        "8",
+        "--out",
+        set.to_str().unwrap(),
+    ]);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
     assert_eq!(m["images"][0]["encoding"], "srgb");
     let out = dir.path().join("maps-srgb");
     ok(&["fit", set.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    let (maps, truth) = (Maps::read_exr(&out.join("maps.exr")).unwrap(), Maps::read_exr(&set.join("truth.exr")).unwrap());
+    let (maps, truth) =
+        (Maps::read_exr(&out.join("maps.exr")).unwrap(), Maps::read_exr(&set.join("truth.exr")).unwrap());
     let (median, _) = errors(&maps, &truth, "sigma");
     assert!(median <= 0.02, "8-bit σ median error {median}");
 
@@ -250,8 +300,20 @@ fn edit_manifest(set: &Path, edit: &dyn Fn(&mut serde_json::Value)) {
 fn raw_oblique_views_are_rectified_with_or_without_corners() {
     let dir = tempfile::tempdir().unwrap();
     let set = dir.path().join("oblique");
-    ok(&["simulate", "--preset", "smooth-tile", "--size", "48", "--noise", "0", "--unrectified", "--out", set.to_str().unwrap()]);
-    let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
+    ok(&[
+        "simulate",
+        "--preset",
+        "smooth-tile",
+        "--size",
+        "48",
+        "--noise",
+        "0",
+        "--unrectified",
+        "--out",
+        set.to_str().unwrap(),
+    ]);
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
     let oblique = m["images"].as_array().unwrap().iter().filter(|im| im["rectified"] == false).count();
     assert_eq!(oblique, 66, "every view but the three normal ones is raw");
     let truth = Maps::read_exr(&set.join("truth.exr")).unwrap();
@@ -278,7 +340,10 @@ fn raw_oblique_views_are_rectified_with_or_without_corners() {
             assert!(inner.len() > all.len() / 2, "{} texels away from boundaries", inner.len());
             let (median, _) = quantiles(all);
             let (_, p95) = quantiles(inner);
-            assert!(median <= 0.005 && p95 <= 0.03, "{backend} {layer}: median {median:.2e}, p95 away from boundaries {p95:.2e}");
+            assert!(
+                median <= 0.005 && p95 <= 0.03,
+                "{backend} {layer}: median {median:.2e}, p95 away from boundaries {p95:.2e}"
+            );
         }
     }
     // Without corners the engine projects the sample from the view direction, as the simulator did.
@@ -299,8 +364,19 @@ fn near_field_sets_fit_each_texel_with_its_own_directions() {
     let dir = tempfile::tempdir().unwrap();
     let set = dir.path().join("near");
     ok(&[
-        "simulate", "--preset", "smooth-tile", "--size", "32", "--noise", "0", "--camera-distance", "150", "--light-distance", "200",
-        "--out", set.to_str().unwrap(),
+        "simulate",
+        "--preset",
+        "smooth-tile",
+        "--size",
+        "32",
+        "--noise",
+        "0",
+        "--camera-distance",
+        "150",
+        "--light-distance",
+        "200",
+        "--out",
+        set.to_str().unwrap(),
     ]);
     let truth = Maps::read_exr(&set.join("truth.exr")).unwrap();
     let mut per_backend = Vec::new();
@@ -337,9 +413,14 @@ fn sets_larger_than_a_band_fit_band_by_band_to_the_same_maps() {
         fit_maps(&set, &whole, &["--backend", backend, "--rgb"]);
         // 40 × 3 × 69 × 8 bytes a row: 1 MiB holds 15 rows, three bands.
         fit_maps(&set, &banded, &["--backend", backend, "--rgb", "--band-mib", "1"]);
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(banded.join("summary.json")).unwrap()).unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(banded.join("summary.json")).unwrap()).unwrap();
         assert_eq!(summary["bands"], 3);
-        assert_eq!(std::fs::read(whole.join("maps.exr")).unwrap(), std::fs::read(banded.join("maps.exr")).unwrap(), "{backend}");
+        assert_eq!(
+            std::fs::read(whole.join("maps.exr")).unwrap(),
+            std::fs::read(banded.join("maps.exr")).unwrap(),
+            "{backend}"
+        );
     }
 }
 
@@ -353,13 +434,20 @@ fn simulated_views_from_a_plan_file_or_a_face_count() {
     for views in [plan.to_str().unwrap(), "30"] {
         let set = dir.path().join(format!("set-{}", views.len()));
         ok(&["simulate", "--preset", "rough-tile", "--size", "8", "--views", views, "--out", set.to_str().unwrap()]);
-        let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
+        let m: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(set.join("captures.json")).unwrap()).unwrap();
         let count = m["images"].as_array().unwrap().len();
         // One incident direction from the file, the paper's three from a face count.
         assert_eq!(count, if views == "30" { 3 * n } else { n });
         fit_maps(&set, &dir.path().join(format!("maps-{}", views.len())), &[]);
     }
     let out = dir.path().join("x");
-    expect_input_error(&["simulate", "--preset", "brick", "--views", "nonsense", "--out", out.to_str().unwrap()], &["--views", "nonsense"]);
-    expect_input_error(&["simulate", "--preset", "brick", "--camera-distance", "20", "--out", out.to_str().unwrap()], &["--camera-distance", "20"]);
+    expect_input_error(
+        &["simulate", "--preset", "brick", "--views", "nonsense", "--out", out.to_str().unwrap()],
+        &["--views", "nonsense"],
+    );
+    expect_input_error(
+        &["simulate", "--preset", "brick", "--camera-distance", "20", "--out", out.to_str().unwrap()],
+        &["--camera-distance", "20"],
+    );
 }

@@ -72,7 +72,8 @@ fn eval_reproduces_the_reference_table_on_both_backends() {
 fn eval_flags_columns_and_quantities() {
     let dir = tempfile::tempdir().unwrap();
     let plain = write(dir.path(), "plain.csv", "theta_i,phi_i,theta_r,phi_r\n30,0,45,180\n60,0,10,90\n");
-    let with_sigma = write(dir.path(), "sigma.csv", "theta_i,phi_i,theta_r,phi_r,sigma\n30,0,45,180,0.2\n60,0,10,90,0.2\n");
+    let with_sigma =
+        write(dir.path(), "sigma.csv", "theta_i,phi_i,theta_r,phi_r,sigma\n30,0,45,180,0.2\n60,0,10,90,0.2\n");
     let run = |args: &[&str], input: &Path| {
         let mut a = args.to_vec();
         a.push(input.to_str().unwrap());
@@ -124,7 +125,10 @@ fn eval_bad_input_names_the_place() {
     let missing = f("missing.csv", "theta_i,phi_i,theta_r\n10,0,20\n");
     assert_input_error(&["eval", "--sigma", "0.2", "--k", "0.1", &missing], &["missing.csv", "missing column `phi_r`"]);
     let nan = f("nan.csv", "theta_i,phi_i,theta_r,phi_r\n10,0,20,0\n10,abc,20,0\n");
-    assert_input_error(&["eval", "--sigma", "0.2", "--k", "0.1", &nan], &["nan.csv", "line 3", "column `phi_i`", "abc"]);
+    assert_input_error(
+        &["eval", "--sigma", "0.2", "--k", "0.1", &nan],
+        &["nan.csv", "line 3", "column `phi_i`", "abc"],
+    );
     let theta = f("theta.csv", "theta_i,phi_i,theta_r,phi_r\n10,0,95,0\n");
     assert_input_error(&["eval", "--sigma", "0.2", "--k", "0.1", &theta], &["line 2", "column `theta_r`", "[0°, 90°]"]);
     let neg_theta = f("neg.csv", "theta_i,phi_i,theta_r,phi_r\n-1,0,5,0\n");
@@ -146,7 +150,10 @@ fn eval_bad_input_names_the_place() {
     assert_input_error(&["eval", "--k", "0.2", &good], &["--sigma is required"]);
     assert_input_error(&["eval", "--sigma", "0.2", "--k", "0.1", "--brdf", &good], &["line 3", "theta_i", "BRDF"]);
     assert_input_error(&["eval", "--sigma", "0.2", "--k", "0.1", "--normalized", &good], &["line 3", "normalized"]);
-    assert_input_error(&["eval", "--sigma", "0.2", "--k", "0.1", &d.join("absent.csv").to_string_lossy()], &["absent.csv"]);
+    assert_input_error(
+        &["eval", "--sigma", "0.2", "--k", "0.1", &d.join("absent.csv").to_string_lossy()],
+        &["absent.csv"],
+    );
     assert_input_error(&["eval", "--model", "phong", &good], &["phong"]);
     // θ = 90° is fine for the radiance itself.
     let o = tson(&["eval", "--backend", "cpu", "--sigma", "0.2", "--k", "0.1", &good]);
@@ -183,8 +190,23 @@ fn grid_writes_npy_and_sidecar_matching_eval() {
     for backend in ["gpu", "cpu"] {
         let out = dir.path().join(format!("g-{backend}.npy"));
         let o = tson(&[
-            "grid", "--sigma", "0.3", "--k", "0.2", "--theta-i", "0:80:5", "--phi-i", "180:180:1", "--theta-r", "0:90:7",
-            "--phi-r", "-180:180:9", "--backend", backend, "--out", out.to_str().unwrap(),
+            "grid",
+            "--sigma",
+            "0.3",
+            "--k",
+            "0.2",
+            "--theta-i",
+            "0:80:5",
+            "--phi-i",
+            "180:180:1",
+            "--theta-r",
+            "0:90:7",
+            "--phi-r",
+            "-180:180:9",
+            "--backend",
+            backend,
+            "--out",
+            out.to_str().unwrap(),
         ]);
         assert!(o.status.success(), "{}", stderr(&o));
         assert!(stdout(&o).contains("evaluations/s"), "{}", stdout(&o));
@@ -218,10 +240,26 @@ fn grid_bad_input() {
     let out = dir.path().join("g.npy");
     let o = out.to_str().unwrap();
     let base = |ti: &str, pr: &str| -> Vec<String> {
-        ["grid", "--sigma", "0.3", "--k", "0.2", "--theta-i", ti, "--phi-i", "0:0:1", "--theta-r", "0:90:3", "--phi-r", pr, "--out", o]
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
+        [
+            "grid",
+            "--sigma",
+            "0.3",
+            "--k",
+            "0.2",
+            "--theta-i",
+            ti,
+            "--phi-i",
+            "0:0:1",
+            "--theta-r",
+            "0:90:3",
+            "--phi-r",
+            pr,
+            "--out",
+            o,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
     };
     let check = |args: Vec<String>, needles: &[&str]| {
         let a: Vec<&str> = args.iter().map(String::as_str).collect();
@@ -238,11 +276,26 @@ fn grid_bad_input() {
     check(neg_sigma, &["--sigma"]);
     // A grid that cannot fit on the disk is refused before anything is written.
     check(
-        ["grid", "--sigma", "0.3", "--k", "0.2", "--theta-i", "0:90:1000", "--phi-i", "0:360:1000", "--theta-r", "0:90:1000",
-         "--phi-r", "0:360:500", "--out", o]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
+        [
+            "grid",
+            "--sigma",
+            "0.3",
+            "--k",
+            "0.2",
+            "--theta-i",
+            "0:90:1000",
+            "--phi-i",
+            "0:360:1000",
+            "--theta-r",
+            "0:90:1000",
+            "--phi-r",
+            "0:360:500",
+            "--out",
+            o,
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect(),
         &["GiB", "free"],
     );
 }
@@ -260,8 +313,21 @@ fn half_degree_resolution_grid_streams_in_bounded_memory() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("dense.npy");
     let o = tson(&[
-        "grid", "--sigma", "0.35", "--k", "0.03", "--theta-i", "0:89:90", "--phi-i", "-180:178:180", "--theta-r", "0:89:90",
-        "--phi-r", "-180:178:180", "--out", out.to_str().unwrap(),
+        "grid",
+        "--sigma",
+        "0.35",
+        "--k",
+        "0.03",
+        "--theta-i",
+        "0:89:90",
+        "--phi-i",
+        "-180:178:180",
+        "--theta-r",
+        "0:89:90",
+        "--phi-r",
+        "-180:178:180",
+        "--out",
+        out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let values = 90u64 * 180 * 90 * 180;
@@ -282,7 +348,13 @@ fn curet_sample_csv(dir: &Path, sample: usize) -> PathBuf {
     let mut csv = String::from("theta_i,phi_i,theta_r,phi_r,value\n");
     for (row, v) in table.lines().zip(values) {
         let f: Vec<f64> = row.split_whitespace().map(|x| x.parse().unwrap()).collect();
-        csv.push_str(&format!("{},{},{},{},{v}\n", f[3].to_degrees(), f[4].to_degrees(), f[1].to_degrees(), f[2].to_degrees()));
+        csv.push_str(&format!(
+            "{},{},{},{},{v}\n",
+            f[3].to_degrees(),
+            f[4].to_degrees(),
+            f[1].to_degrees(),
+            f[2].to_degrees()
+        ));
     }
     write(dir, "curet.csv", &csv)
 }
@@ -321,7 +393,17 @@ fn fit_points_normalized_form_recovers_fig3() {
         csv.push_str(&format!("60,180,{},{}\n", t.abs(), if t >= 0.0 { 180 } else { 0 }));
     }
     let dirs = write(dir.path(), "dirs.csv", &csv);
-    let e = tson(&["eval", "--backend", "cpu", "--normalized", "--sigma", "0.1064", "--k", "0.314", dirs.to_str().unwrap()]);
+    let e = tson(&[
+        "eval",
+        "--backend",
+        "cpu",
+        "--normalized",
+        "--sigma",
+        "0.1064",
+        "--k",
+        "0.314",
+        dirs.to_str().unwrap(),
+    ]);
     assert!(e.status.success(), "{}", stderr(&e));
     let points = write(dir.path(), "points.csv", &stdout(&e));
     let o = tson(&["fit-points", "--form", "normalized", points.to_str().unwrap()]);
@@ -345,7 +427,8 @@ fn fit_points_bad_input() {
     assert_input_error(&["fit-points", &few], &["few.csv", "1 observations", "3 parameters"]);
     let grazing = f("g.csv", "theta_i,phi_i,theta_r,phi_r,value\n90,0,20,0,0.1\n");
     assert_input_error(&["fit-points", "--brdf", &grazing], &["g.csv", "line 2", "theta_i"]);
-    let ok = f("ok.csv", "theta_i,phi_i,theta_r,phi_r,value\n10,0,20,0,0.1\n20,0,20,0,0.1\n30,0,50,90,0.1\n40,0,20,0,0.1\n");
+    let ok =
+        f("ok.csv", "theta_i,phi_i,theta_r,phi_r,value\n10,0,20,0,0.1\n20,0,20,0,0.1\n30,0,50,90,0.1\n40,0,20,0,0.1\n");
     assert_input_error(&["fit-points", "--starts", "0.1,2", &ok], &["--starts", "2"]);
     assert_input_error(&["fit-points", "--sigma-min", "0", &ok], &["--sigma-min"]);
     assert_input_error(&["fit-points", "--form", "normalized", "--brdf", &ok], &["--brdf"]);
@@ -380,14 +463,32 @@ fn no_vulkan_driver_names_the_fix() {
 fn the_bench_report_has_every_section_and_no_non_finite_hard_case() {
     // Structure only: speed figures belong to benchmarks, not to tests.
     let dir = tempfile::tempdir().unwrap();
-    let (md, json, plot) = (dir.path().join("B.md"), dir.path().join("b.json"), dir.path().join("plots/speed-error.png"));
+    let (md, json, plot) =
+        (dir.path().join("B.md"), dir.path().join("b.json"), dir.path().join("plots/speed-error.png"));
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_tson"))
-        .args(["bench", "--quick", "--markdown", md.to_str().unwrap(), "--json", json.to_str().unwrap(), "--plot", plot.to_str().unwrap()])
+        .args([
+            "bench",
+            "--quick",
+            "--markdown",
+            md.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+            "--plot",
+            plot.to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&md).unwrap();
-    for section in ["## The same fits on every path", "## Scaling", "## Speed against error", "## Share of the adapter's peak", "## Grid evaluation", "## Hard cases", "## Memory"] {
+    for section in [
+        "## The same fits on every path",
+        "## Scaling",
+        "## Speed against error",
+        "## Share of the adapter's peak",
+        "## Grid evaluation",
+        "## Hard cases",
+        "## Memory",
+    ] {
         assert!(text.contains(section), "no `{section}`");
     }
     assert!(plot.is_file() && plot.with_extension("svg").is_file());
@@ -408,9 +509,17 @@ fn the_demo_simulates_fits_and_reports() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("tson view") && stdout.contains("index.html"), "{stdout}");
-    for f in ["captures/captures.json", "captures/truth.exr", "maps/maps.exr", "maps/summary.json", "report/index.html", "report/report.json"] {
+    for f in [
+        "captures/captures.json",
+        "captures/truth.exr",
+        "maps/maps.exr",
+        "maps/summary.json",
+        "report/index.html",
+        "report/report.json",
+    ] {
         assert!(out.join(f).is_file(), "{f}");
     }
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("maps/summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("maps/summary.json")).unwrap()).unwrap();
     assert_eq!(summary["stats"]["texels"], 1024);
 }

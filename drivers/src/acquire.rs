@@ -161,7 +161,8 @@ pub fn write_capture_set(dir: &Path, records: &[Record], sample: &str) -> Result
         "images": images,
     });
     let path = dir.join(tson_engine::capture::MANIFEST);
-    tson_engine::files::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n").map_err(|e| file_error(&path, e))
+    tson_engine::files::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n")
+        .map_err(|e| file_error(&path, e))
 }
 
 fn sha256(path: &Path) -> Result<(String, u64)> {
@@ -197,16 +198,27 @@ pub async fn run(
         }
     }
     if !unreachable.is_empty() {
-        return Err(DriverError::Config(format!("{} of {} captures cannot be reached by this rig:\n  {}", unreachable.len(), plan.len(), unreachable.join("\n  "))));
+        return Err(DriverError::Config(format!(
+            "{} of {} captures cannot be reached by this rig:\n  {}",
+            unreachable.len(),
+            plan.len(),
+            unreachable.join("\n  ")
+        )));
     }
     std::fs::create_dir_all(dir).map_err(|e| file_error(dir, e))?;
     let journal_path = dir.join(JOURNAL);
     let mut records = read_journal(&journal_path)?;
     // An image whose file is gone or changed since it was recorded is taken again.
-    records.retain(|r| r.image.as_ref().is_none_or(|im| sha256(&dir.join(&im.file)).is_ok_and(|(h, _)| h == im.sha256)));
+    records
+        .retain(|r| r.image.as_ref().is_none_or(|im| sha256(&dir.join(&im.file)).is_ok_and(|(h, _)| h == im.sha256)));
     let done: BTreeSet<usize> = records.iter().map(|r| r.capture).collect();
     if let Some(r) = records.iter().find(|r| r.capture >= plan.len()) {
-        return Err(DriverError::Config(format!("{}: capture {} is not in this plan of {}", journal_path.display(), r.capture, plan.len())));
+        return Err(DriverError::Config(format!(
+            "{}: capture {} is not in this plan of {}",
+            journal_path.display(),
+            r.capture,
+            plan.len()
+        )));
     }
     let mut journal = Journal::open(&journal_path)?;
     progress.start(plan.len(), done.len());
@@ -237,7 +249,13 @@ pub async fn run(
         let spectrum = match rig.radiometer.is_some() {
             true => {
                 let s = interruptible!(rig.measure())?;
-                Some(SpectrumRecord { raw: s.raw_header, peak_nm: s.peak_nm, integrated: s.integrated, wavelength_nm: s.wavelength_nm, radiance: s.radiance })
+                Some(SpectrumRecord {
+                    raw: s.raw_header,
+                    peak_nm: s.peak_nm,
+                    integrated: s.integrated,
+                    wavelength_nm: s.wavelength_nm,
+                    radiance: s.radiance,
+                })
             }
             false => None,
         };

@@ -16,7 +16,8 @@ pub struct FolderCamera {
 }
 
 fn listing(folder: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(folder).into_iter().flatten().flatten().map(|e| e.path()).filter(|p| p.is_file()).collect();
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(folder).into_iter().flatten().flatten().map(|e| e.path()).filter(|p| p.is_file()).collect();
     v.sort();
     v
 }
@@ -58,9 +59,10 @@ impl FolderCamera {
 
 fn image_is_complete(path: &Path) -> bool {
     match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
-        Some("png") | Some("jpg") | Some("jpeg") | Some("tif") | Some("tiff") => {
-            image::ImageReader::open(path).ok().and_then(|r| r.with_guessed_format().ok()).is_some_and(|r| r.decode().is_ok())
-        }
+        Some("png") | Some("jpg") | Some("jpeg") | Some("tif") | Some("tiff") => image::ImageReader::open(path)
+            .ok()
+            .and_then(|r| r.with_guessed_format().ok())
+            .is_some_and(|r| r.decode().is_ok()),
         // Raw formats the engine does not decode: the settled size is all we can check.
         _ => true,
     }
@@ -75,18 +77,40 @@ impl Gphoto2Camera {
     /// `gphoto2 --capture-image-and-download --filename TARGET`.
     pub async fn take(&self, target: &Path) -> Result<()> {
         let mut cmd = tokio::process::Command::new("gphoto2");
-        cmd.arg("--capture-image-and-download").arg("--force-overwrite").arg("--filename").arg(target).kill_on_drop(true);
+        cmd.arg("--capture-image-and-download")
+            .arg("--force-overwrite")
+            .arg("--filename")
+            .arg(target)
+            .kill_on_drop(true);
         let child = cmd.output();
         let out = match tokio::time::timeout(self.timeout, child).await {
-            Err(_) => return Err(DriverError::Timeout { device: self.device.clone(), command: "gphoto2 --capture-image-and-download".into(), timeout: self.timeout, received: String::new() }),
-            Ok(Err(e)) if e.kind() == std::io::ErrorKind::NotFound => {
-                return Err(DriverError::Config(format!("{}: gphoto2 is not installed (apt-get install gphoto2), or use a folder camera", self.device)))
+            Err(_) => {
+                return Err(DriverError::Timeout {
+                    device: self.device.clone(),
+                    command: "gphoto2 --capture-image-and-download".into(),
+                    timeout: self.timeout,
+                    received: String::new(),
+                })
             }
-            Ok(Err(e)) => return Err(DriverError::State { device: self.device.clone(), message: format!("cannot run gphoto2: {e}") }),
+            Ok(Err(e)) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Err(DriverError::Config(format!(
+                    "{}: gphoto2 is not installed (apt-get install gphoto2), or use a folder camera",
+                    self.device
+                )))
+            }
+            Ok(Err(e)) => {
+                return Err(DriverError::State {
+                    device: self.device.clone(),
+                    message: format!("cannot run gphoto2: {e}"),
+                })
+            }
             Ok(Ok(out)) => out,
         };
         if !out.status.success() || !target.is_file() {
-            return Err(DriverError::State { device: self.device.clone(), message: format!("gphoto2 failed: {}", String::from_utf8_lossy(&out.stderr).trim()) });
+            return Err(DriverError::State {
+                device: self.device.clone(),
+                message: format!("gphoto2 failed: {}", String::from_utf8_lossy(&out.stderr).trim()),
+            });
         }
         Ok(())
     }
@@ -102,11 +126,18 @@ mod tests {
         let folder = dir.path().join("incoming");
         std::fs::create_dir_all(&folder).unwrap();
         std::fs::write(folder.join("old.png"), b"an earlier picture").unwrap();
-        let camera = FolderCamera { device: "camera".into(), folder: folder.clone(), settle: Duration::from_millis(100), timeout: Duration::from_secs(10) };
+        let camera = FolderCamera {
+            device: "camera".into(),
+            folder: folder.clone(),
+            settle: Duration::from_millis(100),
+            timeout: Duration::from_secs(10),
+        };
         let before = camera.snapshot();
         // The tethering software writes a PNG in three pieces, 150 ms apart.
         let mut png = Vec::new();
-        image::RgbImage::from_pixel(64, 64, image::Rgb([10, 200, 30])).write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).unwrap();
+        image::RgbImage::from_pixel(64, 64, image::Rgb([10, 200, 30]))
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
         let path = folder.join("IMG_0001.png");
         let writer = tokio::spawn(async move {
             let third = png.len() / 3;

@@ -30,7 +30,13 @@ pub enum DriverError {
 impl DriverError {
     /// Worth another try after reconnecting: a lost reply, a garbled line, a vanished port.
     pub fn is_transient(&self) -> bool {
-        matches!(self, DriverError::Timeout { .. } | DriverError::Garbled { .. } | DriverError::Disconnected { .. } | DriverError::Open { .. })
+        matches!(
+            self,
+            DriverError::Timeout { .. }
+                | DriverError::Garbled { .. }
+                | DriverError::Disconnected { .. }
+                | DriverError::Open { .. }
+        )
     }
 
     /// Bad configuration or usage (exit code 2 in the CLI).

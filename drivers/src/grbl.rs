@@ -64,11 +64,21 @@ impl Grbl {
             }
             if let Some(code) = reply.strip_prefix("error:") {
                 let code: u32 = code.parse().map_err(|_| self.port.garbled(line, &reply, "`error:` and a number"))?;
-                return Err(DriverError::Device { device: self.port.device().into(), command: line.into(), code: format!("error:{code}"), meaning: error_meaning(code).into() });
+                return Err(DriverError::Device {
+                    device: self.port.device().into(),
+                    command: line.into(),
+                    code: format!("error:{code}"),
+                    meaning: error_meaning(code).into(),
+                });
             }
             if let Some(code) = reply.strip_prefix("ALARM:") {
                 let code: u32 = code.parse().map_err(|_| self.port.garbled(line, &reply, "`ALARM:` and a number"))?;
-                return Err(DriverError::Device { device: self.port.device().into(), command: line.into(), code: format!("ALARM:{code}"), meaning: alarm_meaning(code).into() });
+                return Err(DriverError::Device {
+                    device: self.port.device().into(),
+                    command: line.into(),
+                    code: format!("ALARM:{code}"),
+                    meaning: alarm_meaning(code).into(),
+                });
             }
             if reply.starts_with('[') || reply.starts_with("Grbl ") || reply.starts_with('<') {
                 continue;
@@ -78,14 +88,19 @@ impl Grbl {
     }
 
     pub fn parse_status(&self, reply: &str) -> Result<GrblStatus> {
-        let inner = reply.strip_prefix('<').and_then(|r| r.strip_suffix('>')).ok_or_else(|| self.port.garbled("?", reply, "a status report is `<…>`"))?;
+        let inner = reply
+            .strip_prefix('<')
+            .and_then(|r| r.strip_suffix('>'))
+            .ok_or_else(|| self.port.garbled("?", reply, "a status report is `<…>`"))?;
         let mut parts = inner.split('|');
         let state = parts.next().unwrap_or("").split(':').next().unwrap_or("").to_string();
         const STATES: [&str; 9] = ["Idle", "Run", "Hold", "Jog", "Alarm", "Door", "Check", "Home", "Sleep"];
         if !STATES.contains(&state.as_str()) {
             return Err(self.port.garbled("?", reply, format!("unknown state `{state}`")));
         }
-        let mpos = parts.find_map(|p| p.strip_prefix("MPos:")).ok_or_else(|| self.port.garbled("?", reply, "no MPos field"))?;
+        let mpos = parts
+            .find_map(|p| p.strip_prefix("MPos:"))
+            .ok_or_else(|| self.port.garbled("?", reply, "no MPos field"))?;
         let position = mpos
             .split(',')
             .map(|v| v.parse::<f64>().ok().filter(|v| v.is_finite()))
@@ -124,10 +139,20 @@ impl Grbl {
             match s.state.as_str() {
                 "Idle" => return Ok(s.position),
                 "Run" | "Jog" | "Home" => {}
-                other => return Err(DriverError::State { device: self.port.device().into(), message: format!("`{line}`: the controller went to {other}") }),
+                other => {
+                    return Err(DriverError::State {
+                        device: self.port.device().into(),
+                        message: format!("`{line}`: the controller went to {other}"),
+                    })
+                }
             }
             if tokio::time::Instant::now() > deadline {
-                return Err(DriverError::Timeout { device: self.port.device().into(), command: line, timeout, received: format!("state {}", s.state) });
+                return Err(DriverError::Timeout {
+                    device: self.port.device().into(),
+                    command: line,
+                    timeout,
+                    received: format!("state {}", s.state),
+                });
             }
             tokio::time::sleep(self.poll).await;
         }

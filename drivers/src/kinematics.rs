@@ -101,7 +101,8 @@ mod tests {
             for pi in [-150.0f64, 0.0, 90.0, 180.0] {
                 for tr in [0.0f64, 10.0, 49.9, 80.9] {
                     for pr in [-100.0f64, 0.0, 45.0, 180.0] {
-                        let (l, v) = (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians()));
+                        let (l, v) =
+                            (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians()));
                         match FourAxis::inverse(l, v, 5.0) {
                             Ok(a) => {
                                 let (l2, v2) = a.forward();

@@ -110,7 +110,8 @@ impl LinePort {
                 }
                 Ok(Ok(0)) => return Err(self.lost("end of file")),
                 Ok(Ok(n)) => self.buffer.extend_from_slice(&chunk[..n]),
-                Ok(Err(e)) if e.kind() == std::io::ErrorKind::TimedOut || e.kind() == std::io::ErrorKind::WouldBlock => {}
+                Ok(Err(e))
+                    if e.kind() == std::io::ErrorKind::TimedOut || e.kind() == std::io::ErrorKind::WouldBlock => {}
                 Ok(Err(e)) => return Err(self.lost(e)),
             }
         }
@@ -123,6 +124,11 @@ impl LinePort {
     }
 
     pub fn garbled(&self, command: &str, received: &str, why: impl Into<String>) -> DriverError {
-        DriverError::Garbled { device: self.settings.device.clone(), command: command.into(), received: received.into(), why: why.into() }
+        DriverError::Garbled {
+            device: self.settings.device.clone(),
+            command: command.into(),
+            received: received.into(),
+            why: why.into(),
+        }
     }
 }

@@ -71,7 +71,8 @@ impl PhotoResearch {
         if !valid {
             return Err(self.port.garbled(command, line, "a reply starts with a 4- or 5-digit status code"));
         }
-        let value: i32 = code.parse().map_err(|_| self.port.garbled(command, line, "the status code is not a number"))?;
+        let value: i32 =
+            code.parse().map_err(|_| self.port.garbled(command, line, "the status code is not a number"))?;
         if value != 0 {
             return Err(DriverError::Device {
                 device: self.port.device().into(),
@@ -84,7 +85,11 @@ impl PhotoResearch {
     }
 
     fn number(&self, command: &str, line: &str, field: &str) -> Result<f64> {
-        field.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| self.port.garbled(command, line, format!("`{field}` is not a number")))
+        field
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| self.port.garbled(command, line, format!("`{field}` is not a number")))
     }
 
     /// Enters remote mode (once per connection).
@@ -124,10 +129,22 @@ impl PhotoResearch {
         }
         let f = self.query("D120", 6).await?;
         let line = f.join(",");
-        let count = f[1].parse::<usize>().ok().filter(|&c| c >= 2).ok_or_else(|| self.port.garbled("D120", &line, "the sample count is not a number ≥ 2"))?;
-        let (start, end, step) = (self.number("D120", &line, &f[3])?, self.number("D120", &line, &f[4])?, self.number("D120", &line, &f[5])?);
+        let count = f[1]
+            .parse::<usize>()
+            .ok()
+            .filter(|&c| c >= 2)
+            .ok_or_else(|| self.port.garbled("D120", &line, "the sample count is not a number ≥ 2"))?;
+        let (start, end, step) = (
+            self.number("D120", &line, &f[3])?,
+            self.number("D120", &line, &f[4])?,
+            self.number("D120", &line, &f[5])?,
+        );
         if !(step > 0.0) || ((end - start) / step + 1.0 - count as f64).abs() > 1e-6 {
-            return Err(self.port.garbled("D120", &line, format!("{count} samples do not span {start}–{end} nm in steps of {step}")));
+            return Err(self.port.garbled(
+                "D120",
+                &line,
+                format!("{count} samples do not span {start}–{end} nm in steps of {step}"),
+            ));
         }
         let layout = Layout { count, start, end, step };
         self.layout = Some(layout);
@@ -145,12 +162,24 @@ impl PhotoResearch {
         }
         let (peak_nm, integrated, integrated_photon) =
             (self.number("M5", &header, f[2])?, self.number("M5", &header, f[3])?, self.number("M5", &header, f[4])?);
-        let mut spectrum = Spectrum { wavelength_nm: Vec::new(), radiance: Vec::new(), peak_nm, integrated, integrated_photon, raw_header: header.clone() };
+        let mut spectrum = Spectrum {
+            wavelength_nm: Vec::new(),
+            radiance: Vec::new(),
+            peak_nm,
+            integrated,
+            integrated_photon,
+            raw_header: header.clone(),
+        };
         for i in 0..layout.count {
-            let line = self.port.read_line("M5", self.port.settings.timeout).await.inspect_err(|_| self.remote = false)?;
+            let line =
+                self.port.read_line("M5", self.port.settings.timeout).await.inspect_err(|_| self.remote = false)?;
             let parts: Vec<&str> = line.split(',').map(str::trim).collect();
             if parts.len() != 2 {
-                return Err(self.port.garbled("M5", &line, format!("spectrum line {} of {} is `wavelength,value`", i + 1, layout.count)));
+                return Err(self.port.garbled(
+                    "M5",
+                    &line,
+                    format!("spectrum line {} of {} is `wavelength,value`", i + 1, layout.count),
+                ));
             }
             let (w, v) = (self.number("M5", &line, parts[0])?, self.number("M5", &line, parts[1])?);
             let expected = layout.start + i as f64 * layout.step;

@@ -207,7 +207,16 @@ pub struct Faults {
 
 impl Default for Faults {
     fn default() -> Self {
-        Faults { drop: 0.0, garble: 0.0, device_error: 0.0, error_code: 1, vanish_after: None, unreference_after: None, speed: 1.0, seed: 0 }
+        Faults {
+            drop: 0.0,
+            garble: 0.0,
+            device_error: 0.0,
+            error_code: 1,
+            vanish_after: None,
+            unreference_after: None,
+            speed: 1.0,
+            seed: 0,
+        }
     }
 }
 
@@ -254,21 +263,44 @@ impl RigConfig {
         };
         for (name, axis) in &self.axes {
             if !roles.contains(&name.as_str()) {
-                return Err(config_error(path, format!("[axes.{name}]: not an axis of {:?} kinematics (one of {})", self.kinematics.mode, roles.join(", "))));
+                return Err(config_error(
+                    path,
+                    format!(
+                        "[axes.{name}]: not an axis of {:?} kinematics (one of {})",
+                        self.kinematics.mode,
+                        roles.join(", ")
+                    ),
+                ));
             }
             let Some(device) = self.devices.get(&axis.device) else {
-                return Err(config_error(path, format!("[axes.{name}] device = \"{}\": no [devices.{}]", axis.device, axis.device)));
+                return Err(config_error(
+                    path,
+                    format!("[axes.{name}] device = \"{}\": no [devices.{}]", axis.device, axis.device),
+                ));
             };
             match device.kind {
-                DeviceKind::Smc100 if axis.address.is_none() => return Err(config_error(path, format!("[axes.{name}]: an SMC100 axis needs `address`"))),
+                DeviceKind::Smc100 if axis.address.is_none() => {
+                    return Err(config_error(path, format!("[axes.{name}]: an SMC100 axis needs `address`")))
+                }
                 DeviceKind::Grbl if !axis.axis.is_some_and(|c| "XYZABC".contains(c)) => {
-                    return Err(config_error(path, format!("[axes.{name}]: a GRBL axis needs `axis` = one of X Y Z A B C")))
+                    return Err(config_error(
+                        path,
+                        format!("[axes.{name}]: a GRBL axis needs `axis` = one of X Y Z A B C"),
+                    ))
                 }
                 DeviceKind::Smc100 | DeviceKind::Grbl => {}
-                _ => return Err(config_error(path, format!("[axes.{name}]: device `{}` does not move axes", axis.device))),
+                _ => {
+                    return Err(config_error(
+                        path,
+                        format!("[axes.{name}]: device `{}` does not move axes", axis.device),
+                    ))
+                }
             }
             if !(axis.min < axis.max) {
-                return Err(config_error(path, format!("[axes.{name}]: min {} must be below max {}", axis.min, axis.max)));
+                return Err(config_error(
+                    path,
+                    format!("[axes.{name}]: min {} must be below max {}", axis.min, axis.max),
+                ));
             }
         }
         if self.kinematics.mode == Mode::FourAxis {
@@ -280,7 +312,10 @@ impl RigConfig {
         } else {
             for role in DIRECT_ROLES {
                 if !self.axes.contains_key(role) && !self.kinematics.fixed.contains_key(role) {
-                    return Err(config_error(path, format!("[axes.{role}] or kinematics.fixed.{role}: the direct rig needs one")));
+                    return Err(config_error(
+                        path,
+                        format!("[axes.{role}] or kinematics.fixed.{role}: the direct rig needs one"),
+                    ));
                 }
             }
         }
@@ -310,7 +345,10 @@ impl RigConfig {
     }
 
     pub fn camera(&self) -> Option<&str> {
-        self.devices.iter().find(|(_, d)| matches!(d.kind, DeviceKind::FolderCamera | DeviceKind::Gphoto2)).map(|(n, _)| n.as_str())
+        self.devices
+            .iter()
+            .find(|(_, d)| matches!(d.kind, DeviceKind::FolderCamera | DeviceKind::Gphoto2))
+            .map(|(n, _)| n.as_str())
     }
 
     /// Axis readings (role → degrees, offsets applied) that set (l, v), within every soft limit.
@@ -319,7 +357,10 @@ impl RigConfig {
             for (role, value) in targets {
                 if let Some(a) = self.axes.get(role) {
                     if !(a.min..=a.max).contains(value) {
-                        return Err(format!("{role} would be at {value:.2}°, outside its limits [{}, {}]", a.min, a.max));
+                        return Err(format!(
+                            "{role} would be at {value:.2}°, outside its limits [{}, {}]",
+                            a.min, a.max
+                        ));
                     }
                 }
             }
@@ -328,10 +369,16 @@ impl RigConfig {
         let reading = |role: &str, angle: f64| angle + self.axes.get(role).map_or(0.0, |a| a.offset);
         match self.kinematics.mode {
             Mode::FourAxis => {
-                let a = FourAxis::inverse(l, v, self.kinematics.min_arm_separation).map_err(|e: Unreachable| e.to_string())?;
+                let a = FourAxis::inverse(l, v, self.kinematics.min_arm_separation)
+                    .map_err(|e: Unreachable| e.to_string())?;
                 // The other solution: the arms' plane seen from below.
                 let wrap = |x: f64| if x > 180.0 { x - 360.0 } else { x };
-                let b = FourAxis { sample_azimuth: wrap(a.sample_azimuth + 180.0), sample_tilt: -a.sample_tilt, light_arm: -a.light_arm, detector_arm: -a.detector_arm };
+                let b = FourAxis {
+                    sample_azimuth: wrap(a.sample_azimuth + 180.0),
+                    sample_tilt: -a.sample_tilt,
+                    light_arm: -a.light_arm,
+                    detector_arm: -a.detector_arm,
+                };
                 let mut last = String::new();
                 for s in [a, b] {
                     let t: BTreeMap<String, f64> = [
@@ -351,14 +398,23 @@ impl RigConfig {
                 Err(last)
             }
             Mode::Direct => {
-                let (tl, pl, tv, pv) = (polar_angle(l).to_degrees(), l.y.atan2(l.x).to_degrees(), polar_angle(v).to_degrees(), v.y.atan2(v.x).to_degrees());
+                let (tl, pl, tv, pv) = (
+                    polar_angle(l).to_degrees(),
+                    l.y.atan2(l.x).to_degrees(),
+                    polar_angle(v).to_degrees(),
+                    v.y.atan2(v.x).to_degrees(),
+                );
                 let mut t = BTreeMap::new();
                 for (role, value) in [("light_theta", tl), ("light_phi", pl), ("view_theta", tv), ("view_phi", pv)] {
                     match self.kinematics.fixed.get(role) {
                         Some(&fixed) => {
                             let azimuth = role.ends_with("phi");
                             let theta_zero = (role == "light_phi" && tl < 1e-9) || (role == "view_phi" && tv < 1e-9);
-                            let diff = if azimuth { ((value - fixed).rem_euclid(360.0)).min((fixed - value).rem_euclid(360.0)) } else { (value - fixed).abs() };
+                            let diff = if azimuth {
+                                ((value - fixed).rem_euclid(360.0)).min((fixed - value).rem_euclid(360.0))
+                            } else {
+                                (value - fixed).abs()
+                            };
                             if diff > 1e-6 && !theta_zero {
                                 return Err(format!("{role} is fixed at {fixed}°; this capture needs {value:.2}°"));
                             }
@@ -377,7 +433,11 @@ impl RigConfig {
     /// The (light, view) pair that axis readings set.
     pub fn forward(&self, readings: &BTreeMap<String, f64>) -> (DVec3, DVec3) {
         let angle = |role: &str| {
-            readings.get(role).map(|r| r - self.axes.get(role).map_or(0.0, |a| a.offset)).or_else(|| self.kinematics.fixed.get(role).copied()).unwrap_or(0.0)
+            readings
+                .get(role)
+                .map(|r| r - self.axes.get(role).map_or(0.0, |a| a.offset))
+                .or_else(|| self.kinematics.fixed.get(role).copied())
+                .unwrap_or(0.0)
         };
         match self.kinematics.mode {
             Mode::FourAxis => FourAxis {
@@ -471,7 +531,10 @@ impl Rig {
                     movers.insert(name.clone(), Mover::Grbl(Grbl::new(LinePort::new(settings(name, d)))));
                 }
                 DeviceKind::Pr if radiometer.is_none() => {
-                    radiometer = Some(PhotoResearch::new(LinePort::new(settings(name, d)), Duration::from_millis(d.measure_timeout_ms)));
+                    radiometer = Some(PhotoResearch::new(
+                        LinePort::new(settings(name, d)),
+                        Duration::from_millis(d.measure_timeout_ms),
+                    ));
                 }
                 DeviceKind::FolderCamera if camera.is_none() => {
                     camera = Some(RigCamera::Folder(FolderCamera {
@@ -482,7 +545,10 @@ impl Rig {
                     }));
                 }
                 DeviceKind::Gphoto2 if camera.is_none() => {
-                    camera = Some(RigCamera::Gphoto2(Gphoto2Camera { device: name.clone(), timeout: Duration::from_millis(d.measure_timeout_ms) }));
+                    camera = Some(RigCamera::Gphoto2(Gphoto2Camera {
+                        device: name.clone(),
+                        timeout: Duration::from_millis(d.measure_timeout_ms),
+                    }));
                 }
                 _ => {}
             }
@@ -521,7 +587,8 @@ impl Rig {
 
     /// Homes every axis marked `home`, each device in turn.
     pub async fn home(&mut self) -> Result<()> {
-        let axes: Vec<(String, AxisConfig)> = self.config.axes.iter().filter(|(_, a)| a.home).map(|(n, a)| (n.clone(), a.clone())).collect();
+        let axes: Vec<(String, AxisConfig)> =
+            self.config.axes.iter().filter(|(_, a)| a.home).map(|(n, a)| (n.clone(), a.clone())).collect();
         let mut grbl_homed = Vec::new();
         for (_, axis) in axes {
             let timeout = Duration::from_millis(self.device(&axis.device).move_timeout_ms);
@@ -575,9 +642,17 @@ impl Rig {
                         Ok(out)
                     }
                     Mover::Grbl(g) => {
-                        let words: Vec<(char, f64)> = moves.iter().map(|(_, a, v)| (a.axis.expect("checked"), *v)).collect();
+                        let words: Vec<(char, f64)> =
+                            moves.iter().map(|(_, a, v)| (a.axis.expect("checked"), *v)).collect();
                         let mpos = g.move_to(&words, timeout).await?;
-                        Ok(moves.iter().map(|(_, a, _)| mpos.get("XYZABC".find(a.axis.expect("checked")).expect("letter")).copied().unwrap_or(f64::NAN)).collect())
+                        Ok(moves
+                            .iter()
+                            .map(|(_, a, _)| {
+                                mpos.get("XYZABC".find(a.axis.expect("checked")).expect("letter"))
+                                    .copied()
+                                    .unwrap_or(f64::NAN)
+                            })
+                            .collect())
                     }
                 })
                 .await?;
@@ -594,7 +669,11 @@ impl Rig {
 
     /// Measures a spectrum with the radiometer's retries.
     pub async fn measure(&mut self) -> Result<Spectrum> {
-        let name = self.config.radiometer().ok_or_else(|| DriverError::Config("the rig has no radiometer (a device of kind \"pr\")".into()))?.to_string();
+        let name = self
+            .config
+            .radiometer()
+            .ok_or_else(|| DriverError::Config("the rig has no radiometer (a device of kind \"pr\")".into()))?
+            .to_string();
         let retries = self.device(&name).retries;
         let pr = self.radiometer.as_mut().expect("opened with the rig");
         let mut attempt = 0;

@@ -45,7 +45,16 @@ struct Axis {
 impl Axis {
     fn new() -> Axis {
         let now = Instant::now();
-        Axis { from: 0.0, to: 0.0, start: now, end: now, referenced: false, homing_until: None, moves: 0, last_error: '@' }
+        Axis {
+            from: 0.0,
+            to: 0.0,
+            start: now,
+            end: now,
+            referenced: false,
+            homing_until: None,
+            moves: 0,
+            last_error: '@',
+        }
     }
 
     fn position(&self, now: Instant) -> f64 {
@@ -96,7 +105,14 @@ impl World {
 
     /// Roles of the axes on a device, by SMC100 address or GRBL letter.
     fn role_of(&self, device: &str, address: Option<u8>, letter: Option<char>) -> Option<String> {
-        self.config.axes.iter().find(|(_, a)| a.device == device && (address.is_some() && a.address == address || letter.is_some() && a.axis == letter)).map(|(r, _)| r.clone())
+        self.config
+            .axes
+            .iter()
+            .find(|(_, a)| {
+                a.device == device
+                    && (address.is_some() && a.address == address || letter.is_some() && a.axis == letter)
+            })
+            .map(|(r, _)| r.clone())
     }
 }
 
@@ -140,10 +156,17 @@ impl Drop for Simulator {
 }
 
 fn new_pty(link: &Path) -> Result<(SerialStream, SerialStream)> {
-    let (master, slave) = SerialStream::pair().map_err(|e| DriverError::File { path: link.display().to_string(), why: format!("cannot open a pseudo-terminal: {e}") })?;
-    let name = slave.name().ok_or_else(|| DriverError::File { path: link.display().to_string(), why: "the pseudo-terminal has no name".into() })?;
+    let (master, slave) = SerialStream::pair().map_err(|e| DriverError::File {
+        path: link.display().to_string(),
+        why: format!("cannot open a pseudo-terminal: {e}"),
+    })?;
+    let name = slave.name().ok_or_else(|| DriverError::File {
+        path: link.display().to_string(),
+        why: "the pseudo-terminal has no name".into(),
+    })?;
     let _ = std::fs::remove_file(link);
-    std::os::unix::fs::symlink(&name, link).map_err(|e| DriverError::File { path: link.display().to_string(), why: e.to_string() })?;
+    std::os::unix::fs::symlink(&name, link)
+        .map_err(|e| DriverError::File { path: link.display().to_string(), why: e.to_string() })?;
     Ok((master, slave))
 }
 
@@ -164,7 +187,8 @@ impl Simulator {
         for (name, d) in &config.devices {
             if d.kind == DeviceKind::FolderCamera {
                 let folder = PathBuf::from(d.path.clone().unwrap_or_default());
-                std::fs::create_dir_all(&folder).map_err(|e| DriverError::File { path: folder.display().to_string(), why: e.to_string() })?;
+                std::fs::create_dir_all(&folder)
+                    .map_err(|e| DriverError::File { path: folder.display().to_string(), why: e.to_string() })?;
                 tasks.push(tokio::spawn(tethered_camera(world.clone(), folder)));
                 continue;
             }
@@ -199,7 +223,14 @@ impl Simulator {
 }
 
 /// Serves one device until it "vanishes" (after `vanish` replies in all) or its terminal fails.
-async fn serve(mut master: SerialStream, kind: DeviceKind, name: &str, world: &Arc<Mutex<World>>, replies: &mut u64, vanish: Option<u64>) {
+async fn serve(
+    mut master: SerialStream,
+    kind: DeviceKind,
+    name: &str,
+    world: &Arc<Mutex<World>>,
+    replies: &mut u64,
+    vanish: Option<u64>,
+) {
     let mut buffer: Vec<u8> = Vec::new();
     let mut chunk = [0u8; 256];
     let mut remote = false;
@@ -272,8 +303,22 @@ async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
         let (moves, homed_at, still_since) = {
             let w = world.lock().expect("world");
             let now = Instant::now();
-            let last_end = w.axes.values().map(|a| a.end.max(a.homing_until.unwrap_or(a.end))).max().unwrap_or(now).max(w.last_command);
-            (w.moves, w.homed_at, if w.axes.values().any(|a| a.moving(now) || a.homing_until.is_some_and(|u| now < u)) { None } else { Some(last_end) })
+            let last_end = w
+                .axes
+                .values()
+                .map(|a| a.end.max(a.homing_until.unwrap_or(a.end)))
+                .max()
+                .unwrap_or(now)
+                .max(w.last_command);
+            (
+                w.moves,
+                w.homed_at,
+                if w.axes.values().any(|a| a.moving(now) || a.homing_until.is_some_and(|u| now < u)) {
+                    None
+                } else {
+                    Some(last_end)
+                },
+            )
         };
         if homed_at == moves {
             shot = moves;
@@ -298,7 +343,10 @@ async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
             .collect();
         let mut png = Vec::new();
         let image = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(n, n, pixels).expect("size");
-        if image::DynamicImage::ImageRgb16(image).write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png).is_err() {
+        if image::DynamicImage::ImageRgb16(image)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .is_err()
+        {
             continue;
         }
         count += 1;
@@ -344,7 +392,12 @@ fn pr_reply(line: &str, remote: &mut bool, world: &Arc<Mutex<World>>) -> (Durati
             }
             let l = w.radiance();
             let (n, a, _, s) = PR_LAYOUT;
-            let spectrum: Vec<(f64, f64)> = (0..n).map(|i| { let nm = a + i as f64 * s; (nm, 0.01 * l * illuminant_a(nm)) }).collect();
+            let spectrum: Vec<(f64, f64)> = (0..n)
+                .map(|i| {
+                    let nm = a + i as f64 * s;
+                    (nm, 0.01 * l * illuminant_a(nm))
+                })
+                .collect();
             let integrated: f64 = spectrum.iter().map(|p| p.1 * s).sum();
             let photon: f64 = spectrum.iter().map(|p| p.1 * s * p.0 * 5.034e15).sum();
             let peak = spectrum.iter().max_by(|x, y| x.1.total_cmp(&y.1)).map_or(a, |p| p.0);
@@ -461,9 +514,22 @@ fn grbl_realtime(b: u8, device: &str, world: &Arc<Mutex<World>>) -> Option<Strin
         b'?' => {
             let alarm = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| !w.axes[r].referenced);
             let moving = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| w.axes[r].moving(now));
-            let homing = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| w.axes[r].homing_until.is_some_and(|u| now < u));
-            let state = if homing { "Home" } else if alarm { "Alarm" } else if moving { "Run" } else { "Idle" };
-            let pos: Vec<String> = roles.iter().map(|(_, r)| r.as_ref().map_or(0.0, |r| w.axes[r].position(now))).map(|p| format!("{p:.3}")).collect();
+            let homing =
+                roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| w.axes[r].homing_until.is_some_and(|u| now < u));
+            let state = if homing {
+                "Home"
+            } else if alarm {
+                "Alarm"
+            } else if moving {
+                "Run"
+            } else {
+                "Idle"
+            };
+            let pos: Vec<String> = roles
+                .iter()
+                .map(|(_, r)| r.as_ref().map_or(0.0, |r| w.axes[r].position(now)))
+                .map(|p| format!("{p:.3}"))
+                .collect();
             Some(format!("<{state}|MPos:{}|FS:0,0>\r\n", pos.join(",")))
         }
         b'!' | 0x85 | 0x18 => {

@@ -76,7 +76,10 @@ impl Smc100Chain {
         let command = format!("{address}{code}?");
         let reply = self.port.exchange(&command, "\r\n").await?;
         let prefix = format!("{address}{code}");
-        reply.strip_prefix(&prefix).map(str::to_string).ok_or_else(|| self.port.garbled(&command, &reply, format!("the reply starts with `{prefix}`")))
+        reply
+            .strip_prefix(&prefix)
+            .map(str::to_string)
+            .ok_or_else(|| self.port.garbled(&command, &reply, format!("the reply starts with `{prefix}`")))
     }
 
     pub async fn state(&mut self, address: u8) -> Result<AxisState> {
@@ -92,7 +95,12 @@ impl Smc100Chain {
 
     pub async fn position(&mut self, address: u8) -> Result<f64> {
         let value = self.query(address, "TP").await?;
-        value.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| self.port.garbled(&format!("{address}TP?"), &value, "the position is not a number"))
+        value
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| self.port.garbled(&format!("{address}TP?"), &value, "the position is not a number"))
     }
 
     /// The last command error; `@` is none.
@@ -109,7 +117,12 @@ impl Smc100Chain {
     async fn check_error(&mut self, address: u8, command: &str) -> Result<()> {
         let code = self.last_error(address).await?;
         if code != '@' {
-            return Err(DriverError::Device { device: self.port.device().into(), command: command.into(), code: code.to_string(), meaning: error_meaning(code).into() });
+            return Err(DriverError::Device {
+                device: self.port.device().into(),
+                command: command.into(),
+                code: code.to_string(),
+                meaning: error_meaning(code).into(),
+            });
         }
         Ok(())
     }
@@ -125,11 +138,21 @@ impl Smc100Chain {
             if !matches!(s.state, 0x1E | 0x28) {
                 return Err(DriverError::State {
                     device: self.port.device().into(),
-                    message: format!("axis {address} after `{command}`: state {:02X} ({}), errors {:04X}", s.state, state_name(s.state), s.errors),
+                    message: format!(
+                        "axis {address} after `{command}`: state {:02X} ({}), errors {:04X}",
+                        s.state,
+                        state_name(s.state),
+                        s.errors
+                    ),
                 });
             }
             if tokio::time::Instant::now() > deadline {
-                return Err(DriverError::Timeout { device: self.port.device().into(), command: command.into(), timeout, received: format!("state {:02X} ({})", s.state, state_name(s.state)) });
+                return Err(DriverError::Timeout {
+                    device: self.port.device().into(),
+                    command: command.into(),
+                    timeout,
+                    received: format!("state {:02X} ({})", s.state, state_name(s.state)),
+                });
             }
             tokio::time::sleep(self.poll).await;
         }
@@ -151,7 +174,10 @@ impl Smc100Chain {
     pub async fn move_to(&mut self, address: u8, degrees: f64, timeout: Duration) -> Result<f64> {
         let s = self.state(address).await?;
         if !s.is_referenced() {
-            return Err(DriverError::State { device: self.port.device().into(), message: format!("axis {address} is not referenced (state {:02X}): home it first", s.state) });
+            return Err(DriverError::State {
+                device: self.port.device().into(),
+                message: format!("axis {address} is not referenced (state {:02X}): home it first", s.state),
+            });
         }
         let command = format!("{address}PA{degrees:.5}");
         self.port.write(format!("{command}\r\n").as_bytes()).await?;

@@ -19,7 +19,9 @@ pub struct Curet {
 fn numbers(path: &Path, line_no: usize, line: &str) -> Result<Vec<f64>> {
     line.split_whitespace()
         .map(|f| {
-            f.parse::<f64>().map_err(|_| Error::invalid(format!("{}:{}", path.display(), line_no + 1), format!("`{f}` is not a number")))
+            f.parse::<f64>().map_err(|_| {
+                Error::invalid(format!("{}:{}", path.display(), line_no + 1), format!("`{f}` is not a number"))
+            })
         })
         .collect()
 }

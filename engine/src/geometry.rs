@@ -78,12 +78,17 @@ impl Angles {
     /// The same direction as written (to 10⁻⁶°): equal θ, and φ equal modulo 360° unless θ = 0,
     /// where any azimuth names the normal.
     pub fn same_direction(&self, other: &Angles) -> bool {
-        (self.theta - other.theta).abs() < 1e-6 && (self.theta == 0.0 || azimuth_difference(self.phi, other.phi).abs() < 1e-6)
+        (self.theta - other.theta).abs() < 1e-6
+            && (self.theta == 0.0 || azimuth_difference(self.phi, other.phi).abs() < 1e-6)
     }
 }
 
 /// a − b in degrees, folded into (−180°, 180°].
 pub fn azimuth_difference(a: f64, b: f64) -> f64 {
     let d = (a - b).rem_euclid(360.0);
-    if d > 180.0 { d - 360.0 } else { d }
+    if d > 180.0 {
+        d - 360.0
+    } else {
+        d
+    }
 }

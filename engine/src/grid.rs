@@ -36,7 +36,11 @@ pub struct Axis {
 
 impl Axis {
     pub fn step(&self) -> f64 {
-        if self.count > 1 { (self.stop - self.start) / (self.count - 1) as f64 } else { 0.0 }
+        if self.count > 1 {
+            (self.stop - self.start) / (self.count - 1) as f64
+        } else {
+            0.0
+        }
     }
 
     /// The i-th value, computed as `start + i·step` on both backends.
@@ -116,7 +120,8 @@ impl GridSpec {
     pub fn rows(&self, start: u64, len: u64) -> GridRows {
         let [_, n1, n2, _] = self.shape();
         let [a0, a1, a2, _] = self.axes;
-        let mut rows = GridRows { light: Vec::with_capacity(len as usize), cos_theta_r: Vec::with_capacity(len as usize) };
+        let mut rows =
+            GridRows { light: Vec::with_capacity(len as usize), cos_theta_r: Vec::with_capacity(len as usize) };
         for row in start..start + len {
             let l = direction(a0.value((row / (n2 * n1)) as u32), a1.value(((row / n2) % n1) as u32));
             let (sin_r, cos_r) = a2.value((row % n2) as u32).sin_cos();

@@ -16,21 +16,48 @@ pub struct HardCase {
 }
 
 fn pairs(degrees: &[(f64, f64, f64, f64)]) -> Vec<(DVec3, DVec3)> {
-    degrees.iter().map(|&(ti, pi, tr, pr)| (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians()))).collect()
+    degrees
+        .iter()
+        .map(|&(ti, pi, tr, pr)| {
+            (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians()))
+        })
+        .collect()
 }
 
-fn case(name: &'static str, degrees: &[(f64, f64, f64, f64)], truth: (f64, f64, f64), transform: impl Fn(usize, f64) -> f64, weights: Option<Vec<f64>>) -> HardCase {
+fn case(
+    name: &'static str,
+    degrees: &[(f64, f64, f64, f64)],
+    truth: (f64, f64, f64),
+    transform: impl Fn(usize, f64) -> f64,
+    weights: Option<Vec<f64>>,
+) -> HardCase {
     let design = Design::new(&pairs(degrees), Form::Scaled, false);
-    let values = (0..design.len()).map(|j| transform(j, design.predict(j, FitModel::Tson, truth.0, truth.1, truth.2))).collect();
+    let values =
+        (0..design.len()).map(|j| transform(j, design.predict(j, FitModel::Tson, truth.0, truth.1, truth.2))).collect();
     HardCase { name, design, values, weights }
 }
 
 /// The cases, each a design and one texel's values (and weights).
 pub fn hard_cases() -> Vec<HardCase> {
-    let paper: Vec<(f64, f64, f64, f64)> = crate::plan::paper69_degrees().into_iter().map(|((a, b), (c, d))| (a, b, c, d)).collect();
-    let grazing: Vec<_> = (0..40).map(|i| (89.9, 180.0 - 9.0 * i as f64, 89.9 - 0.02 * i as f64, 4.5 * i as f64)).collect();
-    let equal: Vec<_> = (0..40).map(|i| { let t = 2.0 + 2.1 * i as f64; (t, 180.0, t, if i % 2 == 0 { 0.0 } else { 180.0 }) }).collect();
-    let normal: Vec<_> = (0..40).map(|i| if i % 2 == 0 { (0.0, 37.0 * i as f64, 10.0 + 2.0 * i as f64, 0.0) } else { (15.0 + 1.5 * i as f64, 180.0, 0.0, 53.0 * i as f64) }).collect();
+    let paper: Vec<(f64, f64, f64, f64)> =
+        crate::plan::paper69_degrees().into_iter().map(|((a, b), (c, d))| (a, b, c, d)).collect();
+    let grazing: Vec<_> =
+        (0..40).map(|i| (89.9, 180.0 - 9.0 * i as f64, 89.9 - 0.02 * i as f64, 4.5 * i as f64)).collect();
+    let equal: Vec<_> = (0..40)
+        .map(|i| {
+            let t = 2.0 + 2.1 * i as f64;
+            (t, 180.0, t, if i % 2 == 0 { 0.0 } else { 180.0 })
+        })
+        .collect();
+    let normal: Vec<_> = (0..40)
+        .map(|i| {
+            if i % 2 == 0 {
+                (0.0, 37.0 * i as f64, 10.0 + 2.0 * i as f64, 0.0)
+            } else {
+                (15.0 + 1.5 * i as f64, 180.0, 0.0, 53.0 * i as f64)
+            }
+        })
+        .collect();
     let id = |_: usize, v: f64| v;
     let m = paper.len();
     vec![
@@ -47,7 +74,17 @@ pub fn hard_cases() -> Vec<HardCase> {
         case("every observation masked", &paper, (0.3, 0.2, 1.0), id, Some(vec![0.0; m])),
         case("a NaN value", &paper, (0.3, 0.2, 1.0), |j, v| if j == 5 { f64::NAN } else { v }, None),
         case("an infinite value", &paper, (0.3, 0.2, 1.0), |j, v| if j == 5 { f64::INFINITY } else { v }, None),
-        case("NaN and Inf under weight 0", &paper, (0.3, 0.2, 1.0), |j, v| match j { 5 => f64::NAN, 6 => f64::INFINITY, _ => v }, Some((0..m).map(|j| if j == 5 || j == 6 { 0.0 } else { 1.0 }).collect())),
+        case(
+            "NaN and Inf under weight 0",
+            &paper,
+            (0.3, 0.2, 1.0),
+            |j, v| match j {
+                5 => f64::NAN,
+                6 => f64::INFINITY,
+                _ => v,
+            },
+            Some((0..m).map(|j| if j == 5 || j == 6 { 0.0 } else { 1.0 }).collect()),
+        ),
     ]
 }
 

@@ -21,7 +21,6 @@ pub struct CaptureValue {
     pub texels: usize,
 }
 
-
 /// The normalized median of every capture whose light also has a normal-view capture, from at most
 /// `max_texels` texels spread evenly over the sample.
 pub fn normalized_medians(set: &CaptureSet, max_texels: usize) -> Result<Vec<CaptureValue>> {
@@ -63,7 +62,13 @@ pub fn normalized_medians(set: &CaptureSet, max_texels: usize) -> Result<Vec<Cap
         .filter(|(_, r)| !r.is_empty())
         .map(|(j, mut r)| {
             r.sort_by(f64::total_cmp);
-            CaptureValue { index: j, light: images[j].light, view: images[j].view, value: r[r.len() / 2], texels: r.len() }
+            CaptureValue {
+                index: j,
+                light: images[j].light,
+                view: images[j].view,
+                value: r[r.len() / 2],
+                texels: r.len(),
+            }
         })
         .collect())
 }

@@ -14,14 +14,46 @@ use crate::{Error, Result};
 /// Table 2 in the paper's index order (index i at `TABLE2[i - 1]`): (θ, φ) in degrees of the 40
 /// equal-area faces' centres, minus signs restored (index 21 is −85.3°, printed as a second 85.3).
 pub const TABLE2: [(f64, f64); 40] = [
-    (37.4, 36.0), (37.4, 108.0), (37.4, 180.0), (37.4, -108.0), (37.4, -36.0),
-    (79.2, 36.0), (79.2, 108.0), (79.2, 180.0), (79.2, -108.0), (79.2, -36.0),
-    (17.5, 36.0), (49.9, 58.66), (49.9, 13.3), (17.5, 108.0), (49.9, 130.7),
-    (49.9, 85.3), (17.5, 180.0), (49.9, -157.3), (49.9, 157.3), (17.5, -108.0),
-    (49.9, -85.3), (49.9, -130.7), (17.5, -36.0), (49.9, -13.3), (49.9, -58.66),
-    (69.9, 17.7), (69.9, 54.3), (69.9, 89.7), (69.9, 126.3), (69.9, 161.7),
-    (69.9, -161.7), (69.9, -126.3), (69.9, -89.7), (69.9, -54.3), (69.9, -17.7),
-    (80.9, 72.0), (80.9, 144.0), (80.9, -144.0), (80.9, -72.0), (80.9, 0.0),
+    (37.4, 36.0),
+    (37.4, 108.0),
+    (37.4, 180.0),
+    (37.4, -108.0),
+    (37.4, -36.0),
+    (79.2, 36.0),
+    (79.2, 108.0),
+    (79.2, 180.0),
+    (79.2, -108.0),
+    (79.2, -36.0),
+    (17.5, 36.0),
+    (49.9, 58.66),
+    (49.9, 13.3),
+    (17.5, 108.0),
+    (49.9, 130.7),
+    (49.9, 85.3),
+    (17.5, 180.0),
+    (49.9, -157.3),
+    (49.9, 157.3),
+    (17.5, -108.0),
+    (49.9, -85.3),
+    (49.9, -130.7),
+    (17.5, -36.0),
+    (49.9, -13.3),
+    (49.9, -58.66),
+    (69.9, 17.7),
+    (69.9, 54.3),
+    (69.9, 89.7),
+    (69.9, 126.3),
+    (69.9, 161.7),
+    (69.9, -161.7),
+    (69.9, -126.3),
+    (69.9, -89.7),
+    (69.9, -54.3),
+    (69.9, -17.7),
+    (80.9, 72.0),
+    (80.9, 144.0),
+    (80.9, -144.0),
+    (80.9, -72.0),
+    (80.9, 0.0),
 ];
 
 /// The paper's incident directions (θi, φi), degrees.
@@ -88,7 +120,11 @@ impl Ring {
     /// symmetric about the plane of incidence (φ → −φ).
     pub fn phi_centre(&self, i: usize) -> f64 {
         let phi = (i as f64 + 0.5) * 360.0 / self.faces as f64;
-        if phi > 180.0 { phi - 360.0 } else { phi }
+        if phi > 180.0 {
+            phi - 360.0
+        } else {
+            phi
+        }
     }
 
     /// Solid angle of one face, steradians.
@@ -119,7 +155,11 @@ impl EqualArea {
         for r in 0..ring_count {
             let (lo, hi) = (r as f64 * half_pi / ring_count as f64, (r + 1) as f64 * half_pi / ring_count as f64);
             carried += n as f64 * (lo.cos() - hi.cos());
-            let upto = if r + 1 == ring_count { n } else { (carried.round() as usize).clamp(so_far + 1, n - (ring_count - r - 1)) };
+            let upto = if r + 1 == ring_count {
+                n
+            } else {
+                (carried.round() as usize).clamp(so_far + 1, n - (ring_count - r - 1))
+            };
             counts.push(upto - so_far);
             so_far = upto;
         }
@@ -135,7 +175,10 @@ impl EqualArea {
 
     /// Face centres (θ, φ), degrees, ring by ring.
     pub fn faces(&self) -> Vec<(f64, f64)> {
-        self.rings.iter().flat_map(|r| (0..r.faces).map(move |i| (r.theta_centre().to_degrees(), r.phi_centre(i)))).collect()
+        self.rings
+            .iter()
+            .flat_map(|r| (0..r.faces).map(move |i| (r.theta_centre().to_degrees(), r.phi_centre(i))))
+            .collect()
     }
 
     /// (smallest, largest) face aspect ratio.
@@ -187,7 +230,10 @@ impl Plan {
             hemisphere: faces.iter().enumerate().map(|(i, &(theta, phi))| Face { index: i + 1, theta, phi }).collect(),
             incident: incident.iter().copied().map(angles).collect(),
             reduced: reduce(faces).into_iter().map(angles).collect(),
-            captures: captures_of(incident, faces).into_iter().map(|(l, v)| Capture { light: angles(l), view: angles(v) }).collect(),
+            captures: captures_of(incident, faces)
+                .into_iter()
+                .map(|(l, v)| Capture { light: angles(l), view: angles(v) })
+                .collect(),
         }
     }
 
@@ -213,7 +259,10 @@ impl Plan {
         for (i, c) in plan.captures.iter().enumerate() {
             for (name, a) in [("light", c.light), ("view", c.view)] {
                 if !(0.0..=90.0).contains(&a.theta) || !a.phi.is_finite() {
-                    return Err(at(format!("captures[{i}].{name}: θ = {}°, φ = {}° (θ must be in [0°, 90°])", a.theta, a.phi)));
+                    return Err(at(format!(
+                        "captures[{i}].{name}: θ = {}°, φ = {}° (θ must be in [0°, 90°])",
+                        a.theta, a.phi
+                    )));
                 }
             }
         }
@@ -230,7 +279,9 @@ impl Plan {
 pub fn paper69() -> Vec<(DVec3, DVec3)> {
     paper69_degrees()
         .into_iter()
-        .map(|((ti, pi), (tr, pr))| (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())))
+        .map(|((ti, pi), (tr, pr))| {
+            (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians()))
+        })
         .collect()
 }
 
@@ -273,7 +324,10 @@ mod tests {
             for &(t, p) in &faces {
                 assert!((0.0..90.0).contains(&t), "{n}: θ {t}");
                 // Symmetric about the plane of incidence: the mirror face exists.
-                assert!(faces.iter().any(|&(t2, p2)| t2 == t && ((p2 + p).abs() < 1e-9 || (p.abs() == 180.0 && p2 == p))), "{n}: ({t}, {p})");
+                assert!(
+                    faces.iter().any(|&(t2, p2)| t2 == t && ((p2 + p).abs() < 1e-9 || (p.abs() == 180.0 && p2 == p))),
+                    "{n}: ({t}, {p})"
+                );
             }
         }
     }
@@ -289,7 +343,10 @@ mod tests {
         assert_eq!(back.captures.len(), plan.captures.len());
         for (a, b) in back.capture_degrees().iter().zip(plan.capture_degrees()) {
             let close = |x: f64, y: f64| (x - y).abs() < 1e-12;
-            assert!(close(a.0 .0, b.0 .0) && close(a.0 .1, b.0 .1) && close(a.1 .0, b.1 .0) && close(a.1 .1, b.1 .1), "{a:?} vs {b:?}");
+            assert!(
+                close(a.0 .0, b.0 .0) && close(a.0 .1, b.0 .1) && close(a.1 .0, b.1 .0) && close(a.1 .1, b.1 .1),
+                "{a:?} vs {b:?}"
+            );
         }
         std::fs::write(&path, r#"{"hemisphere": [], "incident": [], "reduced": [], "captures": [{"light": {"theta": 95, "phi": 0}, "view": {"theta": 0, "phi": 0}}]}"#).unwrap();
         let e = Plan::read(&path).unwrap_err().to_string();

@@ -33,14 +33,23 @@ pub fn parameters(x: &[f64], z: &[f64]) -> Result<ProfileParameters> {
     for (i, w) in x.windows(2).enumerate() {
         let dx = w[1] - w[0];
         if !(dx > 0.0) || ((dx - step).abs() > 1e-6 * step.abs()) {
-            return Err(Error::invalid("profile", format!("x must rise in equal steps: step {} at point {} (the mean step is {step})", dx, i + 2)));
+            return Err(Error::invalid(
+                "profile",
+                format!("x must rise in equal steps: step {} at point {} (the mean step is {step})", dx, i + 2),
+            ));
         }
     }
     let (lo, hi) = extent(z);
     let mean = z.iter().sum::<f64>() / n as f64;
     let ra = z.iter().map(|v| (v - mean).abs()).sum::<f64>() / n as f64;
-    let sections: Vec<f64> = (0..5).map(|s| { let (lo, hi) = extent(&z[s * n / 5..(s + 1) * n / 5]); hi - lo }).collect();
-    let slopes: Vec<f64> = x.windows(2).zip(z.windows(2)).map(|(x, z)| ((z[1] - z[0]) / (x[1] - x[0])).atan()).collect();
+    let sections: Vec<f64> = (0..5)
+        .map(|s| {
+            let (lo, hi) = extent(&z[s * n / 5..(s + 1) * n / 5]);
+            hi - lo
+        })
+        .collect();
+    let slopes: Vec<f64> =
+        x.windows(2).zip(z.windows(2)).map(|(x, z)| ((z[1] - z[0]) / (x[1] - x[0])).atan()).collect();
     let slope_mean = slopes.iter().sum::<f64>() / slopes.len() as f64;
     let variance = slopes.iter().map(|s| (s - slope_mean).powi(2)).sum::<f64>() / slopes.len() as f64;
     Ok(ProfileParameters {
@@ -60,20 +69,31 @@ fn extent(z: &[f64]) -> (f64, f64) {
 pub fn mean(lines: &[ProfileParameters]) -> ProfileParameters {
     let n = lines.len().max(1) as f64;
     let sum = |f: fn(&ProfileParameters) -> f64| lines.iter().map(f).sum::<f64>() / n;
-    ProfileParameters { Rt: sum(|p| p.Rt), Ra: sum(|p| p.Ra), Rmax: sum(|p| p.Rmax), Rz: sum(|p| p.Rz), sigma: sum(|p| p.sigma) }
+    ProfileParameters {
+        Rt: sum(|p| p.Rt),
+        Ra: sum(|p| p.Ra),
+        Rmax: sum(|p| p.Rmax),
+        Rz: sum(|p| p.Rz),
+        sigma: sum(|p| p.sigma),
+    }
 }
 
 /// Reads a profile line: CSV `x,z` (a header line allowed) or two whitespace-separated columns;
 /// `#` starts a comment. Errors name the file and line.
 pub fn read(path: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::invalid(path.display().to_string(), format!("cannot read it: {e}")))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::invalid(path.display().to_string(), format!("cannot read it: {e}")))?;
     let (mut x, mut z) = (Vec::new(), Vec::new());
     for (i, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
         if line.is_empty() {
             continue;
         }
-        let fields: Vec<&str> = if line.contains(',') { line.split(',').map(str::trim).collect() } else { line.split_whitespace().collect() };
+        let fields: Vec<&str> = if line.contains(',') {
+            line.split(',').map(str::trim).collect()
+        } else {
+            line.split_whitespace().collect()
+        };
         let at = |what: String| Error::invalid(format!("{}:{}", path.display(), i + 1), what);
         if fields.len() != 2 {
             return Err(at(format!("expected two columns (x, z), found {}", fields.len())));

@@ -28,7 +28,8 @@ pub enum Preset {
 }
 
 impl Preset {
-    pub const ALL: [Preset; 5] = [Preset::Brick, Preset::PaintedBrick, Preset::SmoothTile, Preset::RoughTile, Preset::Mixed];
+    pub const ALL: [Preset; 5] =
+        [Preset::Brick, Preset::PaintedBrick, Preset::SmoothTile, Preset::RoughTile, Preset::Mixed];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -79,7 +80,15 @@ pub fn truth(preset: Preset, size: usize, seed: u64) -> Vec<Texel> {
     for y in 0..size {
         for x in 0..size {
             let (u, v) = (x as f64 / size as f64, y as f64 / size as f64);
-            let p = if preset == Preset::Mixed { if u < 0.5 { Preset::Brick } else { Preset::SmoothTile } } else { preset };
+            let p = if preset == Preset::Mixed {
+                if u < 0.5 {
+                    Preset::Brick
+                } else {
+                    Preset::SmoothTile
+                }
+            } else {
+                preset
+            };
             let mut t = base(p);
             let joint = match p {
                 Preset::Brick | Preset::PaintedBrick | Preset::RoughTile => {
@@ -137,13 +146,19 @@ const OBLIQUE_OVERSAMPLING: f64 = 2.0;
 /// sees it: each pixel centre mapped back onto the sample and shown the radiance of the texel
 /// there, black outside the sample. Returns the image, its size, and the sample's corners in it.
 #[allow(clippy::type_complexity)]
-fn oblique_view(rectified: &[[f64; 3]], size: usize, view: glam::DVec3) -> (Vec<Option<[f64; 3]>>, (usize, usize), [[f64; 2]; 4]) {
+fn oblique_view(
+    rectified: &[[f64; 3]],
+    size: usize,
+    view: glam::DVec3,
+) -> (Vec<Option<[f64; 3]>>, (usize, usize), [[f64; 2]; 4]) {
     let extent = projected_extent(&distant_projection(view, SAMPLE_MM, SAMPLE_MM));
     let px_per_mm = OBLIQUE_OVERSAMPLING * size as f64 / SAMPLE_MM / view.z.max(0.05);
     let dims = ((extent.x * px_per_mm / FILL).ceil() as usize, (extent.y * px_per_mm / FILL).ceil() as usize);
     let corners = distant_corners(view, SAMPLE_MM, SAMPLE_MM, dims);
     let to_sample = Homography::square_to_quad(corners).expect("a distant view is convex").inverse();
-    let at = |x: isize, y: isize| rectified[(y.clamp(0, size as isize - 1) as usize) * size + x.clamp(0, size as isize - 1) as usize];
+    let at = |x: isize, y: isize| {
+        rectified[(y.clamp(0, size as isize - 1) as usize) * size + x.clamp(0, size as isize - 1) as usize]
+    };
     let image = (0..dims.0 * dims.1)
         .map(|p| {
             let uv = to_sample.apply((p % dims.0) as f64 + 0.5, (p / dims.0) as f64 + 0.5);
@@ -167,7 +182,10 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
         return Err(Error::invalid("--noise", format!("must be ≥ 0, got {}", o.noise)));
     }
     if o.unrectified && !o.near_field.is_far() {
-        return Err(Error::invalid("--unrectified", "oblique views are simulated for a distant camera and lamp (no --camera-distance, --light-distance)"));
+        return Err(Error::invalid(
+            "--unrectified",
+            "oblique views are simulated for a distant camera and lamp (no --camera-distance, --light-distance)",
+        ));
     }
     let texels = truth(o.preset, o.size, o.seed);
 
@@ -219,7 +237,8 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
         let path = dir.join(&file);
         let oblique = o.unrectified && view.0 > 0.0;
         let (image, (width, height), corners): (Vec<Option<[f64; 3]>>, _, _) = if oblique {
-            let (image, dims, corners) = oblique_view(rad, o.size, crate::geometry::direction(view.0.to_radians(), view.1.to_radians()));
+            let (image, dims, corners) =
+                oblique_view(rad, o.size, crate::geometry::direction(view.0.to_radians(), view.1.to_radians()));
             (image, dims, Some(corners))
         } else {
             (rad.iter().map(|&p| Some(p)).collect(), (o.size, o.size), None)
@@ -270,7 +289,8 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
     }
     let manifest = json!({"format": capture::FORMAT, "sample": sample, "images": images});
     let path = dir.join(capture::MANIFEST);
-    std::fs::write(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n").map_err(|e| Error::io(&path, e))?;
+    std::fs::write(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n")
+        .map_err(|e| Error::io(&path, e))?;
 
     let mut maps = Maps::new(o.size, o.size);
     maps.push("sigma", texels.iter().map(|t| t.sigma as f32).collect());

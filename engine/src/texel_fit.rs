@@ -88,12 +88,20 @@ pub fn fit_texels(
         let results: Vec<RgbFitResult> = match backend {
             Backend::Gpu(ctx) => {
                 let weights = pixels.weights.iter().any(|&w| w != 1.0).then_some(pixels.weights.as_slice());
-                fit_rgb_batch_with(ctx, design, RgbBatch { n_fits: n, values: &pixels.values, weights }, designs, config)?
+                fit_rgb_batch_with(
+                    ctx,
+                    design,
+                    RgbBatch { n_fits: n, values: &pixels.values, weights },
+                    designs,
+                    config,
+                )?
             }
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {
-                    let column = |src: &[f32], c: usize| -> Vec<f64> { (0..m).map(|j| src[(c * m + j) * n + i] as f64).collect() };
+                    let column = |src: &[f32], c: usize| -> Vec<f64> {
+                        (0..m).map(|j| src[(c * m + j) * n + i] as f64).collect()
+                    };
                     let y = [0, 1, 2].map(|c| column(&pixels.values, c));
                     let w = [0, 1, 2].map(|c| column(&pixels.weights, c));
                     let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
@@ -103,7 +111,20 @@ pub fn fit_texels(
         };
         let lum = |r: &RgbFitResult| 0.2126 * r.albedo[0] + 0.7152 * r.albedo[1] + 0.0722 * r.albedo[2];
         maps.push("sigma", results.iter().map(|r| r.sigma as f32).collect());
-        maps.push("k", results.iter().map(|r| { let a = lum(r); if r.specular + a > 0.0 { (r.specular / (r.specular + a)) as f32 } else { 0.0 } }).collect());
+        maps.push(
+            "k",
+            results
+                .iter()
+                .map(|r| {
+                    let a = lum(r);
+                    if r.specular + a > 0.0 {
+                        (r.specular / (r.specular + a)) as f32
+                    } else {
+                        0.0
+                    }
+                })
+                .collect(),
+        );
         for (c, name) in ["albedo.R", "albedo.G", "albedo.B"].iter().enumerate() {
             maps.push(name, results.iter().map(|r| r.albedo[c] as f32).collect());
         }
@@ -118,7 +139,9 @@ pub fn fit_texels(
         let (y, w) = pixels.luminance();
         let weights = w.iter().any(|&x| x != 1.0).then_some(w.as_slice());
         let results: Vec<FitResult> = match backend {
-            Backend::Gpu(ctx) => fit_batch_with(ctx, design, Batch { n_fits: n, values: &y, weights }, designs, config)?,
+            Backend::Gpu(ctx) => {
+                fit_batch_with(ctx, design, Batch { n_fits: n, values: &y, weights }, designs, config)?
+            }
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {

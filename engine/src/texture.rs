@@ -13,9 +13,9 @@ use rustfft::num_complex::Complex;
 use rustfft::FftPlanner;
 use serde::Serialize;
 
+use crate::capture::decode::linear_to_srgb;
 use crate::capture::CaptureSet;
 use crate::geometry::Angles;
-use crate::capture::decode::linear_to_srgb;
 use crate::{Error, Result};
 
 /// A square gray image, row-major.
@@ -47,7 +47,13 @@ pub fn gray_windows(set: &CaptureSet, window: usize) -> Result<Vec<Gray>> {
                 for x in x0..x0 + size {
                     let i = j * n + (y - first) * width + x;
                     // Masked pixels were saturated or black: the camera recorded its extreme there.
-                    let v = if weights[i] > 0.0 { lum[i] as f64 * exposure } else if lum[i] > 0.0 { 1.0 } else { 0.0 };
+                    let v = if weights[i] > 0.0 {
+                        lum[i] as f64 * exposure
+                    } else if lum[i] > 0.0 {
+                        1.0
+                    } else {
+                        0.0
+                    };
                     gray.levels.push((linear_to_srgb(v.clamp(0.0, 1.0)) * 255.0).round() as u8);
                 }
             }
@@ -196,9 +202,11 @@ pub fn spectrum(values: &[f64], size: usize) -> Spectrum {
     let autocorrelation = if zero > 0.0 { radial(&|i| power[i].re / zero) } else { vec![0.0; size / 2 + 1] };
     let power_radial = radial(&|i| psd[i]);
     let threshold = (-1.0f64).exp();
-    let correlation_length_px = autocorrelation.windows(2).enumerate().find(|(_, w)| w[1] < threshold).map(|(r, w)| {
-        r as f64 + (w[0] - threshold) / (w[0] - w[1])
-    });
+    let correlation_length_px = autocorrelation
+        .windows(2)
+        .enumerate()
+        .find(|(_, w)| w[1] < threshold)
+        .map(|(r, w)| r as f64 + (w[0] - threshold) / (w[0] - w[1]));
     let dominant_period_px = power_radial
         .iter()
         .enumerate()
@@ -267,7 +275,10 @@ pub fn analyze(set: &CaptureSet, window: usize, subsample_to: usize) -> Result<T
         })
         .collect();
     let mut sets = Vec::new();
-    for (kind, key) in [("I", &(|im: &crate::capture::ImageEntry| im.view) as &dyn Fn(&crate::capture::ImageEntry) -> Angles), ("II", &|im| im.light)] {
+    for (kind, key) in [
+        ("I", &(|im: &crate::capture::ImageEntry| im.view) as &dyn Fn(&crate::capture::ImageEntry) -> Angles),
+        ("II", &|im| im.light),
+    ] {
         let mut groups: Vec<(Angles, Vec<usize>)> = Vec::new();
         for (j, im) in images.iter().enumerate() {
             match groups.iter_mut().find(|(a, _)| a.same_direction(&key(im))) {
@@ -286,7 +297,16 @@ pub fn analyze(set: &CaptureSet, window: usize, subsample_to: usize) -> Result<T
     let (width, _, _) = set.grid()?;
     let mm_per_texel = set.manifest.sample.width_mm / width as f64;
     let element_size_mm = spectrum.correlation_length_px.map(|l| l * mm_per_texel);
-    Ok(TextureReport { window: g.size, subsample: subsample_to.min(g.size), images: histograms, sets, spectrum_image, spectrum, element_size_mm, subsampled })
+    Ok(TextureReport {
+        window: g.size,
+        subsample: subsample_to.min(g.size),
+        images: histograms,
+        sets,
+        spectrum_image,
+        spectrum,
+        element_size_mm,
+        subsampled,
+    })
 }
 
 #[cfg(test)]
@@ -303,9 +323,15 @@ mod tests {
     #[test]
     fn pca_finds_the_components_images_were_built_from() {
         let (u, w) = patterns();
-        let mix = |a: f64, b: f64| -> Vec<f64> { u.iter().zip(&w).map(|(x, y)| 100.0 + 20.0 * (a * x + b * y)).collect() };
+        let mix =
+            |a: f64, b: f64| -> Vec<f64> { u.iter().zip(&w).map(|(x, y)| 100.0 + 20.0 * (a * x + b * y)).collect() };
         // Directions spread evenly over the (u, w) plane: two components, half the variance each.
-        let even: Vec<Vec<f64>> = (0..8).map(|j| { let t = j as f64 * std::f64::consts::TAU / 8.0; mix(t.cos(), t.sin()) }).collect();
+        let even: Vec<Vec<f64>> = (0..8)
+            .map(|j| {
+                let t = j as f64 * std::f64::consts::TAU / 8.0;
+                mix(t.cos(), t.sin())
+            })
+            .collect();
         let p = pca(&even, 2).unwrap();
         assert!((p.shares[0] - 0.5).abs() < 1e-9 && (p.shares[1] - 0.5).abs() < 1e-9, "{:?}", p.shares);
         assert!(p.shares[2..].iter().all(|s| *s < 1e-12));
@@ -335,7 +361,8 @@ mod tests {
     #[test]
     fn a_periodic_texture_has_its_period_and_correlation_length() {
         let size = 64;
-        let stripes: Vec<f64> = (0..size * size).map(|k| ((k % size) as f64 * std::f64::consts::TAU / 8.0).cos()).collect();
+        let stripes: Vec<f64> =
+            (0..size * size).map(|k| ((k % size) as f64 * std::f64::consts::TAU / 8.0).cos()).collect();
         let s = spectrum(&stripes, size);
         assert!((s.dominant_period_px.unwrap() - 8.0).abs() < 1e-9, "{:?}", s.dominant_period_px);
         assert!((s.autocorrelation[0] - 1.0).abs() < 1e-12);

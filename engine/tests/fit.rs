@@ -44,7 +44,11 @@ fn recovers_random_parameters_exactly_on_noise_free_data() {
             assert!(
                 err.iter().all(|&e| e <= 1e-8),
                 "case {case} {solver:?}: truth σ {sigma} k {k} a {scale}, got σ {} k {} a {} ({:?}, cost {:e})",
-                r.sigma, r.k, r.scale, r.status, r.cost
+                r.sigma,
+                r.k,
+                r.scale,
+                r.status,
+                r.cost
             );
             assert_eq!(r.status, Status::Converged);
         }
@@ -81,7 +85,9 @@ fn in_plane(theta_i: f64) -> Design {
 
 #[test]
 fn fits_the_papers_fig3_samples_in_normalized_form() {
-    for (theta_i, sigma, k) in [(75.0, 0.3524, 0.0268), (75.0, 0.3574, 0.005), (60.0, 0.1064, 0.3140), (60.0, 0.3819, 0.0808)] {
+    for (theta_i, sigma, k) in
+        [(75.0, 0.3524, 0.0268), (75.0, 0.3574, 0.005), (60.0, 0.1064, 0.3140), (60.0, 0.3819, 0.0808)]
+    {
         let design = in_plane(theta_i);
         let y = synth(&design, FitModel::Tson, sigma, k, 1.0);
         for solver in [Solver::Separable, Solver::Plain] {
@@ -101,7 +107,11 @@ fn separable_and_plain_reach_the_same_optimum_on_curet() {
     let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
     for (id, y) in &c.samples {
         let sep = fit::fit(&design, Data { values: y, weights: None }, &FitConfig::default());
-        let plain = fit::fit(&design, Data { values: y, weights: None }, &FitConfig { solver: Solver::Plain, ..Default::default() });
+        let plain = fit::fit(
+            &design,
+            Data { values: y, weights: None },
+            &FitConfig { solver: Solver::Plain, ..Default::default() },
+        );
         assert!(sep.cost.is_finite() && plain.cost.is_finite());
         assert!(
             sep.cost <= plain.cost * (1.0 + 1e-6) + 1e-15 || plain.cost <= sep.cost * (1.0 + 1e-6),
@@ -173,7 +183,9 @@ fn fit_tson(design: &Design, values: &[f64], weights: Option<&[f64]>) -> fit::Fi
 
 fn pairs_deg(list: &[(f64, f64, f64, f64)]) -> Vec<(glam::DVec3, glam::DVec3)> {
     list.iter()
-        .map(|&(ti, pi, tr, pr)| (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())))
+        .map(|&(ti, pi, tr, pr)| {
+            (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians()))
+        })
         .collect()
 }
 
@@ -198,8 +210,15 @@ fn hard_cases_have_the_right_status_and_no_nan() {
     let one = Design::new(&pairs_deg(&[(30.0, 0.0, 30.0, 180.0)]), Form::Scaled, false);
     let r = fit_tson(&one, &[0.2], None);
     assert_eq!(r.status, Status::InvalidInput);
-    assert_eq!(fit::fit(&one, Data { values: &[0.2], weights: None }, &FitConfig {
-        model: ModelChoice::Fixed(FitModel::Lambert), ..Default::default() }).status, Status::Converged);
+    assert_eq!(
+        fit::fit(
+            &one,
+            Data { values: &[0.2], weights: None },
+            &FitConfig { model: ModelChoice::Fixed(FitModel::Lambert), ..Default::default() }
+        )
+        .status,
+        Status::Converged
+    );
 
     // NaN, Inf and negative weights are invalid input; negative values (noise) are data.
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
@@ -248,9 +267,8 @@ fn hard_cases_have_the_right_status_and_no_nan() {
     assert!(r.cost <= 1e-12 && (r.status == Status::Singular || !r.at_bound.is_empty()), "{r:?}");
 
     // Grazing only: θi, θr from 85° to 89.9°.
-    let grazing: Vec<_> = (0..40)
-        .map(|i| (85.0 + 0.12 * i as f64, 180.0, 89.9 - 0.1 * i as f64, (i * 37 % 360) as f64))
-        .collect();
+    let grazing: Vec<_> =
+        (0..40).map(|i| (85.0 + 0.12 * i as f64, 180.0, 89.9 - 0.1 * i as f64, (i * 37 % 360) as f64)).collect();
     let gd = Design::new(&pairs_deg(&grazing), Form::Scaled, false);
     let y: Vec<f64> = (0..gd.len()).map(|j| gd.predict(j, FitModel::Tson, 0.3, 0.2, 1.0)).collect();
     let r = fit_tson(&gd, &y, None);
@@ -258,7 +276,10 @@ fn hard_cases_have_the_right_status_and_no_nan() {
     assert!(r.cost <= 1e-20, "{r:?}");
 
     // σ → 0: a mirror-sharp lobe (σ = 0.005) seen at and beside the mirror direction.
-    let sharp: Vec<_> = (0..30).map(|i| (30.0, 180.0, 29.0 + 0.07 * i as f64, 0.0)).chain((0..20).map(|i| (30.0, 180.0, 4.0 * i as f64, 90.0))).collect();
+    let sharp: Vec<_> = (0..30)
+        .map(|i| (30.0, 180.0, 29.0 + 0.07 * i as f64, 0.0))
+        .chain((0..20).map(|i| (30.0, 180.0, 4.0 * i as f64, 90.0)))
+        .collect();
     let sd = Design::new(&pairs_deg(&sharp), Form::Scaled, false);
     let y: Vec<f64> = (0..sd.len()).map(|j| sd.predict(j, FitModel::Tson, 0.005, 0.5, 1.0)).collect();
     let config = FitConfig { sigma_starts: vec![0.002, 0.01, 0.05, 0.2], ..Default::default() };
@@ -308,16 +329,30 @@ fn colour_fits_share_sigma_and_specular_and_recover_each_albedo() {
         w_r[j] = 0.0;
         y_r[j] = 1e9;
     }
-    let data = [Data { values: &y_r, weights: Some(&w_r) }, Data { values: &y, weights: None }, Data { values: &y, weights: None }];
+    let data = [
+        Data { values: &y_r, weights: Some(&w_r) },
+        Data { values: &y, weights: None },
+        Data { values: &y, weights: None },
+    ];
     let r = fit_rgb(&design, &data, &FitConfig::default());
     assert!((r.sigma - 0.3).abs() < 1e-8 && (r.albedo[0] - 0.64).abs() < 1e-8, "{r:?}");
     assert_eq!(r.n_valid, 3 * m - m.div_ceil(7));
     // The shared NNLS against a brute-force search.
     let sums: [tson_engine::fit::separable::Sums; 3] =
-        [0.5, 1.0, 1.5].map(|a: f64| tson_engine::fit::separable::Sums { ss: 1.0, sd: 0.6, dd: 1.0, sy: 0.2 * a, dy: 0.9 - 0.4 * a, ..Default::default() });
+        [0.5, 1.0, 1.5].map(|a: f64| tson_engine::fit::separable::Sums {
+            ss: 1.0,
+            sd: 0.6,
+            dd: 1.0,
+            sy: 0.2 * a,
+            dy: 0.9 - 0.4 * a,
+            ..Default::default()
+        });
     let best = nnls_shared(&sums, true);
     let obj = |a: f64, x: [f64; 3]| -> f64 {
-        sums.iter().zip(x).map(|(c, x)| 0.5 * (a * a * c.ss + 2.0 * a * x * c.sd + x * x * c.dd) - a * c.sy - x * c.dy).sum()
+        sums.iter()
+            .zip(x)
+            .map(|(c, x)| 0.5 * (a * a * c.ss + 2.0 * a * x * c.sd + x * x * c.dd) - a * c.sy - x * c.dy)
+            .sum()
     };
     let mut brute = f64::INFINITY;
     for i in 0..=100 {

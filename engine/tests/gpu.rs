@@ -14,7 +14,8 @@ fn gpu() -> GpuContext {
 }
 
 fn validate_wgsl(name: &str, source: &str) {
-    let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
+    let module =
+        naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
     naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
         .validate(&module)
         .unwrap_or_else(|e| panic!("{name}: {e:?}"));
@@ -232,7 +233,12 @@ fn derivatives(@builtin(global_invocation_id) id: vec3<u32>) {
 }
 "#;
     let kernel = ctx
-        .compute_pipeline("derivatives", &shaders::with_model(kernel_src), "derivatives", &[Binding::Read, Binding::ReadWrite])
+        .compute_pipeline(
+            "derivatives",
+            &shaders::with_model(kernel_src),
+            "derivatives",
+            &[Binding::Read, Binding::ReadWrite],
+        )
         .unwrap();
     let mut rows = Vec::new();
     let mut cpu = Vec::new();
@@ -245,7 +251,13 @@ fn derivatives(@builtin(global_invocation_id) id: vec3<u32>) {
         rows.push([l.x as f32, l.y as f32, l.z as f32, sigma as f32]);
         rows.push([v.x as f32, v.y as f32, v.z as f32, k as f32]);
         let g = ObservationGeometry::new(l, v);
-        cpu.push([g.tson_dsigma(sigma, k, true), g.tson_dk(sigma, true), g.ts.dsigma(sigma), g.on.dsigma(sigma, true), g.tson(sigma, k, true)]);
+        cpu.push([
+            g.tson_dsigma(sigma, k, true),
+            g.tson_dk(sigma, true),
+            g.ts.dsigma(sigma),
+            g.on.dsigma(sigma, true),
+            g.tson(sigma, k, true),
+        ]);
     }
     let rows_buf = ctx.buffer_with("rows", bytemuck::cast_slice(&rows), wgpu::BufferUsages::STORAGE);
     let size = (cpu.len() * 16) as u64;
@@ -258,7 +270,12 @@ fn derivatives(@builtin(global_invocation_id) id: vec3<u32>) {
         let scale = c[4].abs() / 0.1;
         for q in 0..4 {
             let err = (g[q] as f64 - c[q]).abs();
-            assert!(err <= 1e-4 * c[q].abs().max(1e-2 * scale) + 1e-30, "row {i} quantity {q}: GPU {} CPU {}", g[q], c[q]);
+            assert!(
+                err <= 1e-4 * c[q].abs().max(1e-2 * scale) + 1e-30,
+                "row {i} quantity {q}: GPU {} CPU {}",
+                g[q],
+                c[q]
+            );
         }
     }
 }
@@ -282,7 +299,14 @@ fn render_relights_every_texel_as_the_f64_model_does() {
     let texels = tson_engine::relight::texels(&maps).unwrap();
     let (l, v) = (direction(40f64.to_radians(), PI), direction(35f64.to_radians(), 0.2));
     for (light_mm, camera_mm) in [(None, None), (Some(120.0), Some(300.0))] {
-        let scene = Scene { light: l, view: v, light_distance_mm: light_mm, camera_distance_mm: camera_mm, size_mm: (50.0, 37.5), grid: (w, h) };
+        let scene = Scene {
+            light: l,
+            view: v,
+            light_distance_mm: light_mm,
+            camera_distance_mm: camera_mm,
+            size_mm: (50.0, 37.5),
+            grid: (w, h),
+        };
         let got = render(&ctx, &texels, &scene, 1.0, Output::Linear).unwrap();
         let near = NearField { camera_mm, light_mm };
         let mut worst: f64 = 0.0;
@@ -290,7 +314,11 @@ fn render_relights_every_texel_as_the_f64_model_does() {
             let p = NearField::texel_position(i % w, i / w, (w, h), (50.0, 37.5));
             let (li, vi) = near.texel_pairs(&[(l, v)], p)[0];
             let g = ObservationGeometry::new(li, vi);
-            let (sigma, k, albedo) = (maps.get("sigma").unwrap()[i] as f64, maps.get("k").unwrap()[i] as f64, maps.get("albedo").unwrap()[i] as f64);
+            let (sigma, k, albedo) = (
+                maps.get("sigma").unwrap()[i] as f64,
+                maps.get("k").unwrap()[i] as f64,
+                maps.get("albedo").unwrap()[i] as f64,
+            );
             // a·(k S + (1 − k) D) with a = albedo / (1 − k).
             let want = albedo / (1.0 - k) * (k * g.ts.value(sigma) + (1.0 - k) * g.on.value(sigma, false));
             for c in got[i] {
@@ -300,7 +328,14 @@ fn render_relights_every_texel_as_the_f64_model_does() {
         assert!(worst < 1e-4, "near field {light_mm:?}/{camera_mm:?}: relative error {worst}");
     }
     // Display output: sRGB-encoded and clipped.
-    let scene = Scene { light: l, view: v, light_distance_mm: None, camera_distance_mm: None, size_mm: (50.0, 37.5), grid: (w, h) };
+    let scene = Scene {
+        light: l,
+        view: v,
+        light_distance_mm: None,
+        camera_distance_mm: None,
+        size_mm: (50.0, 37.5),
+        grid: (w, h),
+    };
     let linear = render(&ctx, &texels, &scene, 3.0, Output::Linear).unwrap();
     let shown = render(&ctx, &texels, &scene, 3.0, Output::Display).unwrap();
     for (a, b) in linear.iter().zip(&shown) {

@@ -33,16 +33,25 @@ fn generated_kernels_validate() {
     let small = Design::new(&c.pairs[..40], Form::ScaledBrdf, false);
     let large = Design::new(&[c.pairs.clone(), c.pairs.clone()].concat(), Form::Scaled, true);
     for design in [&small, &large] {
-        for model in [ModelChoice::Auto, ModelChoice::Fixed(FitModel::Tson), ModelChoice::Fixed(FitModel::OrenNayar), ModelChoice::Fixed(FitModel::Lambert)] {
+        for model in [
+            ModelChoice::Auto,
+            ModelChoice::Fixed(FitModel::Tson),
+            ModelChoice::Fixed(FitModel::OrenNayar),
+            ModelChoice::Fixed(FitModel::Lambert),
+        ] {
             for solver in [Solver::Separable, Solver::Plain] {
                 for refine in [Refine::AllStarts, Refine::BestStart] {
                     for (weights, per_fit) in [(false, false), (true, false), (true, true)] {
                         let config = FitConfig { model, solver, refine, ..Default::default() };
                         let source = gpu_fit::kernel_source(design, &gpu_fit::gpu_config(&config), weights, per_fit);
-                        let module = naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
-                        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
-                            .validate(&module)
-                            .unwrap_or_else(|e| panic!("{model:?} {solver:?}: {e:?}"));
+                        let module = naga::front::wgsl::parse_str(&source)
+                            .unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
+                        naga::valid::Validator::new(
+                            naga::valid::ValidationFlags::all(),
+                            naga::valid::Capabilities::empty(),
+                        )
+                        .validate(&module)
+                        .unwrap_or_else(|e| panic!("{model:?} {solver:?}: {e:?}"));
                     }
                 }
             }
@@ -59,7 +68,8 @@ fn recovers_noise_free_parameters() {
     let mut truth = Vec::new();
     let mut values = Vec::new();
     for _ in 0..400 {
-        let (sigma, k, scale) = (rng.random_range(0.05..1.3), rng.random_range(0.02..0.95), 10f64.powf(rng.random_range(-1.0..1.0)));
+        let (sigma, k, scale) =
+            (rng.random_range(0.05..1.3), rng.random_range(0.02..0.95), 10f64.powf(rng.random_range(-1.0..1.0)));
         truth.push((sigma, k, scale));
         values.extend((0..design.len()).map(|j| design.predict(j, FitModel::Tson, sigma, k, scale) as f32));
     }
@@ -77,7 +87,10 @@ fn recovers_noise_free_parameters() {
                 }
                 assert!(err.iter().all(|&e| e <= 1e-4), "{solver:?} {refine:?}: truth {sigma} {k} {scale}, got {r:?}");
             }
-            eprintln!("GPU {solver:?} {refine:?}: worst relative errors σ {:.1e} k {:.1e} a {:.1e}", worst[0], worst[1], worst[2]);
+            eprintln!(
+                "GPU {solver:?} {refine:?}: worst relative errors σ {:.1e} k {:.1e} a {:.1e}",
+                worst[0], worst[1], worst[2]
+            );
         }
     }
 }
@@ -98,7 +111,9 @@ fn the_literal_start_scan_makes_the_loop_passes_choices() {
     let mut weights = Vec::new();
     for _ in 0..64 {
         let (sigma, k, scale) = (rng.random_range(0.05..1.0), rng.random_range(0.0..0.9), rng.random_range(0.3..3.0));
-        values.extend((0..m).map(|j| (design.predict(j, FitModel::Tson, sigma, k, scale) * (1.0 + 0.02 * rng.random_range(-1.0..1.0))) as f32));
+        values.extend((0..m).map(|j| {
+            (design.predict(j, FitModel::Tson, sigma, k, scale) * (1.0 + 0.02 * rng.random_range(-1.0..1.0))) as f32
+        }));
         weights.extend((0..m).map(|j| if j % 7 == 3 { 0.0 } else { rng.random_range(0.5f32..2.0) }));
     }
     let values = observation_major(&values, m);
@@ -109,9 +124,14 @@ fn the_literal_start_scan_makes_the_loop_passes_choices() {
     // parameters a rounding apart, which an ill-conditioned 2×2 solve (k near 1) amplifies for the
     // first step; converged fits differ only where f32 stops each LM run along a flat valley
     // (seen: 0.15 standard errors, costs 3e-4 apart, the literal scan's the lower).
-    let close = |x: f64, y: f64, se: Option<f64>, within: f64| (x - y).abs() <= (within * se.unwrap_or(0.0)).max(1e-5 * y.abs().max(1e-3));
+    let close = |x: f64, y: f64, se: Option<f64>, within: f64| {
+        (x - y).abs() <= (within * se.unwrap_or(0.0)).max(1e-5 * y.abs().max(1e-3))
+    };
     let same_point = |a: &fit::FitResult, b: &fit::FitResult, within: f64| {
-        a.model == b.model && close(a.sigma, b.sigma, b.stderr.sigma, within) && close(a.k, b.k, b.stderr.k, within) && close(a.scale, b.scale, b.stderr.scale, within)
+        a.model == b.model
+            && close(a.sigma, b.sigma, b.stderr.sigma, within)
+            && close(a.k, b.k, b.stderr.k, within)
+            && close(a.scale, b.scale, b.stderr.scale, within)
     };
     let both = |design: &Design, config: &FitConfig, w: Option<&[f32]>| {
         let batch = Batch { n_fits: 64, values: &values, weights: w };
@@ -123,14 +143,28 @@ fn the_literal_start_scan_makes_the_loop_passes_choices() {
     // (Oren–Nayar's scan is the auto model's first.)
     let tson = ModelChoice::Fixed(FitModel::Tson);
     let w = Some(weights.as_slice());
-    for (d, model, w) in [(&design, tson, None), (&design, tson, w), (&design, ModelChoice::Auto, w), (&with_ir, tson, None), (&with_ir, tson, w)] {
+    for (d, model, w) in [
+        (&design, tson, None),
+        (&design, tson, w),
+        (&design, ModelChoice::Auto, w),
+        (&with_ir, tson, None),
+        (&with_ir, tson, w),
+    ] {
         let config = FitConfig { model, max_iterations: 1, refine: Refine::BestStart, ..Default::default() };
         for (i, (a, b)) in both(d, &config, w) {
-            assert!(same_point(&a, &b, 1.0), "{model:?} weights {} interreflection {}: one step from the start of fit {i}: {a:?} vs {b:?}", w.is_some(), d.interreflection);
+            assert!(
+                same_point(&a, &b, 1.0),
+                "{model:?} weights {} interreflection {}: one step from the start of fit {i}: {a:?} vs {b:?}",
+                w.is_some(),
+                d.interreflection
+            );
         }
     }
     for (i, (a, b)) in both(&design, &FitConfig::default(), w) {
-        assert!(a.status == b.status && same_point(&a, &b, 0.25) && (a.cost - b.cost).abs() <= 1e-3 * b.cost + 1e-9, "fit {i}: {a:?} vs {b:?}");
+        assert!(
+            a.status == b.status && same_point(&a, &b, 0.25) && (a.cost - b.cost).abs() <= 1e-3 * b.cost + 1e-9,
+            "fit {i}: {a:?} vs {b:?}"
+        );
     }
 }
 
@@ -149,8 +183,14 @@ fn reaches_the_cpu_cost_on_every_curet_sample() {
             let cpu = fit::fit(&design, Data { values: y, weights: None }, &config);
             // The GPU's parameters, costed in f64 on the data it was given.
             let y32: Vec<f64> = f32s(y).iter().map(|&v| v as f64).collect();
-            let gpu_cost = fit::lm::jacobian_stats(&design, Data { values: &y32, weights: None }, g.model, g.sigma, g.k, g.scale).cost;
-            assert!(gpu_cost <= cpu.cost * (1.0 + 1e-3) + 1e-9, "{solver:?} sample {id}: GPU {gpu_cost} ({g:?}) vs CPU {} ({cpu:?})", cpu.cost);
+            let gpu_cost =
+                fit::lm::jacobian_stats(&design, Data { values: &y32, weights: None }, g.model, g.sigma, g.k, g.scale)
+                    .cost;
+            assert!(
+                gpu_cost <= cpu.cost * (1.0 + 1e-3) + 1e-9,
+                "{solver:?} sample {id}: GPU {gpu_cost} ({g:?}) vs CPU {} ({cpu:?})",
+                cpu.cost
+            );
             assert!((g.cost - gpu_cost).abs() <= 1e-3 * gpu_cost + 1e-9, "reported cost {} vs {gpu_cost}", g.cost);
         }
     }
@@ -159,7 +199,9 @@ fn reaches_the_cpu_cost_on_every_curet_sample() {
 fn pairs_deg(list: &[(f64, f64, f64, f64)]) -> Vec<(glam::DVec3, glam::DVec3)> {
     use tson_engine::geometry::direction;
     list.iter()
-        .map(|&(ti, pi, tr, pr)| (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())))
+        .map(|&(ti, pi, tr, pr)| {
+            (direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians()))
+        })
         .collect()
 }
 
@@ -173,7 +215,13 @@ fn assert_finite(r: &fit::FitResult) {
 }
 
 /// Fits fit-major rows on the GPU and the CPU; both must be finite and share their status.
-fn both(ctx: &GpuContext, design: &Design, rows: &[Vec<f64>], weights: Option<&[Vec<f64>]>, config: &FitConfig) -> Vec<(fit::FitResult, fit::FitResult)> {
+fn both(
+    ctx: &GpuContext,
+    design: &Design,
+    rows: &[Vec<f64>],
+    weights: Option<&[Vec<f64>]>,
+    config: &FitConfig,
+) -> Vec<(fit::FitResult, fit::FitResult)> {
     let m = design.len();
     let values: Vec<f32> = rows.iter().flat_map(|r| f32s(r)).collect();
     let w: Option<Vec<f32>> = weights.map(|w| w.iter().flat_map(|r| f32s(r)).collect());
@@ -200,7 +248,8 @@ fn hard_cases_on_the_gpu_match_the_cpu() {
     let c = curet_data();
     let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
     let m = design.len();
-    let synth = |s: f64, k: f64, a: f64| -> Vec<f64> { (0..m).map(|j| design.predict(j, FitModel::Tson, s, k, a)).collect() };
+    let synth =
+        |s: f64, k: f64, a: f64| -> Vec<f64> { (0..m).map(|j| design.predict(j, FitModel::Tson, s, k, a)).collect() };
     let config = FitConfig::default();
     let truth = synth(0.3, 0.2, 1.0);
     let mut rows = vec![synth(0.4, 0.0, 1.0), synth(0.4, 1.0, 1.0), vec![0.0; m], truth.clone()];
@@ -227,8 +276,17 @@ fn hard_cases_on_the_gpu_match_the_cpu() {
     rows.push(truth.clone());
     weights.push(vec![0.0; m]);
     let results = both(&ctx, &design, &rows, Some(&weights), &config);
-    let expect = [Status::Converged, Status::Converged, Status::Singular, Status::Converged, Status::InvalidInput,
-        Status::InvalidInput, Status::InvalidInput, Status::Converged, Status::InvalidInput];
+    let expect = [
+        Status::Converged,
+        Status::Converged,
+        Status::Singular,
+        Status::Converged,
+        Status::InvalidInput,
+        Status::InvalidInput,
+        Status::InvalidInput,
+        Status::Converged,
+        Status::InvalidInput,
+    ];
     for (i, ((g, _), want)) in results.iter().zip(expect).enumerate() {
         assert_eq!(g.status, want, "case {i}: {g:?}");
     }
@@ -242,11 +300,15 @@ fn hard_cases_on_the_gpu_match_the_cpu() {
     assert_eq!(both(&ctx, &one, &[vec![0.2]], None, &config)[0].0.status, Status::InvalidInput);
     let dup = Design::new(&pairs_deg(&[(40.0, 180.0, 40.0, 0.0); 20]), Form::Scaled, false);
     assert_eq!(both(&ctx, &dup, &[vec![0.5; 20]], None, &config)[0].0.status, Status::Singular);
-    let grazing: Vec<_> = (0..40).map(|i| (85.0 + 0.12 * i as f64, 180.0, 89.9 - 0.1 * i as f64, (i * 37 % 360) as f64)).collect();
+    let grazing: Vec<_> =
+        (0..40).map(|i| (85.0 + 0.12 * i as f64, 180.0, 89.9 - 0.1 * i as f64, (i * 37 % 360) as f64)).collect();
     let gd = Design::new(&pairs_deg(&grazing), Form::Scaled, false);
     let y: Vec<f64> = (0..gd.len()).map(|j| gd.predict(j, FitModel::Tson, 0.3, 0.2, 1.0)).collect();
     both(&ctx, &gd, &[y], None, &config);
-    let sharp: Vec<_> = (0..30).map(|i| (30.0, 180.0, 29.0 + 0.07 * i as f64, 0.0)).chain((0..20).map(|i| (30.0, 180.0, 4.0 * i as f64, 90.0))).collect();
+    let sharp: Vec<_> = (0..30)
+        .map(|i| (30.0, 180.0, 29.0 + 0.07 * i as f64, 0.0))
+        .chain((0..20).map(|i| (30.0, 180.0, 4.0 * i as f64, 90.0)))
+        .collect();
     let sd = Design::new(&pairs_deg(&sharp), Form::Scaled, false);
     let y: Vec<f64> = (0..sd.len()).map(|j| sd.predict(j, FitModel::Tson, 0.005, 0.5, 1.0)).collect();
     let sharp_config = FitConfig { sigma_starts: vec![0.002, 0.01, 0.05, 0.2], ..Default::default() };
@@ -298,7 +360,8 @@ fn colour_fits_on_the_gpu_match_the_cpu() {
         for (weights, per_fit) in [(false, false), (true, false), (true, true)] {
             let config = FitConfig { model, ..Default::default() };
             let source = fit_rgb::kernel_source(&design, &gpu_fit::gpu_config(&config), weights, per_fit);
-            let module = naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
+            let module =
+                naga::front::wgsl::parse_str(&source).unwrap_or_else(|e| panic!("{}", e.emit_to_string(&source)));
             naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
                 .validate(&module)
                 .unwrap_or_else(|e| panic!("{model:?}: {e:?}"));
@@ -340,7 +403,10 @@ fn colour_fits_on_the_gpu_match_the_cpu() {
         }
         // The CPU on the same texel.
         let channel = |c: usize| -> (Vec<f64>, Vec<f64>) {
-            ((0..m).map(|j| values[(c * m + j) * n + i] as f64).collect(), (0..m).map(|j| weights[(c * m + j) * n + i] as f64).collect())
+            (
+                (0..m).map(|j| values[(c * m + j) * n + i] as f64).collect(),
+                (0..m).map(|j| weights[(c * m + j) * n + i] as f64).collect(),
+            )
         };
         let (y, w): (Vec<_>, Vec<_>) = (0..3).map(channel).unzip();
         let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
@@ -356,15 +422,32 @@ fn extended_hard_cases_give_no_non_finite_output_on_either_backend() {
     let ctx = gpu();
     let config = FitConfig::default();
     for case in hard_cases() {
-        let cpu = tson_engine::fit::fit(&case.design, Data { values: &case.values, weights: case.weights.as_deref() }, &config);
+        let cpu = tson_engine::fit::fit(
+            &case.design,
+            Data { values: &case.values, weights: case.weights.as_deref() },
+            &config,
+        );
         let values32: Vec<f32> = case.values.iter().map(|&v| v as f32).collect();
         let weights32: Option<Vec<f32>> = case.weights.as_ref().map(|w| w.iter().map(|&v| v as f32).collect());
-        let gpu = gpu_fit::fit_batch(&ctx, &case.design, Batch { n_fits: 1, values: &values32, weights: weights32.as_deref() }, &config).unwrap().remove(0);
-        eprintln!("{:<32} cpu {:?} σ {:.3e} k {:.3} a {:.3e} | gpu {:?} σ {:.3e} k {:.3} a {:.3e}", case.name, cpu.status, cpu.sigma, cpu.k, cpu.scale, gpu.status, gpu.sigma, gpu.k, gpu.scale);
+        let gpu = gpu_fit::fit_batch(
+            &ctx,
+            &case.design,
+            Batch { n_fits: 1, values: &values32, weights: weights32.as_deref() },
+            &config,
+        )
+        .unwrap()
+        .remove(0);
+        eprintln!(
+            "{:<32} cpu {:?} σ {:.3e} k {:.3} a {:.3e} | gpu {:?} σ {:.3e} k {:.3} a {:.3e}",
+            case.name, cpu.status, cpu.sigma, cpu.k, cpu.scale, gpu.status, gpu.sigma, gpu.k, gpu.scale
+        );
         assert!(all_finite(&cpu), "{}: cpu {cpu:?}", case.name);
         assert!(all_finite(&gpu), "{}: gpu {gpu:?}", case.name);
         assert_eq!(cpu.status, gpu.status, "{}", case.name);
-        if case.name.starts_with("values of") || case.name.starts_with("NaN and Inf") || case.name.starts_with("directions at") {
+        if case.name.starts_with("values of")
+            || case.name.starts_with("NaN and Inf")
+            || case.name.starts_with("directions at")
+        {
             // Recovered whatever the magnitude, as for unit data.
             for r in [&cpu, &gpu] {
                 assert!((r.sigma - 0.3).abs() < 2e-3 && (r.k - 0.2).abs() < 2e-3, "{}: {r:?}", case.name);
@@ -386,7 +469,9 @@ fn long_designs_run_as_loops_on_the_gpu() {
     assert!(m > gpu_fit::UNROLL_MAX);
     let mut rng = rand::rngs::StdRng::seed_from_u64(17);
     let n = 24;
-    let truth: Vec<(f64, f64, f64)> = (0..n).map(|_| (rng.random_range(0.08..1.0), rng.random_range(0.05..0.9), rng.random_range(0.3..3.0))).collect();
+    let truth: Vec<(f64, f64, f64)> = (0..n)
+        .map(|_| (rng.random_range(0.08..1.0), rng.random_range(0.05..0.9), rng.random_range(0.3..3.0)))
+        .collect();
     // Observation-major, every fifth observation of every other fit masked over garbage.
     let mut values = vec![0f32; m * n];
     let mut weights = vec![1f32; m * n];
@@ -399,10 +484,15 @@ fn long_designs_run_as_loops_on_the_gpu() {
         }
     }
     let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
-    let fits = gpu_fit::fit_batch(&ctx, &design, Batch { n_fits: n, values: &values, weights: Some(&weights) }, &config).unwrap();
+    let fits =
+        gpu_fit::fit_batch(&ctx, &design, Batch { n_fits: n, values: &values, weights: Some(&weights) }, &config)
+            .unwrap();
     for (i, (r, &(sigma, k, a))) in fits.iter().zip(&truth).enumerate() {
         assert_eq!(r.status, Status::Converged, "fit {i}: {r:?}");
-        assert!((r.sigma - sigma).abs() <= 1e-4 * sigma && (r.k - k).abs() <= 1e-4 && (r.scale - a).abs() <= 1e-4 * a, "fit {i}: truth {sigma} {k} {a}, {r:?}");
+        assert!(
+            (r.sigma - sigma).abs() <= 1e-4 * sigma && (r.k - k).abs() <= 1e-4 && (r.scale - a).abs() <= 1e-4 * a,
+            "fit {i}: truth {sigma} {k} {a}, {r:?}"
+        );
     }
     // Colour: channel c of observation j at row c·m + j, each channel its own albedo.
     let mut rgb = vec![0f32; 3 * m * n];
@@ -410,7 +500,8 @@ fn long_designs_run_as_loops_on_the_gpu() {
     for (i, &(sigma, _, _)) in truth.iter().enumerate() {
         for c in 0..3 {
             for j in 0..m {
-                rgb[(c * m + j) * n + i] = design.predict(j, FitModel::Tson, sigma, 0.1 / (0.1 + albedo(i, c)), 0.1 + albedo(i, c)) as f32;
+                rgb[(c * m + j) * n + i] =
+                    design.predict(j, FitModel::Tson, sigma, 0.1 / (0.1 + albedo(i, c)), 0.1 + albedo(i, c)) as f32;
             }
         }
     }

@@ -17,7 +17,11 @@ pub const REFERENCE: [(f64, f64, f64, [f64; 5]); 4] = [
 
 /// Signed θr (SPEC.md §1): positive toward the source at φ = 180°, negative toward the mirror.
 fn signed_view(theta_r_deg: f64) -> (f64, f64) {
-    if theta_r_deg >= 0.0 { (theta_r_deg.to_radians(), PI) } else { ((-theta_r_deg).to_radians(), 0.0) }
+    if theta_r_deg >= 0.0 {
+        (theta_r_deg.to_radians(), PI)
+    } else {
+        ((-theta_r_deg).to_radians(), 0.0)
+    }
 }
 
 #[test]
@@ -53,8 +57,8 @@ fn textbook(theta_i: f64, phi_i: f64, theta_r: f64, phi_r: f64, sigma: f64, k: f
         0.45 * s2 / (s2 + 0.09) * (alpha.sin() - (2.0 * beta / PI).powi(3))
     };
     let c3 = 0.125 * s2 / (s2 + 0.09) * (4.0 * alpha * beta / (PI * PI)).powi(2);
-    let d_term = theta_i.cos() / PI
-        * (c1 + c_phi * c2 * beta.tan() + (1.0 - c_phi.abs()) * c3 * ((alpha + beta) / 2.0).tan());
+    let d_term =
+        theta_i.cos() / PI * (c1 + c_phi * c2 * beta.tan() + (1.0 - c_phi.abs()) * c3 * ((alpha + beta) / 2.0).tan());
     k * s_term + (1.0 - k) * d_term
 }
 
@@ -67,7 +71,10 @@ fn matches_the_textbook_formulas() {
         let (sigma, k) = (rng.random_range(0.05..1.5), rng.random_range(0.0..1.0));
         let want = textbook(ti, pi, tr, pr, sigma, k);
         let got = model::value(Model::Tson, EvalOptions::default(), direction(ti, pi), direction(tr, pr), sigma, k);
-        assert!((got - want).abs() <= 1e-10 * want.abs().max(1e-12), "{ti} {pi} {tr} {pr} {sigma} {k}: {got} vs {want}");
+        assert!(
+            (got - want).abs() <= 1e-10 * want.abs().max(1e-12),
+            "{ti} {pi} {tr} {pr} {sigma} {k}: {got} vs {want}"
+        );
     }
 }
 

@@ -47,7 +47,10 @@ impl Progress for Bar {
 
     fn record(&self, record: &Record, done: usize) {
         self.bar.set_position(done as u64);
-        self.bar.set_message(format!("θi {:.1} θr {:.1} φr {:.1}", record.reached.light.theta, record.reached.view.theta, record.reached.view.phi));
+        self.bar.set_message(format!(
+            "θi {:.1} θr {:.1} φr {:.1}",
+            record.reached.light.theta, record.reached.view.theta, record.reached.view.phi
+        ));
         if let Some(dir) = &self.live {
             if let Err(e) = live_fit(dir) {
                 self.bar.println(format!("live fit: {e}"));
@@ -70,7 +73,8 @@ fn live_fit(dir: &std::path::Path) -> Result<(), String> {
     let pairs: Vec<_> = records.iter().map(|r| (r.reached.light.direction(), r.reached.view.direction())).collect();
     let values: Vec<f64> = records.iter().map(|r| r.spectrum.as_ref().map_or(f64::NAN, |s| s.integrated)).collect();
     let design = Design::new(&pairs, Form::Scaled, false);
-    let config = FitConfig { model: ModelChoice::Fixed(FitModel::Tson), refine: Refine::BestStart, ..Default::default() };
+    let config =
+        FitConfig { model: ModelChoice::Fixed(FitModel::Tson), refine: Refine::BestStart, ..Default::default() };
     let r = fit::fit(&design, Data { values: &values, weights: None }, &config);
     let text = serde_json::json!({"measurements": records.len(), "sigma": r.sigma, "k": r.k, "scale": r.scale, "rms": r.rms, "status": r.status}).to_string();
     tson_engine::files::write_atomic(&dir.join("live.json"), text).map_err(|e| e.to_string())
@@ -83,7 +87,8 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
     let bands = set.load_bands(256 << 20, &|_| {}).map_err(|e| e.to_string())?;
     let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
     let (maps, stats) =
-        tson_engine::texel_fit::fit_capture_set(&set, &bands, tson_engine::eval::Backend::Cpu, &config, false, &|_| {}).map_err(|e| e.to_string())?;
+        tson_engine::texel_fit::fit_capture_set(&set, &bands, tson_engine::eval::Backend::Cpu, &config, false, &|_| {})
+            .map_err(|e| e.to_string())?;
     let staged = super::output::Staged::new(&dir.join("live-maps")).map_err(|e| e.to_string())?;
     maps.write_exr(&staged.path().join("maps.exr")).map_err(|e| e.to_string())?;
     let summary = serde_json::json!({"format": "tson-maps/1", "captures": std::fs::canonicalize(dir).unwrap_or(dir.to_path_buf()).display().to_string(),
@@ -94,22 +99,35 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
 
 pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
     let config = RigConfig::read(&args.rig).map_err(driver_error)?;
-    let captures = if args.plan == "paper" { plan::paper69_degrees() } else { Plan::read(std::path::Path::new(&args.plan))?.capture_degrees() };
+    let captures = if args.plan == "paper" {
+        plan::paper69_degrees()
+    } else {
+        Plan::read(std::path::Path::new(&args.plan))?.capture_degrees()
+    };
     if config.radiometer().is_none() && config.camera().is_none() {
-        return Err(CliError::input(format!("{}: the rig has neither a radiometer (kind \"pr\") nor a camera (kind \"folder-camera\" or \"gphoto2\")", args.rig.display())));
+        return Err(CliError::input(format!(
+            "{}: the rig has neither a radiometer (kind \"pr\") nor a camera (kind \"folder-camera\" or \"gphoto2\")",
+            args.rig.display()
+        )));
     }
     let journal = args.out.join(JOURNAL);
     if journal.exists() && !args.resume {
-        return Err(CliError::input(format!("{}: a run is there already; continue it with --resume, or choose another --out", journal.display())));
+        return Err(CliError::input(format!(
+            "{}: a run is there already; continue it with --resume, or choose another --out",
+            journal.display()
+        )));
     }
     if args.resume && !journal.exists() {
         return Err(CliError::input(format!("--resume: {} does not exist", journal.display())));
     }
     let bar = indicatif::ProgressBar::new(captures.len() as u64).with_style(
-        indicatif::ProgressStyle::with_template("{pos}/{len} [{bar:40}] {elapsed} elapsed, {eta} left  {msg}").expect("template").progress_chars("=> "),
+        indicatif::ProgressStyle::with_template("{pos}/{len} [{bar:40}] {elapsed} elapsed, {eta} left  {msg}")
+            .expect("template")
+            .progress_chars("=> "),
     );
     let progress = Bar { bar, live: args.live.then(|| args.out.clone()) };
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
+    let runtime =
+        tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
     let result = runtime.block_on(async {
         let mut rig = Rig::open(config);
         let mut interrupt = Box::pin(async {
@@ -120,7 +138,11 @@ pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
     progress.bar.finish_and_clear();
     match result {
         Ok(records) => {
-            let output = if records.iter().any(|r| r.image.is_some()) { "a capture set in it (captures.json, images/)".to_string() } else { format!("points in {}/{}", args.out.display(), acquire::POINTS) };
+            let output = if records.iter().any(|r| r.image.is_some()) {
+                "a capture set in it (captures.json, images/)".to_string()
+            } else {
+                format!("points in {}/{}", args.out.display(), acquire::POINTS)
+            };
             println!("{} measurements in {}/{JOURNAL}; {output}", records.len(), args.out.display());
             Ok(())
         }

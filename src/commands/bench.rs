@@ -11,10 +11,10 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 use serde_json::json;
 use tson_engine::eval::Backend;
-use tson_engine::gpu::GpuContext;
-use tson_engine::grid::{Axis, GridSpec};
 use tson_engine::fit::{self, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver};
 use tson_engine::gpu::fit as gpu_fit;
+use tson_engine::gpu::GpuContext;
+use tson_engine::grid::{Axis, GridSpec};
 use tson_engine::plan;
 use tson_engine::{EvalOptions, Model};
 
@@ -176,10 +176,20 @@ fn grid(args: GridBenchArgs, verbose: bool) -> CliResult {
 
     let threads = rayon::current_num_threads();
     let rate = |s: &Spread| n / s.median / 1e6;
-    println!("grid evaluation, TSON σ = {} k = {}, {} values per run, {} timed runs each", spec.sigma, spec.k, spec.len(), args.repeats);
+    println!(
+        "grid evaluation, TSON σ = {} k = {}, {} values per run, {} timed runs each",
+        spec.sigma,
+        spec.k,
+        spec.len(),
+        args.repeats
+    );
     println!("adapter: {}", ctx.describe());
     println!("{:<28} {:>12} {:>22}", "path", "M evals/s", "seconds: median [min, max]");
-    for (name, s) in [("gpu (f32, incl. readback)", &gpu), ("cpu f64, 1 thread", &one_thread), (&*format!("cpu f64, {threads} threads"), &all_cores)] {
+    for (name, s) in [
+        ("gpu (f32, incl. readback)", &gpu),
+        ("cpu f64, 1 thread", &one_thread),
+        (&*format!("cpu f64, {threads} threads"), &all_cores),
+    ] {
         println!("{name:<28} {:>12.2} {:>10.4} [{:.4}, {:.4}]", rate(s), s.median, s.min, s.max);
     }
     // Ratio ranges from the extreme timings of the two paths.
@@ -193,7 +203,8 @@ fn grid(args: GridBenchArgs, verbose: bool) -> CliResult {
     println!("gpu f32 vs cpu f64: max relative difference {max_rel:.2e}");
 
     if let Some(path) = args.json {
-        let spread = |s: &Spread| json!({"median_s": s.median, "min_s": s.min, "max_s": s.max, "evals_per_s": n / s.median});
+        let spread =
+            |s: &Spread| json!({"median_s": s.median, "min_s": s.min, "max_s": s.max, "evals_per_s": n / s.median});
         let report = json!({
             "bench": "grid", "values": spec.len(), "repeats": args.repeats, "adapter": ctx.describe(),
             "threads": threads, "gpu": spread(&gpu), "cpu_all_cores": spread(&all_cores),
@@ -221,18 +232,26 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
     }
     let design = Design::new(&plan::paper69(), Form::Scaled, false);
     let m = design.len();
-    let super::bench_suite::Data69 { design, truth, values } = super::bench_suite::texels(design, args.texels, 7, args.noise);
+    let super::bench_suite::Data69 { design, truth, values } =
+        super::bench_suite::texels(design, args.texels, 7, args.noise);
     let cpu_n = args.cpu_texels.min(args.texels);
     let cpu_values: Vec<f64> = values[..cpu_n * m].iter().map(|&v| v as f64).collect();
     let by_observation = gpu_fit::observation_major(&values, m);
     let batch = gpu_fit::Batch { n_fits: args.texels, values: &by_observation, weights: None };
     let first = gpu_fit::Batch { n_fits: 1, values: &values[..m], weights: None };
-    println!("per-texel TSON fits, scaled form, the paper's 69 captures, {}; best start refined", if args.noise > 0.0 { format!("{} % noise", 100.0 * args.noise) } else { "noise-free".into() });
+    println!(
+        "per-texel TSON fits, scaled form, the paper's 69 captures, {}; best start refined",
+        if args.noise > 0.0 { format!("{} % noise", 100.0 * args.noise) } else { "noise-free".into() }
+    );
     println!("adapter: {}", ctx.describe());
-    println!("{:<34} {:>12} {:>24} {:>22} {:>22}", "path", "fits/s", "seconds: median [min,max]", "|Δσ| median / max", "|Δk| median / max");
+    println!(
+        "{:<34} {:>12} {:>24} {:>22} {:>22}",
+        "path", "fits/s", "seconds: median [min,max]", "|Δσ| median / max", "|Δk| median / max"
+    );
     let mut report = Vec::new();
     for solver in [Solver::Separable, Solver::Plain] {
-        let config = FitConfig { solver, refine: Refine::BestStart, max_iterations: args.max_iterations, ..Default::default() };
+        let config =
+            FitConfig { solver, refine: Refine::BestStart, max_iterations: args.max_iterations, ..Default::default() };
         let compile = Instant::now();
         gpu_fit::fit_batch(&ctx, &design, first, &config)?;
         let compile_s = compile.elapsed().as_secs_f64();
@@ -254,8 +273,30 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
         let gpu_rate = args.texels as f64 / gpu.median;
         let cpu_rate = cpu_n as f64 / cpu.median;
         let name = format!("{solver:?}").to_lowercase();
-        println!("{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}", format!("gpu {name} ({} texels)", args.texels), gpu_rate, gpu.median, gpu.min, gpu.max, gs_med, gs_max, gk_med, gk_max);
-        println!("{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}", format!("cpu f64 {name}, {} threads", rayon::current_num_threads()), cpu_rate, cpu.median, cpu.min, cpu.max, cs_med, cs_max, ck_med, ck_max);
+        println!(
+            "{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}",
+            format!("gpu {name} ({} texels)", args.texels),
+            gpu_rate,
+            gpu.median,
+            gpu.min,
+            gpu.max,
+            gs_med,
+            gs_max,
+            gk_med,
+            gk_max
+        );
+        println!(
+            "{:<34} {:>12.0} {:>10.3} [{:.3}, {:.3}] {:>10.1e} / {:.1e} {:>10.1e} / {:.1e}",
+            format!("cpu f64 {name}, {} threads", rayon::current_num_threads()),
+            cpu_rate,
+            cpu.median,
+            cpu.min,
+            cpu.max,
+            cs_med,
+            cs_max,
+            ck_med,
+            ck_max
+        );
         println!("  gpu / cpu: {:.1}×; kernel compile at first use {compile_s:.2} s; observations/s on the GPU {:.3e}; GPU iterations mean {mean_it:.1}, max {max_it}", gpu_rate / cpu_rate, gpu_rate * m as f64);
         report.push(json!({"solver": name, "gpu": {"fits_per_s": gpu_rate, "median_s": gpu.median, "min_s": gpu.min, "max_s": gpu.max,
             "texels": args.texels, "compile_s": compile_s, "sigma_err_median": gs_med, "sigma_err_max": gs_max, "k_err_median": gk_med, "k_err_max": gk_max},
@@ -266,11 +307,16 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
     if args.scipy_texels > 0 {
         match scipy_rate(&args, &design, &values, &truth, m) {
             Ok((rate, sigma_err)) => {
-                println!("scipy least_squares, 6 starts ({} texels): {rate:.1} fits/s, max |Δσ| {sigma_err:.1e}", args.scipy_texels.min(args.texels));
+                println!(
+                    "scipy least_squares, 6 starts ({} texels): {rate:.1} fits/s, max |Δσ| {sigma_err:.1e}",
+                    args.scipy_texels.min(args.texels)
+                );
                 if let Some(g) = gpu_plain_rate {
                     println!("  gpu plain / scipy: {:.0}× per fit", g / rate);
                 }
-                report.push(json!({"scipy": {"fits_per_s": rate, "texels": args.scipy_texels, "sigma_err_max": sigma_err}}));
+                report.push(
+                    json!({"scipy": {"fits_per_s": rate, "texels": args.scipy_texels, "sigma_err_max": sigma_err}}),
+                );
             }
             Err(why) => println!("scipy: not timed ({why})"),
         }
@@ -298,7 +344,13 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
             ("auto, no probe", ModelChoice::Auto, false),
             ("auto", ModelChoice::Auto, true),
         ] {
-            let config = FitConfig { model, lobe_probe, solver: gpu_fit::DEFAULT_SOLVER, refine: Refine::BestStart, ..Default::default() };
+            let config = FitConfig {
+                model,
+                lobe_probe,
+                solver: gpu_fit::DEFAULT_SOLVER,
+                refine: Refine::BestStart,
+                ..Default::default()
+            };
             gpu_fit::fit_batch(&ctx, &design, first, &config)?;
             let mut results = Vec::new();
             let t = time_runs(args.repeats, || {
@@ -308,22 +360,33 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
             let count = |m: FitModel| results.iter().filter(|r| r.model == m).count();
             println!(
                 "gpu {label:<16} ({n_auto} texels, {share}): {:.3} s [{:.3}, {:.3}]; chosen lambert {} on {} tson {}",
-                t.median, t.min, t.max, count(FitModel::Lambert), count(FitModel::OrenNayar), count(FitModel::Tson)
+                t.median,
+                t.min,
+                t.max,
+                count(FitModel::Lambert),
+                count(FitModel::OrenNayar),
+                count(FitModel::Tson)
             );
             report.push(json!({"case": label, "data": share, "texels": n_auto, "median_s": t.median, "chosen_tson": count(FitModel::Tson),
                 "chosen_on": count(FitModel::OrenNayar), "chosen_lambert": count(FitModel::Lambert)}));
         }
     }
     if let Some(path) = args.json {
-        std::fs::write(&path, serde_json::to_string_pretty(&json!({"bench": "fit", "adapter": ctx.describe(), "runs": report})).unwrap() + "\n")
-            .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
+        std::fs::write(
+            &path,
+            serde_json::to_string_pretty(&json!({"bench": "fit", "adapter": ctx.describe(), "runs": report})).unwrap()
+                + "\n",
+        )
+        .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
     }
     Ok(())
 }
 
 /// Where the shared data are: `TSON_SHARED`, else `../shared` beside the source tree.
 pub fn shared_dir() -> PathBuf {
-    std::env::var_os("TSON_SHARED").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"))
+    std::env::var_os("TSON_SHARED")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"))
 }
 
 /// GPU against the CPU on all cores for a dense grid of about `values` values: (values, ratio of
@@ -337,14 +400,20 @@ pub fn grid_ratio(ctx: &GpuContext, values: u64, repeats: usize) -> CliResult<(u
 
 /// SciPy's least_squares (tests/peer/bench_scipy.py, 6 starts) on the first `n` texels of
 /// fit-major `values` at the paper's 69 captures: (fits/s, (σ, k) per texel).
-pub fn scipy_fits(python: Option<&std::path::Path>, values: &[f32], m: usize, n: usize) -> Result<(f64, Vec<(f64, f64)>), String> {
+pub fn scipy_fits(
+    python: Option<&std::path::Path>,
+    values: &[f32],
+    m: usize,
+    n: usize,
+) -> Result<(f64, Vec<(f64, f64)>), String> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let python = python.map(|p| p.to_path_buf()).unwrap_or_else(|| root.join(".venv/bin/python"));
     if !python.exists() {
         return Err(format!("{} not found; `bash scripts/test.sh` sets it up", python.display()));
     }
     let pairs = plan::paper69_degrees();
-    let column = |f: &dyn Fn(&((f64, f64), (f64, f64))) -> f64| pairs.iter().map(|p| f(p).to_radians()).collect::<Vec<_>>();
+    let column =
+        |f: &dyn Fn(&((f64, f64), (f64, f64))) -> f64| pairs.iter().map(|p| f(p).to_radians()).collect::<Vec<_>>();
     let spec = json!({
         "theta_i": column(&|p| p.0 .0), "phi_i": column(&|p| p.0 .1),
         "theta_r": column(&|p| p.1 .0), "phi_r": column(&|p| p.1 .1),
@@ -366,13 +435,23 @@ pub fn scipy_fits(python: Option<&std::path::Path>, values: &[f32], m: usize, n:
         return Err(String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("failed").to_string());
     }
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).map_err(|e| e.to_string())?;
-    let column = |k: &str| v[k].as_array().map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect::<Vec<_>>()).unwrap_or_default();
+    let column = |k: &str| {
+        v[k].as_array()
+            .map(|a| a.iter().map(|x| x.as_f64().unwrap_or(f64::NAN)).collect::<Vec<_>>())
+            .unwrap_or_default()
+    };
     let (sigma, k) = (column("sigma"), column("k"));
     Ok((v["fits_per_s"].as_f64().unwrap_or(f64::NAN), sigma.into_iter().zip(k).collect()))
 }
 
 /// `scipy_fits` for `tson bench fit`: (fits/s, max |Δσ| against the truth).
-fn scipy_rate(args: &FitBenchArgs, design: &Design, values: &[f32], truth: &[[f64; 3]], m: usize) -> Result<(f64, f64), String> {
+fn scipy_rate(
+    args: &FitBenchArgs,
+    design: &Design,
+    values: &[f32],
+    truth: &[[f64; 3]],
+    m: usize,
+) -> Result<(f64, f64), String> {
     debug_assert_eq!(design.len(), m);
     let (rate, fits) = scipy_fits(args.python.as_deref(), values, m, args.scipy_texels.min(args.texels))?;
     Ok((rate, fits.iter().zip(truth).map(|(f, t)| (f.0 - t[0]).abs()).fold(0.0, f64::max)))

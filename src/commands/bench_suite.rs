@@ -116,7 +116,14 @@ fn error_vs(results: &[FitResult], truth: &[[f64; 3]]) -> (f64, f64) {
     (quantile(e.clone(), 0.5), quantile(e, 0.95))
 }
 
-fn gpu_run(ctx: &GpuContext, d: &Data69, n: usize, config: &FitConfig, repeats: usize, name: &str) -> CliResult<PathResult> {
+fn gpu_run(
+    ctx: &GpuContext,
+    d: &Data69,
+    n: usize,
+    config: &FitConfig,
+    repeats: usize,
+    name: &str,
+) -> CliResult<PathResult> {
     let m = d.design.len();
     let obs = gpu_fit::observation_major(&d.values[..n * m], m);
     let batch = gpu_fit::Batch { n_fits: n, values: &obs, weights: None };
@@ -171,8 +178,10 @@ impl Figure for SweepPlot<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, plotters::coord::Shift>) -> Result<(), String> {
         let xs: Vec<f64> = self.points.iter().map(|p| p.seconds_per_fit).collect();
         let ys: Vec<f64> = self.points.iter().map(|p| p.error.max(1e-9)).collect();
-        let (x0, x1) = (xs.iter().copied().fold(f64::INFINITY, f64::min) / 2.0, xs.iter().copied().fold(0.0, f64::max) * 2.0);
-        let (y0, y1) = (ys.iter().copied().fold(f64::INFINITY, f64::min) / 2.0, ys.iter().copied().fold(0.0, f64::max) * 2.0);
+        let (x0, x1) =
+            (xs.iter().copied().fold(f64::INFINITY, f64::min) / 2.0, xs.iter().copied().fold(0.0, f64::max) * 2.0);
+        let (y0, y1) =
+            (ys.iter().copied().fold(f64::INFINITY, f64::min) / 2.0, ys.iter().copied().fold(0.0, f64::max) * 2.0);
         let mut chart = ChartBuilder::on(root)
             .caption("speed against error: seconds per fit vs median |Δσ| + |Δk| (Pareto front in red)", (FONT, 16))
             .margin(12)
@@ -190,7 +199,8 @@ impl Figure for SweepPlot<'_> {
             .axis_desc_style((FONT, 12))
             .draw()
             .map_err(err)?;
-        let mut front: Vec<(f64, f64)> = self.points.iter().filter(|p| p.pareto).map(|p| (p.seconds_per_fit, p.error.max(1e-9))).collect();
+        let mut front: Vec<(f64, f64)> =
+            self.points.iter().filter(|p| p.pareto).map(|p| (p.seconds_per_fit, p.error.max(1e-9))).collect();
         front.sort_by(|a, b| a.0.total_cmp(&b.0));
         chart.draw_series(LineSeries::new(front, RED.stroke_width(2))).map_err(err)?;
         for p in self.points {
@@ -207,7 +217,9 @@ impl Figure for SweepPlot<'_> {
 fn mark_pareto(points: &mut [Point]) {
     let copy: Vec<(f64, f64)> = points.iter().map(|p| (p.seconds_per_fit, p.error)).collect();
     for p in points.iter_mut() {
-        p.pareto = !copy.iter().any(|&(t, e)| (t < p.seconds_per_fit && e <= p.error) || (t <= p.seconds_per_fit && e < p.error));
+        p.pareto = !copy
+            .iter()
+            .any(|&(t, e)| (t < p.seconds_per_fit && e <= p.error) || (t <= p.seconds_per_fit && e < p.error));
     }
 }
 
@@ -251,35 +263,91 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let compile_s = compile.elapsed().as_secs_f64();
     let mut paths = vec![
         gpu_run(&ctx, &data, n_gpu, &gpu_default, repeats, "GPU f32, plain LM")?,
-        gpu_run(&ctx, &data, n_gpu, &FitConfig { solver: Solver::Separable, ..gpu_default.clone() }, repeats, "GPU f32, separable")?,
-        cpu_run(&data, n_cpu, &FitConfig { solver: Solver::Plain, ..cpu_default.clone() }, repeats, &format!("CPU f64 plain LM, {threads} threads"))?,
+        gpu_run(
+            &ctx,
+            &data,
+            n_gpu,
+            &FitConfig { solver: Solver::Separable, ..gpu_default.clone() },
+            repeats,
+            "GPU f32, separable",
+        )?,
+        cpu_run(
+            &data,
+            n_cpu,
+            &FitConfig { solver: Solver::Plain, ..cpu_default.clone() },
+            repeats,
+            &format!("CPU f64 plain LM, {threads} threads"),
+        )?,
         cpu_run(&data, n_cpu, &cpu_default, repeats, &format!("CPU f64 separable, {threads} threads"))?,
     ];
     // The f64 reference: the CPU's separable fit from every start.
-    let reference = fit::fit_batch(&data.design, &data.values[..n_cpu * m].iter().map(|&v| v as f64).collect::<Vec<_>>(), None, &FitConfig { refine: Refine::AllStarts, ..cpu_default.clone() });
+    let reference = fit::fit_batch(
+        &data.design,
+        &data.values[..n_cpu * m].iter().map(|&v| v as f64).collect::<Vec<_>>(),
+        None,
+        &FitConfig { refine: Refine::AllStarts, ..cpu_default.clone() },
+    );
     let scipy = super::bench::scipy_fits(args.python.as_deref(), &data.values, m, n_scipy);
     let _ = writeln!(md, "## The same fits on every path\n\n{n_gpu} texels (GPU; CPU {n_cpu}, SciPy {n_scipy}: rates are per fit) of TSON at the paper's 69 captures, \
         σ ∈ [0.08, 0.58], k ∈ [0.02, 0.42], 1 % noise; the best of 6 σ starts refined. Observation evaluations/s = fits/s × 69 × (starts + LM iterations + 1). \
         Errors: |Δσ| + |Δk| against the truth, and |Δσ| against the f64 reference (CPU separable from every start).\n\n\
         | path | fits/s | seconds [min, max] | observation evals/s | median / p95 error vs truth | max \\|Δσ\\| vs f64 | statuses |\n|---|---|---|---|---|---|---|");
-    println!("{:<34} {:>12} {:>22} {:>14} {:>20} {:>12}", "path", "fits/s", "s [min, max]", "obs evals/s", "err vs truth (p50/p95)", "vs f64");
+    println!(
+        "{:<34} {:>12} {:>22} {:>14} {:>20} {:>12}",
+        "path", "fits/s", "s [min, max]", "obs evals/s", "err vs truth (p50/p95)", "vs f64"
+    );
     let mut rows = Vec::new();
     for p in &paths {
         let iterations = p.results.iter().map(|r| r.iterations as f64).sum::<f64>() / p.results.len().max(1) as f64;
         let evals = p.fits_per_s() * m as f64 * (6.0 + iterations + 1.0);
         let (e50, e95) = error_vs(&p.results, &data.truth);
         let vs_ref = p.results.iter().zip(&reference).map(|(a, b)| (a.sigma - b.sigma).abs()).fold(0.0, f64::max);
-        println!("{:<34} {:>12.0} {:>8.3} [{:.3}, {:.3}] {:>14.3e} {:>9.1e} / {:.1e} {:>12.1e}", p.name, p.fits_per_s(), p.spread.median, p.spread.min, p.spread.max, evals, e50, e95, vs_ref);
-        let _ = writeln!(md, "| {} | {:.0} | {:.3} [{:.3}, {:.3}] | {:.3e} | {:.1e} / {:.1e} | {:.1e} | {} |", p.name, p.fits_per_s(), p.spread.median, p.spread.min, p.spread.max, evals, e50, e95, vs_ref, status_shares(&p.results));
+        println!(
+            "{:<34} {:>12.0} {:>8.3} [{:.3}, {:.3}] {:>14.3e} {:>9.1e} / {:.1e} {:>12.1e}",
+            p.name,
+            p.fits_per_s(),
+            p.spread.median,
+            p.spread.min,
+            p.spread.max,
+            evals,
+            e50,
+            e95,
+            vs_ref
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {:.0} | {:.3} [{:.3}, {:.3}] | {:.3e} | {:.1e} / {:.1e} | {:.1e} | {} |",
+            p.name,
+            p.fits_per_s(),
+            p.spread.median,
+            p.spread.min,
+            p.spread.max,
+            evals,
+            e50,
+            e95,
+            vs_ref,
+            status_shares(&p.results)
+        );
         rows.push(json!({"path": p.name, "fits": p.n, "fits_per_s": p.fits_per_s(), "median_s": p.spread.median, "min_s": p.spread.min, "max_s": p.spread.max,
             "observation_evals_per_s": evals, "mean_iterations": iterations, "error_median": e50, "error_p95": e95, "max_sigma_vs_f64": vs_ref, "statuses": status_shares(&p.results)}));
     }
     let scipy_rate = match &scipy {
         Ok((rate, sigma)) => {
-            let (e50, e95) = error_vs(&sigma.iter().map(|&(s, k)| FitResult { sigma: s, k, ..FitResult::invalid(FitModel::Tson, 0) }).collect::<Vec<_>>(), &data.truth);
+            let (e50, e95) = error_vs(
+                &sigma
+                    .iter()
+                    .map(|&(s, k)| FitResult { sigma: s, k, ..FitResult::invalid(FitModel::Tson, 0) })
+                    .collect::<Vec<_>>(),
+                &data.truth,
+            );
             println!("{:<34} {:>12.1} {:>51.1e} / {:.1e}", "SciPy least_squares, 6 starts", rate, e50, e95);
-            let _ = writeln!(md, "| SciPy least_squares (NumPy model), 6 starts | {rate:.1} | | | {e50:.1e} / {e95:.1e} | | |");
-            rows.push(json!({"path": "scipy", "fits": n_scipy, "fits_per_s": rate, "error_median": e50, "error_p95": e95}));
+            let _ = writeln!(
+                md,
+                "| SciPy least_squares (NumPy model), 6 starts | {rate:.1} | | | {e50:.1e} / {e95:.1e} | | |"
+            );
+            rows.push(
+                json!({"path": "scipy", "fits": n_scipy, "fits_per_s": rate, "error_median": e50, "error_p95": e95}),
+            );
             Some(*rate)
         }
         Err(why) => {
@@ -309,13 +377,22 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
         for (_, values) in samples {
             let cpu = fit::fit(&design, Data { values: &values, weights: None }, &FitConfig::default());
             let v32: Vec<f32> = values.iter().map(|&v| v as f32).collect();
-            let gpu = gpu_fit::fit_batch(&ctx, &design, gpu_fit::Batch { n_fits: 1, values: &v32, weights: None }, &FitConfig::default())?.remove(0);
+            let gpu = gpu_fit::fit_batch(
+                &ctx,
+                &design,
+                gpu_fit::Batch { n_fits: 1, values: &v32, weights: None },
+                &FitConfig::default(),
+            )?
+            .remove(0);
             worst = worst.max((gpu.sigma - cpu.sigma).abs());
             same_status += usize::from(gpu.status == cpu.status);
         }
         let _ = writeln!(md, "The real CUReT samples (61 surfaces, 205 BRDF values each, BRDF form): GPU against CPU f64, max |Δσ| {worst:.1e}, same status on {same_status} of {} ({:.1} s for both paths, one fit per kernel call). The SciPy peer agreement on them is a test (tests/peer).\n", samples.len(), t.elapsed().as_secs_f64());
         println!("CUReT: {} samples, GPU vs CPU max |Δσ| {worst:.1e}, same status {same_status}", samples.len());
-        report.insert("curet".into(), json!({"samples": samples.len(), "max_sigma_gpu_vs_cpu": worst, "same_status": same_status}));
+        report.insert(
+            "curet".into(),
+            json!({"samples": samples.len(), "max_sigma_gpu_vs_cpu": worst, "same_status": same_status}),
+        );
     }
 
     // 2. Scaling.
@@ -324,7 +401,13 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let sizes: &[usize] = if q { &[1_000, 10_000, 100_000] } else { &[1_000, 10_000, 100_000, 1_000_000] };
     for &n in sizes {
         let p = gpu_run(&ctx, &data, n, &gpu_default, repeats, "")?;
-        let _ = writeln!(md, "| {n} | 69 | {:.4} | {:.2} | {:.2} |", p.spread.median, 1e6 * p.spread.median / n as f64, 1e9 * p.spread.median / (n * m) as f64);
+        let _ = writeln!(
+            md,
+            "| {n} | 69 | {:.4} | {:.2} | {:.2} |",
+            p.spread.median,
+            1e6 * p.spread.median / n as f64,
+            1e9 * p.spread.median / (n * m) as f64
+        );
         scaling.push(json!({"texels": n, "observations": 69, "median_s": p.spread.median}));
     }
     let n_obs = if q { 20_000 } else { 100_000 };
@@ -333,7 +416,13 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
         let first = gpu_fit::Batch { n_fits: 1, values: &d.values[..obs], weights: None };
         gpu_fit::fit_batch(&ctx, &d.design, first, &gpu_default)?;
         let p = gpu_run(&ctx, &d, n_obs, &gpu_default, repeats, "")?;
-        let _ = writeln!(md, "| {n_obs} | {obs} | {:.4} | {:.2} | {:.2} |", p.spread.median, 1e6 * p.spread.median / n_obs as f64, 1e9 * p.spread.median / (n_obs * obs) as f64);
+        let _ = writeln!(
+            md,
+            "| {n_obs} | {obs} | {:.4} | {:.2} | {:.2} |",
+            p.spread.median,
+            1e6 * p.spread.median / n_obs as f64,
+            1e9 * p.spread.median / (n_obs * obs) as f64
+        );
         scaling.push(json!({"texels": n_obs, "observations": obs, "median_s": p.spread.median}));
     }
     report.insert("scaling".into(), json!(scaling));
@@ -346,13 +435,23 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     // Noise-free, so that the error is the solver's own.
     let data = texels(Design::new(&plan::paper69(), Form::Scaled, false), n_sweep, 9, 0.0);
     let first = gpu_fit::Batch { n_fits: 1, values: &data.values[..m], weights: None };
-    let with = |f: &dyn Fn(&mut FitConfig)| { let mut c = gpu_default.clone(); f(&mut c); c };
+    let with = |f: &dyn Fn(&mut FitConfig)| {
+        let mut c = gpu_default.clone();
+        f(&mut c);
+        c
+    };
     let gpu_configs: Vec<(String, FitConfig)> = vec![
         ("GPU default (plain, 30 it, 6 starts)".into(), gpu_default.clone()),
         ("GPU 3 iterations".into(), with(&|c| c.max_iterations = 3)),
         ("GPU 5 iterations".into(), with(&|c| c.max_iterations = 5)),
         ("GPU 10 iterations".into(), with(&|c| c.max_iterations = 10)),
-        ("GPU xtol 1e-3".into(), with(&|c| { c.xtol = 1e-3; c.ftol = 1e-4; })),
+        (
+            "GPU xtol 1e-3".into(),
+            with(&|c| {
+                c.xtol = 1e-3;
+                c.ftol = 1e-4;
+            }),
+        ),
         ("GPU 1 start".into(), with(&|c| c.sigma_starts = vec![0.35])),
         ("GPU 3 starts".into(), with(&|c| c.sigma_starts = vec![0.1, 0.35, 1.0])),
         ("GPU separable".into(), with(&|c| c.solver = Solver::Separable)),
@@ -363,7 +462,12 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     for (label, config) in &gpu_configs {
         gpu_fit::fit_batch(&ctx, &data.design, first, config)?;
         let p = gpu_run(&ctx, &data, n_sweep, config, repeats, label)?;
-        points.push(Point { label: label.clone(), seconds_per_fit: p.spread.median / n_sweep as f64, error: error_vs(&p.results, &data.truth).0, pareto: false });
+        points.push(Point {
+            label: label.clone(),
+            seconds_per_fit: p.spread.median / n_sweep as f64,
+            error: error_vs(&p.results, &data.truth).0,
+            pareto: false,
+        });
     }
     for (label, config) in [
         ("CPU f64 separable".to_string(), cpu_default.clone()),
@@ -371,28 +475,48 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
         ("CPU f64 all starts".to_string(), FitConfig { refine: Refine::AllStarts, ..cpu_default.clone() }),
     ] {
         let p = cpu_run(&data, n_sweep_cpu, &config, repeats, &label)?;
-        points.push(Point { label, seconds_per_fit: p.spread.median / n_sweep_cpu as f64, error: error_vs(&p.results, &data.truth).0, pareto: false });
+        points.push(Point {
+            label,
+            seconds_per_fit: p.spread.median / n_sweep_cpu as f64,
+            error: error_vs(&p.results, &data.truth).0,
+            pareto: false,
+        });
     }
     mark_pareto(&mut points);
     let _ = writeln!(md, "\n## Speed against error\n\n{n_sweep} texels on the GPU ({n_sweep_cpu} on the CPU), noise-free, so that the error is the solver's own: one setting changed at a time from the default. \
         Error: median |Δσ| + |Δk| against the truth (Lambert and Oren–Nayar models cannot fit k, so their error is mostly the k they leave out).\n\n\
         | configuration | µs per fit | error | on the Pareto front |\n|---|---|---|---|");
     for p in &points {
-        let _ = writeln!(md, "| {} | {:.2} | {:.2e} | {} |", p.label, 1e6 * p.seconds_per_fit, p.error, if p.pareto { "yes" } else { "" });
+        let _ = writeln!(
+            md,
+            "| {} | {:.2} | {:.2e} | {} |",
+            p.label,
+            1e6 * p.seconds_per_fit,
+            p.error,
+            if p.pareto { "yes" } else { "" }
+        );
     }
     let plot_note = match &args.plot {
         Some(path) => {
             let dir = path.parent().map(|d| d.to_path_buf()).unwrap_or_default();
             std::fs::create_dir_all(&dir).ok();
             let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("speed-error").to_string();
-            figures::save(&SweepPlot { points: &points }, if dir.as_os_str().is_empty() { std::path::Path::new(".") } else { &dir }, &stem)?;
+            figures::save(
+                &SweepPlot { points: &points },
+                if dir.as_os_str().is_empty() { std::path::Path::new(".") } else { &dir },
+                &stem,
+            )?;
             format!("\n![speed against error]({})\n", path.display())
         }
         None => String::new(),
     };
     md.push_str(&plot_note);
     report.insert("speed_vs_error".into(), json!(points.iter().map(|p| json!({"label": p.label, "seconds_per_fit": p.seconds_per_fit, "error": p.error, "pareto": p.pareto})).collect::<Vec<_>>()));
-    println!("speed vs error: {} configurations, {} on the Pareto front", points.len(), points.iter().filter(|p| p.pareto).count());
+    println!(
+        "speed vs error: {} configurations, {} on the Pareto front",
+        points.len(),
+        points.iter().filter(|p| p.pareto).count()
+    );
 
     // 4. The share of the adapter's peak: the kernel alone (one tile, data on the device, nothing
     // read back) on the sweep's noise-free texels, against the bound its own operation count sets.
@@ -418,7 +542,10 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let (mut twice_s, mut twice_passes) = (f64::INFINITY, Vec::new());
     for _ in 0..PEAK_ROUNDS {
         let p = tson_engine::gpu::peak::measure(&ctx, 1)?;
-        peak = tson_engine::gpu::peak::Peak { flops_per_s: peak.flops_per_s.max(p.flops_per_s), exps_per_s: peak.exps_per_s.max(p.exps_per_s) };
+        peak = tson_engine::gpu::peak::Peak {
+            flops_per_s: peak.flops_per_s.max(p.flops_per_s),
+            exps_per_s: peak.exps_per_s.max(p.exps_per_s),
+        };
         let timing = gpu_fit::time_kernel(&ctx, &data.design, batch, &gpu_default, 1)?;
         (kernel_s, passes) = (kernel_s.min(timing.seconds), timing.normal_passes);
         let timing = gpu_fit::time_kernel(&ctx, &twice, twice_batch, &gpu_default, 1)?;
@@ -431,7 +558,10 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     // lane has converged, the others masked.
     let lanes = (ctx.info.subgroup_max_size as usize).max(1);
     let useful = passes.iter().map(|&p| p as f64).sum::<f64>() / tile.max(1) as f64;
-    let executed_of = |passes: &[u32]| passes.chunks(lanes).map(|g| g.iter().copied().max().unwrap_or(0) as f64 * g.len() as f64).sum::<f64>() / passes.len().max(1) as f64;
+    let executed_of = |passes: &[u32]| {
+        passes.chunks(lanes).map(|g| g.iter().copied().max().unwrap_or(0) as f64 * g.len() as f64).sum::<f64>()
+            / passes.len().max(1) as f64
+    };
     let executed = executed_of(&passes);
     // Operations: the multiplies and adds of the start scan (counted as generated) and of each
     // normal-equation pass, and the pass's one exp per observation. Each multiply or add is one
@@ -491,14 +621,41 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let mut hard = Vec::new();
     let mut any_bad = false;
     for case in hard_cases() {
-        let cpu = fit::fit(&case.design, Data { values: &case.values, weights: case.weights.as_deref() }, &FitConfig::default());
+        let cpu = fit::fit(
+            &case.design,
+            Data { values: &case.values, weights: case.weights.as_deref() },
+            &FitConfig::default(),
+        );
         let v32: Vec<f32> = case.values.iter().map(|&v| v as f32).collect();
         let w32: Option<Vec<f32>> = case.weights.as_ref().map(|w| w.iter().map(|&v| v as f32).collect());
-        let gpu = gpu_fit::fit_batch(&ctx, &case.design, gpu_fit::Batch { n_fits: 1, values: &v32, weights: w32.as_deref() }, &FitConfig::default())?.remove(0);
+        let gpu = gpu_fit::fit_batch(
+            &ctx,
+            &case.design,
+            gpu_fit::Batch { n_fits: 1, values: &v32, weights: w32.as_deref() },
+            &FitConfig::default(),
+        )?
+        .remove(0);
         let bad = !all_finite(&cpu) || !all_finite(&gpu);
         any_bad |= bad;
-        println!("  {:<30} cpu {:<15} gpu {:<15} {}", case.name, cpu.status.name(), gpu.status.name(), if bad { "NON-FINITE" } else { "finite" });
-        let _ = writeln!(md, "| {} | {} (σ {:.3}, k {:.3}) | {} (σ {:.3}, k {:.3}) | {} |", case.name, cpu.status.name(), cpu.sigma, cpu.k, gpu.status.name(), gpu.sigma, gpu.k, if bad { "**yes**" } else { "none" });
+        println!(
+            "  {:<30} cpu {:<15} gpu {:<15} {}",
+            case.name,
+            cpu.status.name(),
+            gpu.status.name(),
+            if bad { "NON-FINITE" } else { "finite" }
+        );
+        let _ = writeln!(
+            md,
+            "| {} | {} (σ {:.3}, k {:.3}) | {} (σ {:.3}, k {:.3}) | {} |",
+            case.name,
+            cpu.status.name(),
+            cpu.sigma,
+            cpu.k,
+            gpu.status.name(),
+            gpu.sigma,
+            gpu.k,
+            if bad { "**yes**" } else { "none" }
+        );
         hard.push(json!({"case": case.name, "cpu": cpu.status.name(), "gpu": gpu.status.name(), "non_finite": bad}));
     }
     report.insert("hard_cases".into(), json!(hard));
@@ -521,7 +678,10 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let _ = writeln!(md, "\n## Memory\n\nPeak resident memory of the whole run: {:.2} GB. (`tson fit` of a 1024×1024 × 69 RGB capture set: see README.)\n\nTotal run time {:.0} s.", rss as f64 / 1e9, started.elapsed().as_secs_f64());
     println!("peak memory {:.2} GB; {:.0} s", rss as f64 / 1e9, started.elapsed().as_secs_f64());
     report.insert("peak_rss_bytes".into(), json!(rss));
-    for (path, text) in [(args.markdown.as_ref(), md.clone()), (args.json.as_ref(), serde_json::to_string_pretty(&serde_json::Value::Object(report)).expect("json") + "\n")] {
+    for (path, text) in [
+        (args.markdown.as_ref(), md.clone()),
+        (args.json.as_ref(), serde_json::to_string_pretty(&serde_json::Value::Object(report)).expect("json") + "\n"),
+    ] {
         if let Some(path) = path {
             std::fs::write(path, text).map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
         }

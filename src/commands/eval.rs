@@ -95,7 +95,12 @@ pub fn run(args: EvalArgs, verbose: bool) -> CliResult {
     let started = std::time::Instant::now();
     let values = evaluate(opened.backend(), args.model.model(), args.model.options(), &table.rows)?;
     if verbose {
-        eprintln!("tson: {} evaluations in {:.3} s on {}", values.len(), started.elapsed().as_secs_f64(), opened.describe());
+        eprintln!(
+            "tson: {} evaluations in {:.3} s on {}",
+            values.len(),
+            started.elapsed().as_secs_f64(),
+            opened.describe()
+        );
     }
     // A value that is not finite can only come from normalizing by an underflowed L(θr = 0).
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {

@@ -41,9 +41,11 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let started = Instant::now();
     let set = CaptureSet::open(&args.dir)?;
     let style = |unit: &str| {
-        indicatif::ProgressStyle::with_template(&format!("{{msg:>8}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{eta}} left"))
-            .expect("template")
-            .progress_chars("=> ")
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{msg:>8}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{eta}} left"
+        ))
+        .expect("template")
+        .progress_chars("=> ")
     };
     let bar = indicatif::ProgressBar::new(set.manifest.images.len() as u64).with_style(style("images"));
     bar.set_message("loading");
@@ -68,7 +70,8 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let bar = indicatif::ProgressBar::new(texels as u64).with_style(style("texels"));
     bar.set_message("fitting");
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let (maps, stats) = fit_capture_set(&set, &bands, opened.backend(), &config, args.rgb, &|done| bar.set_position(done as u64))?;
+    let (maps, stats) =
+        fit_capture_set(&set, &bands, opened.backend(), &config, args.rgb, &|done| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     let fit_s = fit_started.elapsed().as_secs_f64();
     let write_started = Instant::now();

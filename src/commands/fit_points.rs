@@ -91,7 +91,13 @@ pub fn read_points(path: &std::path::Path, form: Form) -> CliResult<Points> {
     let value_col = csv.require("value")?;
     let weight_col = csv.column("weight");
     let n = csv.records.len();
-    let mut points = Points { degrees: Vec::with_capacity(n), pairs: Vec::with_capacity(n), values: Vec::with_capacity(n), weights: Vec::with_capacity(n), has_weights: weight_col.is_some() };
+    let mut points = Points {
+        degrees: Vec::with_capacity(n),
+        pairs: Vec::with_capacity(n),
+        values: Vec::with_capacity(n),
+        weights: Vec::with_capacity(n),
+        has_weights: weight_col.is_some(),
+    };
     for record in &csv.records {
         let [ti, pi, tr, pr] = csv.directions(record, &dirs)?;
         if ti >= 90.0 && form != Form::Scaled {

@@ -34,7 +34,8 @@ pub struct GridArgs {
 
 /// Parses START:STOP:COUNT (degrees) into a radian axis.
 pub fn parse_axis(flag: &str, spec: &str) -> CliResult<Axis> {
-    let bad = |why: &str| CliError::input(format!("{flag}: {why} (expected START:STOP:COUNT in degrees, got `{spec}`)"));
+    let bad =
+        |why: &str| CliError::input(format!("{flag}: {why} (expected START:STOP:COUNT in degrees, got `{spec}`)"));
     let parts: Vec<&str> = spec.split(':').map(str::trim).collect();
     let [a, b, n] = parts[..] else { return Err(bad("three fields separated by `:`")) };
     let number = |s: &str| s.parse::<f64>().ok().filter(|v| v.is_finite());
@@ -80,7 +81,12 @@ pub fn spec_from_args(model: &ModelArgs, axes: [(&str, &str); 4]) -> CliResult<G
 pub fn run(args: GridArgs, verbose: bool) -> CliResult {
     let spec = spec_from_args(
         &args.model,
-        [("--theta-i", &args.theta_i), ("--phi-i", &args.phi_i), ("--theta-r", &args.theta_r), ("--phi-r", &args.phi_r)],
+        [
+            ("--theta-i", &args.theta_i),
+            ("--phi-i", &args.phi_i),
+            ("--theta-r", &args.theta_r),
+            ("--phi-r", &args.phi_r),
+        ],
     )?;
     let opened = Opened::open(args.backend, verbose)?;
     let described = opened.describe();

@@ -90,7 +90,9 @@ pub enum GrblAction {
     Status,
     Home,
     /// Move to AXIS=VALUE... (absolute, rapid) and wait until Idle.
-    Move { targets: Vec<String> },
+    Move {
+        targets: Vec<String>,
+    },
 }
 
 /// Device errors exit 1 with the device's own message (code and meaning).
@@ -103,11 +105,18 @@ pub fn driver_error(e: DriverError) -> CliError {
 }
 
 fn port(device: &str, path: &str, baud: u32, xon_xoff: bool) -> LinePort {
-    LinePort::new(PortSettings { device: format!("{device} at {path}"), path: path.to_string(), baud, xon_xoff, timeout: Duration::from_secs(2) })
+    LinePort::new(PortSettings {
+        device: format!("{device} at {path}"),
+        path: path.to_string(),
+        baud,
+        xon_xoff,
+        timeout: Duration::from_secs(2),
+    })
 }
 
 pub fn run(args: InstrumentArgs, _verbose: bool) -> CliResult {
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
+    let runtime =
+        tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
     runtime.block_on(async move {
         match args.device {
             Device::Pr { port: path, baud, measure_timeout, json, action } => {

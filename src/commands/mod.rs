@@ -7,17 +7,17 @@ pub mod demo;
 pub mod eval;
 pub mod fit_maps;
 pub mod fit_points;
+pub mod grid;
+pub mod instrument;
 pub mod output;
 pub mod plan;
 pub mod profile;
 pub mod render;
 pub mod report;
+pub mod sim_devices;
 pub mod simulate;
 pub mod texture;
 pub mod view;
-pub mod grid;
-pub mod instrument;
-pub mod sim_devices;
 
 use clap::{Args, ValueEnum};
 use tson_engine::{EvalOptions, Model};
@@ -80,5 +80,9 @@ impl ModelArgs {
 
 /// Formats a value with the shortest representation that reads back to the same number.
 pub fn format_value(v: f64, f32_precision: bool) -> String {
-    if f32_precision { format!("{}", v as f32) } else { format!("{v}") }
+    if f32_precision {
+        format!("{}", v as f32)
+    } else {
+        format!("{v}")
+    }
 }

@@ -17,7 +17,8 @@ impl Staged {
         if target.exists() && !target.is_dir() {
             return Err(CliError::input(format!("{}: exists and is not a folder", target.display())));
         }
-        let name = target.file_name().ok_or_else(|| CliError::input(format!("{}: not a folder name", target.display())))?;
+        let name =
+            target.file_name().ok_or_else(|| CliError::input(format!("{}: not a folder name", target.display())))?;
         let mut partial_name = name.to_os_string();
         partial_name.push(format!(".partial-{}", std::process::id()));
         let partial = target.with_file_name(partial_name);
@@ -32,9 +33,11 @@ impl Staged {
 
     pub fn commit(self) -> CliResult {
         if self.target.exists() {
-            std::fs::remove_dir_all(&self.target).map_err(|e| CliError::Failure(format!("{}: {e}", self.target.display())))?;
+            std::fs::remove_dir_all(&self.target)
+                .map_err(|e| CliError::Failure(format!("{}: {e}", self.target.display())))?;
         }
-        std::fs::rename(&self.partial, &self.target).map_err(|e| CliError::Failure(format!("{}: {e}", self.target.display())))?;
+        std::fs::rename(&self.partial, &self.target)
+            .map_err(|e| CliError::Failure(format!("{}: {e}", self.target.display())))?;
         Ok(())
     }
 }

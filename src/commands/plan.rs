@@ -77,7 +77,9 @@ pub fn run(args: PlanArgs, _verbose: bool) -> CliResult {
     for f in &plan.hemisphere {
         println!("{:>5} {:>8.2} {:>9.2}", f.index, f.theta, f.phi);
     }
-    let list = |v: &[tson_engine::geometry::Angles]| v.iter().map(|a| format!("({}, {})", a.theta, a.phi)).collect::<Vec<_>>().join(" ");
+    let list = |v: &[tson_engine::geometry::Angles]| {
+        v.iter().map(|a| format!("({}, {})", a.theta, a.phi)).collect::<Vec<_>>().join(" ")
+    };
     println!("# incident: {}", list(&plan.incident));
     println!("# reduced by reciprocity and isotropy: {} views per incidence", plan.reduced.len());
     println!("#   {}", list(&plan.reduced));

@@ -58,7 +58,11 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
             return Err(CliError::input(format!("{flag}: must be a positive distance in mm")));
         }
     }
-    let dir = if args.maps.is_dir() { args.maps.clone() } else { args.maps.parent().map(|p| p.to_path_buf()).unwrap_or_default() };
+    let dir = if args.maps.is_dir() {
+        args.maps.clone()
+    } else {
+        args.maps.parent().map(|p| p.to_path_buf()).unwrap_or_default()
+    };
     let scene = Scene {
         light: a(light),
         view: a(view),
@@ -68,12 +72,17 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
         grid: (maps.width, maps.height),
     };
     let pixels = render(ctx, &texels, &scene, args.exposure, output)?;
-    let partial = args.out.with_extension(format!("partial-{}.{}", std::process::id(), ext.as_deref().unwrap_or("png")));
+    let partial =
+        args.out.with_extension(format!("partial-{}.{}", std::process::id(), ext.as_deref().unwrap_or("png")));
     let (w, h) = (maps.width, maps.height);
     let written = match output {
         Output::Display => {
-            let bytes: Vec<u8> = pixels.iter().flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect();
-            image::RgbImage::from_raw(w as u32, h as u32, bytes).expect("size").save(&partial).map_err(|e| e.to_string())
+            let bytes: Vec<u8> =
+                pixels.iter().flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect();
+            image::RgbImage::from_raw(w as u32, h as u32, bytes)
+                .expect("size")
+                .save(&partial)
+                .map_err(|e| e.to_string())
         }
         Output::Linear => exr::prelude::write_rgb_file(&partial, w, h, |x, y| {
             let p = pixels[y * w + x];
@@ -85,6 +94,14 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
         let _ = std::fs::remove_file(&partial);
         CliError::Failure(format!("{}: {e}", args.out.display()))
     })?;
-    println!("rendered {w}×{h} texels lit from ({}°, {}°), seen from ({}°, {}°), on {}: {}", light.0, light.1, view.0, view.1, opened.describe(), args.out.display());
+    println!(
+        "rendered {w}×{h} texels lit from ({}°, {}°), seen from ({}°, {}°), on {}: {}",
+        light.0,
+        light.1,
+        view.0,
+        view.1,
+        opened.describe(),
+        args.out.display()
+    );
     Ok(())
 }

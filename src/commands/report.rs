@@ -63,10 +63,10 @@ fn escape(s: &str) -> String {
 /// The Table 2 index of a view (1-based), "n" for the normal view, else `#` and the capture's own
 /// number.
 fn label(v: &CaptureValue) -> String {
-    TABLE2
-        .iter()
-        .position(|&(t, p)| (t - v.view.theta).abs() < 0.05 && (p - v.view.phi).abs() < 0.05)
-        .map_or_else(|| if v.view.theta == 0.0 { "n".to_string() } else { format!("#{}", v.index) }, |i| (i + 1).to_string())
+    TABLE2.iter().position(|&(t, p)| (t - v.view.theta).abs() < 0.05 && (p - v.view.phi).abs() < 0.05).map_or_else(
+        || if v.view.theta == 0.0 { "n".to_string() } else { format!("#{}", v.index) },
+        |i| (i + 1).to_string(),
+    )
 }
 
 /// The normalized values of a points file: each row divided by the θr = 0 row of its light.
@@ -75,7 +75,8 @@ fn points_values(path: &Path) -> CliResult<Vec<CaptureValue>> {
     let angles = |t: f64, p: f64| Angles { theta: t, phi: p };
     let mut out = Vec::new();
     for (i, d) in points.degrees.iter().enumerate() {
-        let normal = points.degrees.iter().position(|e| e[2] == 0.0 && e[0] == d[0] && (e[1] - d[1]).rem_euclid(360.0) == 0.0);
+        let normal =
+            points.degrees.iter().position(|e| e[2] == 0.0 && e[0] == d[0] && (e[1] - d[1]).rem_euclid(360.0) == 0.0);
         let Some(r) = normal else {
             return Err(CliError::input(format!(
                 "{}: line {}: no row with theta_r = 0 under the light ({}°, {}°) to normalize by",
@@ -86,7 +87,13 @@ fn points_values(path: &Path) -> CliResult<Vec<CaptureValue>> {
             )));
         };
         if points.weights[i] > 0.0 && points.values[r] > 0.0 {
-            out.push(CaptureValue { index: i, light: angles(d[0], d[1]), view: angles(d[2], d[3]), value: points.values[i] / points.values[r], texels: 1 });
+            out.push(CaptureValue {
+                index: i,
+                light: angles(d[0], d[1]),
+                view: angles(d[2], d[3]),
+                value: points.values[i] / points.values[r],
+                texels: 1,
+            });
         }
     }
     Ok(out)
@@ -97,7 +104,12 @@ fn fit_normalized(values: &[CaptureValue]) -> CliResult<(f64, f64)> {
     let pairs: Vec<_> = values.iter().map(|v| (v.light.direction(), v.view.direction())).collect();
     let design = Design::new(&pairs, Form::Normalized, false);
     let y: Vec<f64> = values.iter().map(|v| v.value).collect();
-    let config = FitConfig { form: Form::Normalized, model: ModelChoice::Fixed(FitModel::Tson), refine: Refine::AllStarts, ..Default::default() };
+    let config = FitConfig {
+        form: Form::Normalized,
+        model: ModelChoice::Fixed(FitModel::Tson),
+        refine: Refine::AllStarts,
+        ..Default::default()
+    };
     let r = fit::fit(&design, Data { values: &y, weights: None }, &config);
     if r.status == fit::Status::InvalidInput {
         return Err(CliError::input(format!("{} normalized values are too few to fit σ and k", values.len())));
@@ -112,8 +124,10 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
     let mut facts = Vec::new();
     let (kind, sigma, k, set): (&str, f64, f64, Option<CaptureSet>) = if input.join("summary.json").is_file() {
         let path = input.join("summary.json");
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?)
-            .map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(&path).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?,
+        )
+        .map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
         let stats = &summary["stats"];
         let (sigma, k) = (stats["median_sigma"].as_f64().unwrap_or(0.0), stats["median_k"].as_f64().unwrap_or(0.0));
         facts.push(("texels".into(), format!("{} × {}", summary["width"], summary["height"])));
@@ -122,20 +136,25 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
         for p in summary["previews"].as_array().into_iter().flatten() {
             let (Some(layer), Some(file)) = (p["layer"].as_str(), p["file"].as_str()) else { continue };
             let target = format!("{stem}{file}");
-            std::fs::copy(input.join(file), dir.join(&target)).map_err(|e| CliError::Failure(format!("{}: {e}", input.join(file).display())))?;
+            std::fs::copy(input.join(file), dir.join(&target))
+                .map_err(|e| CliError::Failure(format!("{}: {e}", input.join(file).display())))?;
             figures.push((format!("map `{layer}` ({} to {}, viridis)", p["min"], p["max"]), target, String::new()));
         }
         let captures = summary["captures"].as_str().map(PathBuf::from);
         let set = captures.filter(|c| c.join("captures.json").is_file()).map(|c| CaptureSet::open(&c)).transpose()?;
         if set.is_none() {
-            facts.push(("capture set".into(), format!("{} (not found: no measured data in this section)", summary["captures"])));
+            facts.push((
+                "capture set".into(),
+                format!("{} (not found: no measured data in this section)", summary["captures"]),
+            ));
         }
         ("maps", sigma, k, set)
     } else if input.join("captures.json").is_file() {
         let set = CaptureSet::open(input)?;
         let opened = Opened::open(args.backend, verbose)?;
         let bands = set.load_bands(512 << 20, &|_| {})?;
-        let solver = if args.backend == BackendArg::Gpu { tson_engine::gpu::fit::DEFAULT_SOLVER } else { fit::DEFAULT_SOLVER };
+        let solver =
+            if args.backend == BackendArg::Gpu { tson_engine::gpu::fit::DEFAULT_SOLVER } else { fit::DEFAULT_SOLVER };
         let config = FitConfig { solver, refine: Refine::BestStart, ..Default::default() };
         let (_, stats) = fit_capture_set(&set, &bands, opened.backend(), &config, false, &|_| {})?;
         facts.push(("texels".into(), format!("{} × {}", bands.width, bands.height)));
@@ -145,14 +164,34 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
         let values = points_values(input)?;
         let (sigma, k) = fit_normalized(&values)?;
         facts.push(("points".into(), values.len().to_string()));
-        return finish(Section { name, kind: "points", sigma, k, facts, curves: in_plane::in_plane(&values), values, figures, texture: None }, dir, &stem);
+        return finish(
+            Section {
+                name,
+                kind: "points",
+                sigma,
+                k,
+                facts,
+                curves: in_plane::in_plane(&values),
+                values,
+                figures,
+                texture: None,
+            },
+            dir,
+            &stem,
+        );
     } else {
-        return Err(CliError::input(format!("{}: neither a MAPS folder (summary.json), a capture set (captures.json) nor a points file", input.display())));
+        return Err(CliError::input(format!(
+            "{}: neither a MAPS folder (summary.json), a capture set (captures.json) nor a points file",
+            input.display()
+        )));
     };
     let mut texture_json = None;
     let values = match &set {
         Some(set) => {
-            facts.push(("capture set".into(), format!("{} ({} captures)", set.dir.display(), set.manifest.images.len())));
+            facts.push((
+                "capture set".into(),
+                format!("{} ({} captures)", set.dir.display(), set.manifest.images.len()),
+            ));
             let report = texture::analyze(set, args.window, args.subsample)?;
             figures.extend(super::texture::draw_figures(&report, dir, &name, &stem)?);
             texture_json = Some(json!({
@@ -166,7 +205,17 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
         }
         None => Vec::new(),
     };
-    let mut s = Section { name, kind, sigma, k, facts, curves: in_plane::in_plane(&values), values, figures: Vec::new(), texture: texture_json };
+    let mut s = Section {
+        name,
+        kind,
+        sigma,
+        k,
+        facts,
+        curves: in_plane::in_plane(&values),
+        values,
+        figures: Vec::new(),
+        texture: texture_json,
+    };
     s = finish(s, dir, &stem)?;
     s.figures.extend(figures);
     Ok(s)
@@ -175,9 +224,22 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
 /// Draws the in-plane and hemisphere figures of a section.
 fn finish(mut s: Section, dir: &Path, stem: &str) -> CliResult<Section> {
     if !s.curves.is_empty() {
-        let fig = InPlaneFigure { title: format!("{}: normalized BRDF in the plane of incidence", s.name), curves: s.curves.clone(), sigma: s.sigma, k: s.k };
+        let fig = InPlaneFigure {
+            title: format!("{}: normalized BRDF in the plane of incidence", s.name),
+            curves: s.curves.clone(),
+            sigma: s.sigma,
+            k: s.k,
+        };
         let [png, svg] = figures::save(&fig, dir, &format!("{stem}in-plane"))?;
-        s.figures.insert(0, ("Normalized BRDF in the plane of incidence (Fig. 3 style): measured medians, fitted TSON, Lambertian".into(), png, svg));
+        s.figures.insert(
+            0,
+            (
+                "Normalized BRDF in the plane of incidence (Fig. 3 style): measured medians, fitted TSON, Lambertian"
+                    .into(),
+                png,
+                svg,
+            ),
+        );
     }
     let mut lights: Vec<Angles> = Vec::new();
     for v in &s.values {
@@ -189,16 +251,27 @@ fn finish(mut s: Section, dir: &Path, stem: &str) -> CliResult<Section> {
     let panels: Vec<HemispherePanel> = lights
         .iter()
         .map(|&light| {
-            let measured = s.values.iter().filter(|v| v.light.same_direction(&light)).map(|v| (v.view, v.value, label(v))).collect::<Vec<_>>();
+            let measured = s
+                .values
+                .iter()
+                .filter(|v| v.light.same_direction(&light))
+                .map(|v| (v.view, v.value, label(v)))
+                .collect::<Vec<_>>();
             let (sigma, k) = (s.sigma, s.k);
             let l = light.direction();
-            let model = Box::new(move |w: glam::DVec3| model::value(Model::Tson, EvalOptions { normalized: true, ..Default::default() }, l, w, sigma, k));
+            let model = Box::new(move |w: glam::DVec3| {
+                model::value(Model::Tson, EvalOptions { normalized: true, ..Default::default() }, l, w, sigma, k)
+            });
             HemispherePanel { light, measured, model }
         })
         .filter(|p| p.measured.len() >= 3)
         .collect();
     if !panels.is_empty() {
-        let fig = HemisphereFigure { title: format!("{}: normalized BRDF on the equal-area hemisphere", s.name), panels, cells: 72 };
+        let fig = HemisphereFigure {
+            title: format!("{}: normalized BRDF on the equal-area hemisphere", s.name),
+            panels,
+            cells: 72,
+        };
         let [png, svg] = figures::save(&fig, dir, &format!("{stem}hemisphere"))?;
         s.figures.insert(s.figures.len().min(1), ("Equal-area hemisphere density graphs (Figs. 4–5 style): data (faces of the nearest measured view, Table 2 indices) and the fitted model".into(), png, svg));
     }
@@ -214,14 +287,24 @@ fn html(sections: &[Section]) -> String {
     );
     for s in sections {
         let _ = write!(h, "<section>\n<h2>{} <small>({})</small></h2>\n<table>\n", escape(&s.name), s.kind);
-        let _ = writeln!(h, "<tr><th>σ (median)</th><td>{:.4} rad</td></tr>\n<tr><th>k (median)</th><td>{:.4}</td></tr>", s.sigma, s.k);
+        let _ = writeln!(
+            h,
+            "<tr><th>σ (median)</th><td>{:.4} rad</td></tr>\n<tr><th>k (median)</th><td>{:.4}</td></tr>",
+            s.sigma, s.k
+        );
         for (key, value) in &s.facts {
             let _ = writeln!(h, "<tr><th>{}</th><td>{}</td></tr>", escape(key), escape(value));
         }
         h.push_str("</table>\n");
         for (caption, png, svg) in &s.figures {
             let link = if svg.is_empty() { String::new() } else { format!(" (<a href=\"{}\">SVG</a>)", escape(svg)) };
-            let _ = write!(h, "<figure>\n<img src=\"{}\" alt=\"{}\">\n<figcaption>{}{link}</figcaption>\n</figure>\n", escape(png), escape(caption), escape(caption));
+            let _ = write!(
+                h,
+                "<figure>\n<img src=\"{}\" alt=\"{}\">\n<figcaption>{}{link}</figcaption>\n</figure>\n",
+                escape(png),
+                escape(caption),
+                escape(caption)
+            );
         }
         h.push_str("</section>\n");
     }
@@ -243,12 +326,18 @@ pub fn run(args: ReportArgs, verbose: bool) -> CliResult {
             "figures": s.figures.iter().map(|(c, p, v)| json!({"caption": c, "png": p, "svg": v})).collect::<Vec<_>>(),
         })).collect::<Vec<_>>(),
     });
-    for (file, text) in [("index.html", html(&sections)), ("report.json", serde_json::to_string_pretty(&data).expect("json") + "\n")] {
+    for (file, text) in
+        [("index.html", html(&sections)), ("report.json", serde_json::to_string_pretty(&data).expect("json") + "\n")]
+    {
         let path = staged.path().join(file);
         std::fs::write(&path, text).map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
     }
     staged.commit()?;
     let n: usize = sections.iter().map(|s| s.figures.len()).sum();
-    println!("wrote {}/index.html: {} input(s), {n} figures; the data behind them in report.json", args.out.display(), sections.len());
+    println!(
+        "wrote {}/index.html: {} input(s), {n} figures; the data behind them in report.json",
+        args.out.display(),
+        sections.len()
+    );
     Ok(())
 }

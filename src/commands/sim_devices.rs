@@ -55,7 +55,11 @@ pub fn run(args: SimDevicesArgs, _verbose: bool) -> CliResult {
     if let Some(v) = args.speed {
         f.speed = v;
     }
-    for (flag, value, slot) in [("--drop", args.drop, &mut f.drop), ("--garble", args.garble, &mut f.garble), ("--device-error", args.device_error, &mut f.device_error)] {
+    for (flag, value, slot) in [
+        ("--drop", args.drop, &mut f.drop),
+        ("--garble", args.garble, &mut f.garble),
+        ("--device-error", args.device_error, &mut f.device_error),
+    ] {
         if let Some(p) = value {
             if !(0.0..=1.0).contains(&p) {
                 return Err(CliError::input(format!("{flag}: {p} is not a probability")));
@@ -73,12 +77,14 @@ pub fn run(args: SimDevicesArgs, _verbose: bool) -> CliResult {
     f.unreference_after = args.unreference_after.or(f.unreference_after);
     f.seed = args.seed.unwrap_or(f.seed);
     std::fs::create_dir_all(&args.dir).map_err(|e| CliError::Failure(format!("{}: {e}", args.dir.display())))?;
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
+    let runtime =
+        tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
     runtime.block_on(async move {
         let sim = Simulator::start(config.clone(), &args.dir).map_err(driver_error)?;
         let mut out = config.clone();
         for (name, link) in &sim.links {
-            let absolute = std::fs::canonicalize(&args.dir).unwrap_or(args.dir.clone()).join(link.file_name().expect("name"));
+            let absolute =
+                std::fs::canonicalize(&args.dir).unwrap_or(args.dir.clone()).join(link.file_name().expect("name"));
             println!("{}", serde_json::json!({"device": name, "path": absolute.display().to_string()}));
             if let Some(d) = out.devices.get_mut(name) {
                 d.port = Some(absolute.display().to_string());

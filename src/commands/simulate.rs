@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use tson_engine::plan;
 use tson_engine::capture::near_field::NearField;
+use tson_engine::plan;
 use tson_engine::simulate::{write_capture_set, Preset, SimulateOptions, SAMPLE_MM};
 
 use super::output::Staged;
@@ -71,7 +71,9 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
             Ok(n) => plan::Plan::equal_area(n, &plan::PAPER_INCIDENT)
                 .map_err(|e| CliError::input(format!("--views {other}: {e}")))?
                 .capture_degrees(),
-            Err(_) if std::path::Path::new(other).is_file() => plan::Plan::read(std::path::Path::new(other))?.capture_degrees(),
+            Err(_) if std::path::Path::new(other).is_file() => {
+                plan::Plan::read(std::path::Path::new(other))?.capture_degrees()
+            }
             Err(_) => {
                 return Err(CliError::input(format!(
                     "--views: `{other}` is neither `paper69`, a number of faces, nor a plan file"
@@ -89,7 +91,9 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
     let staged = Staged::new(&args.out)?;
     for (flag, v) in [("--camera-distance", args.camera_distance), ("--light-distance", args.light_distance)] {
         if let Some(d) = v.filter(|d| !(d.is_finite() && *d > 0.5 * SAMPLE_MM * std::f64::consts::SQRT_2)) {
-            return Err(CliError::input(format!("{flag}: {d} mm is within the 50 mm sample (must exceed its half diagonal, 35.4 mm)")));
+            return Err(CliError::input(format!(
+                "{flag}: {d} mm is within the 50 mm sample (must exceed its half diagonal, 35.4 mm)"
+            )));
         }
     }
     let near_field = NearField { camera_mm: args.camera_distance, light_mm: args.light_distance };

@@ -44,19 +44,35 @@ fn caption(r: &texture::ImageHistogram) -> String {
 /// The histogram grid: Table 3's layout when the set has its captures, else rows of six.
 pub fn histogram_grid(report: &TextureReport, title: &str) -> HistogramGrid {
     let find = |ti: f64, v: (f64, f64)| {
-        report.images.iter().find(|r| (r.light.theta - ti).abs() < 1e-6 && (r.view.theta - v.0).abs() < 1e-6 && (r.view.phi - v.1).abs() < 1e-6)
+        report.images.iter().find(|r| {
+            (r.light.theta - ti).abs() < 1e-6 && (r.view.theta - v.0).abs() < 1e-6 && (r.view.phi - v.1).abs() < 1e-6
+        })
     };
     let table3: Vec<Vec<Option<(String, Vec<u64>)>>> = TABLE3_VIEWS
         .iter()
-        .flat_map(|group| TABLE3_INCIDENCE.iter().map(move |&ti| group.iter().map(|&v| find(ti, v).map(|r| (caption(r), r.histogram.clone()))).collect()))
+        .flat_map(|group| {
+            TABLE3_INCIDENCE
+                .iter()
+                .map(move |&ti| group.iter().map(|&v| find(ti, v).map(|r| (caption(r), r.histogram.clone()))).collect())
+        })
         .collect();
     let complete = table3.iter().flatten().all(Option::is_some);
     let rows = if complete {
         table3
     } else {
-        report.images.iter().take(24).collect::<Vec<_>>().chunks(6).map(|c| c.iter().map(|r| Some((caption(r), r.histogram.clone()))).collect()).collect()
+        report
+            .images
+            .iter()
+            .take(24)
+            .collect::<Vec<_>>()
+            .chunks(6)
+            .map(|c| c.iter().map(|r| Some((caption(r), r.histogram.clone()))).collect())
+            .collect()
     };
-    HistogramGrid { title: format!("{title}: gray-level histograms{}", if complete { " (Table 3 layout)" } else { "" }), rows }
+    HistogramGrid {
+        title: format!("{title}: gray-level histograms{}", if complete { " (Table 3 layout)" } else { "" }),
+        rows,
+    }
 }
 
 pub fn pca_figure(report: &TextureReport, title: &str) -> PcaFigure {
@@ -71,7 +87,14 @@ pub fn pca_figure(report: &TextureReport, title: &str) -> PcaFigure {
             .chain(report.sets.iter().filter(|s| s.kind == "I"))
             .take(6)
             .map(|s| PcaPanel {
-                caption: format!("type {}: {} = ({}°, {}°), {} images", s.kind, if s.kind == "I" { "view" } else { "light" }, s.shared.theta, s.shared.phi, s.images.len()),
+                caption: format!(
+                    "type {}: {} = ({}°, {}°), {} images",
+                    s.kind,
+                    if s.kind == "I" { "view" } else { "light" },
+                    s.shared.theta,
+                    s.shared.phi,
+                    s.images.len()
+                ),
                 shares: s.pca.shares.clone(),
                 eigen_images: s.pca.eigen_images.clone(),
                 size,
@@ -81,17 +104,34 @@ pub fn pca_figure(report: &TextureReport, title: &str) -> PcaFigure {
 }
 
 /// Draws the texture figures into `dir`; returns (caption, png, svg) per figure.
-pub fn draw_figures(report: &TextureReport, dir: &Path, title: &str, stem: &str) -> CliResult<Vec<(String, String, String)>> {
+pub fn draw_figures(
+    report: &TextureReport,
+    dir: &Path,
+    title: &str,
+    stem: &str,
+) -> CliResult<Vec<(String, String, String)>> {
     let mut out = Vec::new();
     let [png, svg] = figures::save(&histogram_grid(report, title), dir, &format!("{stem}histograms"))?;
     out.push(("Gray-level histograms of the windowed, subsampled images (horizontal axis 255 → 0, as the paper's Figs. 7 and 9)".to_string(), png, svg));
     if !report.sets.is_empty() {
         let [png, svg] = figures::save(&pca_figure(report, title), dir, &format!("{stem}pca"))?;
-        out.push(("PCA of image sets of type I (one view) and II (one illumination), after Koenderink & van Doorn".to_string(), png, svg));
+        out.push((
+            "PCA of image sets of type I (one view) and II (one illumination), after Koenderink & van Doorn"
+                .to_string(),
+            png,
+            svg,
+        ));
     }
-    let spectrum = SpectrumFigure { title: format!("{title}: image {} ({} × {} window)", report.spectrum_image, report.window, report.window), spectrum: report.spectrum.clone() };
+    let spectrum = SpectrumFigure {
+        title: format!("{title}: image {} ({} × {} window)", report.spectrum_image, report.window, report.window),
+        spectrum: report.spectrum.clone(),
+    };
     let [png, svg] = figures::save(&spectrum, dir, &format!("{stem}spectrum"))?;
-    out.push(("Radially averaged autocorrelation (dashed: 1/e, the texture-element size) and power spectrum".to_string(), png, svg));
+    out.push((
+        "Radially averaged autocorrelation (dashed: 1/e, the texture-element size) and power spectrum".to_string(),
+        png,
+        svg,
+    ));
     Ok(out)
 }
 
@@ -102,7 +142,8 @@ pub fn run(args: TextureArgs, _verbose: bool) -> CliResult {
         let staged = Staged::new(out)?;
         draw_figures(&report, staged.path(), &set.manifest.sample.name, "")?;
         let path = staged.path().join("texture.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&report).expect("json") + "\n").map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&report).expect("json") + "\n")
+            .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
         staged.commit()?;
         eprintln!("wrote the figures and texture.json to {}", out.display());
     }

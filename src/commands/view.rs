@@ -30,15 +30,20 @@ pub struct ViewArgs {
 
 pub fn run(args: ViewArgs, _verbose: bool) -> CliResult {
     if !args.maps.join("maps.exr").is_file() {
-        return Err(CliError::input(format!("{}: no maps.exr (a `tson fit --out` folder is expected)", args.maps.display())));
+        return Err(CliError::input(format!(
+            "{}: no maps.exr (a `tson fit --out` folder is expected)",
+            args.maps.display()
+        )));
     }
     let captures = args.captures.clone().or_else(|| {
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(args.maps.join("summary.json")).ok()?).ok()?;
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(args.maps.join("summary.json")).ok()?).ok()?;
         Some(PathBuf::from(summary["captures"].as_str()?)).filter(|d| d.join("captures.json").is_file())
     });
     let config = Config { maps: args.maps.clone(), captures, bind: args.bind, port: args.port };
     let open = args.open;
-    let runtime = tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
+    let runtime =
+        tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
     runtime
         .block_on(serve(
             config,

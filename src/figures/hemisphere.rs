@@ -47,8 +47,19 @@ impl HemispherePanel {
     }
 }
 
-fn disk<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, caption: &str, cells: usize, values: &[Option<f64>], max: f64, labels: &[(Angles, String)]) -> Result<(), String> {
-    let mut chart = ChartBuilder::on(area).caption(caption, (FONT, 14)).margin(6).build_cartesian_2d(-1.02f64..1.02f64, -1.02f64..1.02f64).map_err(err)?;
+fn disk<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    caption: &str,
+    cells: usize,
+    values: &[Option<f64>],
+    max: f64,
+    labels: &[(Angles, String)],
+) -> Result<(), String> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 14))
+        .margin(6)
+        .build_cartesian_2d(-1.02f64..1.02f64, -1.02f64..1.02f64)
+        .map_err(err)?;
     let step = 2.0 / cells as f64;
     chart
         .draw_series(values.iter().enumerate().filter_map(|(p, v)| {
@@ -58,7 +69,13 @@ fn disk<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, caption: &str, cells:
         }))
         .map_err(err)?;
     chart
-        .draw_series(LineSeries::new((0..=120).map(|i| { let a = i as f64 * std::f64::consts::TAU / 120.0; (a.cos(), a.sin()) }), BLACK))
+        .draw_series(LineSeries::new(
+            (0..=120).map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 120.0;
+                (a.cos(), a.sin())
+            }),
+            BLACK,
+        ))
         .map_err(err)?;
     chart
         .draw_series(labels.iter().map(|(a, text)| {
@@ -89,9 +106,21 @@ impl Figure for HemisphereFigure {
             disk(&rows[2 * i + 1], &format!("TSON model, θi = {t}°"), self.cells, &model, max, &[])?;
         }
         // The gray scale bar: 0 at the bottom, each row's white at the top.
-        let mut chart = ChartBuilder::on(&bar).margin_top(40).margin_bottom(40).margin_left(10).y_label_area_size(40)
-            .build_cartesian_2d(0f64..1f64, 0f64..1f64).map_err(err)?;
-        chart.configure_mesh().disable_x_mesh().disable_x_axis().y_labels(5).label_style((FONT, 11)).draw().map_err(err)?;
+        let mut chart = ChartBuilder::on(&bar)
+            .margin_top(40)
+            .margin_bottom(40)
+            .margin_left(10)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0f64..1f64, 0f64..1f64)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .disable_x_axis()
+            .y_labels(5)
+            .label_style((FONT, 11))
+            .draw()
+            .map_err(err)?;
         chart
             .draw_series((0..100).map(|i| {
                 let (a, b) = (i as f64 / 100.0, (i + 1) as f64 / 100.0);

@@ -37,8 +37,15 @@ impl Figure for HistogramGrid {
                     .y_label_area_size(26)
                     .build_cartesian_2d(0f64..255f64, 0f64..top)
                     .map_err(err)?;
-                chart.configure_mesh().disable_mesh().x_labels(3).y_labels(3).label_style((FONT, 8))
-                    .x_label_formatter(&|v| format!("{}", 255 - *v as i64)).draw().map_err(err)?;
+                chart
+                    .configure_mesh()
+                    .disable_mesh()
+                    .x_labels(3)
+                    .y_labels(3)
+                    .label_style((FONT, 8))
+                    .x_label_formatter(&|v| format!("{}", 255 - *v as i64))
+                    .draw()
+                    .map_err(err)?;
                 // Bars from 255 (left) to 0 (right).
                 chart
                     .draw_series(counts.iter().enumerate().filter(|(_, n)| **n > 0).map(|(level, &n)| {
@@ -86,8 +93,15 @@ impl Figure for PcaFigure {
                 .y_label_area_size(30)
                 .build_cartesian_2d(0.5f64..shown as f64 + 0.5, 0f64..1f64)
                 .map_err(err)?;
-            chart.configure_mesh().disable_mesh().x_labels(shown).y_labels(3).label_style((FONT, 9))
-                .x_label_formatter(&|v| format!("{}", v.round() as i64)).draw().map_err(err)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_labels(shown)
+                .y_labels(3)
+                .label_style((FONT, 9))
+                .x_label_formatter(&|v| format!("{}", v.round() as i64))
+                .draw()
+                .map_err(err)?;
             chart
                 .draw_series(panel.shares.iter().take(shown).enumerate().map(|(i, &s)| {
                     let x = (i + 1) as f64;
@@ -99,7 +113,10 @@ impl Figure for PcaFigure {
                 let lim = img.iter().fold(0f64, |m, v| m.max(v.abs())).max(1e-12);
                 let n = panel.size;
                 let mut chart = ChartBuilder::on(tile)
-                    .caption(format!("component {} ({:.0} %)", e + 1, 100.0 * panel.shares.get(e).copied().unwrap_or(0.0)), (FONT, 10))
+                    .caption(
+                        format!("component {} ({:.0} %)", e + 1, 100.0 * panel.shares.get(e).copied().unwrap_or(0.0)),
+                        (FONT, 10),
+                    )
                     .margin(6)
                     .build_cartesian_2d(0f64..n as f64, 0f64..n as f64)
                     .map_err(err)?;

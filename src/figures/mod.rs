@@ -42,7 +42,8 @@ pub fn err<E: std::fmt::Debug>(e: E) -> String {
 pub fn save(figure: &impl Figure, dir: &Path, stem: &str) -> CliResult<[String; 2]> {
     register_font();
     let (w, h) = figure.size();
-    let failure = |what: &str, e: String| CliError::Failure(format!("{}: drawing the {what}: {e}", dir.join(stem).display()));
+    let failure =
+        |what: &str, e: String| CliError::Failure(format!("{}: drawing the {what}: {e}", dir.join(stem).display()));
     let mut buffer = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();

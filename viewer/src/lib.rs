@@ -51,7 +51,11 @@ struct AppState {
 }
 
 fn maps_version(dir: &std::path::Path) -> u128 {
-    std::fs::metadata(dir.join("maps.exr")).and_then(|m| m.modified()).ok().and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok()).map_or(0, |d| d.as_nanos())
+    std::fs::metadata(dir.join("maps.exr"))
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_nanos())
 }
 
 fn load(dir: &std::path::Path) -> Result<Loaded, String> {
@@ -110,12 +114,20 @@ async fn index() -> Response {
 }
 
 async fn shader(Path(name): Path<String>) -> Response {
-    shaders::all_files().into_iter().find(|(n, _)| *n == name).map_or_else(not_found, |(_, text)| bytes("text/wgsl; charset=utf-8", text.as_bytes().to_vec()))
+    shaders::all_files()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .map_or_else(not_found, |(_, text)| bytes("text/wgsl; charset=utf-8", text.as_bytes().to_vec()))
 }
 
 /// Viridis at 256 steps (the previews' colour map), for the page's layers and legends.
 fn colormap() -> Vec<[f32; 3]> {
-    (0..256).map(|i| { let c = colorous::VIRIDIS.eval_rational(i, 256); [c.r as f32 / 255.0, c.g as f32 / 255.0, c.b as f32 / 255.0] }).collect()
+    (0..256)
+        .map(|i| {
+            let c = colorous::VIRIDIS.eval_rational(i, 256);
+            [c.r as f32 / 255.0, c.g as f32 / 255.0, c.b as f32 / 255.0]
+        })
+        .collect()
 }
 
 async fn info(State(app): State<Arc<AppState>>) -> Response {
@@ -133,7 +145,14 @@ async fn info(State(app): State<Arc<AppState>>) -> Response {
     let captures: Vec<serde_json::Value> = app
         .captures
         .as_ref()
-        .map(|(set, _)| set.manifest.images.iter().enumerate().map(|(i, im)| json!({"index": i, "file": im.file, "light": im.light, "view": im.view})).collect())
+        .map(|(set, _)| {
+            set.manifest
+                .images
+                .iter()
+                .enumerate()
+                .map(|(i, im)| json!({"index": i, "file": im.file, "light": im.light, "view": im.view}))
+                .collect()
+        })
         .unwrap_or_default();
     let sample = app.captures.as_ref().map(|(set, _)| &set.manifest.sample);
     let body = json!({
@@ -176,7 +195,8 @@ async fn texel(State(app): State<Arc<AppState>>, Path((x, y)): Path<(usize, usiz
         return not_found();
     }
     let i = y * l.maps.width + x;
-    let fitted: serde_json::Map<String, serde_json::Value> = l.maps.layers.iter().map(|(n, v)| (n.clone(), json!(v[i]))).collect();
+    let fitted: serde_json::Map<String, serde_json::Value> =
+        l.maps.layers.iter().map(|(n, v)| (n.clone(), json!(v[i]))).collect();
     let samples: Vec<serde_json::Value> = match &app.captures {
         Some((set, px)) if px.texels() == l.maps.width * l.maps.height => {
             let (lum, w) = px.luminance();
@@ -196,7 +216,14 @@ pub fn router(config: &Config) -> Result<Router, String> {
             let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
             let px = set.load_pixels().map_err(|e| e.to_string())?;
             if (px.width, px.height) != (loaded.maps.width, loaded.maps.height) {
-                return Err(format!("{}: {}×{} texels; the maps are {}×{}", dir.display(), px.width, px.height, loaded.maps.width, loaded.maps.height));
+                return Err(format!(
+                    "{}: {}×{} texels; the maps are {}×{}",
+                    dir.display(),
+                    px.width,
+                    px.height,
+                    loaded.maps.width,
+                    loaded.maps.height
+                ));
             }
             Some((set, px))
         }
@@ -218,9 +245,15 @@ pub fn router(config: &Config) -> Result<Router, String> {
 }
 
 /// Serves until `shutdown` resolves; `ready` gets the bound address first.
-pub async fn serve(config: Config, ready: impl FnOnce(SocketAddr), shutdown: impl std::future::Future<Output = ()> + Send + 'static) -> Result<(), String> {
+pub async fn serve(
+    config: Config,
+    ready: impl FnOnce(SocketAddr),
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> Result<(), String> {
     let app = router(&config)?;
-    let listener = tokio::net::TcpListener::bind((config.bind, config.port)).await.map_err(|e| format!("cannot listen on {}:{}: {e}", config.bind, config.port))?;
+    let listener = tokio::net::TcpListener::bind((config.bind, config.port))
+        .await
+        .map_err(|e| format!("cannot listen on {}:{}: {e}", config.bind, config.port))?;
     ready(listener.local_addr().map_err(|e| e.to_string())?);
     axum::serve(listener, app).with_graceful_shutdown(shutdown).await.map_err(|e| e.to_string())
 }
@@ -231,10 +264,20 @@ mod tests {
 
     #[test]
     fn loopback_hosts() {
-        for h in ["localhost", "localhost:8080", "127.0.0.1", "127.0.0.1:9", "127.5.6.7:80", "[::1]:8080", "[::1]", "LOCALHOST:1"] {
+        for h in [
+            "localhost",
+            "localhost:8080",
+            "127.0.0.1",
+            "127.0.0.1:9",
+            "127.5.6.7:80",
+            "[::1]:8080",
+            "[::1]",
+            "LOCALHOST:1",
+        ] {
             assert!(is_loopback_host(h), "{h}");
         }
-        for h in ["", "evil.com", "evil.com:8080", "localhost.evil.com", "10.0.0.1:80", "[::2]:80", "127.0.0.1.nip.io"] {
+        for h in ["", "evil.com", "evil.com:8080", "localhost.evil.com", "10.0.0.1:80", "[::2]:80", "127.0.0.1.nip.io"]
+        {
             assert!(!is_loopback_host(h), "{h}");
         }
     }

@@ -80,7 +80,9 @@ impl Bands {
                 place(j, &|j, c, values, weights| {
                     for (b, first) in (0..n).step_by(band_texels).enumerate() {
                         let count = band_texels.min(n - first);
-                        let slice: Vec<f32> = (first..first + count).map(|i| if weights[i] > 0.0 { values[i] } else { f32::NAN }).collect();
+                        let slice: Vec<f32> = (first..first + count)
+                            .map(|i| if weights[i] > 0.0 { values[i] } else { f32::NAN })
+                            .collect();
                         let offset = 4 * (b * channels * m * band_texels + (c * m + j) * count);
                         file.write_all_at(bytemuck::cast_slice(&slice), offset as u64)
                             .map_err(|e| Error::io(std::env::temp_dir(), e))?;
@@ -109,11 +111,16 @@ impl Bands {
         let count = rows * self.width;
         let (c, m) = (self.channels, self.captures);
         match &self.store {
-            Store::Memory(p) => p.lock().expect("pixels").take().ok_or_else(|| Error::invalid("bands", "the in-memory band was taken already")),
+            Store::Memory(p) => p
+                .lock()
+                .expect("pixels")
+                .take()
+                .ok_or_else(|| Error::invalid("bands", "the in-memory band was taken already")),
             Store::Scratch(file) => {
                 let mut raw = vec![0f32; c * m * count];
                 let offset = 4 * b * c * m * self.rows_per_band * self.width;
-                file.read_exact_at(bytemuck::cast_slice_mut(&mut raw), offset as u64).map_err(|e| Error::io(std::env::temp_dir(), e))?;
+                file.read_exact_at(bytemuck::cast_slice_mut(&mut raw), offset as u64)
+                    .map_err(|e| Error::io(std::env::temp_dir(), e))?;
                 let weights = raw.iter().map(|v| if v.is_nan() { 0.0 } else { 1.0 }).collect();
                 raw.iter_mut().filter(|v| v.is_nan()).for_each(|v| *v = 0.0);
                 Ok(Pixels { width: self.width, height: rows, channels: c, captures: m, values: raw, weights })

@@ -19,14 +19,13 @@ fn open_image(path: &Path) -> Result<image::ImageReader<std::io::BufReader<std::
 pub fn probe(path: &Path) -> Result<(usize, usize, usize)> {
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
     if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
-        let meta = exr::meta::MetaData::read_from_file(path, false).map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
+        let meta = exr::meta::MetaData::read_from_file(path, false)
+            .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
         let header = meta.headers.first().ok_or_else(|| bad("cannot read it as OpenEXR: no layer".into()))?;
         return Ok((header.layer_size.width(), header.layer_size.height(), 3));
     }
     use image::ImageDecoder;
-    let decoder = open_image(path)?
-        .into_decoder()
-        .map_err(|e| bad(format!("cannot decode it: {e}")))?;
+    let decoder = open_image(path)?.into_decoder().map_err(|e| bad(format!("cannot decode it: {e}")))?;
     let (w, h) = decoder.dimensions();
     let channels = match decoder.color_type() {
         image::ColorType::L8 | image::ColorType::L16 => 1,
@@ -36,15 +35,22 @@ pub fn probe(path: &Path) -> Result<(usize, usize, usize)> {
     Ok((w as usize, h as usize, channels))
 }
 
-
 /// sRGB's electro-optical transfer function (IEC 61966-2-1).
 pub fn srgb_to_linear(v: f64) -> f64 {
-    if v <= 0.04045 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
 }
 
 /// The inverse of `srgb_to_linear`.
 pub fn linear_to_srgb(v: f64) -> f64 {
-    if v <= 0.0031308 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 }
+    if v <= 0.0031308 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    }
 }
 
 /// Decodes an image into interleaved linear values / exposure with 0/1 weights.
@@ -53,7 +59,8 @@ pub fn decode(path: &Path, im: &ImageEntry) -> Result<Plane> {
     let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     let exposure = im.exposure.unwrap_or(1.0);
     // (raw values, channels, format maximum, default encoding)
-    let (raw, channels, width, height, max, default): (Vec<f64>, usize, usize, usize, Option<f64>, Encoding) = if is_exr {
+    let (raw, channels, width, height, max, default): (Vec<f64>, usize, usize, usize, Option<f64>, Encoding) = if is_exr
+    {
         let image = exr::prelude::read_first_rgba_layer_from_file(
             path,
             |res, _| (res.width(), vec![[0f32; 3]; res.width() * res.height()]),
@@ -64,16 +71,18 @@ pub fn decode(path: &Path, im: &ImageEntry) -> Result<Plane> {
         let px = image.layer_data.channel_data.pixels.1;
         (px.iter().flat_map(|p| p.map(f64::from)).collect(), 3, size.width(), size.height(), None, Encoding::Linear)
     } else {
-        let img = open_image(path)?
-            .decode()
-            .map_err(|e| bad(format!("cannot decode it: {e}")))?;
+        let img = open_image(path)?.decode().map_err(|e| bad(format!("cannot decode it: {e}")))?;
         let (w, h) = (img.width() as usize, img.height() as usize);
         use image::DynamicImage::*;
         match img {
             ImageLuma8(b) => (b.into_raw().into_iter().map(f64::from).collect(), 1, w, h, Some(255.0), Encoding::Srgb),
             ImageRgb8(b) => (b.into_raw().into_iter().map(f64::from).collect(), 3, w, h, Some(255.0), Encoding::Srgb),
-            ImageLuma16(b) => (b.into_raw().into_iter().map(f64::from).collect(), 1, w, h, Some(65535.0), Encoding::Linear),
-            ImageRgb16(b) => (b.into_raw().into_iter().map(f64::from).collect(), 3, w, h, Some(65535.0), Encoding::Linear),
+            ImageLuma16(b) => {
+                (b.into_raw().into_iter().map(f64::from).collect(), 1, w, h, Some(65535.0), Encoding::Linear)
+            }
+            ImageRgb16(b) => {
+                (b.into_raw().into_iter().map(f64::from).collect(), 3, w, h, Some(65535.0), Encoding::Linear)
+            }
             other => {
                 return Err(bad(format!(
                     "has pixel format {:?}; expected gray or RGB (8 or 16 bits, no alpha)",

@@ -120,7 +120,8 @@ impl Pixels {
         let block = self.captures * self.texels();
         let (r, g, b) = (&self.values[..block], &self.values[block..2 * block], &self.values[2 * block..]);
         let y = (0..block).map(|i| 0.2126 * r[i] + 0.7152 * g[i] + 0.0722 * b[i]).collect();
-        let w = (0..block).map(|i| self.weights[i].min(self.weights[block + i]).min(self.weights[2 * block + i])).collect();
+        let w =
+            (0..block).map(|i| self.weights[i].min(self.weights[block + i]).min(self.weights[2 * block + i])).collect();
         (y, w)
     }
 }
@@ -151,11 +152,15 @@ impl CaptureSet {
             }
         }
         let half_diagonal = 0.5 * s.width_mm.hypot(s.height_mm);
-        for (name, v) in [("sample.camera_distance_mm", s.camera_distance_mm), ("sample.light_distance_mm", s.light_distance_mm)] {
+        for (name, v) in
+            [("sample.camera_distance_mm", s.camera_distance_mm), ("sample.light_distance_mm", s.light_distance_mm)]
+        {
             if let Some(v) = v.filter(|&v| v <= half_diagonal) {
                 return Err(manifest_error(
                     &path,
-                    format!("field `{name}` = {v} mm is within the sample (its half diagonal is {half_diagonal:.1} mm)"),
+                    format!(
+                        "field `{name}` = {v} mm is within the sample (its half diagonal is {half_diagonal:.1} mm)"
+                    ),
                 ));
             }
         }
@@ -166,7 +171,10 @@ impl CaptureSet {
             let at = |field: &str| format!("images[{j}] ({}): field `{field}`", im.file);
             for (field, a) in [("light", im.light), ("view", im.view)] {
                 if !(0.0..=90.0).contains(&a.theta) {
-                    return Err(manifest_error(&path, format!("{} = {}° is outside [0°, 90°]", at(&format!("{field}.theta")), a.theta)));
+                    return Err(manifest_error(
+                        &path,
+                        format!("{} = {}° is outside [0°, 90°]", at(&format!("{field}.theta")), a.theta),
+                    ));
                 }
                 if !a.phi.is_finite() {
                     return Err(manifest_error(&path, format!("{} must be finite", at(&format!("{field}.phi")))));
@@ -174,7 +182,10 @@ impl CaptureSet {
             }
             if let Some(e) = im.exposure {
                 if !(e.is_finite() && e > 0.0) {
-                    return Err(manifest_error(&path, format!("{} must be a positive number, got {e}", at("exposure"))));
+                    return Err(manifest_error(
+                        &path,
+                        format!("{} must be a positive number, got {e}", at("exposure")),
+                    ));
                 }
             }
             for (field, v) in [("saturation", im.saturation), ("black", im.black)] {
@@ -184,9 +195,14 @@ impl CaptureSet {
             }
             if let Some(corners) = im.corners {
                 if im.rectified != Some(false) {
-                    return Err(manifest_error(&path, format!("{}: corners are for unrectified images (add \"rectified\": false)", at("corners"))));
+                    return Err(manifest_error(
+                        &path,
+                        format!("{}: corners are for unrectified images (add \"rectified\": false)", at("corners")),
+                    ));
                 }
-                if corners.iter().flatten().any(|c| !c.is_finite()) || rectify::Homography::square_to_quad(corners).is_none() {
+                if corners.iter().flatten().any(|c| !c.is_finite())
+                    || rectify::Homography::square_to_quad(corners).is_none()
+                {
                     return Err(manifest_error(
                         &path,
                         format!("{} = {corners:?} is not a convex quadrilateral (top-left, top-right, bottom-right, bottom-left)", at("corners")),
@@ -194,14 +210,25 @@ impl CaptureSet {
                 }
             }
             if im.rectified == Some(false) && im.corners.is_none() && im.view.theta >= 89.0 {
-                return Err(manifest_error(&path, format!("{}: a view at θ = {}° cannot be rectified without corners", at("rectified"), im.view.theta)));
+                return Err(manifest_error(
+                    &path,
+                    format!(
+                        "{}: a view at θ = {}° cannot be rectified without corners",
+                        at("rectified"),
+                        im.view.theta
+                    ),
+                ));
             }
-            if im.file.is_empty() || Path::new(&im.file).is_absolute() || im.file.split(['/', '\\']).any(|p| p == "..") {
+            if im.file.is_empty() || Path::new(&im.file).is_absolute() || im.file.split(['/', '\\']).any(|p| p == "..")
+            {
                 return Err(manifest_error(&path, format!("{} must name a file inside the capture set", at("file"))));
             }
             let file = dir.join(&im.file);
             if !file.is_file() {
-                return Err(Error::invalid(file.display().to_string(), format!("named by {MANIFEST} images[{j}], does not exist")));
+                return Err(Error::invalid(
+                    file.display().to_string(),
+                    format!("named by {MANIFEST} images[{j}], does not exist"),
+                ));
             }
         }
         Ok(CaptureSet { dir: dir.to_path_buf(), manifest })
@@ -213,7 +240,10 @@ impl CaptureSet {
     }
 
     pub fn near_field(&self) -> NearField {
-        NearField { camera_mm: self.manifest.sample.camera_distance_mm, light_mm: self.manifest.sample.light_distance_mm }
+        NearField {
+            camera_mm: self.manifest.sample.camera_distance_mm,
+            light_mm: self.manifest.sample.light_distance_mm,
+        }
     }
 
     /// (light, view) of each capture as texel `i` of a `grid` sees them.
@@ -244,7 +274,10 @@ impl CaptureSet {
                     if (h.0, h.1) != (width, height) {
                         return Err(Error::invalid(
                             self.dir.join(&im.file).display().to_string(),
-                            format!("is {}×{} pixels; the first image, {}, is {width}×{height}", h.0, h.1, images[f].file),
+                            format!(
+                                "is {}×{} pixels; the first image, {}, is {width}×{height}",
+                                h.0, h.1, images[f].file
+                            ),
                         ));
                     }
                 }
@@ -268,10 +301,15 @@ impl CaptureSet {
             return Ok(plane);
         }
         let s = &self.manifest.sample;
-        let corners = im.corners.unwrap_or_else(|| distant_corners(im.view.direction(), s.width_mm, s.height_mm, (plane.width, plane.height)));
-        plane
-            .rectify(corners, grid.0, grid.1)
-            .ok_or_else(|| Error::invalid(path.display().to_string(), format!("images[{j}]: its corners {corners:?} cannot be rectified")))
+        let corners = im.corners.unwrap_or_else(|| {
+            distant_corners(im.view.direction(), s.width_mm, s.height_mm, (plane.width, plane.height))
+        });
+        plane.rectify(corners, grid.0, grid.1).ok_or_else(|| {
+            Error::invalid(
+                path.display().to_string(),
+                format!("images[{j}]: its corners {corners:?} cannot be rectified"),
+            )
+        })
     }
 
     /// Decodes every image into linear radiance with its masks, all texels at once.

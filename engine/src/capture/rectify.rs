@@ -39,7 +39,8 @@ impl Homography {
         );
         let homography = Homography { m };
         // The quadrilateral must be convex and not folded: every corner's w of one sign.
-        let w: Vec<f64> = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].iter().map(|&(u, v)| g * u + h * v + 1.0).collect();
+        let w: Vec<f64> =
+            [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)].iter().map(|&(u, v)| g * u + h * v + 1.0).collect();
         let convex = (0..4).all(|k| {
             let (a, b, c) = (corners[k], corners[(k + 1) % 4], corners[(k + 2) % 4]);
             let cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
@@ -69,16 +70,23 @@ impl Homography {
 pub fn distant_projection(view: DVec3, width_mm: f64, height_mm: f64) -> [DVec2; 4] {
     let y_axis = DVec3::Y;
     let up_raw = y_axis - y_axis.dot(view) * view;
-    let up = if up_raw.length() > 1e-6 { up_raw.normalize() } else { (-DVec3::X - (-DVec3::X).dot(view) * view).normalize() };
+    let up = if up_raw.length() > 1e-6 {
+        up_raw.normalize()
+    } else {
+        (-DVec3::X - (-DVec3::X).dot(view) * view).normalize()
+    };
     let right = up.cross(view);
     let (hw, hh) = (0.5 * width_mm, 0.5 * height_mm);
-    let sample = [DVec3::new(-hw, hh, 0.0), DVec3::new(hw, hh, 0.0), DVec3::new(hw, -hh, 0.0), DVec3::new(-hw, -hh, 0.0)];
+    let sample =
+        [DVec3::new(-hw, hh, 0.0), DVec3::new(hw, hh, 0.0), DVec3::new(hw, -hh, 0.0), DVec3::new(-hw, -hh, 0.0)];
     sample.map(|p| DVec2::new(p.dot(right), -p.dot(up)))
 }
 
 /// Width and height of the box around `distant_projection`, mm.
 pub fn projected_extent(corners: &[DVec2; 4]) -> DVec2 {
-    let (lo, hi) = corners.iter().fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
+    let (lo, hi) = corners
+        .iter()
+        .fold((DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)));
     (hi - lo).max(DVec2::splat(1e-12))
 }
 
@@ -125,7 +133,12 @@ impl Plane {
         let mut ok = true;
         for (ch, o) in out.iter_mut().enumerate() {
             let at = |x: usize, y: usize| (y * self.width + x) * c + ch;
-            let taps = [(at(x0, y0), (1.0 - tx) * (1.0 - ty)), (at(x1, y0), tx * (1.0 - ty)), (at(x0, y1), (1.0 - tx) * ty), (at(x1, y1), tx * ty)];
+            let taps = [
+                (at(x0, y0), (1.0 - tx) * (1.0 - ty)),
+                (at(x1, y0), tx * (1.0 - ty)),
+                (at(x0, y1), (1.0 - tx) * ty),
+                (at(x1, y1), tx * ty),
+            ];
             let mut v = 0.0;
             for (i, w) in taps {
                 if w > 0.0 {
@@ -143,7 +156,13 @@ impl Plane {
     pub fn rectify(&self, corners: [[f64; 2]; 4], width: usize, height: usize) -> Option<Plane> {
         let map = Homography::square_to_quad(corners)?;
         let c = self.channels;
-        let mut out = Plane { width, height, channels: c, values: vec![0.0; width * height * c], weights: vec![0.0; width * height * c] };
+        let mut out = Plane {
+            width,
+            height,
+            channels: c,
+            values: vec![0.0; width * height * c],
+            weights: vec![0.0; width * height * c],
+        };
         let mut px = vec![0f32; c];
         for y in 0..height {
             for x in 0..width {

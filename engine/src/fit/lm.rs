@@ -40,7 +40,14 @@ fn terms(g: &ObservationGeometry, sigma: f64, ir: bool) -> [f64; 4] {
 }
 
 /// The prediction and its Jacobian row (over `fitted_params`) at observation j.
-pub fn predict_with_jacobian(design: &Design, j: usize, model: FitModel, sigma: f64, k: f64, scale: f64) -> (f64, [f64; 3]) {
+pub fn predict_with_jacobian(
+    design: &Design,
+    j: usize,
+    model: FitModel,
+    sigma: f64,
+    k: f64,
+    scale: f64,
+) -> (f64, [f64; 3]) {
     let g = &design.geometry[j];
     let ir = design.interreflection;
     let [s, d, ds, dd] = terms(g, sigma, ir);
@@ -193,7 +200,13 @@ fn bounds(name: &str, config: &FitConfig) -> (f64, f64) {
 }
 
 /// Levenberg–Marquardt from `start` = [σ, k, scale]; returns the parameters, iterations and status.
-pub fn minimize(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig, start: [f64; 3]) -> ([f64; 3], u32, Status) {
+pub fn minimize(
+    design: &Design,
+    data: Data<'_>,
+    model: FitModel,
+    config: &FitConfig,
+    start: [f64; 3],
+) -> ([f64; 3], u32, Status) {
     let names = fitted_params(model, design.form);
     let slot = |name: &str| match name {
         "sigma" => 0,
@@ -288,7 +301,13 @@ pub fn linear_start(design: &Design, data: Data<'_>, model: FitModel, sigma: f64
 }
 
 /// Keeps the lowest-cost result of several starts.
-fn best_of(design: &Design, data: Data<'_>, model: FitModel, config: &FitConfig, starts: impl Iterator<Item = [f64; 3]>) -> FitResult {
+fn best_of(
+    design: &Design,
+    data: Data<'_>,
+    model: FitModel,
+    config: &FitConfig,
+    starts: impl Iterator<Item = [f64; 3]>,
+) -> FitResult {
     let mut best: Option<(f64, [f64; 3], u32, Status)> = None;
     for start in starts {
         let (x, it, status) = minimize(design, data, model, config, start);

@@ -13,7 +13,9 @@ pub struct Nnls2 {
 
 /// `a = [A00, A01, A11]` (symmetric), `b = [b0, b1]`.
 pub fn nnls2(a: [f64; 3], b: [f64; 2]) -> Nnls2 {
-    let objective = |x: [f64; 2]| 0.5 * (a[0] * x[0] * x[0] + 2.0 * a[1] * x[0] * x[1] + a[2] * x[1] * x[1]) - b[0] * x[0] - b[1] * x[1];
+    let objective = |x: [f64; 2]| {
+        0.5 * (a[0] * x[0] * x[0] + 2.0 * a[1] * x[0] * x[1] + a[2] * x[1] * x[1]) - b[0] * x[0] - b[1] * x[1]
+    };
     let mut best = Nnls2 { x: [0.0, 0.0], free: [false, false], objective: 0.0 };
     let mut consider = |x: [f64; 2], free: [bool; 2]| {
         let o = objective(x);
@@ -61,7 +63,11 @@ mod tests {
             for i in 0..=200 {
                 for j in 0..=200 {
                     let x = [i as f64 * 0.05, j as f64 * 0.05];
-                    brute = brute.min(0.5 * (a[0] * x[0] * x[0] + 2.0 * a[1] * x[0] * x[1] + a[2] * x[1] * x[1]) - b[0] * x[0] - b[1] * x[1]);
+                    brute = brute.min(
+                        0.5 * (a[0] * x[0] * x[0] + 2.0 * a[1] * x[0] * x[1] + a[2] * x[1] * x[1])
+                            - b[0] * x[0]
+                            - b[1] * x[1],
+                    );
                 }
             }
             assert!(s.objective <= brute + 1e-12, "{a:?} {b:?}: {s:?} vs {brute}");

@@ -203,7 +203,12 @@ pub fn invalid(model: FitModel, n_valid: usize) -> RgbFitResult {
     }
 }
 
-pub fn fit_rgb_model(design: &Design, data: &[Data<'_>; CHANNELS], model: FitModel, config: &FitConfig) -> RgbFitResult {
+pub fn fit_rgb_model(
+    design: &Design,
+    data: &[Data<'_>; CHANNELS],
+    model: FitModel,
+    config: &FitConfig,
+) -> RgbFitResult {
     assert!(design.form != Form::Normalized, "colour fits are of the scaled form");
     let mut n_valid = 0;
     for d in data {
@@ -228,7 +233,11 @@ pub fn fit_rgb_model(design: &Design, data: &[Data<'_>; CHANNELS], model: FitMod
                     den += w * l * l;
                 }
             }
-            if den > 0.0 { (num / den).max(0.0) } else { 0.0 }
+            if den > 0.0 {
+                (num / den).max(0.0)
+            } else {
+                0.0
+            }
         });
         let x = SharedNnls { specular: 0.0, albedo, objective: 0.0 };
         (RgbPoint { sigma: 0.0, x, cost: 0.0, gradient: 0.0, curvature: 0.0 }, 1, Status::Converged)

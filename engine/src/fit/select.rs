@@ -24,11 +24,7 @@ pub fn lobe_probe(design: &Design, data: Data<'_>, on: &FitResult, config: &FitC
         let t = Sums::at_pair(design, data, s, on.sigma.max(config.sigma_min), false);
         0.5 * t.yy + nnls2([t.ss, t.sd, t.dd], [t.sy, t.dy]).objective
     };
-    let (best, best_cost) = config
-        .sigma_starts
-        .iter()
-        .map(|&s| (s, cost(s)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (best, best_cost) = config.sigma_starts.iter().map(|&s| (s, cost(s))).min_by(|a, b| a.1.total_cmp(&b.1))?;
     (best_cost < break_even).then_some(best)
 }
 
@@ -36,7 +32,11 @@ pub fn fit_auto(design: &Design, data: Data<'_>, config: &FitConfig) -> FitResul
     let lambert = fit_model(design, data, FitModel::Lambert, config);
     let on = fit_model(design, data, FitModel::OrenNayar, config);
     let mut best = if on.bic < lambert.bic { on.clone() } else { lambert };
-    let probe = if config.lobe_probe && design.form != Form::Normalized { Some(lobe_probe(design, data, &on, config)) } else { None };
+    let probe = if config.lobe_probe && design.form != Form::Normalized {
+        Some(lobe_probe(design, data, &on, config))
+    } else {
+        None
+    };
     if probe != Some(None) {
         // The probe's best lobe width is TSON's start where only the best start is refined.
         let tson = match (probe, config.refine) {

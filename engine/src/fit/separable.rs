@@ -106,7 +106,11 @@ pub fn project(t: &Sums, sigma: f64, tson: bool) -> Projected {
     let proj = match free {
         [true, true] => {
             let det = t.ss * t.dd - t.sd * t.sd;
-            if det > 0.0 { (t.dd * cs * cs - 2.0 * t.sd * cs * cd + t.ss * cd * cd) / det } else { 0.0 }
+            if det > 0.0 {
+                (t.dd * cs * cs - 2.0 * t.sd * cs * cd + t.ss * cd * cd) / det
+            } else {
+                0.0
+            }
         }
         [true, false] if t.ss > 0.0 => cs * cs / t.ss,
         [false, true] if t.dd > 0.0 => cd * cd / t.dd,
@@ -201,7 +205,13 @@ pub fn lm_sigma<P: SigmaPoint>(eval: impl Fn(f64) -> P, config: &FitConfig, star
 }
 
 /// `lm_sigma` on one channel's projected problem.
-pub fn minimize_sigma(design: &Design, data: Data<'_>, tson: bool, config: &FitConfig, start: f64) -> (Projected, u32, Status) {
+pub fn minimize_sigma(
+    design: &Design,
+    data: Data<'_>,
+    tson: bool,
+    config: &FitConfig,
+    start: f64,
+) -> (Projected, u32, Status) {
     lm_sigma(|s| project_exact(design, data, s, tson), config, start)
 }
 

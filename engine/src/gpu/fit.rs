@@ -214,7 +214,13 @@ const NORMAL_FINISH: &str = "    t.cost *= 0.5;
 ";
 
 /// The constants of a batch that both fit kernels read.
-pub(crate) fn batch_constants(design: &Design, config: &FitConfig, has_weights: bool, per_fit: bool, by: &str) -> String {
+pub(crate) fn batch_constants(
+    design: &Design,
+    config: &FitConfig,
+    has_weights: bool,
+    per_fit: bool,
+    by: &str,
+) -> String {
     let model = match config.model {
         ModelChoice::Auto => crate::constants::FIT_MODEL_AUTO,
         ModelChoice::Fixed(f) => f.code(),
@@ -246,7 +252,11 @@ pub(crate) fn batch_constants(design: &Design, config: &FitConfig, has_weights: 
 /// The observation code of the passes a batch calls: unrolled with the shared design's constants,
 /// unless the design is too long or every fit has its own (near field).
 pub(crate) fn hot_code(design: &Design, per_fit: bool) -> ObservationCode {
-    if design.len() <= UNROLL_MAX && !per_fit { ObservationCode::Unrolled } else { ObservationCode::Buffer }
+    if design.len() <= UNROLL_MAX && !per_fit {
+        ObservationCode::Unrolled
+    } else {
+        ObservationCode::Buffer
+    }
 }
 
 /// The complete WGSL module of a batch: the model, the generated prelude and passes, fit.wgsl.
@@ -257,7 +267,13 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
 
 /// `kernel_source` with the observation code of the passes the batch calls (`hot`); the others
 /// are loops over the buffer.
-pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool, per_fit: bool, hot: ObservationCode) -> String {
+pub fn kernel_source_with(
+    design: &Design,
+    config: &FitConfig,
+    has_weights: bool,
+    per_fit: bool,
+    hot: ObservationCode,
+) -> String {
     let used = PassUse::of(config);
     let code = |used: bool| if used { hot } else { ObservationCode::Buffer };
     let mut out = String::new();
@@ -271,7 +287,9 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
     out.push_str(&start_sigma(config));
     // The value pass at any σ, a loop: the start scan where the design is not shared or too long
     // to unroll, and the auto model's lobe probe in batches that do not run it.
-    out.push_str("fn sums(base: u32, sigma_s: f32, sigma_d: f32, specular: bool) -> ValueSums {\n    var t: ValueSums;\n");
+    out.push_str(
+        "fn sums(base: u32, sigma_s: f32, sigma_d: f32, specular: bool) -> ValueSums {\n    var t: ValueSums;\n",
+    );
     let s_code = match config.model {
         ModelChoice::Auto => SUMS_S_EITHER,
         ModelChoice::Fixed(FitModel::Tson) => SUMS_S_TSON,
@@ -288,7 +306,9 @@ pub fn kernel_source_with(design: &Design, config: &FitConfig, has_weights: bool
         pass(&mut out, design, code(use_it), &format!("{terms}{SUMS_FULL}"));
         out.push_str("    return t;\n}\n\n");
     }
-    for (p, use_it) in [(NORMAL_TSON, used.normal_tson), (NORMAL_ON, used.normal_on), (NORMAL_LAMBERT, used.normal_lambert)] {
+    for (p, use_it) in
+        [(NORMAL_TSON, used.normal_tson), (NORMAL_ON, used.normal_on), (NORMAL_LAMBERT, used.normal_lambert)]
+    {
         let _ = writeln!(out, "fn {} -> Normal {{\n    var t: Normal;\n{}", p.signature, p.per_pass);
         pass(&mut out, design, code(use_it), &format!("{}{NORMAL_ACCUMULATE}", p.terms));
         let _ = writeln!(out, "{NORMAL_FINISH}}}\n");
@@ -315,7 +335,11 @@ fn start_at(config: &FitConfig, i: usize) -> f64 {
 /// A literal that is 0 where the value is below f32's normal range (as the device's f32 exp
 /// would have it), so that the term can be left out.
 fn normal_f32(x: f64) -> f64 {
-    if (x as f32).abs() < f32::MIN_POSITIVE { 0.0 } else { x }
+    if (x as f32).abs() < f32::MIN_POSITIVE {
+        0.0
+    } else {
+        x
+    }
 }
 
 /// The start scan's passes, `start_sums(base, specular)` (S and D at every start's σ) and
@@ -326,7 +350,14 @@ fn normal_f32(x: f64) -> f64 {
 /// weights ΣS², ΣSD and ΣD² at the starts are literals too.
 /// Otherwise both run the loop pass `sums` at each start. Returns the multiplies and adds that the
 /// unrolled `start_sums` runs per fit with `specular` (None for the loop).
-fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weights: bool, hot: ObservationCode, probe: bool) -> Option<usize> {
+fn start_passes(
+    out: &mut String,
+    design: &Design,
+    config: &FitConfig,
+    has_weights: bool,
+    hot: ObservationCode,
+    probe: bool,
+) -> Option<usize> {
     let n = config.sigma_starts.len();
     let loop_version = |out: &mut String, name: &str, sigma_d: &str, specular: &str| {
         let _ = write!(
@@ -345,7 +376,9 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
     let mut flops = 0;
     let m = design.len();
     let s_at = |i: usize, j: usize| normal_f32(design.factor[j] * design.geometry[j].ts.value(start_at(config, i)));
-    let d_at = |i: usize, j: usize| normal_f32(design.factor[j] * design.geometry[j].on.value(start_at(config, i), design.interreflection));
+    let d_at = |i: usize, j: usize| {
+        normal_f32(design.factor[j] * design.geometry[j].on.value(start_at(config, i), design.interreflection))
+    };
     // Per start, the sums that are literals without weights (or variables with them).
     let fixed_sum = |f: &dyn Fn(usize) -> f64| lit((0..m).map(f).sum::<f64>());
 
@@ -353,7 +386,8 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
     // u_k(i), with t = f·(c, e[, ir]) the observation's and u_k(i) the σ-only factors at start i
     // (Oren–Nayar's value for a unit term), so Σw·D·y at every start comes from one sum Σw·t_k·y
     // per term, and with weights Σw·D² from the sums of their products.
-    let unit = [OnTerms { c: 1.0, e: 0.0, ir: 0.0 }, OnTerms { c: 0.0, e: 1.0, ir: 0.0 }, OnTerms { c: 0.0, e: 0.0, ir: 1.0 }];
+    let unit =
+        [OnTerms { c: 1.0, e: 0.0, ir: 0.0 }, OnTerms { c: 0.0, e: 1.0, ir: 0.0 }, OnTerms { c: 0.0, e: 0.0, ir: 1.0 }];
     let n_terms = if design.interreflection { 3 } else { 2 };
     let t_at = |k: usize, j: usize| {
         let on = &design.geometry[j].on;
@@ -377,7 +411,10 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
         }
     }
     for j in 0..m {
-        let _ = write!(out, "    {{\n        let w = weight({j}u);\n        let wy = w * YS[{j}u];\n        yy += wy * YS[{j}u];\n");
+        let _ = write!(
+            out,
+            "    {{\n        let w = weight({j}u);\n        let wy = w * YS[{j}u];\n        yy += wy * YS[{j}u];\n"
+        );
         flops += 2 + usize::from(has_weights);
         for k in (0..n_terms).filter(|&k| t_at(k, j) != 0.0) {
             let _ = writeln!(out, "        ty{k} += {} * wy;", lit(t_at(k, j)));
@@ -395,7 +432,12 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
                 let _ = writeln!(out, "        if (specular) {{ sy{i} += {} * wy; }}", lit(sv));
                 flops += 2;
                 if has_weights {
-                    let _ = writeln!(out, "        if (specular) {{ ss{i} += {} * w; sd{i} += {} * w; }}", lit(sv * sv), lit(sv * dv));
+                    let _ = writeln!(
+                        out,
+                        "        if (specular) {{ ss{i} += {} * w; sd{i} += {} * w; }}",
+                        lit(sv * sv),
+                        lit(sv * dv)
+                    );
                     flops += 4;
                 }
             }
@@ -408,11 +450,18 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
         let dy: Vec<String> = (0..n_terms).map(|k| format!("{} * ty{k}", lit(u_at(k, i)))).collect();
         flops += 2 * n_terms - 1;
         let (ss, sd, dd) = if has_weights {
-            let dd: Vec<String> = pairs.iter().map(|&(k, l)| format!("{} * tt{k}{l}", lit(if k == l { 1.0 } else { 2.0 } * u_at(k, i) * u_at(l, i)))).collect();
+            let dd: Vec<String> = pairs
+                .iter()
+                .map(|&(k, l)| format!("{} * tt{k}{l}", lit(if k == l { 1.0 } else { 2.0 } * u_at(k, i) * u_at(l, i))))
+                .collect();
             flops += 2 * pairs.len() - 1;
             (format!("ss{i}"), format!("sd{i}"), dd.join(" + "))
         } else {
-            (fixed_sum(&|j| s_at(i, j) * s_at(i, j)), fixed_sum(&|j| s_at(i, j) * d_at(i, j)), fixed_sum(&|j| d_at(i, j) * d_at(i, j)))
+            (
+                fixed_sum(&|j| s_at(i, j) * s_at(i, j)),
+                fixed_sum(&|j| s_at(i, j) * d_at(i, j)),
+                fixed_sum(&|j| d_at(i, j) * d_at(i, j)),
+            )
         };
         let _ = writeln!(out, "        ValueSums({ss}, {sd}, {dd}, sy{i}, {}, yy),", dy.join(" + "));
     }
@@ -463,7 +512,14 @@ fn start_passes(out: &mut String, design: &Design, config: &FitConfig, has_weigh
 /// Multiplies and adds per fit of the start scan of the kernel `kernel_source` generates for this
 /// batch (`tson bench`'s operation count), or None where its passes are loops.
 pub fn start_scan_flops(design: &Design, config: &FitConfig, has_weights: bool) -> Option<usize> {
-    start_passes(&mut String::new(), design, config, has_weights, hot_code(design, false), PassUse::of(config).probe_sums)
+    start_passes(
+        &mut String::new(),
+        design,
+        config,
+        has_weights,
+        hot_code(design, false),
+        PassUse::of(config).probe_sums,
+    )
 }
 
 /// Observation constants for the loop passes, the design's factor f folded in (as `pass` does):
@@ -473,7 +529,12 @@ pub(crate) fn observation_buffer(design: &Design) -> Vec<[f32; 4]> {
         .geometry
         .iter()
         .zip(&design.factor)
-        .flat_map(|(g, &f)| [[f * g.ts.gain, g.ts.theta_a2, f * g.on.c, f * g.on.e].map(|x| x as f32), [(f * g.on.ir) as f32, 0.0, 0.0, 0.0]])
+        .flat_map(|(g, &f)| {
+            [
+                [f * g.ts.gain, g.ts.theta_a2, f * g.on.c, f * g.on.e].map(|x| x as f32),
+                [(f * g.on.ir) as f32, 0.0, 0.0, 0.0],
+            ]
+        })
         .collect()
 }
 
@@ -537,8 +598,15 @@ pub type FitDesigns<'a> = &'a (dyn Fn(usize) -> Design + Sync);
 
 /// The per-fit observation constants of fits `first .. first + count`, in the kernel's layout
 /// (observation-major: vector `2·(j·count + i) + half`).
-pub(crate) fn upload_designs(ctx: &GpuContext, designs: FitDesigns<'_>, m: usize, first: usize, count: usize) -> wgpu::Buffer {
-    let per_fit: Vec<Vec<[f32; 4]>> = (first..first + count).into_par_iter().map(|i| observation_buffer(&designs(i))).collect();
+pub(crate) fn upload_designs(
+    ctx: &GpuContext,
+    designs: FitDesigns<'_>,
+    m: usize,
+    first: usize,
+    count: usize,
+) -> wgpu::Buffer {
+    let per_fit: Vec<Vec<[f32; 4]>> =
+        (first..first + count).into_par_iter().map(|i| observation_buffer(&designs(i))).collect();
     ctx.buffer_filled("fit observations per fit", (count * m * 2 * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         let mut row = vec![[0f32; 4]; 2 * count];
         for j in 0..m {
@@ -601,7 +669,11 @@ pub fn fit_batch_with(
         // that finds a value not finite or far from unit magnitude, or with weights, each fit is
         // checked and the tile uploaded again: invalid fits as zeros (reported as invalid), NaN
         // under weight 0 as 0, fits far from unit magnitude divided by their power of two.
-        let plain = if batch.weights.is_none() { upload_plain(ctx, "fit values", batch.values, n, m, first, count) } else { None };
+        let plain = if batch.weights.is_none() {
+            upload_plain(ctx, "fit values", batch.values, n, m, first, count)
+        } else {
+            None
+        };
         let (values, tile_checks, tile_scales) = match plain {
             Some(values) => (values, vec![Some(m); count], None),
             None => {
@@ -615,12 +687,17 @@ pub fn fit_batch_with(
         let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, &tile_checks, None));
         let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
         // Straight from the mapped readback into the results.
-        run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
-            let tile = raw
-                .par_chunks(RESULT_STRIDE)
-                .zip(&tile_checks)
-                .enumerate()
-                .map(|(i, (r, check))| {
+        run_tile(
+            ctx,
+            &kernel,
+            &values,
+            weights.as_ref(),
+            own.as_ref().unwrap_or(&observations),
+            &unit_weights,
+            count,
+            RESULT_STRIDE,
+            |raw| {
+                let tile = raw.par_chunks(RESULT_STRIDE).zip(&tile_checks).enumerate().map(|(i, (r, check))| {
                     let (mut result, rank_deficient) = to_result(r, *check, design.form, &config);
                     if let Some(s) = tile_scales {
                         crate::fit::rescale(&mut result, s[i]);
@@ -634,13 +711,20 @@ pub fn fit_batch_with(
                         let fit = first + i;
                         let own = designs.map(|d| d(fit));
                         let values: Vec<f64> = (0..m).map(|j| f64::from(batch.values[j * n + fit])).collect();
-                        let weights: Option<Vec<f64>> = batch.weights.map(|w| (0..m).map(|j| f64::from(w[j * n + fit])).collect());
-                        crate::fit::finish(own.as_ref().unwrap_or(design), Data { values: &values, weights: weights.as_deref() }, &mut result, &config);
+                        let weights: Option<Vec<f64>> =
+                            batch.weights.map(|w| (0..m).map(|j| f64::from(w[j * n + fit])).collect());
+                        crate::fit::finish(
+                            own.as_ref().unwrap_or(design),
+                            Data { values: &values, weights: weights.as_deref() },
+                            &mut result,
+                            &config,
+                        );
                     }
                     result
                 });
-            results.par_extend(tile)
-        })?;
+                results.par_extend(tile)
+            },
+        )?;
     }
 
     Ok(results)
@@ -697,9 +781,17 @@ pub(crate) fn quads(rows: usize) -> usize {
 /// the WGSL of row r, for kernels whose entries gather several rows (a colour's channels).
 /// Unrolled up to `UNROLL_MAX` observations; beyond, a loop of scalar reads over j, in which
 /// `element` is called for entry 0 and its row r stands for row r + j.
-pub(crate) fn quad_loads(out: &mut String, name: &str, m: usize, rows: usize, has_weights: bool, element: &dyn Fn(&dyn Fn(usize) -> String, usize) -> String) {
+pub(crate) fn quad_loads(
+    out: &mut String,
+    name: &str,
+    m: usize,
+    rows: usize,
+    has_weights: bool,
+    element: &dyn Fn(&dyn Fn(usize) -> String, usize) -> String,
+) {
     let _ = writeln!(out, "const N_QUADS: u32 = {}u;\n\nfn {name}(i: u32) {{\n    let n = params.n_fits;", quads(rows));
-    let arrays: &[(&str, &str)] = if has_weights { &[("values", "YS"), ("weights", "WS")] } else { &[("values", "YS")] };
+    let arrays: &[(&str, &str)] =
+        if has_weights { &[("values", "YS"), ("weights", "WS")] } else { &[("values", "YS")] };
     for &(buffer, array) in arrays {
         if m <= UNROLL_MAX {
             let prefix = &buffer[..1];
@@ -713,7 +805,11 @@ pub(crate) fn quad_loads(out: &mut String, name: &str, m: usize, rows: usize, ha
         } else {
             // Entry j's rows at run time: the element's row r stands for row r + j.
             let row = |r: usize| format!("{buffer}[({r}u + j) / 4u * n + i][({r}u + j) % 4u]");
-            let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {array}[j] = {};\n    }}", element(&row, 0));
+            let _ = writeln!(
+                out,
+                "    for (var j = 0u; j < N_OBS; j++) {{\n        {array}[j] = {};\n    }}",
+                element(&row, 0)
+            );
         }
     }
     out.push_str("}\n\n");
@@ -769,7 +865,15 @@ fn write_quads<T: Send>(
 /// The fits `first .. first + count` of an observation-major array with `rows` rows of `n`
 /// values, uploaded as they are (in quads) on all cores, each piece checked as it is copied:
 /// the buffer if every value is plain (`plain_magnitudes`), else None.
-fn upload_plain(ctx: &GpuContext, label: &str, src: &[f32], n: usize, rows: usize, first: usize, count: usize) -> Option<wgpu::Buffer> {
+fn upload_plain(
+    ctx: &GpuContext,
+    label: &str,
+    src: &[f32],
+    n: usize,
+    rows: usize,
+    first: usize,
+    count: usize,
+) -> Option<wgpu::Buffer> {
     let mut range = (0u32, u32::MAX);
     let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         range = write_quads(
@@ -876,7 +980,11 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
         cost: 0.0,
         rms: 0.0,
         iterations: r[6] as u32,
-        status: if r[7] as u32 == crate::constants::FIT_STATUS_ITERATION_LIMIT { Status::IterationLimit } else { Status::Converged },
+        status: if r[7] as u32 == crate::constants::FIT_STATUS_ITERATION_LIMIT {
+            Status::IterationLimit
+        } else {
+            Status::Converged
+        },
         stderr: StdErrors::default(),
         at_bound: Vec::new(),
         n_valid,
@@ -899,7 +1007,9 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
     let fitted = lm::fitted_params(model, form);
     let free: Vec<usize> = (0..fitted.len()).filter(|&i| !result.at_bound.contains(&fitted[i])).collect();
     // (Where the f64 test already found it singular, as for all-zero texels, there is nothing to redo.)
-    let rank_deficient = result.status != Status::Singular && !free.is_empty() && lm::smallest_unit_pivot(&stats.jtj, &free) < lm::F32_PIVOT_MIN;
+    let rank_deficient = result.status != Status::Singular
+        && !free.is_empty()
+        && lm::smallest_unit_pivot(&stats.jtj, &free) < lm::F32_PIVOT_MIN;
     (result, rank_deficient)
 }
 
@@ -930,17 +1040,32 @@ pub struct KernelTiming {
 
 /// Times the fit kernel alone on one tile of a batch: what a kernel-level throughput figure is
 /// measured on (`tson bench`).
-pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: &FitConfig, repeats: usize) -> Result<KernelTiming> {
+pub fn time_kernel(
+    ctx: &GpuContext,
+    design: &Design,
+    batch: Batch<'_>,
+    config: &FitConfig,
+    repeats: usize,
+) -> Result<KernelTiming> {
     let m = design.len();
     let config = gpu_config(config);
     let name = format!("fit-{:016x}", hash_source(design, &config, batch.weights.is_some(), false));
     use Binding::*;
-    let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some(), false), "fit_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
+    let kernel = ctx.kernel(
+        &name,
+        || kernel_source(design, &config, batch.weights.is_some(), false),
+        "fit_batch",
+        &[Uniform, Read, Read, Read, ReadWrite],
+    )?;
     let per_tile = ((ctx.max_binding_bytes() / (16 * quads(m) as u64)) as usize).clamp(1, 1 << 22);
     let count = per_tile.min(batch.n_fits);
     let checks = vec![Some(m); count];
     let values = upload_tile(ctx, "fit values", batch.values, batch.n_fits, m, 0, &checks, None);
-    let observations = ctx.buffer_with("fit observations", bytemuck::cast_slice(&observation_buffer(design)), wgpu::BufferUsages::STORAGE);
+    let observations = ctx.buffer_with(
+        "fit observations",
+        bytemuck::cast_slice(&observation_buffer(design)),
+        wgpu::BufferUsages::STORAGE,
+    );
     let unit = unit_weights(ctx);
     let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
     let params = FitParams { n_fits: count as u32, row_stride, _pad: [0; 2] };
@@ -953,7 +1078,9 @@ pub fn time_kernel(ctx: &GpuContext, design: &Design, batch: Batch<'_>, config: 
         let started = std::time::Instant::now();
         let encoder = kernel.dispatch(ctx, &buffers, (x, y, 1));
         ctx.queue.submit([encoder.finish()]);
-        ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
+        ctx.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::Gpu(format!("waiting for the device: {e}")))?;
         if r > 0 {
             best = best.min(started.elapsed().as_secs_f64());
         }
@@ -977,7 +1104,17 @@ mod tests {
     fn values_are_uploaded_as_they_are_only_when_finite_and_near_unit_magnitude() {
         let ordinary = [1.0f32, -3.5, 0.0, -0.0, 1_048_576.0, 1.0 / 1_048_576.0, 0.25];
         assert!(plain(&ordinary));
-        for odd in [1e-30f32, -1e30, 2_000_000.0, f32::MIN_POSITIVE / 4.0, 1.0 / 2_000_000.0, f32::NAN, -f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+        for odd in [
+            1e-30f32,
+            -1e30,
+            2_000_000.0,
+            f32::MIN_POSITIVE / 4.0,
+            1.0 / 2_000_000.0,
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ] {
             let mut v = ordinary.to_vec();
             v.insert(3, odd);
             assert!(!plain(&v), "{odd:e}");

@@ -8,8 +8,8 @@ use std::fmt::Write as _;
 use rayon::prelude::*;
 
 use super::fit::{
-    batch_constants, gpu_config, hash_source, hot_code, observation_buffer, pass, quad_loads, quads, run_tile, unit_weights, upload_designs, upload_tile,
-    FitDesigns, ObservationCode,
+    batch_constants, gpu_config, hash_source, hot_code, observation_buffer, pass, quad_loads, quads, run_tile,
+    unit_weights, upload_designs, upload_tile, FitDesigns, ObservationCode,
 };
 use super::{shaders, Binding, GpuContext};
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
@@ -69,7 +69,9 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
         if config.model == ModelChoice::Auto { "rgb_fit_auto()" } else { "rgb_fit_model(FIT_MODEL)" }
     );
     let m = design.len();
-    quad_loads(&mut out, "load_texel", m, 3 * m, has_weights, &|row, j| format!("vec3<f32>({}, {}, {})", row(j), row(m + j), row(2 * m + j)));
+    quad_loads(&mut out, "load_texel", m, 3 * m, has_weights, &|row, j| {
+        format!("vec3<f32>({}, {}, {})", row(j), row(m + j), row(2 * m + j))
+    });
     let code = |used: bool| if used { unroll } else { ObservationCode::Buffer };
     out.push_str("fn rgb_sums(sigma: f32, specular: bool) -> RgbSums {\n    var t: RgbSums;\n");
     pass(&mut out, design, code(uses_lm), RGB_SUMS);
@@ -112,7 +114,12 @@ fn check_texels(batch: &RgbBatch<'_>, m: usize) -> Vec<Option<usize>> {
 
 /// Fits a colour batch on the GPU (scaled forms; `config` through `gpu_config`). The solver is
 /// LM over (σ, a_s, a_R, a_G, a_B), the GPU's default (`gpu::fit::DEFAULT_SOLVER`).
-pub fn fit_rgb_batch(ctx: &GpuContext, design: &Design, batch: RgbBatch<'_>, config: &FitConfig) -> Result<Vec<RgbFitResult>> {
+pub fn fit_rgb_batch(
+    ctx: &GpuContext,
+    design: &Design,
+    batch: RgbBatch<'_>,
+    config: &FitConfig,
+) -> Result<Vec<RgbFitResult>> {
     fit_rgb_batch_with(ctx, design, batch, None, config)
 }
 
@@ -132,15 +139,27 @@ pub fn fit_rgb_batch_with(
     let n = batch.n_fits;
     let len = CHANNELS * m * n;
     if m == 0 || batch.values.len() != len || batch.weights.is_some_and(|w| w.len() != len) {
-        return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values (and weights)")));
+        return Err(Error::invalid(
+            "values",
+            format!("expected 3 channels × {m} observations × n_fits values (and weights)"),
+        ));
     }
     let config = gpu_config(config);
     let checks = check_texels(&batch, m);
     let per_fit = designs.is_some();
     let name = format!("fit-rgb-{:016x}", hash_source(design, &config, batch.weights.is_some(), per_fit));
     use Binding::*;
-    let kernel = ctx.kernel(&name, || kernel_source(design, &config, batch.weights.is_some(), per_fit), "fit_rgb_batch", &[Uniform, Read, Read, Read, ReadWrite])?;
-    let observations = ctx.buffer_with("fit observations", bytemuck::cast_slice(&observation_buffer(design)), wgpu::BufferUsages::STORAGE);
+    let kernel = ctx.kernel(
+        &name,
+        || kernel_source(design, &config, batch.weights.is_some(), per_fit),
+        "fit_rgb_batch",
+        &[Uniform, Read, Read, Read, ReadWrite],
+    )?;
+    let observations = ctx.buffer_with(
+        "fit observations",
+        bytemuck::cast_slice(&observation_buffer(design)),
+        wgpu::BufferUsages::STORAGE,
+    );
     // Bound where a batch has no weights (the kernel then reads none).
     let unit_weights = unit_weights(ctx);
 
@@ -155,9 +174,21 @@ pub fn fit_rgb_batch_with(
         let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, rows, first, tile_checks, None));
         let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
         // Straight from the mapped readback into the results.
-        run_tile(ctx, &kernel, &values, weights.as_ref(), own.as_ref().unwrap_or(&observations), &unit_weights, count, RESULT_STRIDE, |raw| {
-            results.par_extend(raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)))
-        })?;
+        run_tile(
+            ctx,
+            &kernel,
+            &values,
+            weights.as_ref(),
+            own.as_ref().unwrap_or(&observations),
+            &unit_weights,
+            count,
+            RESULT_STRIDE,
+            |raw| {
+                results.par_extend(
+                    raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)),
+                )
+            },
+        )?;
     }
     Ok(results)
 }
@@ -192,7 +223,11 @@ fn to_result(r: &[f32], check: Option<usize>, config: &FitConfig) -> RgbFitResul
         cost: f(5),
         rms: 0.0,
         iterations: r[8] as u32,
-        status: if r[9] as u32 == crate::constants::FIT_STATUS_ITERATION_LIMIT { Status::IterationLimit } else { Status::Converged },
+        status: if r[9] as u32 == crate::constants::FIT_STATUS_ITERATION_LIMIT {
+            Status::IterationLimit
+        } else {
+            Status::Converged
+        },
         stderr: RgbStdErrors::default(),
         at_bound: Vec::new(),
         n_valid,

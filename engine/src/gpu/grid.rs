@@ -78,7 +78,11 @@ impl GridKernel {
         let tile_rows = tile_rows.clamp(1, Self::max_rows(ctx) as u64).min(total_rows.max(1));
         let size = tile_rows * self.row_len as u64 * 4;
         let mut slots: Vec<Slot> = (0..2)
-            .map(|_| Slot { values: ctx.storage_buffer("grid values", size), staging: ctx.staging_buffer(size), in_flight: None })
+            .map(|_| Slot {
+                values: ctx.storage_buffer("grid values", size),
+                staging: ctx.staging_buffer(size),
+                in_flight: None,
+            })
             .collect();
         let mut start = 0;
         let mut tile = 0usize;

@@ -44,7 +44,12 @@ pub struct Kernel {
 
 impl Kernel {
     /// A bind group of `buffers`, binding i = buffers[i], and one dispatch of it, recorded in a new encoder.
-    pub fn dispatch(&self, ctx: &GpuContext, buffers: &[&wgpu::Buffer], workgroups: (u32, u32, u32)) -> wgpu::CommandEncoder {
+    pub fn dispatch(
+        &self,
+        ctx: &GpuContext,
+        buffers: &[&wgpu::Buffer],
+        workgroups: (u32, u32, u32),
+    ) -> wgpu::CommandEncoder {
         let entries: Vec<wgpu::BindGroupEntry> = buffers
             .iter()
             .enumerate()
@@ -106,7 +111,11 @@ impl GpuContext {
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("tson"),
-                required_features: if host_memory { wgpu::Features::MAPPABLE_PRIMARY_BUFFERS } else { wgpu::Features::empty() },
+                required_features: if host_memory {
+                    wgpu::Features::MAPPABLE_PRIMARY_BUFFERS
+                } else {
+                    wgpu::Features::empty()
+                },
                 required_limits: limits.clone(),
                 experimental_features: wgpu::ExperimentalFeatures::disabled(),
                 memory_hints: wgpu::MemoryHints::Performance,
@@ -254,19 +263,36 @@ impl GpuContext {
     pub fn output_buffer(&self, label: &str, size: u64) -> wgpu::Buffer {
         let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST;
         let usage = if self.host_memory { usage | wgpu::BufferUsages::MAP_READ } else { usage };
-        self.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: false })
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: false,
+        })
     }
 
     /// Submits `encoder`, waits, and hands the first `size` bytes of `buffer` (an `output_buffer`)
     /// to `f`: mapped in place where the buffer is mappable, else through a staging copy.
-    pub fn read_output<R>(&self, encoder: wgpu::CommandEncoder, buffer: &wgpu::Buffer, size: u64, f: impl FnOnce(&[u8]) -> R) -> Result<R> {
+    pub fn read_output<R>(
+        &self,
+        encoder: wgpu::CommandEncoder,
+        buffer: &wgpu::Buffer,
+        size: u64,
+        f: impl FnOnce(&[u8]) -> R,
+    ) -> Result<R> {
         if buffer.usage().contains(wgpu::BufferUsages::MAP_READ) {
             return self.submit_and_map(encoder, buffer, size, f);
         }
         self.read_with(encoder, buffer, &self.staging_buffer(size), size, f)
     }
 
-    fn submit_and_map<R>(&self, encoder: wgpu::CommandEncoder, mappable: &wgpu::Buffer, size: u64, f: impl FnOnce(&[u8]) -> R) -> Result<R> {
+    fn submit_and_map<R>(
+        &self,
+        encoder: wgpu::CommandEncoder,
+        mappable: &wgpu::Buffer,
+        size: u64,
+        f: impl FnOnce(&[u8]) -> R,
+    ) -> Result<R> {
         self.queue.submit([encoder.finish()]);
         let slice = mappable.slice(..size);
         let (tx, rx) = mpsc::channel();
@@ -308,7 +334,12 @@ impl GpuContext {
     ) -> wgpu::Buffer {
         let size = size.max(4).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
         let usage = if self.host_memory { usage | wgpu::BufferUsages::MAP_WRITE } else { usage };
-        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor { label: Some(label), size, usage, mapped_at_creation: true });
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage,
+            mapped_at_creation: true,
+        });
         {
             let mut view = buffer.slice(..).get_mapped_range_mut().expect("mapped at creation");
             fill(&mut view);

@@ -42,9 +42,16 @@ pub struct Scene {
 }
 
 /// RGB per texel for `texels` (`relight::texels`) in `scene`.
-pub fn render(ctx: &GpuContext, texels: &[[f32; 4]], scene: &Scene, exposure: f64, output: Output) -> Result<Vec<[f32; 3]>> {
+pub fn render(
+    ctx: &GpuContext,
+    texels: &[[f32; 4]],
+    scene: &Scene,
+    exposure: f64,
+    output: Output,
+) -> Result<Vec<[f32; 3]>> {
     use Binding::*;
-    let kernel = ctx.kernel("render", || super::shaders::kernel("render.wgsl"), "render_texels", &[Uniform, Read, ReadWrite])?;
+    let kernel =
+        ctx.kernel("render", || super::shaders::kernel("render.wgsl"), "render_texels", &[Uniform, Read, ReadWrite])?;
     let n = (texels.len() / 2) as u32;
     let (x, y, row_stride) = ctx.dispatch_2d(n);
     let v4 = |w: DVec3, d: Option<f64>| [w.x as f32, w.y as f32, w.z as f32, d.unwrap_or(0.0) as f32];
