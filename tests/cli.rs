@@ -339,11 +339,9 @@ fn half_degree_resolution_grid_streams_in_bounded_memory() {
 }
 
 fn curet_sample_csv(dir: &Path, sample: usize) -> PathBuf {
-    let shared = std::env::var_os("TSON_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared")));
-    let table = std::fs::read_to_string(shared.join("data/curet/table.txt")).unwrap();
-    let data = std::fs::read_to_string(shared.join("data/curet/abrdf.dat")).unwrap();
+    let curet = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/curet");
+    let table = std::fs::read_to_string(curet.join("table.txt")).unwrap();
+    let data = std::fs::read_to_string(curet.join("abrdf.dat")).unwrap();
     let values: Vec<&str> = data.lines().nth(sample).unwrap().split_whitespace().skip(1).collect();
     let mut csv = String::from("theta_i,phi_i,theta_r,phi_r,value\n");
     for (row, v) in table.lines().zip(values) {
@@ -360,7 +358,7 @@ fn curet_sample_csv(dir: &Path, sample: usize) -> PathBuf {
 }
 
 #[test]
-fn fit_points_prints_one_json_object() {
+fn fit_points_prints_one_json_object_for_a_curet_sample() {
     let dir = tempfile::tempdir().unwrap();
     let input = curet_sample_csv(dir.path(), 0);
     let o = tson(&["fit-points", "--brdf", input.to_str().unwrap()]);

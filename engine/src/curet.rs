@@ -26,22 +26,36 @@ fn numbers(path: &Path, line_no: usize, line: &str) -> Result<Vec<f64>> {
         .collect()
 }
 
+/// The copy of the CUReT files in the repository (`tests/data/curet/`, see its README), compiled in
+/// so that the tests and `tson bench` read the same data wherever they run.
+pub fn bundled() -> Curet {
+    const TABLE: &str = include_str!("../../tests/data/curet/table.txt");
+    const ABRDF: &str = include_str!("../../tests/data/curet/abrdf.dat");
+    parse(Path::new("tests/data/curet/table.txt"), TABLE, Path::new("tests/data/curet/abrdf.dat"), ABRDF)
+        .expect("the bundled CUReT files parse")
+}
+
+/// Reads `DIR/table.txt` and `DIR/abrdf.dat`.
 pub fn load(dir: &Path) -> Result<Curet> {
     let table_path = dir.join("table.txt");
     let table = std::fs::read_to_string(&table_path).map_err(|e| Error::io(&table_path, e))?;
+    let data_path = dir.join("abrdf.dat");
+    let data = std::fs::read_to_string(&data_path).map_err(|e| Error::io(&data_path, e))?;
+    parse(&table_path, &table, &data_path, &data)
+}
+
+fn parse(table_path: &Path, table: &str, data_path: &Path, data: &str) -> Result<Curet> {
     let mut pairs = Vec::new();
     for (n, line) in table.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let v = numbers(&table_path, n, line)?;
+        let v = numbers(table_path, n, line)?;
         let [_, theta_v, phi_v, theta_i, phi_i] = v[..] else {
             return Err(Error::invalid(format!("{}:{}", table_path.display(), n + 1), "expected 5 columns"));
         };
         pairs.push((direction(theta_i, phi_i), direction(theta_v, phi_v)));
     }
-    let data_path = dir.join("abrdf.dat");
-    let data = std::fs::read_to_string(&data_path).map_err(|e| Error::io(&data_path, e))?;
     let mut samples = Vec::new();
     for (n, line) in data.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let v = numbers(&data_path, n, line)?;
+        let v = numbers(data_path, n, line)?;
         if v.len() != pairs.len() + 1 {
             return Err(Error::invalid(
                 format!("{}:{}", data_path.display(), n + 1),

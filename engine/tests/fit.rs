@@ -2,21 +2,14 @@
 //! cases, and the real CUReT samples.
 
 use std::f64::consts::PI;
-use std::path::PathBuf;
 
 use rand::{Rng, SeedableRng};
 use tson_engine::curet;
 use tson_engine::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Solver, Status};
 use tson_engine::geometry::direction;
 
-pub fn shared_dir() -> PathBuf {
-    std::env::var_os("TSON_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared")))
-}
-
 fn curet_design(form: Form) -> Design {
-    let c = curet::load(&shared_dir().join("data/curet")).expect("CUReT data in ../shared/data/curet");
+    let c = curet::bundled();
     Design::new(&c.pairs, form, false)
 }
 
@@ -25,7 +18,7 @@ fn synth(design: &Design, model: FitModel, sigma: f64, k: f64, scale: f64) -> Ve
 }
 
 #[test]
-fn recovers_random_parameters_exactly_on_noise_free_data() {
+fn recovers_random_parameters_exactly_at_the_curet_geometries() {
     let design = curet_design(Form::ScaledBrdf);
     let mut rng = rand::rngs::StdRng::seed_from_u64(3);
     let mut worst = [0.0f64; 3];
@@ -57,7 +50,7 @@ fn recovers_random_parameters_exactly_on_noise_free_data() {
 }
 
 #[test]
-fn recovers_oren_nayar_and_lambert() {
+fn recovers_oren_nayar_and_lambert_at_the_curet_geometries() {
     let design = curet_design(Form::Scaled);
     for sigma in [0.05, 0.3, 0.9, 1.4] {
         let y = synth(&design, FitModel::OrenNayar, sigma, 0.0, 2.5);
@@ -103,7 +96,7 @@ fn fits_the_papers_fig3_samples_in_normalized_form() {
 
 #[test]
 fn separable_and_plain_reach_the_same_optimum_on_curet() {
-    let c = curet::load(&shared_dir().join("data/curet")).unwrap();
+    let c = curet::bundled();
     let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
     for (id, y) in &c.samples {
         let sep = fit::fit(&design, Data { values: y, weights: None }, &FitConfig::default());
@@ -123,7 +116,7 @@ fn separable_and_plain_reach_the_same_optimum_on_curet() {
 }
 
 #[test]
-fn standard_errors_follow_the_noise() {
+fn standard_errors_follow_the_noise_at_the_curet_geometries() {
     // With Gaussian noise of known σ_n, s² estimates σ_n² and the errors of σ scatter as predicted.
     let design = curet_design(Form::ScaledBrdf);
     let (sigma, k, scale, noise) = (0.3, 0.2, 1.0, 0.002);
@@ -151,7 +144,7 @@ fn standard_errors_follow_the_noise() {
 }
 
 #[test]
-fn auto_picks_the_simplest_model_the_data_need() {
+fn auto_picks_the_simplest_model_the_data_need_at_the_curet_geometries() {
     let design = curet_design(Form::ScaledBrdf);
     let config = FitConfig { model: ModelChoice::Auto, ..Default::default() };
     let noisy = |clean: Vec<f64>, seed: u64| -> Vec<f64> {
@@ -190,7 +183,7 @@ fn pairs_deg(list: &[(f64, f64, f64, f64)]) -> Vec<(glam::DVec3, glam::DVec3)> {
 }
 
 #[test]
-fn hard_cases_have_the_right_status_and_no_nan() {
+fn hard_cases_at_the_curet_geometries_have_the_right_status_and_no_nan() {
     let design = curet_design(Form::ScaledBrdf);
     let truth = synth(&design, FitModel::Tson, 0.3, 0.2, 1.0);
 
@@ -290,7 +283,7 @@ fn hard_cases_have_the_right_status_and_no_nan() {
 }
 
 #[test]
-fn colour_fits_share_sigma_and_specular_and_recover_each_albedo() {
+fn colour_fits_share_sigma_and_specular_and_recover_each_albedo_at_the_curet_geometries() {
     use tson_engine::fit::rgb::{fit_rgb, nnls_shared};
     let design = curet_design(Form::ScaledBrdf);
     let m = design.len();

@@ -13,14 +13,8 @@ fn gpu() -> GpuContext {
     GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
 }
 
-fn shared_dir() -> PathBuf {
-    std::env::var_os("TSON_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared")))
-}
-
 fn curet_data() -> curet::Curet {
-    curet::load(&shared_dir().join("data/curet")).expect("CUReT data in ../shared/data/curet")
+    curet::bundled()
 }
 
 fn f32s(v: &[f64]) -> Vec<f32> {
@@ -28,7 +22,7 @@ fn f32s(v: &[f64]) -> Vec<f32> {
 }
 
 #[test]
-fn generated_kernels_validate() {
+fn generated_kernels_for_the_curet_design_validate() {
     let c = curet_data();
     let small = Design::new(&c.pairs[..40], Form::ScaledBrdf, false);
     let large = Design::new(&[c.pairs.clone(), c.pairs.clone()].concat(), Form::Scaled, true);
@@ -60,7 +54,7 @@ fn generated_kernels_validate() {
 }
 
 #[test]
-fn recovers_noise_free_parameters() {
+fn recovers_noise_free_parameters_at_the_curet_geometries() {
     let ctx = gpu();
     let c = curet_data();
     let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
@@ -101,7 +95,7 @@ fn recovers_noise_free_parameters() {
 /// point; a scan with S at the wrong σ, or D without its interreflection term, fails here), and the
 /// fits agree, with and without weights, for fixed and auto models.
 #[test]
-fn the_literal_start_scan_makes_the_loop_passes_choices() {
+fn the_literal_start_scan_makes_the_loop_passes_choices_on_curet() {
     let ctx = gpu();
     let c = curet_data();
     let design = Design::new(&c.pairs[..80], Form::ScaledBrdf, false);
@@ -243,7 +237,7 @@ fn both(
 }
 
 #[test]
-fn hard_cases_on_the_gpu_match_the_cpu() {
+fn hard_cases_at_the_curet_geometries_on_the_gpu_match_the_cpu() {
     let ctx = gpu();
     let c = curet_data();
     let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
@@ -317,7 +311,7 @@ fn hard_cases_on_the_gpu_match_the_cpu() {
 }
 
 #[test]
-fn auto_on_the_gpu_makes_the_cpus_choices() {
+fn auto_on_the_gpu_makes_the_cpus_choices_on_curet() {
     let ctx = gpu();
     let c = curet_data();
     let design = Design::new(&c.pairs, Form::ScaledBrdf, false);
@@ -460,7 +454,7 @@ fn extended_hard_cases_give_no_non_finite_output_on_either_backend() {
 /// quads, as loops: single-channel and colour fits still recover their truth, with weights and
 /// garbage under a zero weight.
 #[test]
-fn long_designs_run_as_loops_on_the_gpu() {
+fn long_curet_designs_run_as_loops_on_the_gpu() {
     use tson_engine::gpu::fit_rgb::{fit_rgb_batch, RgbBatch};
     let ctx = gpu();
     let c = curet_data();

@@ -382,13 +382,6 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
     Ok(())
 }
 
-/// Where the shared data are: `TSON_SHARED`, else `../shared` beside the source tree.
-pub fn shared_dir() -> PathBuf {
-    std::env::var_os("TSON_SHARED")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared"))
-}
-
 /// GPU against the CPU on all cores for a dense grid of about `values` values: (values, ratio of
 /// the medians, lowest and highest ratio of the extreme timings).
 pub fn grid_ratio(ctx: &GpuContext, values: u64, repeats: usize) -> CliResult<(u64, f64, f64, f64)> {

@@ -368,7 +368,8 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     report.insert("compile_s".into(), json!(compile_s));
 
     // The real CUReT samples: GPU against CPU on all 61.
-    if let Ok(curet) = tson_engine::curet::load(&super::bench::shared_dir().join("data/curet")) {
+    {
+        let curet = tson_engine::curet::bundled();
         let mut worst: f64 = 0.0;
         let mut same_status = 0;
         let t = Instant::now();

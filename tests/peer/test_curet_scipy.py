@@ -15,14 +15,14 @@ from scipy.optimize import least_squares
 from tson_numpy import Geometry
 
 ROOT = Path(__file__).resolve().parents[2]
-SHARED = Path(os.environ.get("TSON_SHARED", ROOT.parent / "shared"))
+CURET = ROOT / "tests" / "data" / "curet"
 TSON = os.environ.get("TSON_BIN", str(ROOT / "target" / "release" / "tson"))
 SIGMA_MIN, SIGMA_MAX = 1e-3, 1.5
 
 
 def load_curet():
-    table = np.loadtxt(SHARED / "data" / "curet" / "table.txt")
-    data = np.loadtxt(SHARED / "data" / "curet" / "abrdf.dat")
+    table = np.loadtxt(CURET / "table.txt")
+    data = np.loadtxt(CURET / "abrdf.dat")
     # table columns: index, theta_v, phi_v, theta_i, phi_i (radians)
     return table[:, 3], table[:, 4], table[:, 1], table[:, 2], data[:, 0].astype(int), data[:, 1:]
 
