@@ -331,15 +331,14 @@ fn colour_fits_share_sigma_and_specular_and_recover_each_albedo_at_the_curet_geo
     assert!((r.sigma - 0.3).abs() < 1e-8 && (r.albedo[0] - 0.64).abs() < 1e-8, "{r:?}");
     assert_eq!(r.n_valid, 3 * m - m.div_ceil(7));
     // The shared NNLS against a brute-force search.
-    let sums: [tson_engine::fit::separable::Sums; 3] =
-        [0.5, 1.0, 1.5].map(|a: f64| tson_engine::fit::separable::Sums {
-            ss: 1.0,
-            sd: 0.6,
-            dd: 1.0,
-            sy: 0.2 * a,
-            dy: 0.9 - 0.4 * a,
-            ..Default::default()
-        });
+    let sums: [tson_engine::fit::sums::Sums; 3] = [0.5, 1.0, 1.5].map(|a: f64| tson_engine::fit::sums::Sums {
+        ss: 1.0,
+        sd: 0.6,
+        dd: 1.0,
+        sy: 0.2 * a,
+        dy: 0.9 - 0.4 * a,
+        ..Default::default()
+    });
     let best = nnls_shared(&sums, true);
     let obj = |a: f64, x: [f64; 3]| -> f64 {
         sums.iter()

@@ -177,9 +177,15 @@ fn reaches_the_cpu_cost_on_every_curet_sample() {
             let cpu = fit::fit(&design, Data { values: y, weights: None }, &config);
             // The GPU's parameters, costed in f64 on the data it was given.
             let y32: Vec<f64> = f32s(y).iter().map(|&v| v as f64).collect();
-            let gpu_cost =
-                fit::lm::jacobian_stats(&design, Data { values: &y32, weights: None }, g.model, g.sigma, g.k, g.scale)
-                    .cost;
+            let gpu_cost = fit::stats::jacobian_stats(
+                &design,
+                Data { values: &y32, weights: None },
+                g.model,
+                g.sigma,
+                g.k,
+                g.scale,
+            )
+            .cost;
             assert!(
                 gpu_cost <= cpu.cost * (1.0 + 1e-3) + 1e-9,
                 "{solver:?} sample {id}: GPU {gpu_cost} ({g:?}) vs CPU {} ({cpu:?})",

@@ -15,11 +15,15 @@
 //!
 //! The CPU path here (f64, all cores) is the reference; `gpu::fit` runs the same algorithms in f32.
 
+pub mod damping;
 pub mod lm;
 pub mod nnls;
 pub mod rgb;
 pub mod select;
 pub mod separable;
+pub mod sigma;
+pub mod stats;
+pub mod sums;
 
 use glam::DVec3;
 use rayon::prelude::*;
@@ -67,6 +71,18 @@ impl FitModel {
             crate::constants::FIT_MODEL_LAMBERT => FitModel::Lambert,
             crate::constants::FIT_MODEL_OREN_NAYAR => FitModel::OrenNayar,
             _ => FitModel::Tson,
+        }
+    }
+
+    /// The parameters the model fits in a form, in the order of the Jacobian's columns.
+    pub fn fitted_params(self, form: Form) -> &'static [&'static str] {
+        match (self, form == Form::Normalized) {
+            (FitModel::Tson, false) => &["sigma", "k", "scale"],
+            (FitModel::OrenNayar, false) => &["sigma", "scale"],
+            (FitModel::Lambert, false) => &["scale"],
+            (FitModel::Tson, true) => &["sigma", "k"],
+            (FitModel::OrenNayar, true) => &["sigma"],
+            (FitModel::Lambert, true) => &[],
         }
     }
 
@@ -447,17 +463,17 @@ pub fn fit_model(design: &Design, data: Data<'_>, model: FitModel, config: &FitC
 
 /// Cost, RMS, bounds, standard errors, BIC and the singular status, from the final parameters.
 pub(crate) fn finish(design: &Design, data: Data<'_>, r: &mut FitResult, config: &FitConfig) {
-    let stats = lm::jacobian_stats(design, data, r.model, r.sigma, r.k, r.scale);
+    let stats = stats::jacobian_stats(design, data, r.model, r.sigma, r.k, r.scale);
     finish_from_stats(r, &stats, design.form, config);
 }
 
 /// `finish` from the statistics of a final pass (computed here or by the GPU kernel): `stats.jtj`
-/// over the columns of `lm::fitted_params`.
-pub fn finish_from_stats(r: &mut FitResult, stats: &lm::Stats, form: Form, config: &FitConfig) {
+/// over the columns of `FitModel::fitted_params`.
+pub fn finish_from_stats(r: &mut FitResult, stats: &stats::Stats, form: Form, config: &FitConfig) {
     r.cost = stats.cost;
     r.rms = if stats.weight_sum > 0.0 { (2.0 * stats.cost / stats.weight_sum).sqrt() } else { 0.0 };
     let mut at_bound = Vec::new();
-    let fitted = lm::fitted_params(r.model, form);
+    let fitted = r.model.fitted_params(form);
     // On a bound to within the step tolerance (f32 leaves k a rounding away from 1).
     let tol = config.xtol.max(1e-12);
     let bound = |name: &str| match name {
@@ -483,7 +499,7 @@ pub fn finish_from_stats(r: &mut FitResult, stats: &lm::Stats, form: Form, confi
     let dof = r.n_valid as f64 - fitted.len() as f64;
     let s2 = if dof > 0.0 { 2.0 * stats.cost / dof } else { f64::NAN };
     let mut stderr = StdErrors::default();
-    match lm::invert_sub(&stats.jtj, free) {
+    match stats::invert_sub(&stats.jtj, free) {
         Some(inv) => {
             for (a, &i) in free.iter().enumerate() {
                 let se = (s2 * inv[a][a]).sqrt();

@@ -6,12 +6,13 @@
 //! so that k_c = a_s / (a_s + a_c) and scale_c = a_s + a_c in the terms of the grey fit. Weights are
 //! per channel (a pixel saturates channel by channel). As in `separable`: for fixed σ the four
 //! linear parameters have an exact non-negative least squares (`nnls_shared`), and σ is refined
-//! by the same 1-D Levenberg–Marquardt (`separable::lm_sigma`) from the σ starts.
+//! by the same 1-D Levenberg–Marquardt (`sigma::lm_sigma`) from the σ starts.
 
 use serde::Serialize;
 
-use super::lm::invert_sub;
-use super::separable::{lm_sigma, SigmaPoint, Sums};
+use super::sigma::{lm_sigma, SigmaPoint};
+use super::stats::invert_sub;
+use super::sums::Sums;
 use super::{Data, Design, FitConfig, FitModel, Form, ModelChoice, Status, SIGMA_MAX};
 
 pub const CHANNELS: usize = 3;
@@ -74,30 +75,9 @@ pub fn nnls_shared(t: &[Sums; CHANNELS], specular: bool) -> SharedNnls {
     SharedNnls { specular: best.0, albedo: albedo_at(best.0), objective: best.1 }
 }
 
-/// The projected problem at one σ (cost and gradient from the residuals, as `project_exact`).
-#[derive(Clone, Copy, Debug)]
-struct RgbPoint {
-    sigma: f64,
-    x: SharedNnls,
-    cost: f64,
-    gradient: f64,
-    curvature: f64,
-}
-
-impl SigmaPoint for RgbPoint {
-    fn sigma(&self) -> f64 {
-        self.sigma
-    }
-    fn cost(&self) -> f64 {
-        self.cost
-    }
-    fn gradient(&self) -> f64 {
-        self.gradient
-    }
-    fn curvature(&self) -> f64 {
-        self.curvature
-    }
-}
+/// The colour fit's projected problem at one σ: the shared NNLS there, with the cost and
+/// gradient from the residuals (as `separable::project_exact`).
+type RgbPoint = SigmaPoint<SharedNnls>;
 
 fn point(design: &Design, data: &[Data<'_>; CHANNELS], sigma: f64, specular: bool) -> RgbPoint {
     let sums = [0, 1, 2].map(|c| Sums::at(design, data[c], sigma, true));
@@ -130,7 +110,7 @@ fn point(design: &Design, data: &[Data<'_>; CHANNELS], sigma: f64, specular: boo
         };
         curvature += (uu - proj).max(1e-12 * uu);
     }
-    RgbPoint { sigma, x, cost, gradient, curvature }
+    SigmaPoint { sigma, x, cost, gradient, curvature }
 }
 
 /// Standard errors of the colour fit; None where a parameter is not fitted, on a bound, or
@@ -240,7 +220,7 @@ pub fn fit_rgb_model(
             }
         });
         let x = SharedNnls { specular: 0.0, albedo, objective: 0.0 };
-        (RgbPoint { sigma: 0.0, x, cost: 0.0, gradient: 0.0, curvature: 0.0 }, 1, Status::Converged)
+        (SigmaPoint { sigma: 0.0, x, cost: 0.0, gradient: 0.0, curvature: 0.0 }, 1, Status::Converged)
     } else {
         let eval = |s: f64| point(design, data, s, specular);
         let starts = config.refine.select(config.sigma_starts.iter().copied(), |&s| {

@@ -10,7 +10,7 @@
 //! The GPU kernel applies the same rule.
 
 use super::nnls::nnls2;
-use super::separable::Sums;
+use super::sums::Sums;
 use super::{fit_model, Data, Design, FitConfig, FitModel, FitResult, Form, Refine};
 
 /// What the lobe probe says: None where no specular term can pay for itself, else the σ start

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 
 use super::{shaders, Binding, GpuContext, Kernel};
 use crate::fit::{
-    finish_from_stats, lm, Data, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status,
+    finish_from_stats, stats, Data, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status,
     StdErrors, SIGMA_MAX,
 };
 use crate::model::oren_nayar::OnTerms;
@@ -997,19 +997,19 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
         FitModel::OrenNayar => &[0, 2],
         FitModel::Lambert => &[2],
     };
-    let mut stats = lm::Stats { cost: r[3] as f64, weight_sum: r[4] as f64, ..Default::default() };
+    let mut stats = stats::Stats { cost: r[3] as f64, weight_sum: r[4] as f64, ..Default::default() };
     for (a, &i) in columns.iter().enumerate() {
         for (b, &j) in columns.iter().enumerate() {
             stats.jtj[a][b] = full[i][j] as f64;
         }
     }
     finish_from_stats(&mut result, &stats, form, config);
-    let fitted = lm::fitted_params(model, form);
+    let fitted = model.fitted_params(form);
     let free: Vec<usize> = (0..fitted.len()).filter(|&i| !result.at_bound.contains(&fitted[i])).collect();
     // (Where the f64 test already found it singular, as for all-zero texels, there is nothing to redo.)
     let rank_deficient = result.status != Status::Singular
         && !free.is_empty()
-        && lm::smallest_unit_pivot(&stats.jtj, &free) < lm::F32_PIVOT_MIN;
+        && stats::smallest_unit_pivot(&stats.jtj, &free) < stats::F32_PIVOT_MIN;
     (result, rank_deficient)
 }
 
