@@ -1,7 +1,8 @@
-//! `--backend cpu|gpu`, shared by every command that computes.
+//! `--backend cpu|gpu`, shared by every command that computes: the flag, and opening it with the
+//! adapter reported under `--verbose`.
 
 use clap::ValueEnum;
-use tson_engine::gpu::GpuContext;
+use tson_engine::backend::{Device, OpenBackend};
 
 use crate::error::CliResult;
 
@@ -13,45 +14,20 @@ pub enum BackendArg {
     Cpu,
 }
 
-/// The opened backend: owns the GPU context when there is one.
-pub enum Opened {
-    Cpu,
-    Gpu(GpuContext),
+impl From<BackendArg> for Device {
+    fn from(b: BackendArg) -> Device {
+        match b {
+            BackendArg::Gpu => Device::Gpu,
+            BackendArg::Cpu => Device::Cpu,
+        }
+    }
 }
 
-impl Opened {
-    pub fn open(arg: BackendArg, verbose: bool) -> CliResult<Opened> {
-        match arg {
-            BackendArg::Cpu => Ok(Opened::Cpu),
-            BackendArg::Gpu => {
-                let ctx = GpuContext::new()?;
-                if verbose {
-                    eprintln!("tson: adapter: {}", ctx.describe());
-                }
-                Ok(Opened::Gpu(ctx))
-            }
-        }
+/// Opens the backend `arg` names.
+pub fn open(arg: BackendArg, verbose: bool) -> CliResult<OpenBackend> {
+    let opened = OpenBackend::open(arg.into())?;
+    if let (true, Some(ctx)) = (verbose, opened.gpu()) {
+        eprintln!("tson: adapter: {}", ctx.describe());
     }
-
-    pub fn backend(&self) -> tson_engine::eval::Backend<'_> {
-        match self {
-            Opened::Cpu => tson_engine::eval::Backend::Cpu,
-            Opened::Gpu(ctx) => tson_engine::eval::Backend::Gpu(ctx),
-        }
-    }
-
-    pub fn gpu(&self) -> Option<&GpuContext> {
-        match self {
-            Opened::Cpu => None,
-            Opened::Gpu(ctx) => Some(ctx),
-        }
-    }
-
-    /// "cpu (f64, N threads)" or "gpu (adapter …)".
-    pub fn describe(&self) -> String {
-        match self {
-            Opened::Cpu => format!("cpu (f64, {} threads)", rayon::current_num_threads()),
-            Opened::Gpu(ctx) => format!("gpu (f32, {})", ctx.info.name),
-        }
-    }
+    Ok(opened)
 }

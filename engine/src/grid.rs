@@ -1,6 +1,7 @@
 //! Dense evaluation of a model over a 4-D grid of directions [θi, φi, θr, φr] (C order, last axis
-//! fastest), streamed tile by tile so that memory stays bounded whatever the grid's size, and
-//! written as float32 `.npy` with a JSON sidecar.
+//! fastest), streamed tile by tile so that memory stays bounded whatever the grid's size
+//! (`Backend::grid_tiles`; the CPU's tiles here, the GPU's in `gpu::grid`), and written as float32
+//! `.npy` with a JSON sidecar (`GridFile`).
 
 use std::f64::consts::FRAC_PI_2;
 use std::fs::File;
@@ -13,9 +14,7 @@ use npyz::WriterBuilder;
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::eval::Backend;
 use crate::geometry::direction;
-use crate::gpu::grid::GridKernel;
 use crate::model::{self, EvalOptions, Model};
 use crate::{Error, Result};
 
@@ -145,51 +144,29 @@ impl GridSpec {
         model::value(self.model, self.options, l, v, self.sigma, self.k)
     }
 
-    /// Evaluates the grid tile by tile in flat order, handing each tile to `sink`.
-    pub fn evaluate_tiles(&self, backend: Backend<'_>, sink: impl FnMut(&[f32]) -> Result<()>) -> Result<()> {
-        self.evaluate_tiles_of(backend, None, sink)
-    }
-
-    /// As `evaluate_tiles`, with at most `tile_len` values per tile (the backend's own size if None).
-    pub fn evaluate_tiles_of(
-        &self,
-        backend: Backend<'_>,
-        tile_len: Option<u64>,
-        mut sink: impl FnMut(&[f32]) -> Result<()>,
-    ) -> Result<()> {
-        self.validate()?;
-        match backend {
-            Backend::Cpu => {
-                // The same algorithm as `shaders/grid.wgsl`: per row, the light and θr; per value,
-                // the φr table.
-                let phi = self.phi_r_table();
-                let row_len = phi.len();
-                let tile_rows = (tile_len.unwrap_or(1 << 22) / row_len as u64).max(1);
-                let mut buf = Vec::new();
-                let mut start = 0;
-                while start < self.row_count() {
-                    let len = tile_rows.min(self.row_count() - start);
-                    let rows = self.rows(start, len);
-                    buf.resize(len as usize * row_len, 0f32);
-                    buf.par_chunks_mut(row_len).enumerate().for_each(|(r, out)| {
-                        let [lx, ly, lz, sin_r] = rows.light[r];
-                        let l = DVec3::new(lx, ly, lz);
-                        for (o, &(sp, cp)) in out.iter_mut().zip(&phi) {
-                            let v = DVec3::new(sin_r * cp, sin_r * sp, rows.cos_theta_r[r]);
-                            *o = model::value(self.model, self.options, l, v, self.sigma, self.k) as f32;
-                        }
-                    });
-                    sink(&buf)?;
-                    start += len;
+    /// Evaluates the grid on the CPU in f64, tile by tile in flat order, at most `tile_len` values
+    /// a tile, handing each tile to `sink` (`Backend::grid_tiles` chooses the backend). The same
+    /// algorithm as `shaders/grid.wgsl`: per row, the light and θr; per value, the φr table.
+    pub fn cpu_tiles(&self, tile_len: Option<u64>, mut sink: impl FnMut(&[f32]) -> Result<()>) -> Result<()> {
+        let phi = self.phi_r_table();
+        let row_len = phi.len();
+        let tile_rows = (tile_len.unwrap_or(1 << 22) / row_len as u64).max(1);
+        let mut buf = Vec::new();
+        let mut start = 0;
+        while start < self.row_count() {
+            let len = tile_rows.min(self.row_count() - start);
+            let rows = self.rows(start, len);
+            buf.resize(len as usize * row_len, 0f32);
+            buf.par_chunks_mut(row_len).enumerate().for_each(|(r, out)| {
+                let [lx, ly, lz, sin_r] = rows.light[r];
+                let l = DVec3::new(lx, ly, lz);
+                for (o, &(sp, cp)) in out.iter_mut().zip(&phi) {
+                    let v = DVec3::new(sin_r * cp, sin_r * sp, rows.cos_theta_r[r]);
+                    *o = model::value(self.model, self.options, l, v, self.sigma, self.k) as f32;
                 }
-            }
-            Backend::Gpu(ctx) => {
-                // Tiles of about 2 M values (8 MiB): small enough that two in flight overlap the
-                // device's work with the host's, large enough to amortize a dispatch.
-                let row_len = self.axes[3].count as u64;
-                let tile = tile_len.unwrap_or(1 << 21).min(ctx.max_binding_bytes() / 4);
-                GridKernel::new(ctx, self)?.run(ctx, self, (tile / row_len).max(1), sink)?;
-            }
+            });
+            sink(&buf)?;
+            start += len;
         }
         Ok(())
     }
@@ -212,7 +189,7 @@ pub fn check_parameters(model: Model, sigma: f64, k: f64) -> Result<()> {
     Ok(())
 }
 
-/// What `write_npy` did.
+/// What a `GridFile` took.
 #[derive(Clone, Debug, Serialize)]
 pub struct GridRun {
     pub values: u64,
@@ -252,101 +229,119 @@ fn temporary_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
-/// Writes the grid to `path` (float32 .npy) and its sidecar, each through a temporary name renamed
-/// at the end, so an interrupted run leaves no half-written file under the final name. Refuses up
-/// front a grid that would not fit on the disk.
-pub fn write_npy(spec: &GridSpec, backend: Backend<'_>, backend_name: &str, path: &Path) -> Result<GridRun> {
-    spec.validate()?;
-    let bytes = spec.len() * 4 + 4096;
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let free = fs4::available_space(&dir).map_err(|e| Error::io(&dir, e))?;
-    if bytes > free {
-        return Err(Error::TooLarge(format!(
-            "the grid needs {:.2} GiB but {} has {:.2} GiB free",
-            bytes as f64 / (1u64 << 30) as f64,
-            dir.display(),
-            free as f64 / (1u64 << 30) as f64
-        )));
-    }
+/// A grid being written to a float32 `.npy` file and its JSON sidecar (`tson-grid/1`), each under
+/// a temporary name renamed at `finish`, so an interrupted run leaves no half-written file under
+/// the final name (and an unfinished one is removed when dropped).
+pub struct GridFile<'s> {
+    spec: &'s GridSpec,
+    path: PathBuf,
+    tmp: PathBuf,
+    writer: Option<npyz::NpyWriter<f32, BufWriter<File>>>,
+    non_finite: u64,
+    started: Instant,
+}
 
-    let tmp = temporary_path(path);
-    let result = (|| {
+impl<'s> GridFile<'s> {
+    /// Starts writing `spec` to `path`; refuses up front a grid that would not fit on the disk.
+    pub fn create(spec: &'s GridSpec, path: &Path) -> Result<GridFile<'s>> {
+        spec.validate()?;
+        let bytes = spec.len() * 4 + 4096;
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let free = fs4::available_space(&dir).map_err(|e| Error::io(&dir, e))?;
+        if bytes > free {
+            return Err(Error::TooLarge(format!(
+                "the grid needs {:.2} GiB but {} has {:.2} GiB free",
+                bytes as f64 / (1u64 << 30) as f64,
+                dir.display(),
+                free as f64 / (1u64 << 30) as f64
+            )));
+        }
+        let tmp = temporary_path(path);
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        let mut writer = npyz::WriteOptions::new()
+        let mut grid =
+            GridFile { spec, path: path.to_path_buf(), tmp, writer: None, non_finite: 0, started: Instant::now() };
+        let writer = npyz::WriteOptions::new()
             .default_dtype()
             .shape(&spec.shape())
             .writer(BufWriter::with_capacity(1 << 20, file))
             .begin_nd()
-            .map_err(|e| Error::io(&tmp, e))?;
-        let started = Instant::now();
-        let mut non_finite = 0u64;
-        spec.evaluate_tiles(backend, |tile| {
-            non_finite += tile.iter().filter(|v| !v.is_finite()).count() as u64;
-            writer.extend(tile.iter().copied()).map_err(|e| Error::io(&tmp, e))
-        })?;
-        writer.finish().map_err(|e| Error::io(&tmp, e))?;
-        let seconds = started.elapsed().as_secs_f64();
-        Ok(GridRun {
+            .map_err(|e| Error::io(&grid.tmp, e))?;
+        grid.writer = Some(writer);
+        Ok(grid)
+    }
+
+    /// Appends the next tile of values, in flat order.
+    pub fn write(&mut self, tile: &[f32]) -> Result<()> {
+        self.non_finite += tile.iter().filter(|v| !v.is_finite()).count() as u64;
+        let writer = self.writer.as_mut().expect("an open grid file");
+        writer.extend(tile.iter().copied()).map_err(|e| Error::io(&self.tmp, e))
+    }
+
+    /// Completes the `.npy` file, writes the sidecar naming `backend` and renames both into place.
+    pub fn finish(mut self, backend: &str) -> Result<GridRun> {
+        let spec = self.spec;
+        self.writer.take().expect("an open grid file").finish().map_err(|e| Error::io(&self.tmp, e))?;
+        let seconds = self.started.elapsed().as_secs_f64();
+        let run = GridRun {
             values: spec.len(),
-            non_finite,
+            non_finite: self.non_finite,
             seconds,
             evaluations_per_second: spec.len() as f64 / seconds.max(1e-9),
-        })
-    })();
-    let run = match result {
-        Ok(run) => run,
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e);
-        }
-    };
-
-    let sidecar = Sidecar {
-        format: "tson-grid/1",
-        file: path.file_name().unwrap_or_default().to_string_lossy().into_owned(),
-        dtype: "float32",
-        order: "C",
-        shape: spec.shape(),
-        axes: spec
-            .axes
-            .iter()
-            .zip(AXIS_NAMES)
-            .map(|(a, name)| {
-                serde_json::json!({"name": name, "unit": "deg", "start": a.start.to_degrees(),
+        };
+        let path = self.path.clone();
+        let sidecar = Sidecar {
+            format: "tson-grid/1",
+            file: path.file_name().unwrap_or_default().to_string_lossy().into_owned(),
+            dtype: "float32",
+            order: "C",
+            shape: spec.shape(),
+            axes: spec
+                .axes
+                .iter()
+                .zip(AXIS_NAMES)
+                .map(|(a, name)| {
+                    serde_json::json!({"name": name, "unit": "deg", "start": a.start.to_degrees(),
                                    "stop": a.stop.to_degrees(), "count": a.count})
-            })
-            .collect(),
-        model: spec.model.name(),
-        sigma: spec.sigma,
-        k: spec.k,
-        interreflection: spec.options.interreflection,
-        brdf: spec.options.brdf,
-        normalized: spec.options.normalized,
-        quantity: match (spec.options.normalized, spec.options.brdf) {
-            (true, _) => "normalized radiance L/L(θr=0)",
-            (false, true) => "BRDF (sr^-1), L/cos θi",
-            (false, false) => "radiance per unit head-on irradiance",
-        },
-        backend: backend_name,
-        run: &run,
-    };
-    let json_path = sidecar_path(path);
-    let json_tmp = temporary_path(&json_path);
-    let write_json = || -> std::io::Result<()> {
-        let mut f = File::create(&json_tmp)?;
-        serde_json::to_writer_pretty(&mut f, &sidecar)?;
-        f.write_all(b"\n")?;
-        f.sync_all()
-    };
-    if let Err(e) = write_json() {
-        let _ = std::fs::remove_file(&tmp);
-        let _ = std::fs::remove_file(&json_tmp);
-        return Err(Error::io(&json_path, e));
+                })
+                .collect(),
+            model: spec.model.name(),
+            sigma: spec.sigma,
+            k: spec.k,
+            interreflection: spec.options.interreflection,
+            brdf: spec.options.brdf,
+            normalized: spec.options.normalized,
+            quantity: match (spec.options.normalized, spec.options.brdf) {
+                (true, _) => "normalized radiance L/L(θr=0)",
+                (false, true) => "BRDF (sr^-1), L/cos θi",
+                (false, false) => "radiance per unit head-on irradiance",
+            },
+            backend,
+            run: &run,
+        };
+        let json_path = sidecar_path(&path);
+        let json_tmp = temporary_path(&json_path);
+        let write_json = || -> std::io::Result<()> {
+            let mut f = File::create(&json_tmp)?;
+            serde_json::to_writer_pretty(&mut f, &sidecar)?;
+            f.write_all(b"\n")?;
+            f.sync_all()
+        };
+        if let Err(e) = write_json() {
+            let _ = std::fs::remove_file(&json_tmp);
+            return Err(Error::io(&json_path, e));
+        }
+        std::fs::rename(&self.tmp, &path).map_err(|e| Error::io(&path, e))?;
+        std::fs::rename(&json_tmp, &json_path).map_err(|e| Error::io(&json_path, e))?;
+        Ok(run)
     }
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
-    std::fs::rename(&json_tmp, &json_path).map_err(|e| Error::io(&json_path, e))?;
-    Ok(run)
+}
+
+impl Drop for GridFile<'_> {
+    fn drop(&mut self) {
+        // Not finished (an error, or renamed already): nothing to keep under the temporary name.
+        let _ = std::fs::remove_file(&self.tmp);
+    }
 }

@@ -8,6 +8,7 @@
 //! Conventions (SPEC.md §1): normal +z, directions point away from the surface, angles in
 //! radians everywhere inside this crate; the CLI converts from the degrees people use.
 
+pub mod backend;
 pub mod capture;
 pub mod constants;
 pub mod curet;

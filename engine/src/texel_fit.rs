@@ -10,8 +10,8 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::backend::Backend;
 use crate::capture::{Bands, CaptureSet, Pixels};
-use crate::eval::Backend;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitModel, FitResult, Form, Status};
 use crate::gpu::fit::{fit_batch_with, Batch, FitDesigns};

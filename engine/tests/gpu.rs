@@ -4,7 +4,8 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use tson_engine::eval::{evaluate, Backend, EvalRow};
+use tson_engine::backend::Backend;
+use tson_engine::eval::EvalRow;
 use tson_engine::gpu::{shaders, GpuContext};
 use tson_engine::grid::{Axis, GridSpec};
 use tson_engine::{EvalOptions, Model};
@@ -66,7 +67,7 @@ fn gpu_reproduces_the_reference_table() {
         }
     }
     let opts = EvalOptions { normalized: true, ..Default::default() };
-    let got = evaluate(Backend::Gpu(&ctx), Model::Tson, opts, &rows).unwrap();
+    let got = Backend::Gpu(&ctx).evaluate(Model::Tson, opts, &rows).unwrap();
     for ((g, w), r) in got.iter().zip(&want).zip(&rows) {
         assert!((g - w).abs() <= 6e-4 * w, "{r:?}: {g} vs {w}");
     }
@@ -85,11 +86,12 @@ fn grid(model: Model, options: EvalOptions, sigma: f64, k: f64, theta_max: f64, 
 
 fn collect(spec: &GridSpec, backend: Backend<'_>, tile: Option<u64>) -> Vec<f32> {
     let mut out = Vec::new();
-    spec.evaluate_tiles_of(backend, tile, |t| {
-        out.extend_from_slice(t);
-        Ok(())
-    })
-    .unwrap();
+    backend
+        .grid_tiles(spec, tile, |t| {
+            out.extend_from_slice(t);
+            Ok(())
+        })
+        .unwrap();
     out
 }
 
@@ -199,8 +201,8 @@ fn eval_rows_agree_and_respect_options() {
     for model in Model::ALL {
         for brdf in [false, true] {
             let opts = EvalOptions { brdf, ..Default::default() };
-            let g = evaluate(Backend::Gpu(&ctx), model, opts, &rows).unwrap();
-            let c = evaluate(Backend::Cpu, model, opts, &rows).unwrap();
+            let g = Backend::Gpu(&ctx).evaluate(model, opts, &rows).unwrap();
+            let c = Backend::Cpu.evaluate(model, opts, &rows).unwrap();
             for (i, (g, c)) in g.iter().zip(&c).enumerate() {
                 if c.abs() > 1e-30 {
                     assert!((g - c).abs() <= 1e-4 * c.abs(), "{model} brdf {brdf} row {i}: {g} vs {c}");

@@ -1,8 +1,6 @@
 //! The batched GPU fits against the f64 CPU fits: generated kernels validate, noise-free data are
 //! recovered, the real CUReT samples reach the CPU's cost, and the hard cases keep their status.
 
-use std::path::PathBuf;
-
 use rand::{Rng, SeedableRng};
 use tson_engine::curet;
 use tson_engine::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Refine, Solver, Status};

@@ -86,9 +86,15 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
     let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
     let bands = set.load_bands(256 << 20, &|_| {}).map_err(|e| e.to_string())?;
     let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
-    let (maps, stats) =
-        tson_engine::texel_fit::fit_capture_set(&set, &bands, tson_engine::eval::Backend::Cpu, &config, false, &|_| {})
-            .map_err(|e| e.to_string())?;
+    let (maps, stats) = tson_engine::texel_fit::fit_capture_set(
+        &set,
+        &bands,
+        tson_engine::backend::Backend::Cpu,
+        &config,
+        false,
+        &|_| {},
+    )
+    .map_err(|e| e.to_string())?;
     let staged = super::output::Staged::new(&dir.join("live-maps")).map_err(|e| e.to_string())?;
     maps.write_exr(&staged.path().join("maps.exr")).map_err(|e| e.to_string())?;
     let summary = serde_json::json!({"format": "tson-maps/1", "captures": std::fs::canonicalize(dir).unwrap_or(dir.to_path_buf()).display().to_string(),

@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand};
 use serde_json::json;
-use tson_engine::eval::Backend;
+use tson_engine::backend::Backend;
 use tson_engine::fit::{self, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver};
 use tson_engine::gpu::fit as gpu_fit;
 use tson_engine::gpu::GpuContext;
@@ -138,7 +138,7 @@ fn bench_spec(values: u64) -> GridSpec {
 /// Evaluates the whole grid and consumes every value (so that nothing is optimized away).
 fn evaluate_all(spec: &GridSpec, backend: Backend<'_>) -> CliResult {
     let mut sum = 0f64;
-    spec.evaluate_tiles(backend, |t| {
+    backend.grid_tiles(spec, None, |t| {
         sum += t.iter().map(|&v| v as f64).sum::<f64>();
         Ok(())
     })?;
@@ -164,7 +164,7 @@ fn grid(args: GridBenchArgs, verbose: bool) -> CliResult {
 
     // The GPU's error against the f64 model, on every value of one run.
     let mut gpu_values = Vec::with_capacity(spec.len() as usize);
-    spec.evaluate_tiles(Backend::Gpu(&ctx), |t| {
+    Backend::Gpu(&ctx).grid_tiles(&spec, None, |t| {
         gpu_values.extend_from_slice(t);
         Ok(())
     })?;

@@ -3,12 +3,13 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use tson_engine::eval::{evaluate, EvalRow};
+use tson_engine::backend::OpenBackend;
+use tson_engine::eval::EvalRow;
 use tson_engine::grid::{check_parameters, BRDF_AT_GRAZING, NORMALIZED_AT_GRAZING};
 use tson_engine::Error;
 
 use super::{format_value, ModelArgs};
-use crate::backend::{BackendArg, Opened};
+use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 use crate::input::{line, CsvTable, DIRECTION_COLUMNS};
 
@@ -91,9 +92,9 @@ fn read_table(args: &EvalArgs) -> CliResult<Table> {
 
 pub fn run(args: EvalArgs, verbose: bool) -> CliResult {
     let table = read_table(&args)?;
-    let opened = Opened::open(args.backend, verbose)?;
+    let opened = backend::open(args.backend, verbose)?;
     let started = std::time::Instant::now();
-    let values = evaluate(opened.backend(), args.model.model(), args.model.options(), &table.rows)?;
+    let values = opened.backend().evaluate(args.model.model(), args.model.options(), &table.rows)?;
     if verbose {
         eprintln!(
             "tson: {} evaluations in {:.3} s on {}",
@@ -118,7 +119,7 @@ pub fn run(args: EvalArgs, verbose: bool) -> CliResult {
     let mut header = table.csv.headers.clone();
     header.push_field("value");
     out.write_record(&header).map_err(write_err)?;
-    let f32_values = matches!(opened, Opened::Gpu(_));
+    let f32_values = matches!(opened, OpenBackend::Gpu(_));
     for (record, value) in table.csv.records.iter().zip(&values) {
         let mut r = record.clone();
         r.push_field(&format_value(*value, f32_values));

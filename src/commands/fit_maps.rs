@@ -6,13 +6,12 @@ use std::time::Instant;
 use clap::Args;
 use serde_json::json;
 use tson_engine::capture::CaptureSet;
-use tson_engine::fit::{self, FitConfig, FitModel, ModelChoice, Refine};
-use tson_engine::gpu::fit as gpu_fit;
+use tson_engine::fit::{FitConfig, FitModel, ModelChoice, Refine};
 use tson_engine::texel_fit::fit_capture_set;
 
 use super::fit_points::FitModelArg;
 use super::output::Staged;
-use crate::backend::{BackendArg, Opened};
+use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 
 /// Fit every texel of a capture set and write MAPS/maps.exr (layers sigma, k, albedo — or
@@ -56,14 +55,14 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
         return Err(CliError::input(format!("--rgb: the images of {} are gray", args.dir.display())));
     }
     let texels = bands.width * bands.height;
-    let opened = Opened::open(args.backend, verbose)?;
+    let opened = backend::open(args.backend, verbose)?;
     let model = match args.model {
         FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
         FitModelArg::On => ModelChoice::Fixed(FitModel::OrenNayar),
         FitModelArg::Lambert => ModelChoice::Fixed(FitModel::Lambert),
         FitModelArg::Auto => ModelChoice::Auto,
     };
-    let solver = if args.backend == BackendArg::Gpu { gpu_fit::DEFAULT_SOLVER } else { fit::DEFAULT_SOLVER };
+    let solver = opened.backend().default_solver();
     let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
     let staged = Staged::new(&args.out)?;
     let fit_started = Instant::now();

@@ -9,9 +9,10 @@ use tson_engine::geometry::direction;
 
 use tson_engine::gpu::fit::{self as gpu_fit, Batch};
 
-use crate::backend::{BackendArg, Opened};
+use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 use crate::input::CsvTable;
+use tson_engine::backend::OpenBackend;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum FormArg {
@@ -161,7 +162,7 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         solver: match args.solver {
             Some(SolverArg::Separable) => Solver::Separable,
             Some(SolverArg::Plain) => Solver::Plain,
-            None if args.backend == BackendArg::Gpu => gpu_fit::DEFAULT_SOLVER,
+            None if args.backend == BackendArg::Gpu => tson_engine::gpu::fit::DEFAULT_SOLVER,
             None => fit::DEFAULT_SOLVER,
         },
         sigma_starts: args.starts.clone(),
@@ -176,10 +177,10 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
     if args.backend == BackendArg::Gpu && form == Form::Normalized {
         return Err(CliError::input("--backend gpu: the normalized form is fitted on the CPU (--backend cpu)"));
     }
-    let opened = Opened::open(args.backend, verbose)?;
+    let opened = backend::open(args.backend, verbose)?;
     let result = match &opened {
-        Opened::Cpu => fit::fit(&design, data, &config),
-        Opened::Gpu(ctx) => {
+        OpenBackend::Cpu => fit::fit(&design, data, &config),
+        OpenBackend::Gpu(ctx) => {
             let values32: Vec<f32> = values.iter().map(|&v| v as f32).collect();
             let weights32: Vec<f32> = weights.iter().map(|&w| w as f32).collect();
             let batch = Batch { n_fits: 1, values: &values32, weights: has_weights.then_some(weights32.as_slice()) };

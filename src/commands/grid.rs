@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use tson_engine::grid::{sidecar_path, write_npy, Axis, GridSpec};
+use tson_engine::grid::{sidecar_path, Axis, GridFile, GridSpec};
 
 use super::ModelArgs;
-use crate::backend::{BackendArg, Opened};
+use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 
 /// Evaluate a model over a dense grid [θi, φi, θr, φr] and write it as float32 .npy.
@@ -88,9 +88,11 @@ pub fn run(args: GridArgs, verbose: bool) -> CliResult {
             ("--phi-r", &args.phi_r),
         ],
     )?;
-    let opened = Opened::open(args.backend, verbose)?;
+    let opened = backend::open(args.backend, verbose)?;
     let described = opened.describe();
-    let run = write_npy(&spec, opened.backend(), &described, &args.out)?;
+    let mut file = GridFile::create(&spec, &args.out)?;
+    opened.backend().grid_tiles(&spec, None, |tile| file.write(tile))?;
+    let run = file.finish(&described)?;
     let shape = spec.shape().map(|n| n.to_string()).join("×");
     println!(
         "wrote {} ({} float32 values, shape {shape}) and {}",

@@ -10,7 +10,7 @@ use tson_engine::maps::Maps;
 use tson_engine::relight;
 
 use super::plan::parse_direction;
-use crate::backend::{BackendArg, Opened};
+use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 
 /// Relight MAPS/maps.exr under --light and --view (THETA,PHI in degrees) at --exposure; writes a
@@ -50,7 +50,7 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
     let path = if args.maps.is_dir() { args.maps.join("maps.exr") } else { args.maps.clone() };
     let maps = Maps::read_exr(&path).map_err(|e| CliError::input(e.to_string()))?;
     let texels = relight::texels(&maps).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
-    let opened = Opened::open(BackendArg::Gpu, verbose)?;
+    let opened = backend::open(BackendArg::Gpu, verbose)?;
     let ctx = opened.gpu().ok_or_else(|| CliError::Failure("tson render draws on the GPU".into()))?;
     let a = |(theta, phi): (f64, f64)| Angles { theta, phi }.direction();
     for (flag, d) in [("--light-distance", args.light_distance), ("--camera-distance", args.camera_distance)] {

@@ -18,7 +18,7 @@ use tson_engine::texture;
 
 use super::fit_points::read_points;
 use super::output::Staged;
-use crate::backend::{BackendArg, Opened};
+use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 use crate::figures::hemisphere::{HemisphereFigure, HemispherePanel};
 use crate::figures::in_plane::InPlaneFigure;
@@ -151,11 +151,10 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
         ("maps", sigma, k, set)
     } else if input.join("captures.json").is_file() {
         let set = CaptureSet::open(input)?;
-        let opened = Opened::open(args.backend, verbose)?;
+        let opened = backend::open(args.backend, verbose)?;
         let bands = set.load_bands(512 << 20, &|_| {})?;
-        let solver =
-            if args.backend == BackendArg::Gpu { tson_engine::gpu::fit::DEFAULT_SOLVER } else { fit::DEFAULT_SOLVER };
-        let config = FitConfig { solver, refine: Refine::BestStart, ..Default::default() };
+        let config =
+            FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
         let (_, stats) = fit_capture_set(&set, &bands, opened.backend(), &config, false, &|_| {})?;
         facts.push(("texels".into(), format!("{} × {}", bands.width, bands.height)));
         facts.push(("fitted on".into(), opened.describe()));

@@ -4,6 +4,8 @@
 use bytemuck::{Pod, Zeroable};
 
 use super::{Binding, GpuContext, Kernel, WORKGROUP_SIZE};
+use crate::eval::EvalRow;
+use crate::geometry::direction;
 use crate::{EvalOptions, Model, Result};
 
 #[repr(C)]
@@ -27,8 +29,21 @@ impl EvalKernel {
         Ok(EvalKernel { kernel })
     }
 
+    /// The value of `model` at every row, in f32 (returned widened to f64).
+    pub fn evaluate(&self, ctx: &GpuContext, model: Model, opts: EvalOptions, rows: &[EvalRow]) -> Result<Vec<f64>> {
+        // Directions in f64, rounded once to f32.
+        let packed: Vec<[[f32; 4]; 2]> = rows
+            .iter()
+            .map(|r| {
+                let (l, v) = (direction(r.theta_i, r.phi_i), direction(r.theta_r, r.phi_r));
+                [[l.x, l.y, l.z, r.sigma].map(|x| x as f32), [v.x, v.y, v.z, r.k].map(|x| x as f32)]
+            })
+            .collect();
+        Ok(self.run(ctx, model, opts, &packed)?.into_iter().map(f64::from).collect())
+    }
+
     /// Values at `rows`: per row [l.x, l.y, l.z, σ] and [v.x, v.y, v.z, k].
-    pub fn run(&self, ctx: &GpuContext, model: Model, opts: EvalOptions, rows: &[[[f32; 4]; 2]]) -> Result<Vec<f32>> {
+    fn run(&self, ctx: &GpuContext, model: Model, opts: EvalOptions, rows: &[[[f32; 4]; 2]]) -> Result<Vec<f32>> {
         // The row array (32 bytes a row) is the largest binding.
         let rows_per_tile = (ctx.max_binding_bytes() / 32).min(1 << 22) as usize;
         let mut out = Vec::with_capacity(rows.len());

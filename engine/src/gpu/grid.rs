@@ -59,6 +59,21 @@ impl GridKernel {
         Ok(GridKernel { kernel, phi_r_table, row_len })
     }
 
+    /// Evaluates `spec` tile by tile in flat order, at most `tile_len` values a tile (None: tiles
+    /// of about 2 M values, 8 MiB: small enough that two in flight overlap the device's work with
+    /// the host's, large enough to amortize a dispatch).
+    pub fn tiles(
+        &self,
+        ctx: &GpuContext,
+        spec: &GridSpec,
+        tile_len: Option<u64>,
+        sink: impl FnMut(&[f32]) -> Result<()>,
+    ) -> Result<()> {
+        let row_len = spec.axes[3].count as u64;
+        let tile = tile_len.unwrap_or(1 << 21).min(ctx.max_binding_bytes() / 4);
+        self.run(ctx, spec, (tile / row_len).max(1), sink)
+    }
+
     /// The most rows one dispatch may take.
     pub fn max_rows(ctx: &GpuContext) -> u32 {
         ctx.limits.max_compute_workgroups_per_dimension
@@ -67,7 +82,7 @@ impl GridKernel {
     /// Evaluates every row of `spec` in tiles of `tile_rows` rows and hands each tile's values, in
     /// flat order, to `sink`. Two tiles are in flight, so the device computes the next tile while
     /// the host consumes this one.
-    pub fn run(
+    fn run(
         &self,
         ctx: &GpuContext,
         spec: &GridSpec,
