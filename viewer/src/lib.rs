@@ -22,10 +22,19 @@ use tson_engine::gpu::shaders;
 use tson_engine::maps::Maps;
 use tson_engine::relight;
 
-/// The page's own files, compiled in.
-const PAGE: [(&str, &str, &str); 4] = [
+/// The page's own files, compiled in, as (name, content type, text): viewer.js is the entry module
+/// and imports the others by name.
+pub const PAGE: [(&str, &str, &str); 12] = [
     ("index.html", "text/html; charset=utf-8", include_str!("../web/index.html")),
     ("viewer.js", "text/javascript; charset=utf-8", include_str!("../web/viewer.js")),
+    ("state.js", "text/javascript; charset=utf-8", include_str!("../web/state.js")),
+    ("gpu.js", "text/javascript; charset=utf-8", include_str!("../web/gpu.js")),
+    ("disks.js", "text/javascript; charset=utf-8", include_str!("../web/disks.js")),
+    ("plots.js", "text/javascript; charset=utf-8", include_str!("../web/plots.js")),
+    ("legend.js", "text/javascript; charset=utf-8", include_str!("../web/legend.js")),
+    ("hemisphere.js", "text/javascript; charset=utf-8", include_str!("../web/hemisphere.js")),
+    ("api.js", "text/javascript; charset=utf-8", include_str!("../web/api.js")),
+    ("dom.js", "text/javascript; charset=utf-8", include_str!("../web/dom.js")),
     ("viewer.wgsl", "text/wgsl; charset=utf-8", include_str!("../web/viewer.wgsl")),
     ("style.css", "text/css; charset=utf-8", include_str!("../web/style.css")),
 ];

@@ -1,7 +1,8 @@
 //! The page's render pass compiles with the model it is served (naga, as Chromium's Tint would),
-//! and the router refuses what it must without a socket.
+//! and the page loads every model file the server has.
 
 use tson_engine::gpu::shaders;
+use tson_viewer::PAGE;
 
 #[test]
 fn the_page_shader_validates_with_the_model() {
@@ -17,11 +18,16 @@ fn the_page_shader_validates_with_the_model() {
         .unwrap_or_else(|e| panic!("{e:?}"));
 }
 
+/// The page's ES modules, as the server has them.
+fn page_modules() -> impl Iterator<Item = (&'static str, &'static str)> {
+    PAGE.iter().filter(|(name, _, _)| name.ends_with(".js")).map(|(name, _, text)| (*name, *text))
+}
+
 #[test]
 fn the_page_fetches_every_model_file_the_server_has() {
-    let js = include_str!("../web/viewer.js");
+    let js: String = page_modules().map(|(_, text)| text).collect();
     for (name, _) in shaders::MODEL_FILES.iter().chain(std::iter::once(&shaders::RELIGHT)) {
         let stem = name.trim_end_matches(".wgsl");
-        assert!(js.contains(&format!("'{stem}'")), "viewer.js does not load {name}");
+        assert!(js.contains(&format!("'{stem}'")), "the page's modules do not load {name}");
     }
 }
