@@ -1,5 +1,5 @@
 //! The page's render pass compiles with the model it is served (naga, as Chromium's Tint would),
-//! and the page loads every model file the server has.
+//! the page loads every model file the server has, and names only files the server serves.
 
 use tson_engine::gpu::shaders;
 use tson_viewer::PAGE;
@@ -29,5 +29,31 @@ fn the_page_fetches_every_model_file_the_server_has() {
     for (name, _) in shaders::MODEL_FILES.iter().chain(std::iter::once(&shaders::RELIGHT)) {
         let stem = name.trim_end_matches(".wgsl");
         assert!(js.contains(&format!("'{stem}'")), "the page's modules do not load {name}");
+    }
+}
+
+/// The server serves only what PAGE names, so a module missing there breaks the page in the
+/// browser alone: every file that index.html or a module names is in PAGE.
+#[test]
+fn every_file_the_page_names_is_served() {
+    let served = |name: &str| PAGE.iter().any(|(n, _, _)| *n == name);
+    let quoted_after = |text: &'static str, prefix: &'static str, quote: char| {
+        text.match_indices(prefix).map(move |(at, _)| {
+            let rest = &text[at + prefix.len()..];
+            &rest[..rest.find(quote).expect("a closing quote")]
+        })
+    };
+    let index = PAGE.iter().find(|(n, _, _)| *n == "index.html").expect("index.html").2;
+    let mut named: Vec<(&str, &str)> = quoted_after(index, "src=\"", '"')
+        .chain(quoted_after(index, "href=\"", '"'))
+        .filter(|name| !name.starts_with("data:"))
+        .map(|name| ("index.html", name))
+        .collect();
+    for (module, text) in page_modules() {
+        named.extend(quoted_after(text, "from './", '\'').map(|name| (module, name)));
+    }
+    assert!(named.iter().any(|&(_, name)| name == "viewer.js"), "index.html does not load viewer.js");
+    for (from, name) in named {
+        assert!(served(name), "{from} names {name}, which the server does not serve");
     }
 }
