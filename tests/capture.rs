@@ -5,7 +5,9 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use tson_engine::capture::CaptureSet;
 use tson_engine::maps::Maps;
+use tson_engine::observations::Pixels;
 
 fn tson(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_tson")).args(args).output().expect("run tson")
@@ -271,8 +273,8 @@ fn eight_bit_srgb_and_exr_images() {
         im.as_object_mut().unwrap().remove("encoding");
     }
     std::fs::write(exr_set.join("captures.json"), manifest.to_string()).unwrap();
-    let a = tson_engine::capture::CaptureSet::open(&png_set).unwrap().load_pixels().unwrap();
-    let b = tson_engine::capture::CaptureSet::open(&exr_set).unwrap().load_pixels().unwrap();
+    let a = Pixels::load(&CaptureSet::open(&png_set).unwrap()).unwrap();
+    let b = Pixels::load(&CaptureSet::open(&exr_set).unwrap()).unwrap();
     assert_eq!((a.width, a.height, a.channels, a.captures), (b.width, b.height, b.channels, b.captures));
     // The PNGs' saturated pixels (65535) are masked; in the EXR (no format maximum) they are data.
     for ((x, y), (wa, _)) in a.values.iter().zip(&b.values).zip(a.weights.iter().zip(&b.weights)) {

@@ -8,6 +8,7 @@
 //! Conventions (SPEC.md §1): normal +z, directions point away from the surface, angles in
 //! radians everywhere inside this crate; the CLI converts from the degrees people use.
 
+pub mod analysis;
 pub mod backend;
 pub mod capture;
 pub mod constants;
@@ -19,17 +20,12 @@ pub mod fit;
 pub mod geometry;
 pub mod gpu;
 pub mod grid;
-pub mod hard_cases;
-pub mod hemisphere;
-pub mod in_plane;
 pub mod maps;
 pub mod model;
+pub mod observations;
 pub mod plan;
-pub mod profile;
 pub mod relight;
 pub mod simulate;
-pub mod texel_fit;
-pub mod texture;
 
 pub use error::{Error, Result};
 pub use model::{EvalOptions, Model, ObservationGeometry};

@@ -416,7 +416,7 @@ fn colour_fits_on_the_gpu_match_the_cpu() {
 
 #[test]
 fn extended_hard_cases_give_no_non_finite_output_on_either_backend() {
-    use tson_engine::hard_cases::{all_finite, hard_cases};
+    use tson_engine::fit::hard_cases::{all_finite, hard_cases};
     let ctx = gpu();
     let config = FitConfig::default();
     for case in hard_cases() {

@@ -84,9 +84,9 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
     use tson_engine::capture::CaptureSet;
     acquire::write_capture_set(dir, records, "live").map_err(|e| e.to_string())?;
     let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
-    let bands = set.load_bands(256 << 20, &|_| {}).map_err(|e| e.to_string())?;
+    let bands = tson_engine::observations::Bands::load(&set, 256 << 20, &|_| {}).map_err(|e| e.to_string())?;
     let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
-    let (maps, stats) = tson_engine::texel_fit::fit_capture_set(
+    let (maps, stats) = tson_engine::maps::fit::fit_capture_set(
         &set,
         &bands,
         tson_engine::backend::Backend::Cpu,

@@ -12,11 +12,11 @@ use clap::Args;
 use glam::DVec3;
 use plotters::prelude::*;
 use serde_json::json;
+use tson_engine::fit::hard_cases::{all_finite, hard_cases};
 use tson_engine::fit::{self, Data, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status};
 use tson_engine::geometry::direction;
 use tson_engine::gpu::fit as gpu_fit;
 use tson_engine::gpu::GpuContext;
-use tson_engine::hard_cases::{all_finite, hard_cases};
 use tson_engine::plan;
 
 use super::bench::{time_runs, Spread};

@@ -7,7 +7,8 @@ use clap::Args;
 use serde_json::json;
 use tson_engine::capture::CaptureSet;
 use tson_engine::fit::{FitConfig, FitModel, ModelChoice, Refine};
-use tson_engine::texel_fit::fit_capture_set;
+use tson_engine::maps::fit::fit_capture_set;
+use tson_engine::observations::Bands;
 
 use super::fit_points::FitModelArg;
 use super::output::Staged;
@@ -48,7 +49,7 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     };
     let bar = indicatif::ProgressBar::new(set.manifest.images.len() as u64).with_style(style("images"));
     bar.set_message("loading");
-    let bands = set.load_bands((args.band_mib as usize).saturating_mul(1 << 20), &|_| bar.inc(1))?;
+    let bands = Bands::load(&set, (args.band_mib as usize).saturating_mul(1 << 20), &|_| bar.inc(1))?;
     bar.finish_and_clear();
     let load_s = started.elapsed().as_secs_f64();
     if args.rgb && bands.channels != 3 {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use serde_json::json;
-use tson_engine::profile::{self, ProfileParameters};
+use tson_engine::analysis::profile::{self, ProfileParameters};
 
 use crate::error::{CliError, CliResult};
 

@@ -7,14 +7,14 @@ use std::path::{Path, PathBuf};
 
 use clap::Args;
 use serde_json::json;
+use tson_engine::analysis::in_plane::{self, CaptureValue, InPlaneCurve};
+use tson_engine::analysis::texture;
 use tson_engine::capture::CaptureSet;
 use tson_engine::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Refine};
 use tson_engine::geometry::Angles;
-use tson_engine::in_plane::{self, CaptureValue, InPlaneCurve};
+use tson_engine::maps::fit::fit_capture_set;
 use tson_engine::model::{self, EvalOptions, Model};
 use tson_engine::plan::TABLE2;
-use tson_engine::texel_fit::fit_capture_set;
-use tson_engine::texture;
 
 use super::fit_points::read_points;
 use super::output::Staged;
@@ -152,7 +152,7 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
     } else if input.join("captures.json").is_file() {
         let set = CaptureSet::open(input)?;
         let opened = backend::open(args.backend, verbose)?;
-        let bands = set.load_bands(512 << 20, &|_| {})?;
+        let bands = tson_engine::observations::Bands::load(&set, 512 << 20, &|_| {})?;
         let config =
             FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
         let (_, stats) = fit_capture_set(&set, &bands, opened.backend(), &config, false, &|_| {})?;

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+use tson_engine::analysis::texture::{self, TextureReport};
 use tson_engine::capture::CaptureSet;
-use tson_engine::texture::{self, TextureReport};
 
 use super::output::Staged;
 use crate::error::{CliError, CliResult};

@@ -8,8 +8,8 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use tson_engine::analysis::hemisphere::{project, raster};
 use tson_engine::geometry::Angles;
-use tson_engine::hemisphere::{project, raster};
 
 use super::{err, gray, Figure, FONT};
 

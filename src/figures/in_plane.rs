@@ -4,7 +4,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use tson_engine::in_plane::{model_curve, InPlaneCurve};
+use tson_engine::analysis::in_plane::{model_curve, InPlaneCurve};
 
 use super::{err, Figure, FONT};
 

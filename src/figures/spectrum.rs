@@ -3,7 +3,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use tson_engine::texture::Spectrum;
+use tson_engine::analysis::texture::Spectrum;
 
 use super::{err, Figure, FONT};
 

@@ -17,9 +17,10 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
 use serde_json::json;
-use tson_engine::capture::{CaptureSet, Pixels};
+use tson_engine::capture::CaptureSet;
 use tson_engine::gpu::shaders;
 use tson_engine::maps::Maps;
+use tson_engine::observations::Pixels;
 use tson_engine::relight;
 
 /// The page's own files, compiled in, as (name, content type, text): viewer.js is the entry module
@@ -223,7 +224,7 @@ pub fn router(config: &Config) -> Result<Router, String> {
     let captures = match &config.captures {
         Some(dir) => {
             let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
-            let px = set.load_pixels().map_err(|e| e.to_string())?;
+            let px = Pixels::load(&set).map_err(|e| e.to_string())?;
             if (px.width, px.height) != (loaded.maps.width, loaded.maps.height) {
                 return Err(format!(
                     "{}: {}×{} texels; the maps are {}×{}",

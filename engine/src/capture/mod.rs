@@ -17,11 +17,8 @@
 //! format's maximum or at/above the image's `saturation`, and at/below its `black` level, are masked
 //! out per channel. Input files are only read.
 //!
-//! Large sets are loaded in bands of texel rows (`Bands`): each image is decoded once, and where
-//! one band does not hold every texel the decoded values go to an unlinked scratch file that each
-//! band reads back, so memory stays bounded by the band size, whatever the set's.
+//! Its pixels become observations in `observations` (bands of texel rows, in bounded memory).
 
-mod bands;
 pub mod decode;
 pub mod near_field;
 pub mod rectify;
@@ -31,7 +28,6 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 use serde::Deserialize;
 
-pub use self::bands::Bands;
 pub use self::decode::srgb_to_linear;
 use self::near_field::NearField;
 use self::rectify::{distant_corners, Plane};
@@ -85,45 +81,11 @@ pub struct Manifest {
     pub images: Vec<ImageEntry>,
 }
 
-/// A checked capture set; its pixels are read by `load_pixels`.
+/// A checked capture set; its pixels are read by `observations::Bands`.
 #[derive(Clone, Debug)]
 pub struct CaptureSet {
     pub dir: PathBuf,
     pub manifest: Manifest,
-}
-
-/// The linear radiance of every texel in every capture, observation-major per channel: value of
-/// channel c, capture j, texel i (= y·width + x) at `(c·captures + j)·texels + i`; weights (1, or
-/// 0 where masked) in the same layout. The layout of the GPU batches (`gpu::fit::Batch` for one
-/// channel, `gpu::fit_rgb::RgbBatch` for three).
-#[derive(Clone, Debug)]
-pub struct Pixels {
-    pub width: usize,
-    pub height: usize,
-    /// 1 (every image gray) or 3.
-    pub channels: usize,
-    pub captures: usize,
-    pub values: Vec<f32>,
-    pub weights: Vec<f32>,
-}
-
-impl Pixels {
-    pub fn texels(&self) -> usize {
-        self.width * self.height
-    }
-
-    /// One channel: the luminance Y (Rec. 709) of colour pixels, masked where any channel is.
-    pub fn luminance(&self) -> (Vec<f32>, Vec<f32>) {
-        if self.channels == 1 {
-            return (self.values.clone(), self.weights.clone());
-        }
-        let block = self.captures * self.texels();
-        let (r, g, b) = (&self.values[..block], &self.values[block..2 * block], &self.values[2 * block..]);
-        let y = (0..block).map(|i| 0.2126 * r[i] + 0.7152 * g[i] + 0.0722 * b[i]).collect();
-        let w =
-            (0..block).map(|i| self.weights[i].min(self.weights[block + i]).min(self.weights[2 * block + i])).collect();
-        (y, w)
-    }
 }
 
 fn manifest_error(path: &Path, what: impl std::fmt::Display) -> Error {
@@ -132,7 +94,7 @@ fn manifest_error(path: &Path, what: impl std::fmt::Display) -> Error {
 
 impl CaptureSet {
     /// Reads and checks `DIR/captures.json` and that every image it names exists (their pixels
-    /// are read by `load_pixels` / `load_bands`).
+    /// are read by `observations::Bands`).
     pub fn open(dir: &Path) -> Result<CaptureSet> {
         let path = dir.join(MANIFEST);
         let text = std::fs::read_to_string(&path).map_err(|e| manifest_error(&path, format!("cannot read it: {e}")))?;
@@ -293,7 +255,7 @@ impl CaptureSet {
     }
 
     /// Image j decoded and, if raw, rectified onto the texel grid.
-    fn rectified_plane(&self, j: usize, grid: (usize, usize)) -> Result<Plane> {
+    pub(crate) fn rectified_plane(&self, j: usize, grid: (usize, usize)) -> Result<Plane> {
         let im = &self.manifest.images[j];
         let path = self.dir.join(&im.file);
         let plane = decode::decode(&path, im)?;
@@ -310,17 +272,5 @@ impl CaptureSet {
                 format!("images[{j}]: its corners {corners:?} cannot be rectified"),
             )
         })
-    }
-
-    /// Decodes every image into linear radiance with its masks, all texels at once.
-    pub fn load_pixels(&self) -> Result<Pixels> {
-        self.load_bands(usize::MAX, &|_| {})?.band(0)
-    }
-
-    /// Decodes every image once (calling `progress(j)` as image j is done, from several
-    /// threads) into bands of texel rows, each band's values and weights within `max_band_bytes`.
-    pub fn load_bands(&self, max_band_bytes: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<Bands> {
-        let (width, height, channels) = self.grid()?;
-        Bands::load(self, (width, height), channels, max_band_bytes, progress)
     }
 }

@@ -16,6 +16,7 @@ use serde::Serialize;
 use crate::capture::decode::linear_to_srgb;
 use crate::capture::CaptureSet;
 use crate::geometry::Angles;
+use crate::observations::Bands;
 use crate::{Error, Result};
 
 /// A square gray image, row-major.
@@ -27,7 +28,7 @@ pub struct Gray {
 
 /// The central `window` × `window` texels of every capture's luminance as 8-bit gray levels.
 pub fn gray_windows(set: &CaptureSet, window: usize) -> Result<Vec<Gray>> {
-    let bands = set.load_bands(256 << 20, &|_| {})?;
+    let bands = Bands::load(set, 256 << 20, &|_| {})?;
     let (width, height, m) = (bands.width, bands.height, bands.captures);
     let size = window.min(width).min(height).max(1);
     let (x0, y0) = ((width - size) / 2, (height - size) / 2);

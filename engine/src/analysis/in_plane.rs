@@ -8,6 +8,7 @@ use serde::Serialize;
 use crate::capture::CaptureSet;
 use crate::geometry::{azimuth_difference, Angles};
 use crate::model::{self, EvalOptions, Model};
+use crate::observations::Bands;
 use crate::{Error, Result};
 
 /// One capture's normalized median.
@@ -35,7 +36,7 @@ pub fn normalized_medians(set: &CaptureSet, max_texels: usize) -> Result<Vec<Cap
             "no capture has a normal view (θr = 0) under its light, which the normalized radiance needs",
         ));
     }
-    let bands = set.load_bands(256 << 20, &|_| {})?;
+    let bands = Bands::load(set, 256 << 20, &|_| {})?;
     let n = bands.width * bands.height;
     let stride = n.div_ceil(max_texels.max(1)).max(1);
     let m = images.len();

@@ -1,4 +1,5 @@
-//! A capture set's pixels in bands of texel rows, so that a set of any size is fitted in bounded
+//! A capture set's pixels as observations: the linear radiance of every texel in every capture
+//! (`Pixels`), in bands of texel rows (`Bands`), so that a set of any size is fitted in bounded
 //! memory. Every image is decoded (and rectified) once; when one band holds every texel the
 //! values stay in memory, else each image's slice of each band is written to an unlinked scratch
 //! file (masked values as NaN) at the band's own offset, and `band` reads one band back.
@@ -9,8 +10,47 @@ use std::sync::Mutex;
 
 use rayon::prelude::*;
 
-use super::{CaptureSet, Pixels};
+use crate::capture::CaptureSet;
 use crate::{Error, Result};
+
+/// The linear radiance of every texel in every capture, observation-major per channel: value of
+/// channel c, capture j, texel i (= y·width + x) at `(c·captures + j)·texels + i`; weights (1, or
+/// 0 where masked) in the same layout. The layout of the GPU batches (`gpu::fit::Batch` for one
+/// channel, `gpu::fit_rgb::RgbBatch` for three).
+#[derive(Clone, Debug)]
+pub struct Pixels {
+    pub width: usize,
+    pub height: usize,
+    /// 1 (every image gray) or 3.
+    pub channels: usize,
+    pub captures: usize,
+    pub values: Vec<f32>,
+    pub weights: Vec<f32>,
+}
+
+impl Pixels {
+    /// Every image of `set` decoded into linear radiance with its masks, all texels at once.
+    pub fn load(set: &CaptureSet) -> Result<Pixels> {
+        Bands::load(set, usize::MAX, &|_| {})?.band(0)
+    }
+
+    pub fn texels(&self) -> usize {
+        self.width * self.height
+    }
+
+    /// One channel: the luminance Y (Rec. 709) of colour pixels, masked where any channel is.
+    pub fn luminance(&self) -> (Vec<f32>, Vec<f32>) {
+        if self.channels == 1 {
+            return (self.values.clone(), self.weights.clone());
+        }
+        let block = self.captures * self.texels();
+        let (r, g, b) = (&self.values[..block], &self.values[block..2 * block], &self.values[2 * block..]);
+        let y = (0..block).map(|i| 0.2126 * r[i] + 0.7152 * g[i] + 0.0722 * b[i]).collect();
+        let w =
+            (0..block).map(|i| self.weights[i].min(self.weights[block + i]).min(self.weights[2 * block + i])).collect();
+        (y, w)
+    }
+}
 
 /// Bytes of memory one texel takes during a fit, per channel and capture: its value and weight.
 const BYTES_PER_SAMPLE: usize = 8;
@@ -31,14 +71,11 @@ enum Store {
 }
 
 impl Bands {
-    pub(super) fn load(
-        set: &CaptureSet,
-        grid: (usize, usize),
-        channels: usize,
-        max_band_bytes: usize,
-        progress: &(dyn Fn(usize) + Sync),
-    ) -> Result<Bands> {
-        let (width, height) = grid;
+    /// Decodes every image of `set` once (calling `progress(j)` as image j is done, from several
+    /// threads) into bands of texel rows, each band's values and weights within `max_band_bytes`.
+    pub fn load(set: &CaptureSet, max_band_bytes: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<Bands> {
+        let (width, height, channels) = set.grid()?;
+        let grid = (width, height);
         let m = set.manifest.images.len();
         let row_bytes = width * channels * m * BYTES_PER_SAMPLE;
         let rows_per_band = (max_band_bytes / row_bytes.max(1)).clamp(1, height);

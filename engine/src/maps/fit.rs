@@ -1,5 +1,5 @@
 //! From a capture set's pixels to per-texel maps: every texel fitted at once (GPU batch or CPU
-//! threads), band by band (`capture::Bands`), with the capture set's directions shared by all
+//! threads), band by band (`observations::Bands`), with the capture set's directions shared by all
 //! texels or, for near-field sets, each texel's own.
 //!
 //! Layers: `sigma`, `k`, `albedo` (the diffuse albedo a·(1−k); with colour, `albedo.R/G/B` and
@@ -10,13 +10,14 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::Maps;
 use crate::backend::Backend;
-use crate::capture::{Bands, CaptureSet, Pixels};
+use crate::capture::CaptureSet;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitModel, FitResult, Form, Status};
 use crate::gpu::fit::{fit_batch_with, Batch, FitDesigns};
 use crate::gpu::fit_rgb::{fit_rgb_batch_with, RgbBatch};
-use crate::maps::Maps;
+use crate::observations::{Bands, Pixels};
 use crate::Result;
 
 /// Counts and medians of a fit, for `summary.json`.

@@ -2,6 +2,8 @@
 //! `albedo.R/G/B`, `rms`, `status`, `model`, …), as `tson fit` writes and `tson simulate` writes its
 //! ground truth.
 
+pub mod fit;
+
 use std::path::Path;
 
 use exr::prelude::*;
