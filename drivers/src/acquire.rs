@@ -10,6 +10,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use tson_engine::capture::{ImageEntry, Manifest, Sample, MANIFEST};
 use tson_engine::geometry::Angles;
 
 use crate::error::{DriverError, Result};
@@ -144,25 +145,22 @@ pub fn write_points(dir: &Path, records: &[Record]) -> Result<()> {
 pub fn write_capture_set(dir: &Path, records: &[Record], sample: &str) -> Result<()> {
     let mut sorted: Vec<&Record> = records.iter().filter(|r| r.image.is_some()).collect();
     sorted.sort_by_key(|r| r.capture);
-    let images: Vec<serde_json::Value> = sorted
+    let images = sorted
         .iter()
-        .map(|r| {
-            let (l, v) = (r.reached.light, r.reached.view);
-            serde_json::json!({
-                "file": r.image.as_ref().expect("filtered").file,
-                "light": {"theta": l.theta, "phi": l.phi},
-                "view": {"theta": v.theta, "phi": v.phi},
-            })
-        })
+        .map(|r| ImageEntry::new(r.image.as_ref().expect("filtered").file.clone(), r.reached.light, r.reached.view))
         .collect();
-    let manifest = serde_json::json!({
-        "format": tson_engine::capture::FORMAT,
-        "sample": {"name": sample, "width_mm": 50.0, "height_mm": 50.0},
-        "images": images,
-    });
-    let path = dir.join(tson_engine::capture::MANIFEST);
-    tson_engine::files::write_atomic(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n")
-        .map_err(|e| file_error(&path, e))
+    let sample = Sample {
+        name: sample.to_string(),
+        width_mm: 50.0,
+        height_mm: 50.0,
+        camera_distance_mm: None,
+        light_distance_mm: None,
+    };
+    let path = dir.join(MANIFEST);
+    Manifest::new(sample, images).write(dir).map_err(|e| match e {
+        tson_engine::Error::Io { source, .. } => file_error(&path, source),
+        other => file_error(&path, other),
+    })
 }
 
 fn sha256(path: &Path) -> Result<(String, u64)> {

@@ -7,12 +7,11 @@
 use std::path::Path;
 
 use rand::{Rng, SeedableRng};
-use serde_json::json;
 
-use crate::capture;
 use crate::capture::decode::linear_to_srgb;
 use crate::capture::near_field::NearField;
 use crate::capture::rectify::{distant_corners, distant_projection, projected_extent, Homography, FILL};
+use crate::capture::{Angles, Encoding, ImageEntry, Manifest, Sample};
 use crate::maps::Maps;
 use crate::model::ObservationGeometry;
 use crate::{Error, Result};
@@ -266,31 +265,27 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
             image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(width, height, words).expect("size").save(&path)
         };
         result.map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
-        let mut entry = json!({
-            "file": file,
-            "light": {"theta": light.0, "phi": light.1},
-            "view": {"theta": view.0, "phi": view.1},
-            "exposure": exposure,
-            "encoding": if o.bits == 8 { "srgb" } else { "linear" },
-        });
+        let angles = |(theta, phi): (f64, f64)| Angles { theta, phi };
+        let mut entry = ImageEntry {
+            exposure: Some(exposure),
+            encoding: Some(if o.bits == 8 { Encoding::Srgb } else { Encoding::Linear }),
+            ..ImageEntry::new(file, angles(*light), angles(*view))
+        };
         if let Some(corners) = corners {
-            entry["rectified"] = false.into();
-            entry["corners"] = json!(corners);
-            entry["black"] = 0.into();
+            entry.rectified = Some(false);
+            entry.corners = Some(corners);
+            entry.black = Some(0.0);
         }
         images.push(entry);
     }
-    let mut sample = json!({"name": o.preset.name(), "width_mm": SAMPLE_MM, "height_mm": SAMPLE_MM});
-    if let Some(d) = o.near_field.camera_mm {
-        sample["camera_distance_mm"] = d.into();
-    }
-    if let Some(d) = o.near_field.light_mm {
-        sample["light_distance_mm"] = d.into();
-    }
-    let manifest = json!({"format": capture::FORMAT, "sample": sample, "images": images});
-    let path = dir.join(capture::MANIFEST);
-    std::fs::write(&path, serde_json::to_string_pretty(&manifest).expect("json") + "\n")
-        .map_err(|e| Error::io(&path, e))?;
+    let sample = Sample {
+        name: o.preset.name().to_string(),
+        width_mm: SAMPLE_MM,
+        height_mm: SAMPLE_MM,
+        camera_distance_mm: o.near_field.camera_mm,
+        light_distance_mm: o.near_field.light_mm,
+    };
+    Manifest::new(sample, images).write(dir)?;
 
     let mut maps = Maps::new(o.size, o.size);
     maps.push("sigma", texels.iter().map(|t| t.sigma as f32).collect());

@@ -20,66 +20,20 @@
 //! Its pixels become observations in `observations` (bands of texel rows, in bounded memory).
 
 pub mod decode;
+pub mod manifest;
 pub mod near_field;
 pub mod rectify;
 
 use std::path::{Path, PathBuf};
 
 use glam::DVec3;
-use serde::Deserialize;
 
 pub use self::decode::srgb_to_linear;
+pub use self::manifest::{Encoding, ImageEntry, Manifest, Sample, FORMAT, MANIFEST};
 use self::near_field::NearField;
 use self::rectify::{distant_corners, Plane};
 pub use crate::geometry::Angles;
 use crate::{Error, Result};
-
-pub const FORMAT: &str = "tson-captures/1";
-pub const MANIFEST: &str = "captures.json";
-
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "lowercase")]
-pub enum Encoding {
-    Srgb,
-    Linear,
-}
-
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Sample {
-    pub name: String,
-    pub width_mm: f64,
-    pub height_mm: f64,
-    /// Near-field geometry: the light and view directions then vary over the texels.
-    pub camera_distance_mm: Option<f64>,
-    pub light_distance_mm: Option<f64>,
-}
-
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct ImageEntry {
-    pub file: String,
-    pub light: Angles,
-    pub view: Angles,
-    pub exposure: Option<f64>,
-    pub encoding: Option<Encoding>,
-    /// Raw pixel value at or above which a channel is saturated.
-    pub saturation: Option<f64>,
-    /// Raw pixel value at or below which a channel is black (no signal).
-    pub black: Option<f64>,
-    /// false: a raw oblique view of a distant camera, to be rectified from the view direction.
-    pub rectified: Option<bool>,
-    /// The sample's four corners in an unrectified image, pixels.
-    pub corners: Option<[[f64; 2]; 4]>,
-}
-
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct Manifest {
-    pub format: String,
-    pub sample: Sample,
-    pub images: Vec<ImageEntry>,
-}
 
 /// A checked capture set; its pixels are read by `observations::Bands`.
 #[derive(Clone, Debug)]
@@ -88,103 +42,12 @@ pub struct CaptureSet {
     pub manifest: Manifest,
 }
 
-fn manifest_error(path: &Path, what: impl std::fmt::Display) -> Error {
-    Error::invalid(path.display().to_string(), what.to_string())
-}
-
 impl CaptureSet {
     /// Reads and checks `DIR/captures.json` and that every image it names exists (their pixels
     /// are read by `observations::Bands`).
     pub fn open(dir: &Path) -> Result<CaptureSet> {
-        let path = dir.join(MANIFEST);
-        let text = std::fs::read_to_string(&path).map_err(|e| manifest_error(&path, format!("cannot read it: {e}")))?;
-        let manifest: Manifest = serde_json::from_str(&text).map_err(|e| manifest_error(&path, e))?;
-        if manifest.format != FORMAT {
-            return Err(manifest_error(&path, format!("field `format` is `{}`; expected `{FORMAT}`", manifest.format)));
-        }
-        let s = &manifest.sample;
-        for (name, v) in [
-            ("sample.width_mm", Some(s.width_mm)),
-            ("sample.height_mm", Some(s.height_mm)),
-            ("sample.camera_distance_mm", s.camera_distance_mm),
-            ("sample.light_distance_mm", s.light_distance_mm),
-        ] {
-            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(manifest_error(&path, format!("field `{name}` must be a positive number, got {v}")));
-            }
-        }
-        let half_diagonal = 0.5 * s.width_mm.hypot(s.height_mm);
-        for (name, v) in
-            [("sample.camera_distance_mm", s.camera_distance_mm), ("sample.light_distance_mm", s.light_distance_mm)]
-        {
-            if let Some(v) = v.filter(|&v| v <= half_diagonal) {
-                return Err(manifest_error(
-                    &path,
-                    format!(
-                        "field `{name}` = {v} mm is within the sample (its half diagonal is {half_diagonal:.1} mm)"
-                    ),
-                ));
-            }
-        }
-        if manifest.images.is_empty() {
-            return Err(manifest_error(&path, "field `images` is empty"));
-        }
+        let manifest = Manifest::read(dir)?;
         for (j, im) in manifest.images.iter().enumerate() {
-            let at = |field: &str| format!("images[{j}] ({}): field `{field}`", im.file);
-            for (field, a) in [("light", im.light), ("view", im.view)] {
-                if !(0.0..=90.0).contains(&a.theta) {
-                    return Err(manifest_error(
-                        &path,
-                        format!("{} = {}° is outside [0°, 90°]", at(&format!("{field}.theta")), a.theta),
-                    ));
-                }
-                if !a.phi.is_finite() {
-                    return Err(manifest_error(&path, format!("{} must be finite", at(&format!("{field}.phi")))));
-                }
-            }
-            if let Some(e) = im.exposure {
-                if !(e.is_finite() && e > 0.0) {
-                    return Err(manifest_error(
-                        &path,
-                        format!("{} must be a positive number, got {e}", at("exposure")),
-                    ));
-                }
-            }
-            for (field, v) in [("saturation", im.saturation), ("black", im.black)] {
-                if v.is_some_and(|v| !v.is_finite()) {
-                    return Err(manifest_error(&path, format!("{} must be finite", at(field))));
-                }
-            }
-            if let Some(corners) = im.corners {
-                if im.rectified != Some(false) {
-                    return Err(manifest_error(
-                        &path,
-                        format!("{}: corners are for unrectified images (add \"rectified\": false)", at("corners")),
-                    ));
-                }
-                if corners.iter().flatten().any(|c| !c.is_finite())
-                    || rectify::Homography::square_to_quad(corners).is_none()
-                {
-                    return Err(manifest_error(
-                        &path,
-                        format!("{} = {corners:?} is not a convex quadrilateral (top-left, top-right, bottom-right, bottom-left)", at("corners")),
-                    ));
-                }
-            }
-            if im.rectified == Some(false) && im.corners.is_none() && im.view.theta >= 89.0 {
-                return Err(manifest_error(
-                    &path,
-                    format!(
-                        "{}: a view at θ = {}° cannot be rectified without corners",
-                        at("rectified"),
-                        im.view.theta
-                    ),
-                ));
-            }
-            if im.file.is_empty() || Path::new(&im.file).is_absolute() || im.file.split(['/', '\\']).any(|p| p == "..")
-            {
-                return Err(manifest_error(&path, format!("{} must name a file inside the capture set", at("file"))));
-            }
             let file = dir.join(&im.file);
             if !file.is_file() {
                 return Err(Error::invalid(

@@ -1,0 +1,256 @@
+//! The capture manifest, `captures.json` (format `tson-captures/1`): the sample, and per image
+//! its file, light and view directions and how to read its pixels. One set of types with one
+//! reader (`Manifest::read`, which checks every field and names the one at fault) and one writer
+//! (`Manifest::write`, whole or not at all); `tson simulate` and `tson acquire` write it, the fit,
+//! the analyses and the viewer read it. Every field is described in docs/capture-format.md.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::rectify;
+pub use crate::geometry::Angles;
+use crate::{Error, Result};
+
+pub const FORMAT: &str = "tson-captures/1";
+pub const MANIFEST: &str = "captures.json";
+
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Encoding {
+    Srgb,
+    Linear,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Sample {
+    pub name: String,
+    pub width_mm: f64,
+    pub height_mm: f64,
+    /// Near-field geometry: the light and view directions then vary over the texels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera_distance_mm: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub light_distance_mm: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ImageEntry {
+    pub file: String,
+    pub light: Angles,
+    pub view: Angles,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub encoding: Option<Encoding>,
+    /// Raw pixel value at or above which a channel is saturated.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub saturation: Option<f64>,
+    /// Raw pixel value at or below which a channel is black (no signal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub black: Option<f64>,
+    /// false: a raw oblique view of a distant camera, to be rectified from the view direction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rectified: Option<bool>,
+    /// The sample's four corners in an unrectified image, pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub corners: Option<[[f64; 2]; 4]>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    pub format: String,
+    pub sample: Sample,
+    pub images: Vec<ImageEntry>,
+}
+
+impl ImageEntry {
+    /// An image of `file` under `light` and `view`, everything else by default.
+    pub fn new(file: impl Into<String>, light: Angles, view: Angles) -> ImageEntry {
+        ImageEntry {
+            file: file.into(),
+            light,
+            view,
+            exposure: None,
+            encoding: None,
+            saturation: None,
+            black: None,
+            rectified: None,
+            corners: None,
+        }
+    }
+}
+
+fn manifest_error(path: &Path, what: impl std::fmt::Display) -> Error {
+    Error::invalid(path.display().to_string(), what.to_string())
+}
+
+impl Manifest {
+    /// A manifest of `images` of `sample`, in this format.
+    pub fn new(sample: Sample, images: Vec<ImageEntry>) -> Manifest {
+        Manifest { format: FORMAT.to_string(), sample, images }
+    }
+
+    /// Reads and checks `DIR/captures.json` (the fields only: `CaptureSet::open` checks the files).
+    pub fn read(dir: &Path) -> Result<Manifest> {
+        let path = dir.join(MANIFEST);
+        let text = std::fs::read_to_string(&path).map_err(|e| manifest_error(&path, format!("cannot read it: {e}")))?;
+        let manifest: Manifest = serde_json::from_str(&text).map_err(|e| manifest_error(&path, e))?;
+        manifest.check(&path)?;
+        Ok(manifest)
+    }
+
+    /// Writes `DIR/captures.json` whole or not at all.
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        self.check(&dir.join(MANIFEST))?;
+        let text = serde_json::to_string_pretty(self).expect("a manifest serializes") + "\n";
+        crate::files::write_atomic(&dir.join(MANIFEST), text)
+    }
+
+    /// Every field in its domain; `path` names the file in the messages.
+    pub fn check(&self, path: &Path) -> Result<()> {
+        let manifest = self;
+        if manifest.format != FORMAT {
+            return Err(manifest_error(path, format!("field `format` is `{}`; expected `{FORMAT}`", manifest.format)));
+        }
+        let s = &manifest.sample;
+        for (name, v) in [
+            ("sample.width_mm", Some(s.width_mm)),
+            ("sample.height_mm", Some(s.height_mm)),
+            ("sample.camera_distance_mm", s.camera_distance_mm),
+            ("sample.light_distance_mm", s.light_distance_mm),
+        ] {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(manifest_error(path, format!("field `{name}` must be a positive number, got {v}")));
+            }
+        }
+        let half_diagonal = 0.5 * s.width_mm.hypot(s.height_mm);
+        for (name, v) in
+            [("sample.camera_distance_mm", s.camera_distance_mm), ("sample.light_distance_mm", s.light_distance_mm)]
+        {
+            if let Some(v) = v.filter(|&v| v <= half_diagonal) {
+                return Err(manifest_error(
+                    path,
+                    format!(
+                        "field `{name}` = {v} mm is within the sample (its half diagonal is {half_diagonal:.1} mm)"
+                    ),
+                ));
+            }
+        }
+        if manifest.images.is_empty() {
+            return Err(manifest_error(path, "field `images` is empty"));
+        }
+        for (j, im) in manifest.images.iter().enumerate() {
+            let at = |field: &str| format!("images[{j}] ({}): field `{field}`", im.file);
+            for (field, a) in [("light", im.light), ("view", im.view)] {
+                if !(0.0..=90.0).contains(&a.theta) {
+                    return Err(manifest_error(
+                        path,
+                        format!("{} = {}° is outside [0°, 90°]", at(&format!("{field}.theta")), a.theta),
+                    ));
+                }
+                if !a.phi.is_finite() {
+                    return Err(manifest_error(path, format!("{} must be finite", at(&format!("{field}.phi")))));
+                }
+            }
+            if let Some(e) = im.exposure {
+                if !(e.is_finite() && e > 0.0) {
+                    return Err(manifest_error(path, format!("{} must be a positive number, got {e}", at("exposure"))));
+                }
+            }
+            for (field, v) in [("saturation", im.saturation), ("black", im.black)] {
+                if v.is_some_and(|v| !v.is_finite()) {
+                    return Err(manifest_error(path, format!("{} must be finite", at(field))));
+                }
+            }
+            if let Some(corners) = im.corners {
+                if im.rectified != Some(false) {
+                    return Err(manifest_error(
+                        path,
+                        format!("{}: corners are for unrectified images (add \"rectified\": false)", at("corners")),
+                    ));
+                }
+                if corners.iter().flatten().any(|c| !c.is_finite())
+                    || rectify::Homography::square_to_quad(corners).is_none()
+                {
+                    return Err(manifest_error(
+                        path,
+                        format!("{} = {corners:?} is not a convex quadrilateral (top-left, top-right, bottom-right, bottom-left)", at("corners")),
+                    ));
+                }
+            }
+            if im.rectified == Some(false) && im.corners.is_none() && im.view.theta >= 89.0 {
+                return Err(manifest_error(
+                    path,
+                    format!(
+                        "{}: a view at θ = {}° cannot be rectified without corners",
+                        at("rectified"),
+                        im.view.theta
+                    ),
+                ));
+            }
+            if im.file.is_empty() || Path::new(&im.file).is_absolute() || im.file.split(['/', '\\']).any(|p| p == "..")
+            {
+                return Err(manifest_error(path, format!("{} must name a file inside the capture set", at("file"))));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn angles(theta: f64, phi: f64) -> Angles {
+        Angles { theta, phi }
+    }
+
+    #[test]
+    fn a_manifest_round_trips_through_its_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let sample = Sample {
+            name: "brick".into(),
+            width_mm: 50.0,
+            height_mm: 40.0,
+            camera_distance_mm: Some(150.0),
+            light_distance_mm: None,
+        };
+        let full = ImageEntry {
+            exposure: Some(0.25),
+            encoding: Some(Encoding::Srgb),
+            saturation: Some(250.0),
+            black: Some(2.0),
+            rectified: Some(false),
+            corners: Some([[1.0, 2.0], [30.0, 2.0], [30.0, 25.0], [1.0, 25.0]]),
+            ..ImageEntry::new("images/001.png", angles(37.4, 180.0), angles(49.9, -85.3))
+        };
+        let plain = ImageEntry::new("000.png", angles(17.5, 180.0), angles(0.0, 0.0));
+        let manifest = Manifest::new(sample, vec![plain, full]);
+        manifest.write(dir.path()).unwrap();
+        assert_eq!(Manifest::read(dir.path()).unwrap(), manifest);
+        // Fields left at their defaults are not written.
+        let text = std::fs::read_to_string(dir.path().join(MANIFEST)).unwrap();
+        assert_eq!(text.matches("\"exposure\"").count(), 1, "{text}");
+        assert!(!text.contains("light_distance_mm"), "{text}");
+    }
+
+    #[test]
+    fn the_writer_refuses_what_the_reader_would() {
+        let dir = tempfile::tempdir().unwrap();
+        let sample = Sample {
+            name: "x".into(),
+            width_mm: 50.0,
+            height_mm: 50.0,
+            camera_distance_mm: None,
+            light_distance_mm: None,
+        };
+        let bad = Manifest::new(sample, vec![ImageEntry::new("../outside.png", angles(10.0, 0.0), angles(0.0, 0.0))]);
+        let e = bad.write(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("images[0]") && e.contains("inside the capture set"), "{e}");
+        assert!(!dir.path().join(MANIFEST).exists());
+    }
+}
