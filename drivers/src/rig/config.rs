@@ -1,0 +1,346 @@
+//! `rig.toml`, the file that says what a rig is: its devices (ports, baud rates, timeouts), which
+//! axis moves what (SMC100 address or GRBL letter, soft limits, offset, settle time, homing), the
+//! kinematics, and for the simulators the sample and the faults to inject. The serde types, their
+//! defaults, and `RigConfig::read`, which refuses a file that names a missing device, lacks an axis
+//! the kinematics needs, or holds a value out of range, naming the field.
+//!
+//! ```toml
+//! [kinematics]
+//! mode = "four-axis"                 # or "direct": one axis per angle
+//! min_arm_separation = 6.0           # degrees
+//!
+//! [devices.stage]
+//! kind = "smc100"                    # smc100 | grbl | pr | folder-camera | gphoto2
+//! port = "/dev/ttyUSB0"
+//! baud = 57600
+//!
+//! [devices.spectro]
+//! kind = "pr"
+//! port = "/dev/ttyUSB1"
+//! baud = 9600
+//!
+//! [axes.light_arm]                   # four-axis: sample_azimuth, sample_tilt, light_arm, detector_arm
+//! device = "stage"                   # direct: light_theta, light_phi, view_theta, view_phi
+//! address = 1                        # SMC100 address, or `axis = "X"` on a GRBL controller
+//! min = -170.0
+//! max = 170.0
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DriverError, Result};
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Mode {
+    FourAxis,
+    Direct,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Kinematics {
+    pub mode: Mode,
+    #[serde(default = "default_separation")]
+    pub min_arm_separation: f64,
+    /// Direct mode: the angles without an axis, degrees.
+    #[serde(default)]
+    pub fixed: BTreeMap<String, f64>,
+}
+
+fn default_separation() -> f64 {
+    5.0
+}
+
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum DeviceKind {
+    Smc100,
+    Grbl,
+    Pr,
+    FolderCamera,
+    Gphoto2,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeviceConfig {
+    pub kind: DeviceKind,
+    /// Serial port (smc100, grbl, pr) or watched folder (folder-camera).
+    #[serde(default)]
+    pub port: Option<String>,
+    #[serde(default)]
+    pub path: Option<String>,
+    #[serde(default)]
+    pub baud: Option<u32>,
+    #[serde(default = "default_timeout")]
+    pub timeout_ms: u64,
+    #[serde(default = "default_move_timeout")]
+    pub move_timeout_ms: u64,
+    #[serde(default = "default_measure_timeout")]
+    pub measure_timeout_ms: u64,
+    /// Tries after a transient error (timeout, garbled reply, lost port), reconnecting between.
+    #[serde(default = "default_retries")]
+    pub retries: u32,
+}
+
+fn default_timeout() -> u64 {
+    1000
+}
+fn default_move_timeout() -> u64 {
+    120_000
+}
+fn default_measure_timeout() -> u64 {
+    60_000
+}
+fn default_retries() -> u32 {
+    3
+}
+
+impl DeviceKind {
+    pub fn default_baud(self) -> u32 {
+        match self {
+            DeviceKind::Smc100 => 57600,
+            DeviceKind::Grbl => 115_200,
+            DeviceKind::Pr => 9600,
+            _ => 0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisConfig {
+    pub device: String,
+    /// SMC100 address on the chain.
+    #[serde(default)]
+    pub address: Option<u8>,
+    /// GRBL axis letter.
+    #[serde(default)]
+    pub axis: Option<char>,
+    #[serde(default = "default_min")]
+    pub min: f64,
+    #[serde(default = "default_max")]
+    pub max: f64,
+    /// The axis reading at angle 0 (reading = angle + offset).
+    #[serde(default)]
+    pub offset: f64,
+    #[serde(default)]
+    pub settle_ms: u64,
+    #[serde(default = "default_true")]
+    pub home: bool,
+}
+
+fn default_min() -> f64 {
+    -180.0
+}
+fn default_max() -> f64 {
+    180.0
+}
+fn default_true() -> bool {
+    true
+}
+
+/// The simulated sample of `tson sim-devices`.
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimSample {
+    #[serde(default = "default_sigma")]
+    pub sigma: f64,
+    #[serde(default = "default_k")]
+    pub k: f64,
+    #[serde(default = "default_albedo")]
+    pub albedo: f64,
+}
+
+impl Default for SimSample {
+    fn default() -> Self {
+        SimSample { sigma: default_sigma(), k: default_k(), albedo: default_albedo() }
+    }
+}
+
+fn default_sigma() -> f64 {
+    0.3524
+}
+fn default_k() -> f64 {
+    0.0268
+}
+fn default_albedo() -> f64 {
+    0.4
+}
+
+/// Faults the simulators inject (probabilities per reply, or device behaviour).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Faults {
+    #[serde(default)]
+    pub drop: f64,
+    #[serde(default)]
+    pub garble: f64,
+    /// The radiometer's error code on this share of measurements (1: weak light, 2: overload).
+    #[serde(default)]
+    pub device_error: f64,
+    #[serde(default = "default_error_code")]
+    pub error_code: i32,
+    /// A device disappears (its port closes) after this many replies, and comes back.
+    #[serde(default)]
+    pub vanish_after: Option<u64>,
+    /// SMC100 axes start not referenced and lose their reference after this many moves.
+    #[serde(default)]
+    pub unreference_after: Option<u64>,
+    /// Simulated time runs this much faster than real time (1: real timing).
+    #[serde(default = "default_speed")]
+    pub speed: f64,
+    #[serde(default)]
+    pub seed: u64,
+}
+
+impl Default for Faults {
+    fn default() -> Self {
+        Faults {
+            drop: 0.0,
+            garble: 0.0,
+            device_error: 0.0,
+            error_code: 1,
+            vanish_after: None,
+            unreference_after: None,
+            speed: 1.0,
+            seed: 0,
+        }
+    }
+}
+
+fn default_error_code() -> i32 {
+    1
+}
+fn default_speed() -> f64 {
+    1.0
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigConfig {
+    #[serde(default)]
+    pub name: Option<String>,
+    pub kinematics: Kinematics,
+    pub devices: BTreeMap<String, DeviceConfig>,
+    pub axes: BTreeMap<String, AxisConfig>,
+    #[serde(default)]
+    pub sample: SimSample,
+    #[serde(default)]
+    pub faults: Faults,
+}
+
+pub const FOUR_AXIS_ROLES: [&str; 4] = ["sample_azimuth", "sample_tilt", "light_arm", "detector_arm"];
+pub const DIRECT_ROLES: [&str; 4] = ["light_theta", "light_phi", "view_theta", "view_phi"];
+
+fn config_error(path: &Path, what: impl std::fmt::Display) -> DriverError {
+    DriverError::Config(format!("{}: {what}", path.display()))
+}
+
+impl RigConfig {
+    pub fn read(path: &Path) -> Result<RigConfig> {
+        let text = std::fs::read_to_string(path).map_err(|e| config_error(path, format!("cannot read it: {e}")))?;
+        let rig: RigConfig = toml::from_str(&text).map_err(|e| config_error(path, e.to_string().trim()))?;
+        rig.check(path)?;
+        Ok(rig)
+    }
+
+    fn check(&self, path: &Path) -> Result<()> {
+        let roles: &[&str] = match self.kinematics.mode {
+            Mode::FourAxis => &FOUR_AXIS_ROLES,
+            Mode::Direct => &DIRECT_ROLES,
+        };
+        for (name, axis) in &self.axes {
+            if !roles.contains(&name.as_str()) {
+                return Err(config_error(
+                    path,
+                    format!(
+                        "[axes.{name}]: not an axis of {:?} kinematics (one of {})",
+                        self.kinematics.mode,
+                        roles.join(", ")
+                    ),
+                ));
+            }
+            let Some(device) = self.devices.get(&axis.device) else {
+                return Err(config_error(
+                    path,
+                    format!("[axes.{name}] device = \"{}\": no [devices.{}]", axis.device, axis.device),
+                ));
+            };
+            match device.kind {
+                DeviceKind::Smc100 if axis.address.is_none() => {
+                    return Err(config_error(path, format!("[axes.{name}]: an SMC100 axis needs `address`")))
+                }
+                DeviceKind::Grbl if !axis.axis.is_some_and(|c| "XYZABC".contains(c)) => {
+                    return Err(config_error(
+                        path,
+                        format!("[axes.{name}]: a GRBL axis needs `axis` = one of X Y Z A B C"),
+                    ))
+                }
+                DeviceKind::Smc100 | DeviceKind::Grbl => {}
+                _ => {
+                    return Err(config_error(
+                        path,
+                        format!("[axes.{name}]: device `{}` does not move axes", axis.device),
+                    ))
+                }
+            }
+            if !(axis.min < axis.max) {
+                return Err(config_error(
+                    path,
+                    format!("[axes.{name}]: min {} must be below max {}", axis.min, axis.max),
+                ));
+            }
+        }
+        if self.kinematics.mode == Mode::FourAxis {
+            for role in FOUR_AXIS_ROLES {
+                if !self.axes.contains_key(role) {
+                    return Err(config_error(path, format!("[axes.{role}]: the four-axis rig needs it")));
+                }
+            }
+        } else {
+            for role in DIRECT_ROLES {
+                if !self.axes.contains_key(role) && !self.kinematics.fixed.contains_key(role) {
+                    return Err(config_error(
+                        path,
+                        format!("[axes.{role}] or kinematics.fixed.{role}: the direct rig needs one"),
+                    ));
+                }
+            }
+        }
+        for (name, d) in &self.devices {
+            let needs_port = matches!(d.kind, DeviceKind::Smc100 | DeviceKind::Grbl | DeviceKind::Pr);
+            if needs_port && d.port.is_none() {
+                return Err(config_error(path, format!("[devices.{name}]: `port` is missing")));
+            }
+            if d.kind == DeviceKind::FolderCamera && d.path.is_none() {
+                return Err(config_error(path, format!("[devices.{name}]: a folder camera needs `path`")));
+            }
+        }
+        let f = &self.faults;
+        for (field, p) in [("drop", f.drop), ("garble", f.garble), ("device_error", f.device_error)] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(config_error(path, format!("faults.{field} = {p} is not a probability")));
+            }
+        }
+        if !(f.speed > 0.0) {
+            return Err(config_error(path, format!("faults.speed = {} must be positive", f.speed)));
+        }
+        Ok(())
+    }
+
+    pub fn radiometer(&self) -> Option<&str> {
+        self.devices.iter().find(|(_, d)| d.kind == DeviceKind::Pr).map(|(n, _)| n.as_str())
+    }
+
+    pub fn camera(&self) -> Option<&str> {
+        self.devices
+            .iter()
+            .find(|(_, d)| matches!(d.kind, DeviceKind::FolderCamera | DeviceKind::Gphoto2))
+            .map(|(n, _)| n.as_str())
+    }
+}
