@@ -30,6 +30,37 @@ enum Mover {
     Grbl(Grbl),
 }
 
+impl Mover {
+    fn disconnect(&mut self) {
+        match self {
+            Mover::Smc100(s) => s.port.disconnect(),
+            Mover::Grbl(g) => g.port.disconnect(),
+        }
+    }
+}
+
+/// Runs `f` on `device`, and again up to `retries` times after a transient error (a timeout, a
+/// garbled reply, a lost port): `reset` reconnects first, and each new try waits longer, so that a
+/// device just unplugged or reset has time to come back.
+async fn retrying<D, T>(
+    retries: u32,
+    device: &mut D,
+    reset: impl Fn(&mut D),
+    mut f: impl AsyncFnMut(&mut D) -> Result<T>,
+) -> Result<T> {
+    let mut attempt = 0;
+    loop {
+        match f(device).await {
+            Err(e) if e.is_transient() && attempt < retries => {
+                attempt += 1;
+                reset(device);
+                tokio::time::sleep(Duration::from_millis(100 * u64::from(attempt))).await;
+            }
+            other => return other,
+        }
+    }
+}
+
 /// The opened rig: its positioning devices and its radiometer.
 pub struct Rig {
     pub config: RigConfig,
@@ -123,29 +154,11 @@ impl Rig {
         &self.config.devices[name]
     }
 
-    fn reset(&mut self, device: &str) {
-        match self.movers.get_mut(device) {
-            Some(Mover::Smc100(s)) => s.port.disconnect(),
-            Some(Mover::Grbl(g)) => g.port.disconnect(),
-            None => {}
-        }
-    }
-
     /// Runs `f` on a device with its retries: a transient error reconnects and tries again.
-    async fn with_retries<T>(&mut self, device: &str, mut f: impl AsyncFnMut(&mut Mover) -> Result<T>) -> Result<T> {
+    async fn with_retries<T>(&mut self, device: &str, f: impl AsyncFnMut(&mut Mover) -> Result<T>) -> Result<T> {
         let retries = self.device(device).retries;
-        let mut attempt = 0;
-        loop {
-            let mover = self.movers.get_mut(device).expect("a configured mover");
-            match f(mover).await {
-                Err(e) if e.is_transient() && attempt < retries => {
-                    attempt += 1;
-                    self.reset(device);
-                    tokio::time::sleep(Duration::from_millis(100 * u64::from(attempt))).await;
-                }
-                other => return other,
-            }
-        }
+        let mover = self.movers.get_mut(device).expect("a configured mover");
+        retrying(retries, mover, Mover::disconnect, f).await
     }
 
     /// Homes every axis marked `home`, each device in turn.
@@ -239,17 +252,7 @@ impl Rig {
             .to_string();
         let retries = self.device(&name).retries;
         let pr = self.radiometer.as_mut().expect("opened with the rig");
-        let mut attempt = 0;
-        loop {
-            match pr.measure_spectrum().await {
-                Err(e) if e.is_transient() && attempt < retries => {
-                    attempt += 1;
-                    pr.reset_connection();
-                    tokio::time::sleep(Duration::from_millis(100 * u64::from(attempt))).await;
-                }
-                other => return other,
-            }
-        }
+        retrying(retries, pr, PhotoResearch::reset_connection, async |pr| pr.measure_spectrum().await).await
     }
 
     /// Stops every axis now (best effort: each device is told even if another fails).
