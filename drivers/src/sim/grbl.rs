@@ -1,0 +1,119 @@
+//! A simulated GRBL 1.1 controller, as the `grbl` driver speaks to it, driving the axes of
+//! `rig.toml` on this device by letter (X, Y, Z, A). Lines are answered `ok` or `error:N`: `$H`
+//! homes every axis, `G90 G0 X… Y…` moves absolute at a steady speed (`error:9` in alarm, `error:2`
+//! for a word that is not a letter and a number), anything else is `error:20`. The real-time
+//! commands act at once, without a line end: `?` reports `<State|MPos:x,y,z,a|FS:0,0>` (Home,
+//! Alarm, Run or Idle), `!` (feed hold) and 0x85 (jog cancel) stop the axes, 0x18 (reset) stops
+//! them and prints the welcome line. The controller starts in alarm, until homed.
+
+use std::time::Duration;
+
+use tokio::time::Instant;
+
+use super::{Protocol, World};
+
+/// The controller: its axes by letter.
+pub(super) struct Controller {
+    /// The device's name in `rig.toml`.
+    device: String,
+}
+
+impl Controller {
+    pub(super) fn new(device: &str) -> Controller {
+        Controller { device: device.to_string() }
+    }
+}
+
+impl Protocol for Controller {
+    fn is_realtime(&self, byte: u8) -> bool {
+        matches!(byte, b'?' | b'!' | 0x18 | 0x85)
+    }
+
+    fn realtime(&mut self, byte: u8, w: &mut World) -> Option<String> {
+        let now = Instant::now();
+        w.last_command = now;
+        let roles: Vec<(char, Option<String>)> =
+            "XYZA".chars().map(|c| (c, w.role_of(&self.device, None, Some(c)))).collect();
+        match byte {
+            b'?' => {
+                let alarm = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| !w.axes[r].referenced);
+                let moving = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| w.axes[r].moving(now));
+                let homing = roles
+                    .iter()
+                    .filter_map(|(_, r)| r.as_ref())
+                    .any(|r| w.axes[r].homing_until.is_some_and(|u| now < u));
+                let state = if homing {
+                    "Home"
+                } else if alarm {
+                    "Alarm"
+                } else if moving {
+                    "Run"
+                } else {
+                    "Idle"
+                };
+                let pos: Vec<String> = roles
+                    .iter()
+                    .map(|(_, r)| r.as_ref().map_or(0.0, |r| w.axes[r].position(now)))
+                    .map(|p| format!("{p:.3}"))
+                    .collect();
+                Some(format!("<{state}|MPos:{}|FS:0,0>\r\n", pos.join(",")))
+            }
+            b'!' | 0x85 | 0x18 => {
+                for (_, r) in &roles {
+                    if let Some(a) = r.as_ref().and_then(|r| w.axes.get_mut(r)) {
+                        let p = a.position(now);
+                        a.from = p;
+                        a.to = p;
+                        a.end = now;
+                    }
+                }
+                (byte == 0x18).then(|| "\r\nGrbl 1.1h ['$' for help]\r\n".to_string())
+            }
+            _ => None,
+        }
+    }
+
+    fn line(&mut self, line: &str, w: &mut World) -> (Duration, Option<String>) {
+        let now = Instant::now();
+        w.last_command = now;
+        let roles: Vec<(char, Option<String>)> =
+            "XYZA".chars().map(|c| (c, w.role_of(&self.device, None, Some(c)))).collect();
+        if line == "$H" {
+            let t = w.scale(2.0);
+            for (_, r) in &roles {
+                if let Some(a) = r.as_ref().and_then(|r| w.axes.get_mut(r)) {
+                    a.referenced = true;
+                    a.from = 0.0;
+                    a.to = 0.0;
+                    a.end = now;
+                }
+            }
+            w.homed_at = w.moves;
+            return (t, Some("ok\r\n".into()));
+        }
+        let alarm = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| !w.axes[r].referenced);
+        if let Some(words) = line.strip_prefix("G90 G0 ") {
+            if alarm {
+                return (Duration::ZERO, Some("error:9\r\n".into()));
+            }
+            let speed = 30.0 * w.config.faults.speed;
+            for word in words.split_whitespace() {
+                let (letter, value) = word.split_at(1);
+                let (Some(c), Ok(target)) = (letter.chars().next(), value.parse::<f64>()) else {
+                    return (Duration::ZERO, Some("error:2\r\n".into()));
+                };
+                let Some(Some(role)) = roles.iter().find(|(l, _)| *l == c).map(|(_, r)| r.clone()) else { continue };
+                let a = w.axes.get_mut(&role).expect("role");
+                let p = a.position(now);
+                a.from = p;
+                a.to = target;
+                a.start = now;
+                a.end = now + Duration::from_secs_f64((target - p).abs() / speed);
+                a.moves += 1;
+                w.moves += 1;
+            }
+            return (Duration::ZERO, Some("ok\r\n".into()));
+        }
+        (Duration::ZERO, Some("error:20\r\n".into()))
+    }
+}
