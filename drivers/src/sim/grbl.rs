@@ -12,16 +12,31 @@ use tokio::time::Instant;
 
 use super::{Protocol, World};
 
+/// How fast an axis turns, degrees per second.
+const SPEED: f64 = 30.0;
+
 /// The controller: its axes by letter.
 pub(super) struct Controller {
     /// The device's name in `rig.toml`.
     device: String,
 }
 
+/// Each axis letter with the role it drives on this controller, if any.
+type Roles = Vec<(char, Option<String>)>;
+
 impl Controller {
     pub(super) fn new(device: &str) -> Controller {
         Controller { device: device.to_string() }
     }
+
+    fn roles(&self, w: &World) -> Roles {
+        "XYZA".chars().map(|c| (c, w.role_of(&self.device, None, Some(c)))).collect()
+    }
+}
+
+/// The roles of the axes this controller drives.
+fn driven(roles: &Roles) -> impl Iterator<Item = &String> {
+    roles.iter().filter_map(|(_, r)| r.as_ref())
 }
 
 impl Protocol for Controller {
@@ -32,16 +47,12 @@ impl Protocol for Controller {
     fn realtime(&mut self, byte: u8, w: &mut World) -> Option<String> {
         let now = Instant::now();
         w.last_command = now;
-        let roles: Vec<(char, Option<String>)> =
-            "XYZA".chars().map(|c| (c, w.role_of(&self.device, None, Some(c)))).collect();
+        let roles = self.roles(w);
         match byte {
             b'?' => {
-                let alarm = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| !w.axes[r].referenced);
-                let moving = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| w.axes[r].moving(now));
-                let homing = roles
-                    .iter()
-                    .filter_map(|(_, r)| r.as_ref())
-                    .any(|r| w.axes[r].homing_until.is_some_and(|u| now < u));
+                let alarm = driven(&roles).any(|r| !w.axes[r].referenced);
+                let moving = driven(&roles).any(|r| w.axes[r].moving(now));
+                let homing = driven(&roles).any(|r| w.axes[r].homing_until.is_some_and(|u| now < u));
                 let state = if homing {
                     "Home"
                 } else if alarm {
@@ -59,12 +70,9 @@ impl Protocol for Controller {
                 Some(format!("<{state}|MPos:{}|FS:0,0>\r\n", pos.join(",")))
             }
             b'!' | 0x85 | 0x18 => {
-                for (_, r) in &roles {
-                    if let Some(a) = r.as_ref().and_then(|r| w.axes.get_mut(r)) {
-                        let p = a.position(now);
-                        a.from = p;
-                        a.to = p;
-                        a.end = now;
+                for r in driven(&roles) {
+                    if let Some(a) = w.axes.get_mut(r) {
+                        a.stop(now);
                     }
                 }
                 (byte == 0x18).then(|| "\r\nGrbl 1.1h ['$' for help]\r\n".to_string())
@@ -76,12 +84,11 @@ impl Protocol for Controller {
     fn line(&mut self, line: &str, w: &mut World) -> (Duration, Option<String>) {
         let now = Instant::now();
         w.last_command = now;
-        let roles: Vec<(char, Option<String>)> =
-            "XYZA".chars().map(|c| (c, w.role_of(&self.device, None, Some(c)))).collect();
+        let roles = self.roles(w);
         if line == "$H" {
             let t = w.scale(2.0);
-            for (_, r) in &roles {
-                if let Some(a) = r.as_ref().and_then(|r| w.axes.get_mut(r)) {
+            for r in driven(&roles) {
+                if let Some(a) = w.axes.get_mut(r) {
                     a.referenced = true;
                     a.from = 0.0;
                     a.to = 0.0;
@@ -91,26 +98,18 @@ impl Protocol for Controller {
             w.homed_at = w.moves;
             return (t, Some("ok\r\n".into()));
         }
-        let alarm = roles.iter().filter_map(|(_, r)| r.as_ref()).any(|r| !w.axes[r].referenced);
+        let alarm = driven(&roles).any(|r| !w.axes[r].referenced);
         if let Some(words) = line.strip_prefix("G90 G0 ") {
             if alarm {
                 return (Duration::ZERO, Some("error:9\r\n".into()));
             }
-            let speed = 30.0 * w.config.faults.speed;
             for word in words.split_whitespace() {
                 let (letter, value) = word.split_at(1);
                 let (Some(c), Ok(target)) = (letter.chars().next(), value.parse::<f64>()) else {
                     return (Duration::ZERO, Some("error:2\r\n".into()));
                 };
                 let Some(Some(role)) = roles.iter().find(|(l, _)| *l == c).map(|(_, r)| r.clone()) else { continue };
-                let a = w.axes.get_mut(&role).expect("role");
-                let p = a.position(now);
-                a.from = p;
-                a.to = target;
-                a.start = now;
-                a.end = now + Duration::from_secs_f64((target - p).abs() / speed);
-                a.moves += 1;
-                w.moves += 1;
+                w.start_move(&role, target, SPEED, now);
             }
             return (Duration::ZERO, Some("ok\r\n".into()));
         }

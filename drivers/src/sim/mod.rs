@@ -72,6 +72,14 @@ impl Axis {
     fn moving(&self, now: Instant) -> bool {
         now < self.end
     }
+
+    /// Stops where the axis is now.
+    fn stop(&mut self, now: Instant) {
+        let p = self.position(now);
+        self.from = p;
+        self.to = p;
+        self.end = now;
+    }
 }
 
 /// What every simulated device sees: the axes (by role) and the fault dice.
@@ -117,6 +125,21 @@ impl World {
                     && (address.is_some() && a.address == address || letter.is_some() && a.axis == letter)
             })
             .map(|(r, _)| r.clone())
+    }
+
+    /// Sends the axis of `role` from where it is to `target` at `degrees_per_second` of simulated
+    /// time, and counts the move on the axis and in all (a simulated camera shoots after it).
+    fn start_move(&mut self, role: &str, target: f64, degrees_per_second: f64, now: Instant) -> &mut Axis {
+        let from = self.axes[role].position(now);
+        let duration = self.scale((target - from).abs() / degrees_per_second);
+        self.moves += 1;
+        let axis = self.axes.get_mut(role).expect("a simulated axis");
+        axis.from = from;
+        axis.to = target;
+        axis.start = now;
+        axis.end = now + duration;
+        axis.moves += 1;
+        axis
     }
 }
 

@@ -13,6 +13,9 @@ use tokio::time::Instant;
 
 use super::{Axis, Protocol, World};
 
+/// How fast an axis turns, degrees per second.
+const SPEED: f64 = 20.0;
+
 /// The controllers of one chain.
 pub(super) struct Chain {
     /// The device's name in `rig.toml`.
@@ -30,7 +33,6 @@ impl Chain {
         let rest = &line[digits.len()..];
         let (code, arg) = (rest.get(..2)?, &rest[2.min(rest.len())..]);
         let role = w.role_of(&self.device, Some(address), None)?;
-        let speed = 20.0; // degrees per second
         let unreference = w.config.faults.unreference_after;
         let now = Instant::now();
         let home_time = w.scale(3.0);
@@ -75,19 +77,11 @@ impl Chain {
             ("PA", value) => {
                 match value.parse::<f64>() {
                     Ok(target) if axis.referenced && !axis.moving(now) => {
-                        let p = axis.position(now);
-                        let duration = Duration::from_secs_f64((target - p).abs() / speed / w.config.faults.speed);
-                        let axis = w.axes.get_mut(&role).expect("role");
-                        axis.from = p;
-                        axis.to = target;
-                        axis.start = now;
-                        axis.end = now + duration;
-                        axis.moves += 1;
+                        let axis = w.start_move(&role, target, SPEED, now);
                         if unreference.is_some_and(|u| u > 0 && axis.moves % u == 0) {
                             // A power glitch after the move: the reference is lost.
                             axis.referenced = false;
                         }
-                        w.moves += 1;
                     }
                     Ok(_) => error = 'H',
                     Err(_) => error = 'C',
@@ -95,10 +89,7 @@ impl Chain {
                 None
             }
             ("ST", "") => {
-                let p = axis.position(now);
-                axis.from = p;
-                axis.to = p;
-                axis.end = now;
+                axis.stop(now);
                 None
             }
             _ => {
