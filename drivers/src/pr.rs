@@ -139,7 +139,7 @@ impl PhotoResearch {
             self.number("D120", &line, &f[4])?,
             self.number("D120", &line, &f[5])?,
         );
-        if !(step > 0.0) || ((end - start) / step + 1.0 - count as f64).abs() > 1e-6 {
+        if step.is_nan() || step <= 0.0 || ((end - start) / step + 1.0 - count as f64).abs() > 1e-6 {
             return Err(self.port.garbled(
                 "D120",
                 &line,

@@ -289,7 +289,7 @@ impl RigConfig {
                     ))
                 }
             }
-            if !(axis.min < axis.max) {
+            if axis.min.partial_cmp(&axis.max) != Some(std::cmp::Ordering::Less) {
                 return Err(config_error(
                     path,
                     format!("[axes.{name}]: min {} must be below max {}", axis.min, axis.max),
@@ -327,7 +327,7 @@ impl RigConfig {
                 return Err(config_error(path, format!("faults.{field} = {p} is not a probability")));
             }
         }
-        if !(f.speed > 0.0) {
+        if f.speed.is_nan() || f.speed <= 0.0 {
             return Err(config_error(path, format!("faults.speed = {} must be positive", f.speed)));
         }
         Ok(())
