@@ -6,7 +6,7 @@
 
 const PI: f32 = 3.14159265358979323846;
 
-// Oren–Nayar (1994) coefficients, paper eq. 3 (SPEC.md §2.2). The paper's OCR prints 0.009 in the
+// Oren–Nayar (1994) coefficients, paper eq. 3 (docs/model.md#oren-nayar). The paper's OCR prints 0.009 in the
 // second C2 branch; Oren & Nayar, Mitsuba 0.6 and the Disney BRDF Explorer use 0.09, as we do.
 const ON_C1_GAIN: f32 = 0.5;
 const ON_C1_SIGMA2: f32 = 0.33;

@@ -1,4 +1,4 @@
-// Directions in the surface frame: macroscopic normal n = +z (SPEC.md §1).
+// Directions in the surface frame: macroscopic normal n = +z (docs/model.md#geometry-and-conventions).
 //
 // As in pbrt, the model is computed from vector components in this frame (cos θ = w.z), not from
 // angles recovered with acos, which is more accurate near 0° and 90°.

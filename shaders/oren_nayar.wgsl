@@ -1,4 +1,4 @@
-// Oren–Nayar rough diffuse term D, paper eq. 3 (SPEC.md §2.2), with ρ = E0 = 1, and the optional
+// Oren–Nayar rough diffuse term D, paper eq. 3 (docs/model.md#oren-nayar), with ρ = E0 = 1, and the optional
 // interreflection term L2 of Oren & Nayar (1994).
 //
 //   D = (1/π) cos θi [C1 + cos(φr−φi) C2 tan β + (1 − |cos(φr−φi)|) C3 tan((α+β)/2)]

@@ -1,4 +1,4 @@
-// The TSON model, paper eq. 4 (SPEC.md §2.3): L = k·S + (1 − k)·D, 0 ≤ k ≤ 1.
+// The TSON model, paper eq. 4 (docs/model.md#the-combination): L = k·S + (1 − k)·D, 0 ≤ k ≤ 1.
 //
 // ObservationGeometry holds everything that depends only on the light and view directions; the
 // engine computes the same struct in f64 on the CPU (engine/src/model/tson.rs), so a fit can upload
@@ -39,7 +39,7 @@ fn model_radiance(model: u32, g: ObservationGeometry, sigma: f32, k: f32, interr
     }
 }
 
-// The value a caller asked for (SPEC.md §2.3–2.4): radiance, or BRDF (radiance / cos θi) with
+// The value a caller asked for (docs/model.md#the-combination and #normalized-radiance): radiance, or BRDF (radiance / cos θi) with
 // FLAG_BRDF; with FLAG_NORMALIZED, divided by the same quantity at the normal view (θr = 0).
 fn model_value(model: u32, flags: u32, l: vec3<f32>, v: vec3<f32>, sigma: f32, k: f32) -> f32 {
     let interreflection = (flags & FLAG_INTERREFLECTION) != 0u;

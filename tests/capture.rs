@@ -88,7 +88,7 @@ fn colour_and_default_noise() {
     for layer in ["albedo.R", "albedo.G", "albedo.B", "specular"] {
         assert!(maps.get(layer).is_some(), "no `{layer}` layer");
     }
-    // Documented bounds (README) with the default noise (1 %), 16-bit, colour fit of the mixed
+    // Documented bounds (docs/fitting.md#how-the-fits-are-checked) with the default noise (1 %), 16-bit, colour fit of the mixed
     // sample: σ median ≤ 0.005, p95 ≤ 0.03; k median ≤ 0.003, p95 ≤ 0.02 (seen: 1.4e-3 / 1.2e-2
     // and 6.6e-4 / 5.7e-3); albedo per channel median ≤ 2 % of the truth.
     for (layer, median_max, p95_max) in [("sigma", 0.005, 0.03), ("k", 0.003, 0.02)] {

@@ -22,7 +22,7 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     p
 }
 
-/// SPEC.md §2.5 as eval input: signed θr becomes (|θr|, φr = 0 or 180).
+/// docs/reference-values.md#fig-3-reference-values as eval input: signed θr becomes (|θr|, φr = 0 or 180).
 fn reference_csv() -> (String, Vec<f64>) {
     let table = [
         (75.0, 0.3524, 0.0268, [1.319, 0.997, 1.000, 1.126, 1.442]),

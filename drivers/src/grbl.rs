@@ -1,4 +1,4 @@
-//! GRBL 1.1 motion controllers (common in home-built gonioreflectometers, SPEC.md §6), 115200 baud:
+//! GRBL 1.1 motion controllers (common in home-built gonioreflectometers, docs/drivers.md#instrument-protocols), 115200 baud:
 //! each line is answered `ok` or `error:N`, alarms print `ALARM:N`; `?` (real-time, no newline)
 //! reports `<State|MPos:…|…>`; `$H` homes; `!` holds, 0x18 resets, 0x85 cancels a jog.
 

@@ -1,4 +1,4 @@
-//! Photo Research PR-655/670/7xx spectroradiometers in remote mode (SPEC.md §6), serial 8N1,
+//! Photo Research PR-655/670/7xx spectroradiometers in remote mode (docs/drivers.md#instrument-protocols), serial 8N1,
 //! commands ending with CR: `PHOTO` enters remote mode, `D111`/`D110` report the model and serial
 //! number, `D120` the spectral layout, `M5` measures and reports a spectrum (a header
 //! `qqqqq,UUUU,peak,integrated,integrated-photon`, then one `wavelength,value` line per sample),

@@ -1,5 +1,5 @@
 //! Newport SMC100 single-axis controllers, several on one RS-485 daisy chain by address
-//! (SPEC.md §6): 57600 8N1 with XON/XOFF, commands `nnAAxx` ending CR LF. `nOR` homes, `nPAx`
+//! (docs/drivers.md#instrument-protocols): 57600 8N1 with XON/XOFF, commands `nnAAxx` ending CR LF. `nOR` homes, `nPAx`
 //! moves absolute, `nTP?` reports the position, `nTS?` the error bits and state, `nTE` the last
 //! command error, `nST` stops. Moves are followed by polling the state until the axis is ready.
 

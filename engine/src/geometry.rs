@@ -1,4 +1,4 @@
-//! Directions in the surface frame (SPEC.md §1): macroscopic normal n = +z, a direction (θ, φ) is
+//! Directions in the surface frame (docs/model.md#geometry-and-conventions): macroscopic normal n = +z, a direction (θ, φ) is
 //! (sin θ cos φ, sin θ sin φ, cos θ), pointing away from the surface. Mirrors `shaders/geometry.wgsl`.
 //!
 //! As in pbrt, models use the vector components (cos θ = w.z) rather than angles recovered with

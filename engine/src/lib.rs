@@ -5,7 +5,7 @@
 //! What it is not: a command-line program (that is the `tson` crate, a thin layer over this one),
 //! nor an instrument driver (`drivers/`).
 //!
-//! Conventions (SPEC.md §1): normal +z, directions point away from the surface, angles in
+//! Conventions (docs/model.md#geometry-and-conventions): normal +z, directions point away from the surface, angles in
 //! radians everywhere inside this crate; the CLI converts from the degrees people use.
 
 pub mod analysis;

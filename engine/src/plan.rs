@@ -1,4 +1,4 @@
-//! Measurement plans: the paper's hemisphere sampling (Table 2, SPEC.md §1.1) and its reduction
+//! Measurement plans: the paper's hemisphere sampling (Table 2, docs/reference-values.md#the-papers-hemisphere-sampling-table-2) and its reduction
 //! by isotropy and reciprocity to the 69 captures the paper measured; equal-area samplings of the
 //! hemisphere for other numbers of faces; plan files (`tson plan --json`), which `tson simulate
 //! --views` and `tson acquire` read.
@@ -302,7 +302,7 @@ mod tests {
         assert_eq!((plan.hemisphere.len(), plan.reduced.len(), plan.captures.len()), (40, 22, 69));
         assert_eq!((plan.hemisphere[20].index, plan.hemisphere[20].theta, plan.hemisphere[20].phi), (21, 49.9, -85.3));
         assert_eq!((plan.hemisphere[15].index, plan.hemisphere[15].phi), (16, 85.3));
-        // Six rings as SPEC.md §1.1 lists them.
+        // Six rings as docs/reference-values.md#the-papers-hemisphere-sampling-table-2 lists them.
         for (theta, count) in [(17.5, 5), (37.4, 5), (49.9, 10), (69.9, 10), (79.2, 5), (80.9, 5)] {
             assert_eq!(TABLE2.iter().filter(|d| d.0 == theta).count(), count, "θ = {theta}");
         }

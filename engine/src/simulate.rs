@@ -1,5 +1,5 @@
 //! Simulated capture sets with known truth: procedural samples whose σ, k and albedo vary per
-//! texel around the paper's Fig. 3 values (SPEC.md §2.5), rendered with the TSON model at each
+//! texel around the paper's Fig. 3 values (docs/reference-values.md#fig-3-reference-values), rendered with the TSON model at each
 //! capture's directions (each texel's own for a near-field set), exposed so that the specular
 //! peak saturates, with photon and read noise; optionally as raw oblique views of a distant camera
 //! (`"rectified": false` with the sample's corners), which `tson fit` rectifies.

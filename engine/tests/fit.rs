@@ -64,7 +64,7 @@ fn recovers_oren_nayar_and_lambert_at_the_curet_geometries() {
     assert!((r.scale - 0.7).abs() < 1e-12 && r.cost < 1e-25);
 }
 
-/// In-plane data for one sample of SPEC.md §2.5: signed θr from −80° to 80°, normalized.
+/// In-plane data for one sample of docs/reference-values.md#fig-3-reference-values: signed θr from −80° to 80°, normalized.
 fn in_plane(theta_i: f64) -> Design {
     let l = direction(theta_i.to_radians(), PI);
     let pairs: Vec<_> = (-16..=16)

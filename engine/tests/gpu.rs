@@ -1,4 +1,4 @@
-//! The WGSL model through wgpu: every shader validates, the GPU reproduces SPEC.md's reference
+//! The WGSL model through wgpu: every shader validates, the GPU reproduces the reference
 //! values and agrees with the f64 CPU model over dense grids. These run on a real adapter (lavapipe
 //! here); a machine without one fails them, it does not skip them.
 

@@ -1,4 +1,4 @@
-//! The f64 model against SPEC.md's reference values, a textbook transcription of the formulas,
+//! The f64 model against the reference values of docs/reference-values.md, a textbook transcription of the formulas,
 //! and central differences; stability at the degenerate and grazing directions.
 
 use std::f64::consts::{FRAC_PI_2, PI};
@@ -7,7 +7,7 @@ use rand::{Rng, SeedableRng};
 use tson_engine::geometry::{direction, NORMAL};
 use tson_engine::model::{self, EvalOptions, Model, ObservationGeometry};
 
-/// SPEC.md §2.5: (θi, σ, k, values at signed θr = −60, −30, 0, 30, 60).
+/// docs/reference-values.md#fig-3-reference-values: (θi, σ, k, values at signed θr = −60, −30, 0, 30, 60).
 pub const REFERENCE: [(f64, f64, f64, [f64; 5]); 4] = [
     (75.0, 0.3524, 0.0268, [1.319, 0.997, 1.000, 1.126, 1.442]),
     (75.0, 0.3574, 0.005, [0.771, 0.866, 1.000, 1.163, 1.501]),
@@ -15,7 +15,7 @@ pub const REFERENCE: [(f64, f64, f64, [f64; 5]); 4] = [
     (60.0, 0.3819, 0.0808, [1.530, 1.127, 1.000, 0.972, 1.177]),
 ];
 
-/// Signed θr (SPEC.md §1): positive toward the source at φ = 180°, negative toward the mirror.
+/// Signed θr (docs/model.md#geometry-and-conventions): positive toward the source at φ = 180°, negative toward the mirror.
 fn signed_view(theta_r_deg: f64) -> (f64, f64) {
     if theta_r_deg >= 0.0 {
         (theta_r_deg.to_radians(), PI)
@@ -38,7 +38,7 @@ fn reproduces_the_reference_table() {
     }
 }
 
-/// The formulas of SPEC.md §2.1–2.2 transcribed literally, with angles: valid away from the
+/// The formulas of docs/model.md#torrance-sparrow and #oren-nayar transcribed literally, with angles: valid away from the
 /// degenerate directions, where the engine's reduced forms must agree with it.
 fn textbook(theta_i: f64, phi_i: f64, theta_r: f64, phi_r: f64, sigma: f64, k: f64) -> f64 {
     let l = direction(theta_i, phi_i);
@@ -181,7 +181,7 @@ fn azimuth_does_not_matter_at_the_normal() {
 
 #[test]
 fn grazing_limit_is_continuous() {
-    // S stays finite and continuous as θr → 90° (SPEC.md §2.1: G/cos θr = 2(n·h)/(v·h)).
+    // S stays finite and continuous as θr → 90° (docs/model.md#torrance-sparrow: G/cos θr = 2(n·h)/(v·h)).
     let l = direction(1.0, PI);
     let at = |tr: f64| model::value(Model::TorranceSparrow, EvalOptions::default(), l, direction(tr, 0.0), 0.5, 1.0);
     let (a, b) = (at(FRAC_PI_2), at(FRAC_PI_2 - 1e-7));

@@ -302,7 +302,7 @@ fn fit_bench(args: FitBenchArgs, verbose: bool) -> CliResult {
             "texels": args.texels, "compile_s": compile_s, "sigma_err_median": gs_med, "sigma_err_max": gs_max, "k_err_median": gk_med, "k_err_max": gk_max},
             "cpu": {"fits_per_s": cpu_rate, "median_s": cpu.median, "texels": cpu_n, "sigma_err_max": cs_max, "k_err_max": ck_max}}));
     }
-    // SciPy per fit on a subsample, from the same data, for the ratio the README quotes.
+    // SciPy per fit on a subsample, from the same data: the ratio of the GPU to the peer.
     let gpu_plain_rate = report.iter().find(|r| r["solver"] == "plain").and_then(|r| r["gpu"]["fits_per_s"].as_f64());
     if args.scipy_texels > 0 {
         match scipy_rate(&args, &design, &values, &truth, m) {

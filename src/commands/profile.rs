@@ -1,4 +1,4 @@
-//! `tson profile`: the surface profile parameters of SPEC.md §4 (the paper's Table 1) for each
+//! `tson profile`: the surface profile parameters of docs/analyses.md#surface-profile-parameters (the paper's Table 1) for each
 //! profile line, and their mean over the files.
 
 use std::path::PathBuf;

@@ -1,4 +1,4 @@
-//! Figs. 4–5 style: equal-area hemisphere density graphs (SPEC.md §1.2) of the normalized BRDF,
+//! Figs. 4–5 style: equal-area hemisphere density graphs (docs/model.md#the-equal-area-hemisphere-map) of the normalized BRDF,
 //! the data and the model side by side for each incident direction, black = 0 and white = that
 //! row's largest measured value (stated in its caption; the model's brighter peaks clip), the
 //! capture directions marked with their Table 2 index, a gray scale bar in fractions of it.

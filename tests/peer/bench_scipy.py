@@ -1,5 +1,5 @@
 """Times scipy.optimize.least_squares per texel, for `tson bench fit`: the same model (tson_numpy),
-the same directions and values, 6 starts per texel (SPEC.md §3's peer). Reads a JSON file
+the same directions and values, 6 starts per texel (docs/fitting.md#the-scipy-peer). Reads a JSON file
 {"theta_i", "phi_i", "theta_r", "phi_r" (radians), "values": [[...], ...], "starts": [σ...]} and
 prints {"fits", "seconds", "fits_per_s", "sigma", "k", "scale"}."""
 

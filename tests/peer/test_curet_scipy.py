@@ -1,4 +1,4 @@
-"""SciPy peer of the fitting core (SPEC.md §3): on the 61 real CUReT samples, in the scaled BRDF form,
+"""SciPy peer of the fitting core (docs/fitting.md): on the 61 real CUReT samples, in the scaled BRDF form,
 `tson fit-points` must reach a cost no higher than scipy.optimize.least_squares from the same starts,
 within 1e-6 relative (CPU). Run by scripts/test.sh inside its virtual environment."""
 

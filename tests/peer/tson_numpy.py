@@ -1,4 +1,4 @@
-"""An independent NumPy transcription of the TSON model (SPEC.md §2), written from the formulas
+"""An independent NumPy transcription of the TSON model (docs/model.md#the-tson-model), written from the formulas
 with angles as printed, for the SciPy peer tests. Valid away from the degenerate directions
 (θ = 0, θ = 90°), which the CUReT geometries avoid."""
 

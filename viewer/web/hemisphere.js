@@ -1,5 +1,5 @@
 // Directions on the sample's hemisphere as (θ, φ) in degrees, and the equal-area disk that shows
-// them (SPEC.md §1.2: r = √2 sin(θ/2)).
+// them (docs/model.md#the-equal-area-hemisphere-map: r = √2 sin(θ/2)).
 
 const RAD = Math.PI / 180;
 

@@ -1,6 +1,6 @@
 // The tson viewer: relights a fitted sample from its maps on WebGPU with the engine's own WGSL
 // (fetched from /shaders/), beside what the camera saw. Directions are picked on equal-area
-// hemisphere disks (SPEC.md §1.2: r = √2 sin(θ/2)). This module wires the page: it opens the GPU,
+// hemisphere disks (docs/model.md#the-equal-area-hemisphere-map: r = √2 sin(θ/2)). This module wires the page: it opens the GPU,
 // fetches the maps, hooks the controls to the state (state.js) and redraws. window.tson exposes
 // the state and a few actions for tests and benchmarks.
 

@@ -1,4 +1,4 @@
-//! The equal-area hemisphere map of the paper's Figs. 2, 4 and 5 (SPEC.md §1.2): Lambert's
+//! The equal-area hemisphere map of the paper's Figs. 2, 4 and 5 (docs/model.md#the-equal-area-hemisphere-map): Lambert's
 //! azimuthal equal-area projection onto the unit disk, r = √2·sin(θ/2), (x, y) = r(cos φ, sin φ),
 //! so that equal solid angles cover equal areas and θ = 90° lands on r = 1.
 

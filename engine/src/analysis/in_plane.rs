@@ -1,5 +1,5 @@
 //! What a capture set measured, reduced to one value per capture (the median over texels of the
-//! radiance normalized by the normal view under the same light, SPEC.md §2.4), and the part of it in
+//! radiance normalized by the normal view under the same light, docs/model.md#normalized-radiance), and the part of it in
 //! the plane of incidence against the signed θr of the paper's Fig. 3: positive toward the source
 //! (φr = φi), negative toward the mirror direction (φr = φi + 180°).
 

@@ -1,4 +1,4 @@
-//! Surface profile parameters (the paper's Table 1, SPEC.md §4) of a profile line z(x) sampled at
+//! Surface profile parameters (the paper's Table 1, docs/analyses.md#surface-profile-parameters) of a profile line z(x) sampled at
 //! equal steps: Rt = max − min; Ra = mean |z − z̄|; the line split into five equal sections,
 //! Rmax = the largest section's peak-to-valley height and Rz = their mean; σ = the standard
 //! deviation (over the n − 1 steps, population form) of the local slope angle atan(Δz/Δx) in

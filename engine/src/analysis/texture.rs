@@ -1,4 +1,4 @@
-//! Texture analysis of a capture set (the paper's §5–6, SPEC.md §5): 8-bit gray-level histograms of
+//! Texture analysis of a capture set (the paper's §5–6, docs/analyses.md#texture-analysis): 8-bit gray-level histograms of
 //! each image; principal components after Koenderink & van Doorn of image sets of type I (one
 //! view, several illuminations) and type II (one illumination, several views); the
 //! autocorrelation and power spectrum of an image, with a texture-element size.

@@ -1,4 +1,4 @@
-//! Fitting the models to measurements (SPEC.md §3): one sample's few hundred points or millions of
+//! Fitting the models to measurements (docs/fitting.md): one sample's few hundred points or millions of
 //! texels that share one set of directions.
 //!
 //! - Forms: **scaled** (y ≈ a·L, or a·L/cos θi for BRDF data; parameters σ, k, a) and
@@ -127,7 +127,7 @@ pub enum ModelChoice {
 
 /// Lower bound of σ by default, radians: below it a lobe is narrower than any measurement resolves.
 pub const SIGMA_MIN: f64 = 1e-3;
-/// Upper bound of σ, radians (SPEC.md §3).
+/// Upper bound of σ, radians (docs/fitting.md).
 pub const SIGMA_MAX: f64 = 1.5;
 /// Default σ starts, radians: from a glaze (0.05) to the roughest surfaces, roughly log-spaced. The
 /// optimum in σ can be multimodal (a narrow specular lobe or a broad one), so every start is run.

@@ -67,7 +67,7 @@ impl Model {
         self == Model::Tson
     }
 
-    /// Radiance for unit head-on irradiance (SPEC.md §2.3).
+    /// Radiance for unit head-on irradiance (docs/model.md#the-combination).
     pub fn radiance(self, g: &ObservationGeometry, sigma: f64, k: f64, interreflection: bool) -> f64 {
         match self {
             Model::Tson => g.tson(sigma, k, interreflection),
@@ -101,7 +101,7 @@ pub struct EvalOptions {
     pub interreflection: bool,
     /// BRDF (radiance / cos θi) instead of radiance.
     pub brdf: bool,
-    /// Divide by the value at the normal view θr = 0 for the same light (SPEC.md §2.4).
+    /// Divide by the value at the normal view θr = 0 for the same light (docs/model.md#normalized-radiance).
     pub normalized: bool,
 }
 

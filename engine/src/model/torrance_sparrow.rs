@@ -1,4 +1,4 @@
-//! Torrance–Sparrow specular term S, paper eqs. 1–2 (SPEC.md §2.1), with F = c = 1.
+//! Torrance–Sparrow specular term S, paper eqs. 1–2 (docs/model.md#torrance-sparrow), with F = c = 1.
 //! Mirrors `shaders/torrance_sparrow.wgsl`.
 //!
 //!   S = G · exp(−θa² / (2σ²)) / (cos θr · cos θa),   h = normalize(l + v), cos θa = n·h,

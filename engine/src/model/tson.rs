@@ -1,4 +1,4 @@
-//! The TSON model, paper eq. 4 (SPEC.md §2.3): L = k·S + (1 − k)·D, 0 ≤ k ≤ 1.
+//! The TSON model, paper eq. 4 (docs/model.md#the-combination): L = k·S + (1 − k)·D, 0 ≤ k ≤ 1.
 //! Mirrors `shaders/tson.wgsl`.
 
 use glam::DVec3;
