@@ -6,7 +6,6 @@ mod backend;
 mod commands;
 mod error;
 mod figures;
-mod input;
 
 use clap::{Parser, Subcommand};
 

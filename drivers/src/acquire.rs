@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tson_engine::capture::{ImageEntry, Manifest, Sample, MANIFEST};
 use tson_engine::geometry::Angles;
+use tson_engine::points::Points;
 
 use crate::error::{DriverError, Result};
 use crate::rig::{Reached, Rig};
@@ -128,16 +129,27 @@ impl Journal {
 /// The points file for `tson fit-points` from the journal: reached directions and the integrated
 /// radiance, in plan order.
 pub fn write_points(dir: &Path, records: &[Record]) -> Result<()> {
+    let path = dir.join(POINTS);
+    points_of(records).write(&path).map_err(|e| match e {
+        tson_engine::Error::Io { source, .. } => file_error(&path, source),
+        other => file_error(&path, other),
+    })
+}
+
+/// The journal's records as points, in plan order (a radiometer's integrated radiance, NaN for a
+/// record without one).
+pub fn points_of(records: &[Record]) -> Points {
     let mut sorted: Vec<&Record> = records.iter().collect();
     sorted.sort_by_key(|r| r.capture);
-    let mut text = String::from("theta_i,phi_i,theta_r,phi_r,value,capture\n");
-    for r in sorted {
-        let (l, v) = (r.reached.light, r.reached.view);
-        let value = r.spectrum.as_ref().map_or(f64::NAN, |s| s.integrated);
-        text += &format!("{},{},{},{},{},{}\n", l.theta, l.phi, v.theta, v.phi, value, r.capture);
+    Points {
+        degrees: sorted
+            .iter()
+            .map(|r| [r.reached.light.theta, r.reached.light.phi, r.reached.view.theta, r.reached.view.phi])
+            .collect(),
+        values: sorted.iter().map(|r| r.spectrum.as_ref().map_or(f64::NAN, |s| s.integrated)).collect(),
+        weights: None,
+        captures: Some(sorted.iter().map(|r| r.capture).collect()),
     }
-    let path = dir.join(POINTS);
-    tson_engine::files::write_atomic(&path, text).map_err(|e| file_error(&path, e))
 }
 
 /// The capture set of a camera rig's run: captures.json naming each image with its reached

@@ -61,14 +61,19 @@ impl OpenBackend {
 
     /// "cpu (f64, N threads)" or "gpu (f32, ADAPTER)".
     pub fn describe(&self) -> String {
-        match self {
-            OpenBackend::Cpu => format!("cpu (f64, {} threads)", rayon::current_num_threads()),
-            OpenBackend::Gpu(ctx) => format!("gpu (f32, {})", ctx.info.name),
-        }
+        self.backend().describe()
     }
 }
 
 impl Backend<'_> {
+    /// "cpu (f64, N threads)" or "gpu (f32, ADAPTER)".
+    pub fn describe(self) -> String {
+        match self {
+            Backend::Cpu => format!("cpu (f64, {} threads)", rayon::current_num_threads()),
+            Backend::Gpu(ctx) => format!("gpu (f32, {})", ctx.info.name),
+        }
+    }
+
     /// The solver that is faster and more accurate on this backend (`fit::DEFAULT_SOLVER` in f64,
     /// `gpu::fit::DEFAULT_SOLVER` in f32).
     pub fn default_solver(self) -> Solver {

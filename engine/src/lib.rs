@@ -24,8 +24,10 @@ pub mod maps;
 pub mod model;
 pub mod observations;
 pub mod plan;
+pub mod points;
 pub mod relight;
 pub mod simulate;
+pub mod table;
 
 pub use error::{Error, Result};
 pub use model::{EvalOptions, Model, ObservationGeometry};

@@ -269,6 +269,16 @@ impl Plan {
         Ok(plan)
     }
 
+    /// The plan file's text.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a plan serializes") + "\n"
+    }
+
+    /// Writes the plan file, whole or not at all.
+    pub fn write(&self, path: &Path) -> Result<()> {
+        crate::files::write_atomic(path, self.to_json())
+    }
+
     /// The captures as (light, view) in degrees.
     pub fn capture_degrees(&self) -> Vec<((f64, f64), (f64, f64))> {
         self.captures.iter().map(|c| ((c.light.theta, c.light.phi), (c.view.theta, c.view.phi))).collect()
@@ -338,7 +348,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let plan = Plan::equal_area(100, &PAPER_INCIDENT).unwrap();
         let path = dir.join("plan.json");
-        std::fs::write(&path, serde_json::to_string(&plan).unwrap()).unwrap();
+        plan.write(&path).unwrap();
         let back = Plan::read(&path).unwrap();
         assert_eq!(back.captures.len(), plan.captures.len());
         for (a, b) in back.capture_degrees().iter().zip(plan.capture_degrees()) {

@@ -4,6 +4,7 @@
 //! specular). Texels whose fit failed are marked invalid (drawn black).
 
 use crate::fit::Status;
+use crate::maps::summary::{CapturesFound, Summary};
 use crate::maps::Maps;
 use crate::{Error, Result};
 
@@ -32,13 +33,14 @@ pub fn texels(maps: &Maps) -> Result<Vec<[f32; 4]>> {
 }
 
 /// The sample's size (mm) for maps: from the capture set their summary.json names, else 50 mm
-/// wide with the maps' aspect ratio.
-pub fn sample_size_mm(maps_dir: &std::path::Path, maps: &Maps) -> (f64, f64) {
-    let from_set = std::fs::read_to_string(maps_dir.join("summary.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|s| s["captures"].as_str().map(std::path::PathBuf::from))
-        .and_then(|dir| crate::capture::CaptureSet::open(&dir).ok())
-        .map(|set| (set.manifest.sample.width_mm, set.manifest.sample.height_mm));
-    from_set.unwrap_or((50.0, 50.0 * maps.height as f64 / maps.width.max(1) as f64))
+/// wide with the maps' aspect ratio (with a warning saying why, where the summary names a capture
+/// set that cannot be read).
+pub fn sample_size_mm(maps_dir: &std::path::Path, maps: &Maps) -> ((f64, f64), Option<String>) {
+    let fallback = (50.0, 50.0 * maps.height as f64 / maps.width.max(1) as f64);
+    let Ok(summary) = Summary::read(maps_dir) else { return (fallback, None) };
+    match summary.open_captures(maps_dir) {
+        Ok(CapturesFound::Found(set)) => ((set.manifest.sample.width_mm, set.manifest.sample.height_mm), None),
+        Ok(CapturesFound::Missing(why)) => (fallback, Some(format!("{why}; taking the sample as 50 mm wide"))),
+        Err(e) => (fallback, Some(format!("{e}; taking the sample as 50 mm wide"))),
+    }
 }

@@ -7,8 +7,13 @@ use clap::Args;
 use tson_drivers::acquire::{self, Progress, Record, JOURNAL};
 use tson_drivers::rig::{Rig, RigConfig};
 use tson_drivers::DriverError;
-use tson_engine::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Refine};
+use tson_engine::backend::Backend;
+use tson_engine::capture::CaptureSet;
+use tson_engine::fit::{FitConfig, Refine};
+use tson_engine::maps::fit::{fit_to_folder, FolderFit};
+use tson_engine::observations::Bands;
 use tson_engine::plan::{self, Plan};
+use tson_engine::points::LiveFit;
 
 use super::instrument::driver_error;
 use crate::error::{CliError, CliResult};
@@ -70,37 +75,22 @@ fn live_fit(dir: &std::path::Path) -> Result<(), String> {
     if records.iter().any(|r| r.image.is_some()) {
         return live_maps(dir, &records);
     }
-    let pairs: Vec<_> = records.iter().map(|r| (r.reached.light.direction(), r.reached.view.direction())).collect();
-    let values: Vec<f64> = records.iter().map(|r| r.spectrum.as_ref().map_or(f64::NAN, |s| s.integrated)).collect();
-    let design = Design::new(&pairs, Form::Scaled, false);
-    let config =
-        FitConfig { model: ModelChoice::Fixed(FitModel::Tson), refine: Refine::BestStart, ..Default::default() };
-    let r = fit::fit(&design, Data { values: &values, weights: None }, &config);
-    let text = serde_json::json!({"measurements": records.len(), "sigma": r.sigma, "k": r.k, "scale": r.scale, "rms": r.rms, "status": r.status}).to_string();
-    tson_engine::files::write_atomic(&dir.join("live.json"), text).map_err(|e| e.to_string())
+    LiveFit::of(&acquire::points_of(&records)).write(dir).map_err(|e| e.to_string())
 }
 
 fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
-    use tson_engine::capture::CaptureSet;
     acquire::write_capture_set(dir, records, "live").map_err(|e| e.to_string())?;
     let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
-    let bands = tson_engine::observations::Bands::load(&set, 256 << 20, &|_| {}).map_err(|e| e.to_string())?;
-    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
-    let (maps, stats) = tson_engine::maps::fit::fit_capture_set(
-        &set,
-        &bands,
-        tson_engine::backend::Backend::Cpu,
-        &config,
-        false,
-        &|_| {},
-    )
-    .map_err(|e| e.to_string())?;
-    let staged = super::output::Staged::new(&dir.join("live-maps")).map_err(|e| e.to_string())?;
-    maps.write_exr(&staged.path().join("maps.exr")).map_err(|e| e.to_string())?;
-    let summary = serde_json::json!({"format": "tson-maps/1", "captures": std::fs::canonicalize(dir).unwrap_or(dir.to_path_buf()).display().to_string(),
-        "width": maps.width, "height": maps.height, "n_captures": records.len(), "backend": "cpu (live)", "stats": stats});
-    std::fs::write(staged.path().join("summary.json"), summary.to_string()).map_err(|e| e.to_string())?;
-    staged.commit().map_err(|e| e.to_string())
+    let bands = Bands::load(&set, 256 << 20, &|_| {}).map_err(|e| e.to_string())?;
+    let request = FolderFit {
+        config: FitConfig { refine: Refine::BestStart, ..Default::default() },
+        rgb: false,
+        model: "tson".into(),
+        previews: false,
+    };
+    fit_to_folder(&set, &bands, Backend::Cpu, &request, &dir.join("live-maps"), 0.0, &|_| {})
+        .map_err(|e| e.to_string())?;
+    Ok(())
 }
 
 pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {

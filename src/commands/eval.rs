@@ -11,7 +11,7 @@ use tson_engine::Error;
 use super::{format_value, ModelArgs};
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
-use crate::input::{line, CsvTable, DIRECTION_COLUMNS};
+use tson_engine::table::{line, CsvTable, DIRECTION_COLUMNS};
 
 /// Evaluate a model at the directions of a CSV file.
 ///

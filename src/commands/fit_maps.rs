@@ -4,14 +4,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use clap::Args;
-use serde_json::json;
 use tson_engine::capture::CaptureSet;
 use tson_engine::fit::{FitConfig, FitModel, ModelChoice, Refine};
-use tson_engine::maps::fit::fit_capture_set;
+use tson_engine::maps::fit::{fit_to_folder, FolderFit};
 use tson_engine::observations::Bands;
 
 use super::fit_points::FitModelArg;
-use super::output::Staged;
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 
@@ -65,40 +63,16 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     };
     let solver = opened.backend().default_solver();
     let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
-    let staged = Staged::new(&args.out)?;
-    let fit_started = Instant::now();
     let bar = indicatif::ProgressBar::new(texels as u64).with_style(style("texels"));
     bar.set_message("fitting");
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let (maps, stats) =
-        fit_capture_set(&set, &bands, opened.backend(), &config, args.rgb, &|done| bar.set_position(done as u64))?;
+    let request =
+        FolderFit { config, rgb: args.rgb, model: format!("{:?}", args.model).to_lowercase(), previews: true };
+    let summary = fit_to_folder(&set, &bands, opened.backend(), &request, &args.out, load_s, &|done| {
+        bar.set_position(done as u64)
+    })?;
     bar.finish_and_clear();
-    let fit_s = fit_started.elapsed().as_secs_f64();
-    let write_started = Instant::now();
-    maps.write_exr(&staged.path().join("maps.exr"))?;
-    let previews = maps.write_previews(staged.path())?;
-    let summary = json!({
-        "format": "tson-maps/1",
-        // Absolute, so that `tson report MAPS` finds the captures from anywhere.
-        "captures": std::fs::canonicalize(&args.dir).unwrap_or_else(|_| args.dir.clone()).display().to_string(),
-        "sample": set.manifest.sample.name,
-        "width": bands.width, "height": bands.height, "channels": if args.rgb { 3 } else { 1 },
-        "n_captures": bands.captures,
-        "bands": bands.count(),
-        "near_field": !set.near_field().is_far(),
-        "unrectified_images": set.manifest.images.iter().filter(|im| im.rectified == Some(false)).count(),
-        "backend": opened.describe(),
-        "model": format!("{:?}", args.model).to_lowercase(),
-        "solver": config.solver,
-        "layers": maps.layers.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>(),
-        "timings_s": {"load": load_s, "fit": fit_s, "write": write_started.elapsed().as_secs_f64()},
-        "previews": previews,
-        "stats": stats,
-    });
-    let summary_path = staged.path().join("summary.json");
-    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary).expect("json") + "\n")
-        .map_err(|e| CliError::Failure(format!("{}: {e}", summary_path.display())))?;
-    staged.commit()?;
+    let fit_s = summary.timings_s.fit;
     println!(
         "fitted {} texels × {} captures in {fit_s:.2} s on {}; wrote {}/maps.exr and summary.json",
         texels,
@@ -108,7 +82,11 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     );
     println!(
         "median σ {:.4} rad, k {:.4}, albedo {:.4}, rms {:.2e}; status {:?}",
-        stats.median_sigma, stats.median_k, stats.median_albedo, stats.median_rms, stats.status
+        summary.stats.median_sigma,
+        summary.stats.median_k,
+        summary.stats.median_albedo,
+        summary.stats.median_rms,
+        summary.stats.status
     );
     Ok(())
 }

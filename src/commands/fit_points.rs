@@ -5,13 +5,12 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use serde_json::json;
 use tson_engine::fit::{self, lm, Data, Design, FitConfig, FitModel, Form, ModelChoice, Solver, SIGMA_MAX};
-use tson_engine::geometry::direction;
+use tson_engine::points::Points;
 
 use tson_engine::gpu::fit::{self as gpu_fit, Batch};
 
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
-use crate::input::CsvTable;
 use tson_engine::backend::OpenBackend;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -75,57 +74,6 @@ pub struct FitPointsArgs {
     pub input: PathBuf,
 }
 
-/// A points file: per row the (light, view) pair, in degrees and as vectors, its value and weight.
-pub struct Points {
-    pub degrees: Vec<[f64; 4]>,
-    pub pairs: Vec<(glam::DVec3, glam::DVec3)>,
-    pub values: Vec<f64>,
-    pub weights: Vec<f64>,
-    /// The file has a `weight` column.
-    pub has_weights: bool,
-}
-
-/// Reads `theta_i,phi_i,theta_r,phi_r,value[,weight]`; errors name the file, line and column.
-pub fn read_points(path: &std::path::Path, form: Form) -> CliResult<Points> {
-    let csv = CsvTable::read(path, "theta_i,phi_i,theta_r,phi_r,value")?;
-    let dirs = csv.direction_columns()?;
-    let value_col = csv.require("value")?;
-    let weight_col = csv.column("weight");
-    let n = csv.records.len();
-    let mut points = Points {
-        degrees: Vec::with_capacity(n),
-        pairs: Vec::with_capacity(n),
-        values: Vec::with_capacity(n),
-        weights: Vec::with_capacity(n),
-        has_weights: weight_col.is_some(),
-    };
-    for record in &csv.records {
-        let [ti, pi, tr, pr] = csv.directions(record, &dirs)?;
-        if ti >= 90.0 && form != Form::Scaled {
-            return Err(CliError::input(format!(
-                "{}: θi = 90° has no irradiance; the {} form is undefined there",
-                csv.at(record, "theta_i"),
-                if form == Form::Normalized { "normalized" } else { "BRDF" }
-            )));
-        }
-        points.values.push(csv.number(record, value_col, "value")?);
-        let w = match weight_col {
-            Some(i) => {
-                let w = csv.number(record, i, "weight")?;
-                if w < 0.0 {
-                    return Err(CliError::input(format!("{}: weights must be ≥ 0, got {w}", csv.at(record, "weight"))));
-                }
-                w
-            }
-            None => 1.0,
-        };
-        points.weights.push(w);
-        points.degrees.push([ti, pi, tr, pr]);
-        points.pairs.push((direction(ti.to_radians(), pi.to_radians()), direction(tr.to_radians(), pr.to_radians())));
-    }
-    Ok(points)
-}
-
 pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
     if !(args.sigma_min > 0.0 && args.sigma_min < SIGMA_MAX) {
         return Err(CliError::input(format!("--sigma-min: must lie in (0, {SIGMA_MAX}), got {}", args.sigma_min)));
@@ -148,7 +96,8 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         (FormArg::Scaled, false) => Form::Scaled,
     };
 
-    let Points { pairs, values, weights, has_weights, .. } = read_points(&args.input, form)?;
+    let points = Points::read(&args.input, form)?;
+    let (pairs, values) = (points.pairs(), &points.values);
 
     let model = match args.model {
         FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
@@ -172,8 +121,8 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         ..Default::default()
     };
     let design = Design::new(&pairs, form, args.interreflection);
-    let data = Data { values: &values, weights: has_weights.then_some(weights.as_slice()) };
-    let n_valid = weights.iter().filter(|&&w| w > 0.0).count();
+    let data = Data { values, weights: points.weights.as_deref() };
+    let n_valid = (0..points.len()).filter(|&i| points.weight(i) > 0.0).count();
     if args.backend == BackendArg::Gpu && form == Form::Normalized {
         return Err(CliError::input("--backend gpu: the normalized form is fitted on the CPU (--backend cpu)"));
     }
@@ -182,8 +131,8 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         OpenBackend::Cpu => fit::fit(&design, data, &config),
         OpenBackend::Gpu(ctx) => {
             let values32: Vec<f32> = values.iter().map(|&v| v as f32).collect();
-            let weights32: Vec<f32> = weights.iter().map(|&w| w as f32).collect();
-            let batch = Batch { n_fits: 1, values: &values32, weights: has_weights.then_some(weights32.as_slice()) };
+            let weights32: Option<Vec<f32>> = points.weights.as_ref().map(|w| w.iter().map(|&w| w as f32).collect());
+            let batch = Batch { n_fits: 1, values: &values32, weights: weights32.as_deref() };
             gpu_fit::fit_batch(ctx, &design, batch, &config)?.remove(0)
         }
     };

@@ -63,12 +63,11 @@ pub fn run(args: PlanArgs, _verbose: bool) -> CliResult {
         None if args.paper => (Plan::paper(), "the paper's Table 2 (40 equal-area faces)".to_string()),
         None => return Err(CliError::input("give --paper or --faces N")),
     };
-    let json = serde_json::to_string_pretty(&plan).expect("json") + "\n";
     if let Some(out) = &args.out {
-        tson_engine::files::write_atomic(out, &json)?;
+        plan.write(out)?;
     }
     if args.json {
-        print!("{json}");
+        print!("{}", plan.to_json());
         return Ok(());
     }
     println!("# {sampling}");

@@ -63,12 +63,16 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
     } else {
         args.maps.parent().map(|p| p.to_path_buf()).unwrap_or_default()
     };
+    let (size_mm, warning) = relight::sample_size_mm(&dir, &maps);
+    if let Some(why) = warning {
+        eprintln!("tson: warning: {why}");
+    }
     let scene = Scene {
         light: a(light),
         view: a(view),
         light_distance_mm: args.light_distance,
         camera_distance_mm: args.camera_distance,
-        size_mm: relight::sample_size_mm(&dir, &maps),
+        size_mm,
         grid: (maps.width, maps.height),
     };
     let pixels = render(ctx, &texels, &scene, args.exposure, output)?;

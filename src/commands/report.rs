@@ -16,13 +16,13 @@ use tson_engine::maps::fit::fit_capture_set;
 use tson_engine::model::{self, EvalOptions, Model};
 use tson_engine::plan::TABLE2;
 
-use super::fit_points::read_points;
 use super::output::Staged;
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 use crate::figures::hemisphere::{HemisphereFigure, HemispherePanel};
 use crate::figures::in_plane::InPlaneFigure;
 use crate::figures::{self};
+use tson_engine::points::Points;
 
 /// Write REPORT/index.html with the paper's figures (Fig. 3 in-plane plots, Figs. 4–5 hemisphere
 /// density graphs, Figs. 7/9 histograms, the PCA and spectra) for each input: a MAPS folder of
@@ -71,7 +71,7 @@ fn label(v: &CaptureValue) -> String {
 
 /// The normalized values of a points file: each row divided by the θr = 0 row of its light.
 fn points_values(path: &Path) -> CliResult<Vec<CaptureValue>> {
-    let points = read_points(path, Form::Scaled)?;
+    let points = Points::read(path, Form::Scaled)?;
     let angles = |t: f64, p: f64| Angles { theta: t, phi: p };
     let mut out = Vec::new();
     for (i, d) in points.degrees.iter().enumerate() {
@@ -86,7 +86,7 @@ fn points_values(path: &Path) -> CliResult<Vec<CaptureValue>> {
                 d[1]
             )));
         };
-        if points.weights[i] > 0.0 && points.values[r] > 0.0 {
+        if points.weight(i) > 0.0 && points.values[r] > 0.0 {
             out.push(CaptureValue {
                 index: i,
                 light: angles(d[0], d[1]),
@@ -155,7 +155,14 @@ fn section(input: &Path, index: usize, args: &ReportArgs, dir: &Path, verbose: b
         let bands = tson_engine::observations::Bands::load(&set, 512 << 20, &|_| {})?;
         let config =
             FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
-        let (_, stats) = fit_capture_set(&set, &bands, opened.backend(), &config, false, &|_| {})?;
+        let stats = tson_engine::maps::summary::MapStats::of(&fit_capture_set(
+            &set,
+            &bands,
+            opened.backend(),
+            &config,
+            false,
+            &|_| {},
+        )?);
         facts.push(("texels".into(), format!("{} × {}", bands.width, bands.height)));
         facts.push(("fitted on".into(), opened.describe()));
         ("captures", stats.median_sigma, stats.median_k, Some(set))

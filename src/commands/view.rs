@@ -4,6 +4,7 @@ use std::net::IpAddr;
 use std::path::PathBuf;
 
 use clap::Args;
+use tson_engine::maps::summary::{CapturesFound, Summary};
 use tson_viewer::{serve, Config};
 
 use crate::error::{CliError, CliResult};
@@ -35,11 +36,10 @@ pub fn run(args: ViewArgs, _verbose: bool) -> CliResult {
             args.maps.display()
         )));
     }
-    let captures = args.captures.clone().or_else(|| {
-        let summary: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(args.maps.join("summary.json")).ok()?).ok()?;
-        Some(PathBuf::from(summary["captures"].as_str()?)).filter(|d| d.join("captures.json").is_file())
-    });
+    let captures = match &args.captures {
+        Some(dir) => Some(dir.clone()),
+        None => fitted_captures(&args.maps),
+    };
     let config = Config { maps: args.maps.clone(), captures, bind: args.bind, port: args.port };
     let open = args.open;
     let runtime =
@@ -61,4 +61,26 @@ pub fn run(args: ViewArgs, _verbose: bool) -> CliResult {
             },
         ))
         .map_err(CliError::input)
+}
+
+/// The capture set the maps' summary names, or None with a warning saying why there is none.
+fn fitted_captures(maps: &std::path::Path) -> Option<PathBuf> {
+    let summary = match Summary::read(maps) {
+        Ok(summary) => summary,
+        Err(e) => {
+            eprintln!("tson: warning: {e}; showing the maps without their captures");
+            return None;
+        }
+    };
+    match summary.open_captures(maps) {
+        Ok(CapturesFound::Found(_)) => Some(summary.captures_dir(maps)),
+        Ok(CapturesFound::Missing(why)) => {
+            eprintln!("tson: warning: {why}; showing the maps without their captures (--captures names them)");
+            None
+        }
+        Err(e) => {
+            eprintln!("tson: warning: {e}; showing the maps without their captures");
+            None
+        }
+    }
 }

@@ -72,7 +72,8 @@ fn load(dir: &std::path::Path) -> Result<Loaded, String> {
     let version = maps_version(dir);
     let maps = Maps::read_exr(&dir.join("maps.exr")).map_err(|e| e.to_string())?;
     let texels = relight::texels(&maps).map_err(|e| format!("{}: {e}", dir.join("maps.exr").display()))?;
-    let size_mm = relight::sample_size_mm(dir, &maps);
+    // A missing capture set is reported by `tson view` when it starts.
+    let (size_mm, _) = relight::sample_size_mm(dir, &maps);
     Ok(Loaded { version, maps, texels, size_mm })
 }
 

@@ -7,65 +7,21 @@
 //! `fit::FitModel`), `sigma_stderr` and `k_stderr` (−1 where undefined: a parameter on a bound,
 //! not fitted, or not determined), `n_valid`.
 
-use rayon::prelude::*;
-use serde::Serialize;
+use std::path::Path;
+use std::time::Instant;
 
-use super::Maps;
+use rayon::prelude::*;
+
+use super::summary::{Summary, Timings};
+use super::{Maps, MapsFolder};
 use crate::backend::Backend;
 use crate::capture::CaptureSet;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
-use crate::fit::{self, Data, Design, FitConfig, FitModel, FitResult, Form, Status};
+use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
 use crate::gpu::fit::{fit_batch_with, Batch, FitDesigns};
 use crate::gpu::fit_rgb::{fit_rgb_batch_with, RgbBatch};
 use crate::observations::{Bands, Pixels};
 use crate::Result;
-
-/// Counts and medians of a fit, for `summary.json`.
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct MapStats {
-    pub texels: usize,
-    pub status: std::collections::BTreeMap<String, usize>,
-    pub model: std::collections::BTreeMap<String, usize>,
-    pub median_sigma: f64,
-    pub median_k: f64,
-    pub median_albedo: f64,
-    pub median_rms: f64,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-impl MapStats {
-    /// Counts per status and model, and the medians, read off finished maps.
-    pub fn of(maps: &Maps) -> MapStats {
-        let layer = |name: &str| maps.get(name).unwrap_or(&[]);
-        let mut stats = MapStats { texels: maps.width * maps.height, ..Default::default() };
-        for &code in layer("status") {
-            let name = Status::from_code(code as u32).map_or("unknown", Status::name);
-            *stats.status.entry(name.to_string()).or_default() += 1;
-        }
-        for &code in layer("model") {
-            *stats.model.entry(FitModel::from_code(code as u32).name().to_string()).or_default() += 1;
-        }
-        let values = |name: &str| layer(name).iter().map(|&v| v as f64).collect::<Vec<_>>();
-        stats.median_sigma = median(values("sigma"));
-        stats.median_k = median(values("k"));
-        stats.median_albedo = if maps.get("albedo").is_some() {
-            median(values("albedo"))
-        } else {
-            let (r, g, b) = (layer("albedo.R"), layer("albedo.G"), layer("albedo.B"));
-            median((0..r.len()).map(|i| 0.2126 * r[i] as f64 + 0.7152 * g[i] as f64 + 0.0722 * b[i] as f64).collect())
-        };
-        stats.median_rms = median(values("rms"));
-        stats
-    }
-}
 
 fn se(v: Option<f64>) -> f32 {
     v.map_or(-1.0, |x| x as f32)
@@ -174,7 +130,7 @@ pub fn fit_capture_set(
     config: &FitConfig,
     rgb: bool,
     progress: &dyn Fn(usize),
-) -> Result<(Maps, MapStats)> {
+) -> Result<Maps> {
     let pairs = set.directions();
     let design = Design::new(&pairs, Form::Scaled, false);
     let grid = (bands.width, bands.height);
@@ -190,10 +146,47 @@ pub fn fit_capture_set(
         maps.append_rows(band);
         progress((first + band_texels(bands, b)).min(grid.0 * grid.1));
     }
-    let stats = MapStats::of(&maps);
-    Ok((maps, stats))
+    Ok(maps)
 }
 
 fn band_texels(bands: &Bands, b: usize) -> usize {
     bands.rows_per_band.min(bands.height - bands.first_row(b)) * bands.width
+}
+
+/// How a capture set is fitted into a maps folder.
+#[derive(Clone, Debug)]
+pub struct FolderFit {
+    pub config: FitConfig,
+    /// Fit the three channels (σ and the specular weight shared, the albedo per channel).
+    pub rgb: bool,
+    /// The model asked for, as the summary names it (`tson`, `on`, `lambert`, `auto`).
+    pub model: String,
+    /// Write a preview PNG of each layer.
+    pub previews: bool,
+}
+
+/// Fits every texel of `set` (loaded in `bands`, which took `load_s` seconds) and writes the maps
+/// folder `out` — maps.exr, the previews, summary.json — whole or not at all. Returns the summary
+/// it wrote.
+pub fn fit_to_folder(
+    set: &CaptureSet,
+    bands: &Bands,
+    backend: Backend<'_>,
+    request: &FolderFit,
+    out: &Path,
+    load_s: f64,
+    progress: &dyn Fn(usize),
+) -> Result<Summary> {
+    let folder = MapsFolder::create(out)?;
+    let started = Instant::now();
+    let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
+    let fit_s = started.elapsed().as_secs_f64();
+    let started = Instant::now();
+    let previews = folder.write_maps(&maps, request.previews)?;
+    let mut summary =
+        Summary::for_fit(out, set, bands, &maps, backend.describe(), &request.model, request.config.solver)?;
+    summary.timings_s = Timings { load: load_s, fit: fit_s, write: started.elapsed().as_secs_f64() };
+    summary.previews = previews;
+    folder.commit(&summary)?;
+    Ok(summary)
 }

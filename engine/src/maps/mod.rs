@@ -3,22 +3,18 @@
 //! ground truth.
 
 pub mod fit;
+pub mod summary;
 
 use std::path::Path;
 
 use exr::prelude::*;
 
+use self::summary::{Preview, Summary, SUMMARY};
+use crate::files::StagedDir;
 use crate::{Error, Result as TsonResult};
 
-/// A layer's preview image and the scale of its colours.
-#[derive(Clone, Debug, serde::Serialize)]
-pub struct Preview {
-    pub layer: String,
-    pub file: String,
-    pub min: f32,
-    pub max: f32,
-    pub colormap: &'static str,
-}
+/// The maps' file in a maps folder.
+pub const MAPS_FILE: &str = "maps.exr";
 
 /// Named maps of `width × height` texels, row-major (texel i = y·width + x).
 #[derive(Clone, Debug, Default)]
@@ -112,7 +108,7 @@ impl Maps {
             let file = format!("preview_{name}.png");
             let path = dir.join(&file);
             img.save(&path).map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
-            out.push(Preview { layer: name.clone(), file, min, max, colormap: "viridis" });
+            out.push(Preview { layer: name.clone(), file, min, max, colormap: "viridis".into() });
         }
         Ok(out)
     }
@@ -132,5 +128,40 @@ impl Maps {
             maps.push(&channel.name.to_string(), channel.sample_data.values_as_f32().collect());
         }
         Ok(maps)
+    }
+}
+
+/// A maps folder being written: `maps.exr`, a preview of each layer and `summary.json`, under a
+/// temporary name renamed when complete (`files::StagedDir`).
+pub struct MapsFolder {
+    staged: StagedDir,
+}
+
+impl MapsFolder {
+    pub fn create(out: &Path) -> TsonResult<MapsFolder> {
+        Ok(MapsFolder { staged: StagedDir::new(out)? })
+    }
+
+    /// The folder's final name.
+    pub fn target(&self) -> &Path {
+        self.staged.target()
+    }
+
+    /// Writes `maps.exr` and, with `previews`, a preview of each layer (returned for the summary).
+    pub fn write_maps(&self, maps: &Maps, previews: bool) -> TsonResult<Vec<Preview>> {
+        maps.write_exr(&self.staged.path().join(MAPS_FILE))?;
+        if previews {
+            maps.write_previews(self.staged.path())
+        } else {
+            Ok(Vec::new())
+        }
+    }
+
+    /// Writes `summary.json` and renames the folder into place.
+    pub fn commit(self, summary: &Summary) -> TsonResult<()> {
+        let path = self.staged.path().join(SUMMARY);
+        let text = serde_json::to_string_pretty(summary).expect("a summary serializes") + "\n";
+        std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
+        self.staged.commit()
     }
 }

@@ -1,9 +1,10 @@
-//! CSV input shared by the commands that read points: reading (a file or `-`), columns by name,
-//! and field parsing whose errors name the file, line and column.
+//! CSV tables of directions (points files, evaluation inputs): reading (a file or `-` for
+//! standard input), columns by name, and field parsing whose errors name the file, line and
+//! column.
 
 use std::path::Path;
 
-use crate::error::{CliError, CliResult};
+use crate::{Error, Result};
 
 pub struct CsvTable {
     pub name: String,
@@ -14,22 +15,22 @@ pub struct CsvTable {
 impl CsvTable {
     /// Reads the whole table; an empty file, a malformed row or a header with no rows is an error.
     /// `expected` names the header the command wants, for the message on an empty file.
-    pub fn read(path: &Path, expected: &str) -> CliResult<CsvTable> {
+    pub fn read(path: &Path, expected: &str) -> Result<CsvTable> {
         let name = path.display().to_string();
         let text = if name == "-" {
-            std::io::read_to_string(std::io::stdin()).map_err(|e| CliError::input(format!("standard input: {e}")))?
+            std::io::read_to_string(std::io::stdin()).map_err(|e| Error::invalid("standard input", e.to_string()))?
         } else {
-            std::fs::read_to_string(path).map_err(|e| CliError::input(format!("{name}: {e}")))?
+            std::fs::read_to_string(path).map_err(|e| Error::invalid(&name, e.to_string()))?
         };
         if text.trim().is_empty() {
-            return Err(CliError::input(format!("{name}: the file is empty (expected a header with {expected})")));
+            return Err(Error::invalid(name, format!("the file is empty (expected a header with {expected})")));
         }
         let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
-        let headers = reader.headers().map_err(|e| CliError::input(format!("{name}: {e}")))?.clone();
+        let headers = reader.headers().map_err(|e| Error::invalid(&name, e.to_string()))?.clone();
         let records =
-            reader.records().collect::<Result<Vec<_>, _>>().map_err(|e| CliError::input(format!("{name}: {e}")))?;
+            reader.records().collect::<Result<Vec<_>, _>>().map_err(|e| Error::invalid(&name, e.to_string()))?;
         if records.is_empty() {
-            return Err(CliError::input(format!("{name}: no data rows after the header")));
+            return Err(Error::invalid(name, "no data rows after the header"));
         }
         Ok(CsvTable { name, headers, records })
     }
@@ -38,13 +39,15 @@ impl CsvTable {
         self.headers.iter().position(|h| h == column)
     }
 
-    pub fn require(&self, column: &str) -> CliResult<usize> {
+    pub fn require(&self, column: &str) -> Result<usize> {
         self.column(column).ok_or_else(|| {
-            CliError::input(format!(
-                "{}: missing column `{column}` (the header has: {})",
-                self.name,
-                self.headers.iter().collect::<Vec<_>>().join(",")
-            ))
+            Error::invalid(
+                &self.name,
+                format!(
+                    "missing column `{column}` (the header has: {})",
+                    self.headers.iter().collect::<Vec<_>>().join(",")
+                ),
+            )
         })
     }
 
@@ -54,27 +57,27 @@ impl CsvTable {
     }
 
     /// A finite number.
-    pub fn number(&self, record: &csv::StringRecord, index: usize, column: &str) -> CliResult<f64> {
+    pub fn number(&self, record: &csv::StringRecord, index: usize, column: &str) -> Result<f64> {
         let field = record.get(index).unwrap_or("");
         match field.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
-            _ => Err(CliError::input(format!("{}: `{field}` is not a finite number", self.at(record, column)))),
+            _ => Err(Error::invalid(self.at(record, column), format!("`{field}` is not a finite number"))),
         }
     }
 
     /// The four direction columns theta_i, phi_i, theta_r, phi_r in degrees, θ checked to [0°, 90°].
-    pub fn directions(&self, record: &csv::StringRecord, index: &[usize; 4]) -> CliResult<[f64; 4]> {
+    pub fn directions(&self, record: &csv::StringRecord, index: &[usize; 4]) -> Result<[f64; 4]> {
         let mut deg = [0f64; 4];
         for ((d, &i), c) in deg.iter_mut().zip(index).zip(DIRECTION_COLUMNS) {
             *d = self.number(record, i, c)?;
             if c.starts_with("theta") && !(0.0..=90.0).contains(d) {
-                return Err(CliError::input(format!("{}: θ = {d}° is outside [0°, 90°]", self.at(record, c))));
+                return Err(Error::invalid(self.at(record, c), format!("θ = {d}° is outside [0°, 90°]")));
             }
         }
         Ok(deg)
     }
 
-    pub fn direction_columns(&self) -> CliResult<[usize; 4]> {
+    pub fn direction_columns(&self) -> Result<[usize; 4]> {
         Ok([self.require("theta_i")?, self.require("phi_i")?, self.require("theta_r")?, self.require("phi_r")?])
     }
 }
