@@ -9,7 +9,6 @@ pub mod fit_maps;
 pub mod fit_points;
 pub mod grid;
 pub mod instrument;
-pub mod output;
 pub mod plan;
 pub mod profile;
 pub mod render;

@@ -16,7 +16,7 @@ use tson_engine::maps::fit::fit_capture_set;
 use tson_engine::model::{self, EvalOptions, Model};
 use tson_engine::plan::TABLE2;
 
-use super::output::Staged;
+use tson_engine::files::StagedDir;
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 use crate::figures::hemisphere::{HemisphereFigure, HemispherePanel};
@@ -319,7 +319,7 @@ fn html(sections: &[Section]) -> String {
 }
 
 pub fn run(args: ReportArgs, verbose: bool) -> CliResult {
-    let staged = Staged::new(&args.out)?;
+    let staged = StagedDir::new(&args.out)?;
     let mut sections = Vec::new();
     for (i, input) in args.inputs.iter().enumerate() {
         sections.push(section(input, i, &args, staged.path(), verbose)?);

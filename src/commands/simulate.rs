@@ -7,7 +7,7 @@ use tson_engine::capture::near_field::NearField;
 use tson_engine::plan;
 use tson_engine::simulate::{write_capture_set, Preset, SimulateOptions, SAMPLE_MM};
 
-use super::output::Staged;
+use tson_engine::files::StagedDir;
 use crate::error::{CliError, CliResult};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -88,7 +88,7 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
         PresetArg::RoughTile => Preset::RoughTile,
         PresetArg::Mixed => Preset::Mixed,
     };
-    let staged = Staged::new(&args.out)?;
+    let staged = StagedDir::new(&args.out)?;
     for (flag, v) in [("--camera-distance", args.camera_distance), ("--light-distance", args.light_distance)] {
         if let Some(d) = v.filter(|d| !(d.is_finite() && *d > 0.5 * SAMPLE_MM * std::f64::consts::SQRT_2)) {
             return Err(CliError::input(format!(

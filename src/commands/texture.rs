@@ -8,7 +8,7 @@ use clap::Args;
 use tson_engine::analysis::texture::{self, TextureReport};
 use tson_engine::capture::CaptureSet;
 
-use super::output::Staged;
+use tson_engine::files::StagedDir;
 use crate::error::{CliError, CliResult};
 use crate::figures::histograms::{HistogramGrid, PcaFigure, PcaPanel};
 use crate::figures::spectrum::SpectrumFigure;
@@ -139,7 +139,7 @@ pub fn run(args: TextureArgs, _verbose: bool) -> CliResult {
     let set = CaptureSet::open(&args.dir)?;
     let report = texture::analyze(&set, args.window, args.subsample)?;
     if let Some(out) = &args.out {
-        let staged = Staged::new(out)?;
+        let staged = StagedDir::new(out)?;
         draw_figures(&report, staged.path(), &set.manifest.sample.name, "")?;
         let path = staged.path().join("texture.json");
         std::fs::write(&path, serde_json::to_string_pretty(&report).expect("json") + "\n")
