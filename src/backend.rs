@@ -26,8 +26,13 @@ impl From<BackendArg> for Device {
 /// Opens the backend `arg` names.
 pub fn open(arg: BackendArg, verbose: bool) -> CliResult<OpenBackend> {
     let opened = OpenBackend::open(arg.into())?;
+    report_adapter(&opened, verbose);
+    Ok(opened)
+}
+
+/// Names the adapter on standard error under `--verbose`.
+pub fn report_adapter(opened: &OpenBackend, verbose: bool) {
     if let (true, Some(ctx)) = (verbose, opened.gpu()) {
         eprintln!("tson: adapter: {}", ctx.describe());
     }
-    Ok(opened)
 }

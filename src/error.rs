@@ -44,4 +44,16 @@ impl From<EngineError> for CliError {
     }
 }
 
+/// Device errors exit 1 with the device's own message (code and meaning); a rig.toml or plan at
+/// fault exits 2.
+impl From<tson_drivers::DriverError> for CliError {
+    fn from(e: tson_drivers::DriverError) -> Self {
+        if e.is_input_error() {
+            CliError::Input(e.to_string())
+        } else {
+            CliError::Failure(e.to_string())
+        }
+    }
+}
+
 pub type CliResult<T = ()> = Result<T, CliError>;

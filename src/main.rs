@@ -6,6 +6,7 @@ mod backend;
 mod commands;
 mod error;
 mod figures;
+mod report_page;
 
 use clap::{Parser, Subcommand};
 

@@ -12,6 +12,7 @@ use crate::capture::decode::linear_to_srgb;
 use crate::capture::near_field::NearField;
 use crate::capture::rectify::{distant_corners, distant_projection, projected_extent, Homography, FILL};
 use crate::capture::{Angles, Encoding, ImageEntry, Manifest, Sample};
+use crate::files::StagedDir;
 use crate::maps::Maps;
 use crate::model::ObservationGeometry;
 use crate::{Error, Result};
@@ -172,11 +173,42 @@ fn oblique_view(
     (image, dims, corners)
 }
 
+/// Writes a capture set (images, captures.json) and its truth.exr as the folder `out`, whole or
+/// not at all (`files::StagedDir`).
+pub fn simulate_into(out: &Path, o: &SimulateOptions) -> Result<()> {
+    o.check()?;
+    let staged = StagedDir::new(out)?;
+    write_capture_set(staged.path(), o)?;
+    staged.commit()
+}
+
+impl SimulateOptions {
+    /// Every option in its domain; errors name the flag.
+    pub fn check(&self) -> Result<()> {
+        if self.size == 0 {
+            return Err(Error::invalid("--size", "must be at least 1"));
+        }
+        if self.bits != 8 && self.bits != 16 {
+            return Err(Error::invalid("--bits", format!("8 or 16, got {}", self.bits)));
+        }
+        let half_diagonal = 0.5 * SAMPLE_MM * std::f64::consts::SQRT_2;
+        for (flag, v) in
+            [("--camera-distance", self.near_field.camera_mm), ("--light-distance", self.near_field.light_mm)]
+        {
+            if let Some(d) = v.filter(|d| !(d.is_finite() && *d > half_diagonal)) {
+                return Err(Error::invalid(
+                    flag,
+                    format!("{d} mm is within the {SAMPLE_MM} mm sample (must exceed its half diagonal, {half_diagonal:.1} mm)"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Writes a capture set (images, captures.json) and its truth.exr into `dir`, which must exist.
 pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
-    if o.size == 0 {
-        return Err(Error::invalid("--size", "must be at least 1"));
-    }
+    o.check()?;
     if !(o.noise.is_finite() && o.noise >= 0.0) {
         return Err(Error::invalid("--noise", format!("must be ≥ 0, got {}", o.noise)));
     }

@@ -15,7 +15,6 @@ use tson_engine::observations::Bands;
 use tson_engine::plan::{self, Plan};
 use tson_engine::points::LiveFit;
 
-use super::instrument::driver_error;
 use crate::error::{CliError, CliResult};
 
 /// Run a plan (`paper`: the paper's 69 captures, or a plan file of `tson plan --json`) on the rig
@@ -94,7 +93,7 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
 }
 
 pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
-    let config = RigConfig::read(&args.rig).map_err(driver_error)?;
+    let config = RigConfig::read(&args.rig).map_err(CliError::from)?;
     let captures = if args.plan == "paper" {
         plan::paper69_degrees()
     } else {
@@ -146,6 +145,6 @@ pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
             eprintln!("tson: interrupted: motion stopped; the journal holds every finished measurement (continue with --resume)");
             std::process::exit(130);
         }
-        Err(e) => Err(driver_error(e)),
+        Err(e) => Err(CliError::from(e)),
     }
 }

@@ -1,21 +1,26 @@
-//! `tson demo`: the main job with no files needed — simulate a built-in sample, fit it, write the
-//! maps and say where they are.
+//! `tson demo`: the main job with no files needed — simulate a built-in sample, fit it, draw its
+//! report and say where everything is.
 
 use std::path::PathBuf;
 
 use clap::Args;
+use tson_engine::analysis::report::ReportOptions;
+use tson_engine::backend::OpenBackend;
+use tson_engine::fit::{FitConfig, Refine};
+use tson_engine::maps::fit::{fit_to_folder, FolderFit};
+use tson_engine::observations::Bands;
+use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
+use tson_engine::{capture::CaptureSet, plan};
 
-use super::fit_maps::{self, FitArgs};
-use super::fit_points::FitModelArg;
-use super::simulate::{self, PresetArg, SimulateArgs};
-use crate::backend::BackendArg;
-use crate::error::CliResult;
+use crate::backend::{self, BackendArg};
+use crate::error::{CliError, CliResult};
+use crate::report_page;
 
 /// Simulate a sample (brick beside a glazed tile, the paper's 69 captures), fit it on the GPU (or
-/// the CPU with --backend cpu), and write the maps and their summary.
+/// the CPU with --backend cpu), and write the maps, their summary and the report.
 #[derive(Args, Debug)]
 pub struct DemoArgs {
-    /// Where the capture set and the maps go.
+    /// Where the capture set, the maps and the report go.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
     /// Texels per side.
@@ -28,49 +33,44 @@ pub struct DemoArgs {
 pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
     let captures = args.out.join("captures");
     let maps = args.out.join("maps");
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| crate::error::CliError::Failure(format!("{}: {e}", args.out.display())))?;
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::Failure(format!("{}: {e}", args.out.display())))?;
     println!("1. simulating a {0}×{0} sample, brick on the left and a glazed tile on the right, under the paper's 69 captures", args.size);
-    simulate::run(
-        SimulateArgs {
-            preset: PresetArg::Mixed,
-            size: args.size,
-            views: "paper69".into(),
-            noise: 0.01,
-            seed: 1,
-            bits: 16,
-            unrectified: false,
-            camera_distance: None,
-            light_distance: None,
-            unsaturated: false,
-            out: captures.clone(),
-        },
-        verbose,
-    )?;
+    let options = SimulateOptions {
+        preset: Preset::Mixed,
+        size: args.size,
+        views: plan::paper69_degrees(),
+        noise: 0.01,
+        seed: 1,
+        bits: 16,
+        unrectified: false,
+        near_field: Default::default(),
+        unsaturated: false,
+    };
+    simulate_into(&captures, &options)?;
     println!("2. fitting TSON (σ and the specular weight shared, albedo per channel) to every texel");
-    fit_maps::run(
-        FitArgs {
-            dir: captures.clone(),
-            out: maps.clone(),
-            model: FitModelArg::Tson,
-            backend: args.backend,
-            rgb: true,
-            band_mib: 512,
-        },
-        verbose,
-    )?;
+    let opened = backend::open(args.backend, verbose)?;
+    let set = CaptureSet::open(&captures)?;
+    let started = std::time::Instant::now();
+    let bands = Bands::load(&set, 512 << 20, &|_| {})?;
+    let config =
+        FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
+    let request = FolderFit { config, rgb: true, model: "tson".into(), previews: true };
+    let summary =
+        fit_to_folder(&set, &bands, opened.backend(), &request, &maps, started.elapsed().as_secs_f64(), &|_| {})?;
+    println!(
+        "   {} texels in {:.2} s on {}: median σ {:.4} rad, k {:.4}",
+        summary.stats.texels,
+        summary.timings_s.fit,
+        summary.backend,
+        summary.stats.median_sigma,
+        summary.stats.median_k
+    );
     let report = args.out.join("report");
     println!("3. drawing the paper's figures for the fit (in-plane plots, hemisphere graphs, histograms, PCA)");
-    super::report::run(
-        super::report::ReportArgs {
-            inputs: vec![maps.clone()],
-            out: report.clone(),
-            backend: args.backend,
-            window: 64,
-            subsample: 32,
-        },
-        verbose,
-    )?;
+    // The report's only input is the maps folder, which needs no backend of its own.
+    let open_backend = || OpenBackend::open(args.backend.into());
+    let options = ReportOptions { window: 64, subsample: 32, open_backend: &open_backend };
+    report_page::write(std::slice::from_ref(&maps), &report, &options)?;
     println!("4. done. Look at:");
     println!("   {}/index.html     the report (any browser, no network needed)", report.display());
     println!("   tson view {}     relights the sample in the browser (WebGPU), beside the captures", maps.display());

@@ -5,11 +5,11 @@ use std::time::Instant;
 
 use clap::Args;
 use tson_engine::capture::CaptureSet;
-use tson_engine::fit::{FitConfig, FitModel, ModelChoice, Refine};
+use tson_engine::fit::{FitConfig, ModelChoice, Refine};
 use tson_engine::maps::fit::{fit_to_folder, FolderFit};
 use tson_engine::observations::Bands;
 
-use super::fit_points::FitModelArg;
+use super::FitModelArg;
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 
@@ -55,19 +55,13 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     }
     let texels = bands.width * bands.height;
     let opened = backend::open(args.backend, verbose)?;
-    let model = match args.model {
-        FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
-        FitModelArg::On => ModelChoice::Fixed(FitModel::OrenNayar),
-        FitModelArg::Lambert => ModelChoice::Fixed(FitModel::Lambert),
-        FitModelArg::Auto => ModelChoice::Auto,
-    };
+    let model = ModelChoice::from(args.model);
     let solver = opened.backend().default_solver();
     let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
     let bar = indicatif::ProgressBar::new(texels as u64).with_style(style("texels"));
     bar.set_message("fitting");
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let request =
-        FolderFit { config, rgb: args.rgb, model: format!("{:?}", args.model).to_lowercase(), previews: true };
+    let request = FolderFit { config, rgb: args.rgb, model: args.model.name().into(), previews: true };
     let summary = fit_to_folder(&set, &bands, opened.backend(), &request, &args.out, load_s, &|done| {
         bar.set_position(done as u64)
     })?;

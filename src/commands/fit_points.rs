@@ -4,11 +4,12 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use serde_json::json;
-use tson_engine::fit::{self, lm, Data, Design, FitConfig, FitModel, Form, ModelChoice, Solver, SIGMA_MAX};
+use tson_engine::fit::{self, lm, Data, Design, FitConfig, Form, ModelChoice, Solver, SIGMA_MAX};
 use tson_engine::points::Points;
 
 use tson_engine::gpu::fit::{self as gpu_fit, Batch};
 
+use super::FitModelArg;
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 use tson_engine::backend::OpenBackend;
@@ -19,15 +20,6 @@ pub enum FormArg {
     Scaled,
     /// The paper's form: values are L/L(θr = 0) for the same light; parameters σ, k.
     Normalized,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum FitModelArg {
-    Tson,
-    On,
-    Lambert,
-    /// Lambert, Oren–Nayar and TSON, the lowest BIC kept.
-    Auto,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -99,12 +91,7 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
     let points = Points::read(&args.input, form)?;
     let (pairs, values) = (points.pairs(), &points.values);
 
-    let model = match args.model {
-        FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
-        FitModelArg::On => ModelChoice::Fixed(FitModel::OrenNayar),
-        FitModelArg::Lambert => ModelChoice::Fixed(FitModel::Lambert),
-        FitModelArg::Auto => ModelChoice::Auto,
-    };
+    let model = ModelChoice::from(args.model);
     let config = FitConfig {
         form,
         model,

@@ -9,7 +9,6 @@ use tson_drivers::grbl::Grbl;
 use tson_drivers::port::{LinePort, PortSettings};
 use tson_drivers::pr::PhotoResearch;
 use tson_drivers::smc100::{state_name, Smc100Chain};
-use tson_drivers::DriverError;
 
 use crate::error::{CliError, CliResult};
 
@@ -95,15 +94,6 @@ pub enum GrblAction {
     },
 }
 
-/// Device errors exit 1 with the device's own message (code and meaning).
-pub fn driver_error(e: DriverError) -> CliError {
-    if e.is_input_error() {
-        CliError::Input(e.to_string())
-    } else {
-        CliError::Failure(e.to_string())
-    }
-}
-
 fn port(device: &str, path: &str, baud: u32, xon_xoff: bool) -> LinePort {
     LinePort::new(PortSettings {
         device: format!("{device} at {path}"),
@@ -123,7 +113,7 @@ pub fn run(args: InstrumentArgs, _verbose: bool) -> CliResult {
                 let mut pr = PhotoResearch::new(port("PR", &path, baud, false), Duration::from_secs_f64(measure_timeout));
                 match action {
                     PrAction::Identify => {
-                        let id = pr.identify().await.map_err(driver_error)?;
+                        let id = pr.identify().await.map_err(CliError::from)?;
                         if json {
                             println!("{}", serde_json::to_string(&id).expect("json"));
                         } else {
@@ -131,7 +121,7 @@ pub fn run(args: InstrumentArgs, _verbose: bool) -> CliResult {
                         }
                     }
                     PrAction::Measure => {
-                        let s = pr.measure_spectrum().await.map_err(driver_error)?;
+                        let s = pr.measure_spectrum().await.map_err(CliError::from)?;
                         if json {
                             println!("{}", json!({"wavelength_nm": s.wavelength_nm, "radiance": s.radiance, "peak_nm": s.peak_nm, "integrated": s.integrated}));
                         } else {
@@ -145,14 +135,14 @@ pub fn run(args: InstrumentArgs, _verbose: bool) -> CliResult {
                 let mut smc = Smc100Chain::new(port("SMC100", &path, baud, true));
                 let timeout = Duration::from_secs(300);
                 match action {
-                    Smc100Action::Home => smc.home(address, timeout).await.map_err(driver_error)?,
+                    Smc100Action::Home => smc.home(address, timeout).await.map_err(CliError::from)?,
                     Smc100Action::Move { degrees } => {
-                        smc.move_to(address, degrees, timeout).await.map_err(driver_error)?;
+                        smc.move_to(address, degrees, timeout).await.map_err(CliError::from)?;
                     }
                     Smc100Action::Position => {}
                 }
-                let position = smc.position(address).await.map_err(driver_error)?;
-                let state = smc.state(address).await.map_err(driver_error)?;
+                let position = smc.position(address).await.map_err(CliError::from)?;
+                let state = smc.state(address).await.map_err(CliError::from)?;
                 if json {
                     println!("{}", json!({"position": position, "state": state_name(state.state)}));
                 } else {
@@ -164,7 +154,7 @@ pub fn run(args: InstrumentArgs, _verbose: bool) -> CliResult {
                 let timeout = Duration::from_secs(300);
                 match action {
                     GrblAction::Status => {}
-                    GrblAction::Home => grbl.home(timeout).await.map_err(driver_error)?,
+                    GrblAction::Home => grbl.home(timeout).await.map_err(CliError::from)?,
                     GrblAction::Move { targets } => {
                         let mut words = Vec::new();
                         for t in &targets {
@@ -176,10 +166,10 @@ pub fn run(args: InstrumentArgs, _verbose: bool) -> CliResult {
                         if words.is_empty() {
                             return Err(CliError::input("move: give at least one AXIS=VALUE"));
                         }
-                        grbl.move_to(&words, timeout).await.map_err(driver_error)?;
+                        grbl.move_to(&words, timeout).await.map_err(CliError::from)?;
                     }
                 }
-                let status = grbl.status().await.map_err(driver_error)?;
+                let status = grbl.status().await.map_err(CliError::from)?;
                 if json {
                     println!("{}", serde_json::to_string(&status).expect("json"));
                 } else {

@@ -19,7 +19,10 @@ pub mod texture;
 pub mod view;
 
 use clap::{Args, ValueEnum};
+use tson_engine::fit::{FitModel, ModelChoice};
 use tson_engine::{EvalOptions, Model};
+
+use crate::error::{CliError, CliResult};
 
 /// `--model`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -84,4 +87,47 @@ pub fn format_value(v: f64, f32_precision: bool) -> String {
     } else {
         format!("{v}")
     }
+}
+
+/// `--model` of the fits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FitModelArg {
+    Tson,
+    On,
+    Lambert,
+    /// Lambert, Oren–Nayar and TSON, the lowest BIC kept.
+    Auto,
+}
+
+impl From<FitModelArg> for ModelChoice {
+    fn from(m: FitModelArg) -> ModelChoice {
+        match m {
+            FitModelArg::Tson => ModelChoice::Fixed(FitModel::Tson),
+            FitModelArg::On => ModelChoice::Fixed(FitModel::OrenNayar),
+            FitModelArg::Lambert => ModelChoice::Fixed(FitModel::Lambert),
+            FitModelArg::Auto => ModelChoice::Auto,
+        }
+    }
+}
+
+impl FitModelArg {
+    /// The name the maps' summary records.
+    pub fn name(self) -> &'static str {
+        match self {
+            FitModelArg::Tson => "tson",
+            FitModelArg::On => "on",
+            FitModelArg::Lambert => "lambert",
+            FitModelArg::Auto => "auto",
+        }
+    }
+}
+
+pub fn parse_direction(flag: &str, text: &str) -> CliResult<(f64, f64)> {
+    let bad = || CliError::input(format!("{flag}: `{text}` is not THETA,PHI in degrees with θ in [0, 90]"));
+    let (t, p) = text.split_once(',').ok_or_else(bad)?;
+    let (t, p): (f64, f64) = (t.trim().parse().map_err(|_| bad())?, p.trim().parse().map_err(|_| bad())?);
+    if !(0.0..=90.0).contains(&t) || !p.is_finite() {
+        return Err(bad());
+    }
+    Ok((t, p))
 }

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use clap::Args;
 use tson_engine::plan::{EqualArea, Plan, PAPER_INCIDENT};
 
+use super::parse_direction;
 use crate::error::{CliError, CliResult};
 
 /// Print a measurement plan: the hemisphere directions, the incident directions, the views left
@@ -31,17 +32,6 @@ pub struct PlanArgs {
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
-
-pub fn parse_direction(flag: &str, text: &str) -> CliResult<(f64, f64)> {
-    let bad = || CliError::input(format!("{flag}: `{text}` is not THETA,PHI in degrees with θ in [0, 90]"));
-    let (t, p) = text.split_once(',').ok_or_else(bad)?;
-    let (t, p): (f64, f64) = (t.trim().parse().map_err(|_| bad())?, p.trim().parse().map_err(|_| bad())?);
-    if !(0.0..=90.0).contains(&t) || !p.is_finite() {
-        return Err(bad());
-    }
-    Ok((t, p))
-}
-
 pub fn run(args: PlanArgs, _verbose: bool) -> CliResult {
     let (plan, sampling) = match args.faces {
         Some(n) => {

@@ -9,7 +9,7 @@ use tson_engine::gpu::render::{render, Output, Scene};
 use tson_engine::maps::Maps;
 use tson_engine::relight;
 
-use super::plan::parse_direction;
+use super::parse_direction;
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 

@@ -7,7 +7,6 @@ use clap::Args;
 use tson_drivers::rig::RigConfig;
 use tson_drivers::sim::Simulator;
 
-use super::instrument::driver_error;
 use crate::error::{CliError, CliResult};
 
 /// Simulate every serial device of rig.toml: prints one JSON line per device (`{"device", "path"}`:
@@ -50,7 +49,7 @@ pub struct SimDevicesArgs {
 }
 
 pub fn run(args: SimDevicesArgs, _verbose: bool) -> CliResult {
-    let mut config = RigConfig::read(&args.rig).map_err(driver_error)?;
+    let mut config = RigConfig::read(&args.rig).map_err(CliError::from)?;
     let f = &mut config.faults;
     if let Some(v) = args.speed {
         f.speed = v;
@@ -80,7 +79,7 @@ pub fn run(args: SimDevicesArgs, _verbose: bool) -> CliResult {
     let runtime =
         tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
     runtime.block_on(async move {
-        let sim = Simulator::start(config.clone(), &args.dir).map_err(driver_error)?;
+        let sim = Simulator::start(config.clone(), &args.dir).map_err(CliError::from)?;
         let mut out = config.clone();
         for (name, link) in &sim.links {
             let absolute =

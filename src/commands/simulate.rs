@@ -5,9 +5,8 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use tson_engine::capture::near_field::NearField;
 use tson_engine::plan;
-use tson_engine::simulate::{write_capture_set, Preset, SimulateOptions, SAMPLE_MM};
+use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
 
-use tson_engine::files::StagedDir;
 use crate::error::{CliError, CliResult};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -62,9 +61,6 @@ pub struct SimulateArgs {
 }
 
 pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
-    if args.bits != 8 && args.bits != 16 {
-        return Err(CliError::input(format!("--bits: 8 or 16, got {}", args.bits)));
-    }
     let views = match args.views.as_str() {
         "paper69" => plan::paper69_degrees(),
         other => match other.parse::<usize>() {
@@ -88,14 +84,6 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
         PresetArg::RoughTile => Preset::RoughTile,
         PresetArg::Mixed => Preset::Mixed,
     };
-    let staged = StagedDir::new(&args.out)?;
-    for (flag, v) in [("--camera-distance", args.camera_distance), ("--light-distance", args.light_distance)] {
-        if let Some(d) = v.filter(|d| !(d.is_finite() && *d > 0.5 * SAMPLE_MM * std::f64::consts::SQRT_2)) {
-            return Err(CliError::input(format!(
-                "{flag}: {d} mm is within the 50 mm sample (must exceed its half diagonal, 35.4 mm)"
-            )));
-        }
-    }
     let near_field = NearField { camera_mm: args.camera_distance, light_mm: args.light_distance };
     let options = SimulateOptions {
         preset,
@@ -108,8 +96,7 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
         near_field,
         unsaturated: args.unsaturated,
     };
-    write_capture_set(staged.path(), &options)?;
-    staged.commit()?;
+    simulate_into(&args.out, &options)?;
     println!(
         "wrote {}: {} captures of a {}×{} `{}` sample, its truth in truth.exr",
         args.out.display(),
