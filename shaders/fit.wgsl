@@ -216,48 +216,33 @@ fn separable(base: u32, tson: bool, refine_all: bool, only_start: u32) -> Chosen
         var trial = start_sigma(start.index);
         var xhat = start.x;
         var cur = Projected(0.0, 0.0, 0.0, 3.4e38, 0.0, 0.0);
-        var lambda = 1e-3;
-        var rejected = 0u;
-        var iterations = 0u;
+        var damping = lm_damping();
         var status = FIT_STATUS_ITERATION_LIMIT;
         for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
             let q = projected_at(base, trial, tson, xhat);
-            if (q.cost < cur.cost) {
-                let moved = abs(trial - cur.sigma);
-                let first = cur.cost >= 3.4e38;
+            let moved = abs(trial - cur.sigma) <= XTOL * (abs(cur.sigma) + XTOL);
+            let verdict = lm_judge(&damping, cur.cost, q.cost, moved);
+            if (verdict == LM_ACCEPT || verdict == LM_ACCEPT_CONVERGED) {
                 cur = q;
-                if (!first) {
-                    iterations++;
-                    lambda = max(lambda * 0.1, 1e-7);
-                    rejected = 0u;
-                    if (moved <= XTOL * cur.sigma) {
-                        status = FIT_STATUS_CONVERGED;
-                        break;
-                    }
-                }
-            } else {
-                lambda = lambda * 10.0;
-                rejected++;
-                if (rejected >= 12u) {
-                    // No damping lowers the cost: a minimum to working precision.
-                    status = FIT_STATUS_CONVERGED;
-                    break;
-                }
+            }
+            if (verdict == LM_ACCEPT_CONVERGED || verdict == LM_CONVERGED) {
+                status = FIT_STATUS_CONVERGED;
+                break;
             }
             let held = (cur.sigma <= SIGMA_MIN && cur.gradient > 0.0) || (cur.sigma >= SIGMA_MAX && cur.gradient < 0.0);
             if (cur.cost <= 0.0 || held || cur.curvature <= 0.0) {
                 status = FIT_STATUS_CONVERGED;
                 break;
             }
-            if (iterations >= MAX_ITERATIONS) {
+            if (damping.iterations >= MAX_ITERATIONS) {
                 break;
             }
-            trial = clamp(cur.sigma - cur.gradient / (cur.curvature * (1.0 + lambda)), SIGMA_MIN, SIGMA_MAX);
+            trial = clamp(cur.sigma - cur.gradient / (cur.curvature * (1.0 + damping.lambda)), SIGMA_MIN, SIGMA_MAX);
             xhat = vec2<f32>(cur.xs, cur.xd);
         }
         if (cur.cost < best.cost) {
             best = cur;
-            best_iterations = iterations;
+            best_iterations = damping.iterations;
             best_status = status;
         }
     }
@@ -341,42 +326,21 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
         var trial = clamp(vec3<f32>(start_sigma(start.index), k0, a0), lo, hi);
         var x = trial;
         var cur = Normal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-        var lambda = 1e-3;
-        var rejected = 0u;
-        var iterations = 0u;
+        var damping = lm_damping();
         var status = FIT_STATUS_ITERATION_LIMIT;
         for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
             let q = normal_of(base, model, trial);
             let moved = all(abs(trial - x) <= XTOL * (abs(x) + vec3<f32>(XTOL)));
-            if (q.cost >= cur.cost && moved) {
-                // A step within XTOL that does not lower the cost: more damping only shortens it
-                // (in f32 the cost's rounding decides such steps), as lm.rs.
+            let verdict = lm_judge(&damping, cur.cost, q.cost, moved);
+            if (verdict == LM_ACCEPT || verdict == LM_ACCEPT_CONVERGED) {
+                x = trial;
+                cur = q;
+            }
+            if (verdict == LM_ACCEPT_CONVERGED || verdict == LM_CONVERGED) {
                 status = FIT_STATUS_CONVERGED;
                 break;
             }
-            if (q.cost < cur.cost) {
-                let first = cur.cost >= 3.4e38;
-                let rel = (cur.cost - q.cost) / cur.cost;
-                x = trial;
-                cur = q;
-                if (!first) {
-                    iterations++;
-                    lambda = max(lambda * 0.1, 1e-7);
-                    rejected = 0u;
-                    if (rel < FTOL || moved) {
-                        status = FIT_STATUS_CONVERGED;
-                        break;
-                    }
-                }
-            } else {
-                lambda = lambda * 10.0;
-                rejected++;
-                if (rejected >= 12u) {
-                    status = FIT_STATUS_CONVERGED;
-                    break;
-                }
-            }
-            if (cur.cost <= 0.0 || iterations >= MAX_ITERATIONS) {
+            if (cur.cost <= 0.0 || damping.iterations >= MAX_ITERATIONS) {
                 if (cur.cost <= 0.0) {
                     status = FIT_STATUS_CONVERGED;
                 }
@@ -392,7 +356,7 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
             }
             let on = select(vec3<f32>(0.0), vec3<f32>(1.0), free);
             // Rows and columns of held parameters are replaced by the identity, so their step is 0.
-            let damped = vec3<f32>(cur.j00, cur.j11, cur.j22) * (1.0 + lambda) + 1e-30;
+            let damped = vec3<f32>(cur.j00, cur.j11, cur.j22) * (1.0 + damping.lambda) + 1e-30;
             let m = mat3x3<f32>(
                 vec3<f32>(select(1.0, damped.x, free.x), cur.j01 * on.x * on.y, cur.j02 * on.x * on.z),
                 vec3<f32>(cur.j01 * on.x * on.y, select(1.0, damped.y, free.y), cur.j12 * on.y * on.z),
@@ -412,7 +376,7 @@ fn plain(base: u32, model: u32, refine_all: bool, only_start: u32) -> Chosen {
         }
         // The last accepted pass is the final one: its cost and JᵀJ are at x.
         if (cur.cost < best.n.cost) {
-            best = Chosen(Solution(model, x.x, x.y, x.z, iterations, status), cur);
+            best = Chosen(Solution(model, x.x, x.y, x.z, damping.iterations, status), cur);
         }
     }
     return best;

@@ -40,3 +40,50 @@ fn observation(j: u32, half: u32) -> vec4<f32> {
     }
     return observations[2u * j + half];
 }
+
+// Marquardt's damping and the accept/reject rule of a Levenberg–Marquardt step, shared by every
+// solver of both fit kernels; the f64 twin is engine/src/fit/damping.rs (here in f32, λ has a
+// floor of 1e-7 and a run of 12 rejections ends the fit). A trial point against the current one:
+// not lower, but the step moved every parameter by less than XTOL: converged (more damping only
+// shortens the step, and in f32 the cost's rounding decides it); lower: taken (converged if it
+// lowered the cost by less than FTOL relative or moved less than XTOL); else rejected, λ × 10.
+// The first evaluation (cost 3.4e38) is the start: taken, and no step.
+struct Damping {
+    lambda: f32,
+    rejected: u32,
+    iterations: u32,
+}
+
+const LM_ACCEPT: u32 = 0u;
+const LM_ACCEPT_CONVERGED: u32 = 1u;
+const LM_REJECT: u32 = 2u;
+const LM_CONVERGED: u32 = 3u;
+
+fn lm_damping() -> Damping {
+    return Damping(1e-3, 0u, 0u);
+}
+
+fn lm_judge(d: ptr<function, Damping>, cost: f32, trial: f32, moved: bool) -> u32 {
+    if (trial >= cost && moved) {
+        return LM_CONVERGED;
+    }
+    if (trial < cost) {
+        if (cost >= 3.4e38) {
+            return LM_ACCEPT;
+        }
+        let rel = (cost - trial) / cost;
+        (*d).iterations += 1u;
+        (*d).lambda = max((*d).lambda * 0.1, 1e-7);
+        (*d).rejected = 0u;
+        if (rel < FTOL || moved) {
+            return LM_ACCEPT_CONVERGED;
+        }
+        return LM_ACCEPT;
+    }
+    (*d).lambda = (*d).lambda * 10.0;
+    (*d).rejected += 1u;
+    if ((*d).rejected >= 12u) {
+        return LM_CONVERGED;
+    }
+    return LM_REJECT;
+}

@@ -121,37 +121,22 @@ fn rgb_plain(model: u32) -> RgbChosen {
         var t_x = x;
         var t_a = a;
         var cur = RgbNormal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0, vec3<f32>(0.0));
-        var lambda = 1e-3;
-        var rejected = 0u;
-        var iterations = 0u;
+        var damping = lm_damping();
         var status = FIT_STATUS_ITERATION_LIMIT;
         for (var evaluation = 0u; evaluation < MAX_ITERATIONS * 4u; evaluation++) {
             let q = rgb_normal(t_x.x, vec4<f32>(t_x.y, t_a));
-            if (q.cost < cur.cost) {
-                let first_eval = cur.cost >= 3.4e38;
-                let rel = (cur.cost - q.cost) / cur.cost;
-                let moved = all(abs(t_x - x) <= XTOL * (abs(x) + vec2<f32>(XTOL))) && all(abs(t_a - a) <= XTOL * (abs(a) + vec3<f32>(XTOL)));
+            let moved = all(abs(t_x - x) <= XTOL * (abs(x) + vec2<f32>(XTOL))) && all(abs(t_a - a) <= XTOL * (abs(a) + vec3<f32>(XTOL)));
+            let verdict = lm_judge(&damping, cur.cost, q.cost, moved);
+            if (verdict == LM_ACCEPT || verdict == LM_ACCEPT_CONVERGED) {
                 x = t_x;
                 a = t_a;
                 cur = q;
-                if (!first_eval) {
-                    iterations++;
-                    lambda = max(lambda * 0.1, 1e-7);
-                    rejected = 0u;
-                    if (rel < FTOL || moved) {
-                        status = FIT_STATUS_CONVERGED;
-                        break;
-                    }
-                }
-            } else {
-                lambda = lambda * 10.0;
-                rejected++;
-                if (rejected >= 12u) {
-                    status = FIT_STATUS_CONVERGED;
-                    break;
-                }
             }
-            if (cur.cost <= 0.0 || iterations >= MAX_ITERATIONS) {
+            if (verdict == LM_ACCEPT_CONVERGED || verdict == LM_CONVERGED) {
+                status = FIT_STATUS_CONVERGED;
+                break;
+            }
+            if (cur.cost <= 0.0 || damping.iterations >= MAX_ITERATIONS) {
                 if (cur.cost <= 0.0) {
                     status = FIT_STATUS_CONVERGED;
                 }
@@ -169,9 +154,9 @@ fn rgb_plain(model: u32) -> RgbChosen {
             let on_p = select(vec2<f32>(0.0), vec2<f32>(1.0), free_p);
             let on_a = select(vec3<f32>(0.0), vec3<f32>(1.0), free_a);
             // Damped blocks with held rows and columns replaced by the identity.
-            let d_aa = select(vec3<f32>(1.0), cur.aa * (1.0 + lambda) + 1e-30, free_a);
-            let a00 = select(1.0, cur.pp00 * (1.0 + lambda) + 1e-30, free_p.x);
-            let a11 = select(1.0, cur.pp11 * (1.0 + lambda) + 1e-30, free_p.y);
+            let d_aa = select(vec3<f32>(1.0), cur.aa * (1.0 + damping.lambda) + 1e-30, free_a);
+            let a00 = select(1.0, cur.pp00 * (1.0 + damping.lambda) + 1e-30, free_p.x);
+            let a11 = select(1.0, cur.pp11 * (1.0 + damping.lambda) + 1e-30, free_p.y);
             let a01 = cur.pp01 * on_p.x * on_p.y;
             let b0 = cur.pa0 * on_p.x * on_a;
             let b1 = cur.pa1 * on_p.y * on_a;
@@ -194,7 +179,7 @@ fn rgb_plain(model: u32) -> RgbChosen {
             t_a = max(a + da, vec3<f32>(0.0));
         }
         if (cur.cost < best.n.cost) {
-            best = RgbChosen(RgbSolution(model, x.x, x.y, a, iterations, status), cur);
+            best = RgbChosen(RgbSolution(model, x.x, x.y, a, damping.iterations, status), cur);
         }
     }
     return best;

@@ -45,7 +45,17 @@ fn torrance_sparrow_terms(l: vec3<f32>, v: vec3<f32>) -> TsTerms {
 // S(σ), eq. 2. Every σ-only factor is grouped on its own, so that a pass over many observations
 // at one σ computes it once (compilers may not re-associate a division away).
 fn torrance_sparrow(t: TsTerms, sigma: f32) -> f32 {
-    return t.gain * exp(t.theta_a2 * (-0.5 / (sigma * sigma)));
+    return torrance_sparrow_of(t, torrance_sparrow_exponent_scale(sigma));
+}
+
+// The σ-only factor of the exponent, −1/(2σ²): a pass over many observations at one σ computes it
+// once (engine/src/gpu/fit/codegen.rs).
+fn torrance_sparrow_exponent_scale(sigma: f32) -> f32 {
+    return -0.5 / (sigma * sigma);
+}
+
+fn torrance_sparrow_of(t: TsTerms, exponent_scale: f32) -> f32 {
+    return t.gain * exp(t.theta_a2 * exponent_scale);
 }
 
 // ∂S/∂σ = S · θa² / σ³.

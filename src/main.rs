@@ -38,6 +38,7 @@ enum Command {
     View(commands::view::ViewArgs),
     Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
+    Kernel(commands::kernel::KernelArgs),
 }
 
 fn main() {
@@ -69,6 +70,7 @@ fn main() {
         Command::View(args) => commands::view::run(args, cli.verbose),
         Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
+        Command::Kernel(args) => commands::kernel::run(args, cli.verbose),
     };
     if let Err(e) = result {
         eprintln!("tson: error: {e}");

@@ -350,7 +350,7 @@ fn auto_on_the_gpu_makes_the_cpus_choices_on_curet() {
 #[test]
 fn colour_fits_on_the_gpu_match_the_cpu() {
     use tson_engine::fit::rgb::fit_rgb;
-    use tson_engine::gpu::fit_rgb::{self, fit_rgb_batch, RgbBatch};
+    use tson_engine::gpu::fit::colour::{self as fit_rgb, fit_rgb_batch, RgbBatch};
     let ctx = gpu();
     let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
     let m = design.len();
@@ -459,7 +459,7 @@ fn extended_hard_cases_give_no_non_finite_output_on_either_backend() {
 /// garbage under a zero weight.
 #[test]
 fn long_curet_designs_run_as_loops_on_the_gpu() {
-    use tson_engine::gpu::fit_rgb::{fit_rgb_batch, RgbBatch};
+    use tson_engine::gpu::fit::colour::{fit_rgb_batch, RgbBatch};
     let ctx = gpu();
     let c = curet_data();
     let design = Design::new(&[c.pairs.clone(), c.pairs.clone()].concat(), Form::Scaled, false);

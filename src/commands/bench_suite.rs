@@ -568,11 +568,16 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     // normal-equation pass, and the pass's one exp per observation. Each multiply or add is one
     // flop at the measured rate: lavapipe fuses none (its NIR lowers fma to a multiply and an
     // add, in the peak kernel too), so a flop is an instruction on this adapter.
-    let scan_flops_of = |design: &Design| gpu_fit::start_scan_flops(design, &gpu_default, false).unwrap_or(0) as f64;
+    let scan_flops_of =
+        |design: &Design| gpu_fit::kernel_ops(design, &gpu_default, false).start_scan.map_or(0, |o| o.flops) as f64;
     let scan_flops = scan_flops_of(&data.design);
     let bound_of = |design: &Design, normal_passes: f64| {
         let m = design.len() as f64;
-        let flops = tile as f64 * (scan_flops_of(design) + normal_passes * m * gpu_fit::NORMAL_TSON_FLOPS);
+        let flops = tile as f64
+            * (scan_flops_of(design)
+                + normal_passes
+                    * m
+                    * gpu_fit::kernel_ops(design, &gpu_default, false).normal_tson.per_observation.flops as f64);
         let exps = tile as f64 * m * normal_passes;
         (flops, exps, flops / peak.flops_per_s + exps / peak.exps_per_s)
     };
@@ -584,7 +589,7 @@ pub fn run(args: SuiteArgs, verbose: bool) -> CliResult {
     let twice_executed = executed_of(&twice_passes);
     let marginal_share = (bound_of(&twice, twice_executed).2 - bound) / (twice_s - kernel_s);
     let end_to_end = paths[0].spread.median / paths[0].n as f64 * tile as f64;
-    let normal_flops = gpu_fit::NORMAL_TSON_FLOPS;
+    let normal_flops = gpu_fit::kernel_ops(&data.design, &gpu_default, false).normal_tson.per_observation.flops as f64;
     let _ = writeln!(md, "\n## Share of the adapter's peak\n\nMeasured in the same run by shaders/peak.wgsl: **{:.2} GFLOP/s** and **{:.2} G exp/s**. \
         On this adapter a flop is an instruction: lavapipe fuses no multiply-add (its compiler lowers `fma` to a multiply and an add, in the peak kernel as in the fit kernel; seen in their compiled x86 code), so the peak counts multiplies and adds, each one flop. \
         The plain fit kernel alone (one tile of {tile} noise-free texels with its data on the device, nothing read back) takes {kernel_s:.4} s (peak and kernel each the best of {PEAK_ROUNDS} rounds, timed in alternation). \

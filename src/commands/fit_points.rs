@@ -4,12 +4,12 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use serde_json::json;
-use tson_engine::fit::{self, lm, Data, Design, FitConfig, Form, ModelChoice, Solver, SIGMA_MAX};
+use tson_engine::fit::{self, lm, Data, Design, FitConfig, Form, ModelChoice, SIGMA_MAX};
 use tson_engine::points::Points;
 
 use tson_engine::gpu::fit::{self as gpu_fit, Batch};
 
-use super::FitModelArg;
+use super::{FitModelArg, SolverArg};
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 use tson_engine::backend::OpenBackend;
@@ -20,14 +20,6 @@ pub enum FormArg {
     Scaled,
     /// The paper's form: values are L/L(θr = 0) for the same light; parameters σ, k.
     Normalized,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SolverArg {
-    /// LM over σ with the linear parameters solved exactly (variable projection).
-    Separable,
-    /// LM over all parameters.
-    Plain,
 }
 
 /// Fit a model to one sample's measurements.
@@ -96,8 +88,7 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         form,
         model,
         solver: match args.solver {
-            Some(SolverArg::Separable) => Solver::Separable,
-            Some(SolverArg::Plain) => Solver::Plain,
+            Some(s) => s.into(),
             None if args.backend == BackendArg::Gpu => tson_engine::gpu::fit::DEFAULT_SOLVER,
             None => fit::DEFAULT_SOLVER,
         },

@@ -9,6 +9,7 @@ pub mod fit_maps;
 pub mod fit_points;
 pub mod grid;
 pub mod instrument;
+pub mod kernel;
 pub mod plan;
 pub mod profile;
 pub mod render;
@@ -19,7 +20,8 @@ pub mod texture;
 pub mod view;
 
 use clap::{Args, ValueEnum};
-use tson_engine::fit::{FitModel, ModelChoice};
+use tson_engine::fit::{FitModel, ModelChoice, Solver};
+use tson_engine::plan as plans;
 use tson_engine::{EvalOptions, Model};
 
 use crate::error::{CliError, CliResult};
@@ -130,4 +132,41 @@ pub fn parse_direction(flag: &str, text: &str) -> CliResult<(f64, f64)> {
         return Err(bad());
     }
     Ok((t, p))
+}
+
+/// `--solver` of the fits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SolverArg {
+    /// LM over σ with the linear parameters solved exactly (variable projection).
+    Separable,
+    /// LM over all parameters.
+    Plain,
+}
+
+impl From<SolverArg> for Solver {
+    fn from(s: SolverArg) -> Solver {
+        match s {
+            SolverArg::Separable => Solver::Separable,
+            SolverArg::Plain => Solver::Plain,
+        }
+    }
+}
+
+/// The (light, view) pairs, degrees, of a `--views` argument: `paper69`, a number N of
+/// equal-area faces (`tson plan --faces N` at the paper's incident directions), or a plan file.
+pub fn views_arg(flag: &str, text: &str) -> CliResult<Vec<((f64, f64), (f64, f64))>> {
+    match text {
+        "paper69" => Ok(plans::paper69_degrees()),
+        other => match other.parse::<usize>() {
+            Ok(n) => Ok(plans::Plan::equal_area(n, &plans::PAPER_INCIDENT)
+                .map_err(|e| CliError::input(format!("{flag} {other}: {e}")))?
+                .capture_degrees()),
+            Err(_) if std::path::Path::new(other).is_file() => {
+                Ok(plans::Plan::read(std::path::Path::new(other))?.capture_degrees())
+            }
+            Err(_) => Err(CliError::input(format!(
+                "{flag}: `{other}` is neither `paper69`, a number of faces, nor a plan file"
+            ))),
+        },
+    }
 }

@@ -4,10 +4,9 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use tson_engine::capture::near_field::NearField;
-use tson_engine::plan;
 use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
 
-use crate::error::{CliError, CliResult};
+use crate::error::CliResult;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PresetArg {
@@ -61,22 +60,7 @@ pub struct SimulateArgs {
 }
 
 pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
-    let views = match args.views.as_str() {
-        "paper69" => plan::paper69_degrees(),
-        other => match other.parse::<usize>() {
-            Ok(n) => plan::Plan::equal_area(n, &plan::PAPER_INCIDENT)
-                .map_err(|e| CliError::input(format!("--views {other}: {e}")))?
-                .capture_degrees(),
-            Err(_) if std::path::Path::new(other).is_file() => {
-                plan::Plan::read(std::path::Path::new(other))?.capture_degrees()
-            }
-            Err(_) => {
-                return Err(CliError::input(format!(
-                    "--views: `{other}` is neither `paper69`, a number of faces, nor a plan file"
-                )))
-            }
-        },
-    };
+    let views = super::views_arg("--views", &args.views)?;
     let preset = match args.preset {
         PresetArg::Brick => Preset::Brick,
         PresetArg::PaintedBrick => Preset::PaintedBrick,

@@ -8,7 +8,6 @@
 
 pub mod eval;
 pub mod fit;
-pub mod fit_rgb;
 pub mod grid;
 pub mod peak;
 pub mod render;

@@ -18,8 +18,8 @@ use crate::backend::Backend;
 use crate::capture::CaptureSet;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
+use crate::gpu::fit::colour::{fit_rgb_batch_with, RgbBatch};
 use crate::gpu::fit::{fit_batch_with, Batch, FitDesigns};
-use crate::gpu::fit_rgb::{fit_rgb_batch_with, RgbBatch};
 use crate::observations::{Bands, Pixels};
 use crate::Result;
 

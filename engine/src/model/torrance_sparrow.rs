@@ -8,6 +8,11 @@ use glam::DVec3;
 
 use crate::geometry::{cos_theta, polar_angle};
 
+/// The σ-only factor of S's exponent, −1/(2σ²).
+pub fn exponent_scale(sigma: f64) -> f64 {
+    -0.5 / (sigma * sigma)
+}
+
 /// The direction-only part of S for one observation (shared by every σ).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TsTerms {
@@ -47,7 +52,12 @@ impl TsTerms {
     /// S(σ), eq. 2. The σ-only factor is grouped on its own, as in the shader, where a pass over
     /// many observations at one σ computes it once.
     pub fn value(&self, sigma: f64) -> f64 {
-        self.gain * (self.theta_a2 * (-0.5 / (sigma * sigma))).exp()
+        self.value_of(exponent_scale(sigma))
+    }
+
+    /// S from the σ-only factor of its exponent, `exponent_scale(σ)`.
+    pub fn value_of(&self, exponent_scale: f64) -> f64 {
+        self.gain * (self.theta_a2 * exponent_scale).exp()
     }
 
     /// ∂S/∂σ = S · θa² / σ³.

@@ -1,0 +1,284 @@
+//! How a batch's data lie on the device: each fit's values (and weights) in quads of four rows,
+//! observation-major (`codegen::quads`), copied and checked on all cores straight into the mapped
+//! upload buffer; the observation constants of the loop passes; and the per-fit constants of
+//! near-field batches. Read by the generated loads and passes (`codegen`), bound by `batch`.
+
+use rayon::prelude::*;
+
+use super::codegen::quads;
+use super::Batch;
+use crate::fit::Design;
+use crate::gpu::{write_rows, GpuContext, MappedRow};
+
+/// Fit-major values (fit i at `[i·m, (i+1)·m)`) in observation-major order.
+pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
+    let n = values.len() / m.max(1);
+    let mut out = vec![0f32; values.len()];
+    out.par_chunks_mut(n.max(1)).enumerate().for_each(|(j, row)| {
+        for (i, v) in row.iter_mut().enumerate() {
+            *v = values[i * m + j];
+        }
+    });
+    out
+}
+
+/// Per fit of `first .. first + count`: the number of valid observations, or None if a value or
+/// weight is invalid (as `fit::Data::n_valid`).
+pub(crate) fn check_fits(batch: &Batch<'_>, m: usize, first: usize, count: usize) -> Vec<Option<usize>> {
+    let n = batch.n_fits;
+    let mut checks = vec![Some(0usize); count];
+    checks.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
+        let first = first + c * 4096;
+        for j in 0..m {
+            for (o, check) in chunk.iter_mut().enumerate() {
+                let idx = j * n + first + o;
+                let w = batch.weights.map_or(1.0, |w| w[idx]);
+                let y = batch.values[idx];
+                *check = match *check {
+                    Some(_) if !w.is_finite() || w < 0.0 || (w > 0.0 && !y.is_finite()) => None,
+                    Some(k) if w > 0.0 => Some(k + 1),
+                    other => other,
+                };
+            }
+        }
+    });
+    checks
+}
+
+/// Per fit of `first .. first + count`, the power of two its values are divided by
+/// (`fit::data_scale`).
+pub(crate) fn fit_scales(batch: &Batch<'_>, m: usize, first: usize, count: usize) -> Vec<f64> {
+    let n = batch.n_fits;
+    let mut largest = vec![0f64; count];
+    largest.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
+        let first = first + c * 4096;
+        for j in 0..m {
+            for (o, l) in chunk.iter_mut().enumerate() {
+                let idx = j * n + first + o;
+                let (y, w) = (batch.values[idx], batch.weights.map_or(1.0, |w| w[idx]));
+                if w > 0.0 && y.is_finite() {
+                    *l = l.max(y.abs() as f64);
+                }
+            }
+        }
+    });
+    largest.into_iter().map(crate::fit::scale_for).collect()
+}
+
+/// The magnitudes of `values` as two integers, on the bits of |v| (which order as the values
+/// do): the largest, and the smallest nonzero one less one (zero wraps to u32::MAX, out of the
+/// minimum's way). Two reductions the compiler vectorizes, where a test per value does not.
+fn magnitudes(values: &[f32]) -> (u32, u32) {
+    values.iter().fold((0u32, u32::MAX), |(largest, smallest), v| {
+        let bits = v.to_bits() & 0x7fff_ffff;
+        (largest.max(bits), smallest.min(bits.wrapping_sub(1)))
+    })
+}
+
+/// Whether values of these `magnitudes` can be fitted as they are: every one finite, and zero or
+/// within [2⁻²⁰, 2²⁰] (`fit::data_scale` leaves them unscaled).
+fn plain_magnitudes((largest, smallest): (u32, u32)) -> bool {
+    let (low, high) = ((1.0f32 / 1_048_576.0).to_bits(), 1_048_576f32.to_bits());
+    largest <= high && (smallest == u32::MAX || smallest + 1 >= low)
+}
+
+/// Observation constants for the loop passes, the design's factor f folded in (as `pass` does):
+/// [f·gain, θa², f·c, f·e] and [f·ir, 0, 0, 0].
+pub(crate) fn observation_buffer(design: &Design) -> Vec<[f32; 4]> {
+    design
+        .geometry
+        .iter()
+        .zip(&design.factor)
+        .flat_map(|(g, &f)| {
+            [
+                [f * g.ts.gain, g.ts.theta_a2, f * g.on.c, f * g.on.e].map(|x| x as f32),
+                [(f * g.on.ir) as f32, 0.0, 0.0, 0.0],
+            ]
+        })
+        .collect()
+}
+
+/// Each fit's own design, for batches whose fits see different directions (near-field capture
+/// sets): fit i's design (same length, form and interreflection as the batch's).
+pub type FitDesigns<'a> = &'a (dyn Fn(usize) -> Design + Sync);
+
+/// The per-fit observation constants of fits `first .. first + count`, in the kernel's layout
+/// (observation-major: vector `2·(j·count + i) + half`).
+pub(crate) fn upload_designs(
+    ctx: &GpuContext,
+    designs: FitDesigns<'_>,
+    m: usize,
+    first: usize,
+    count: usize,
+) -> wgpu::Buffer {
+    let per_fit: Vec<Vec<[f32; 4]>> =
+        (first..first + count).into_par_iter().map(|i| observation_buffer(&designs(i))).collect();
+    ctx.buffer_filled("fit observations per fit", (count * m * 2 * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        let mut row = vec![[0f32; 4]; 2 * count];
+        for j in 0..m {
+            for (i, obs) in per_fit.iter().enumerate() {
+                row[2 * i] = obs[2 * j];
+                row[2 * i + 1] = obs[2 * j + 1];
+            }
+            let at = j * count * 32..(j + 1) * count * 32;
+            view.slice(at).copy_from_slice(bytemuck::cast_slice(&row));
+        }
+    })
+}
+
+/// Bound as the weights where a batch has none (the kernel then reads none): one quad.
+pub(crate) fn unit_weights(ctx: &GpuContext) -> wgpu::Buffer {
+    ctx.buffer_with("fit unit weights", bytemuck::cast_slice(&[1f32; 4]), wgpu::BufferUsages::STORAGE)
+}
+
+/// Fits per piece of a quad that one thread interleaves (4 rows of it fit in L1).
+const PIECE: usize = 1024;
+
+/// Fills a tile's mapped buffer (`count` fits, `rows` rows) in quads on all cores, a piece of a
+/// quad at a time: `row(r, fits, out)` writes row r's values of the tile's fits `fits` to `out`
+/// and returns a T; the T are combined by `fold`, from `identity`.
+fn write_quads<T: Send>(
+    view: &mut wgpu::BufferViewMut,
+    count: usize,
+    rows: usize,
+    row: impl Fn(usize, std::ops::Range<usize>, &mut [f32]) -> T + Sync,
+    identity: impl Fn() -> T + Sync + Send,
+    fold: impl Fn(T, T) -> T + Sync + Send,
+) -> T {
+    let mut pieces = Vec::new();
+    for (q, MappedRow(mut rest)) in write_rows(view, count * 16, quads(rows)).into_iter().enumerate() {
+        for start in (0..count).step_by(PIECE) {
+            let len = PIECE.min(count - start);
+            let (piece, tail) = rest.split_at(len * 16);
+            pieces.push((q, start, MappedRow(piece)));
+            rest = tail;
+        }
+    }
+    pieces
+        .into_par_iter()
+        .map(|(q, start, MappedRow(mut out))| {
+            let len = out.len() / 16;
+            let mut four = [[0f32; PIECE]; 4];
+            let mut acc = identity();
+            for (r, values) in four.iter_mut().enumerate().filter(|(r, _)| 4 * q + r < rows) {
+                acc = fold(acc, row(4 * q + r, start..start + len, &mut values[..len]));
+            }
+            let mut quad = [[0f32; 4]; PIECE];
+            for (i, v) in quad[..len].iter_mut().enumerate() {
+                *v = [four[0][i], four[1][i], four[2][i], four[3][i]];
+            }
+            out.copy_from_slice(bytemuck::cast_slice(&quad[..len]));
+            acc
+        })
+        .reduce(&identity, &fold)
+}
+
+/// The fits `first .. first + count` of an observation-major array with `rows` rows of `n`
+/// values, uploaded as they are (in quads) on all cores, each piece checked as it is copied:
+/// the buffer if every value is plain (`plain_magnitudes`), else None.
+pub(crate) fn upload_plain(
+    ctx: &GpuContext,
+    label: &str,
+    src: &[f32],
+    n: usize,
+    rows: usize,
+    first: usize,
+    count: usize,
+) -> Option<wgpu::Buffer> {
+    let mut range = (0u32, u32::MAX);
+    let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        range = write_quads(
+            view,
+            count,
+            rows,
+            |r, fits, out| {
+                let piece = &src[r * n + first + fits.start..r * n + first + fits.end];
+                out.copy_from_slice(piece);
+                magnitudes(piece)
+            },
+            || (0u32, u32::MAX),
+            |a, b| (a.0.max(b.0), a.1.min(b.1)),
+        );
+    });
+    plain_magnitudes(range).then_some(buffer)
+}
+
+/// Uploads the fits `first .. first + checks.len()` of an observation-major array with `rows`
+/// rows of `n` values (observations, or channels × observations) as the tile's own block in
+/// quads, written straight into the mapped buffer, each fit divided by its `scales` entry where
+/// given. Invalid fits (`checks` None) are uploaded as zeros (and reported as invalid), NaN under
+/// weight 0 becomes 0.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn upload_tile(
+    ctx: &GpuContext,
+    label: &str,
+    src: &[f32],
+    n: usize,
+    rows: usize,
+    first: usize,
+    checks: &[Option<usize>],
+    scales: Option<&[f64]>,
+) -> wgpu::Buffer {
+    let count = checks.len();
+    let any_invalid = checks.iter().any(Option::is_none);
+    ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        write_quads(
+            view,
+            count,
+            rows,
+            |r, fits, out| {
+                let row = &src[r * n + first + fits.start..r * n + first + fits.end];
+                let checks = &checks[fits.clone()];
+                let valid = |v: f32, c: &Option<usize>| v.is_finite() && c.is_some();
+                if let Some(s) = scales {
+                    for (((o, &v), c), &s) in out.iter_mut().zip(row).zip(checks).zip(&s[fits]) {
+                        *o = if valid(v, c) { (v as f64 / s) as f32 } else { 0.0 };
+                    }
+                } else if any_invalid || row.iter().any(|v| !v.is_finite()) {
+                    for ((o, &v), c) in out.iter_mut().zip(row).zip(checks) {
+                        *o = if valid(v, c) { v } else { 0.0 };
+                    }
+                } else {
+                    out.copy_from_slice(row);
+                }
+            },
+            || (),
+            |(), ()| (),
+        );
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{magnitudes, plain_magnitudes};
+
+    fn plain(values: &[f32]) -> bool {
+        plain_magnitudes(magnitudes(values))
+    }
+
+    #[test]
+    fn values_are_uploaded_as_they_are_only_when_finite_and_near_unit_magnitude() {
+        let ordinary = [1.0f32, -3.5, 0.0, -0.0, 1_048_576.0, 1.0 / 1_048_576.0, 0.25];
+        assert!(plain(&ordinary));
+        for odd in [
+            1e-30f32,
+            -1e30,
+            2_000_000.0,
+            f32::MIN_POSITIVE / 4.0,
+            1.0 / 2_000_000.0,
+            f32::NAN,
+            -f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+        ] {
+            let mut v = ordinary.to_vec();
+            v.insert(3, odd);
+            assert!(!plain(&v), "{odd:e}");
+        }
+        // Pieces combine as the whole does.
+        let (a, b) = (magnitudes(&[0.5, 2.0]), magnitudes(&[1e-25, 0.0]));
+        assert!(!plain_magnitudes((a.0.max(b.0), a.1.min(b.1))));
+        assert!(plain(&[]));
+        assert!(plain(&[0.0; 9]));
+    }
+}
