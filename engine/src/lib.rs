@@ -10,6 +10,7 @@
 
 pub mod analysis;
 pub mod backend;
+pub mod bench;
 pub mod capture;
 pub mod constants;
 pub mod curet;

@@ -2,7 +2,6 @@
 
 pub mod acquire;
 pub mod bench;
-pub mod bench_suite;
 pub mod demo;
 pub mod eval;
 pub mod fit_maps;

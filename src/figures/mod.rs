@@ -7,6 +7,7 @@ pub mod hemisphere;
 pub mod histograms;
 pub mod in_plane;
 pub mod spectrum;
+pub mod sweep;
 pub mod texture;
 
 use std::path::Path;
