@@ -13,6 +13,12 @@ if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pyte
   .venv/bin/pip install -q --disable-pip-version-check -r tests/peer/requirements.txt
 fi
 
+echo "== format, lints and module layering"
+rustup component list --installed 2>/dev/null | grep -q '^rustfmt' || rustup component add rustfmt clippy
+cargo fmt --all --check
+cargo clippy --workspace --all-targets --locked --quiet -- -D warnings
+python3 scripts/check_modules.py engine/src src drivers/src viewer/src
+
 echo "== cargo test (engine, shaders, CLI; GPU tests on the Vulkan adapter, lavapipe without a GPU)"
 cargo test --release --workspace --locked
 

@@ -496,7 +496,7 @@ fn the_bench_report_has_every_section_and_no_non_finite_hard_case() {
     assert!(j["speed_vs_error"].as_array().unwrap().iter().any(|p| p["pareto"] == true));
     assert!(j["peak"]["flops_per_s"].as_f64().unwrap() > 0.0 && j["peak"]["share"].as_f64().unwrap() > 0.0);
     assert!(j["peak"]["added_work_share"].as_f64().is_some_and(f64::is_finite), "{}", j["peak"]);
-    assert_eq!(j["paths"].as_array().unwrap().len() >= 4, true);
+    assert!(j["paths"].as_array().unwrap().len() >= 4);
 }
 
 #[test]

@@ -188,15 +188,12 @@ pub trait Progress {
     fn record(&self, record: &Record, done: usize);
 }
 
-/// One capture of a plan: (light, view), each (θ, φ) in degrees, as `tson_engine::plan` lists them.
-pub type PlannedCapture = ((f64, f64), (f64, f64));
-
 /// Runs `plan` ((light, view) in degrees) on `rig` into `dir`: every capture the journal lacks,
 /// in order. Returns the journal's records (all of them). Unreachable captures are refused before
 /// anything moves; `interrupt` resolving stops the axes and returns `Interrupted`.
 pub async fn run(
     rig: &mut Rig,
-    plan: &[PlannedCapture],
+    plan: &[tson_engine::plan::CaptureDegrees],
     dir: &Path,
     progress: &dyn Progress,
     interrupt: &mut (impl std::future::Future<Output = ()> + Unpin),

@@ -19,7 +19,9 @@ pub enum Device {
     Cpu,
 }
 
-/// An opened backend: it owns the GPU context where there is one.
+/// An opened backend: it owns the GPU context where there is one (one per process, so its size
+/// beside `Cpu` costs nothing).
+#[allow(clippy::large_enum_variant)]
 pub enum OpenBackend {
     Cpu,
     Gpu(GpuContext),

@@ -52,6 +52,9 @@ impl Pixels {
     }
 }
 
+/// Where a decoded image's channel goes: (image, channel, values, weights).
+type PlaneSink<'a> = &'a (dyn Fn(usize, usize, &[f32], &[f32]) -> Result<()> + Sync);
+
 /// Bytes of memory one texel takes during a fit, per channel and capture: its value and weight.
 const BYTES_PER_SAMPLE: usize = 8;
 
@@ -80,7 +83,7 @@ impl Bands {
         let row_bytes = width * channels * m * BYTES_PER_SAMPLE;
         let rows_per_band = (max_band_bytes / row_bytes.max(1)).clamp(1, height);
         let n = width * height;
-        let place = |j: usize, write: &(dyn Fn(usize, usize, &[f32], &[f32]) -> Result<()> + Sync)| -> Result<()> {
+        let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
             let plane = set.rectified_plane(j, grid)?;
             for c in 0..channels {
                 let src = c.min(plane.channels - 1);

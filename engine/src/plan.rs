@@ -59,6 +59,9 @@ pub const TABLE2: [(f64, f64); 40] = [
 /// The paper's incident directions (θi, φi), degrees.
 pub const PAPER_INCIDENT: [(f64, f64); 3] = [(17.5, 180.0), (37.4, 180.0), (79.2, 180.0)];
 
+/// A capture as (light, view), each (θ, φ) in degrees.
+pub type CaptureDegrees = ((f64, f64), (f64, f64));
+
 /// The 22 view positions left by isotropy with the source at φ = 180°: (θ, φ) ~ (θ, −φ), so one
 /// of each mirror pair (φ ≥ 0) remains.
 pub fn reduced_views() -> Vec<(f64, f64)> {
@@ -74,7 +77,7 @@ pub fn reduce(faces: &[(f64, f64)]) -> Vec<(f64, f64)> {
 
 /// Per incident direction, the reduced views and the normal view (unless a face is centred on
 /// the normal already). (light, view) in degrees.
-pub fn captures_of(incident: &[(f64, f64)], faces: &[(f64, f64)]) -> Vec<((f64, f64), (f64, f64))> {
+pub fn captures_of(incident: &[(f64, f64)], faces: &[(f64, f64)]) -> Vec<CaptureDegrees> {
     let mut views = reduce(faces);
     if !views.iter().any(|&(t, _)| t == 0.0) {
         views.push((0.0, 0.0));
@@ -84,7 +87,7 @@ pub fn captures_of(incident: &[(f64, f64)], faces: &[(f64, f64)]) -> Vec<((f64, 
 
 /// The 69 captures: per incident direction, the 22 reduced views and the normal view. (light,
 /// view) in degrees.
-pub fn paper69_degrees() -> Vec<((f64, f64), (f64, f64))> {
+pub fn paper69_degrees() -> Vec<CaptureDegrees> {
     captures_of(&PAPER_INCIDENT, &TABLE2)
 }
 
@@ -280,7 +283,7 @@ impl Plan {
     }
 
     /// The captures as (light, view) in degrees.
-    pub fn capture_degrees(&self) -> Vec<((f64, f64), (f64, f64))> {
+    pub fn capture_degrees(&self) -> Vec<CaptureDegrees> {
         self.captures.iter().map(|c| ((c.light.theta, c.light.phi), (c.view.theta, c.view.phi))).collect()
     }
 }

@@ -117,7 +117,7 @@ pub struct SimulateOptions {
     pub preset: Preset,
     pub size: usize,
     /// (light, view) in degrees.
-    pub views: Vec<((f64, f64), (f64, f64))>,
+    pub views: Vec<crate::plan::CaptureDegrees>,
     /// Noise scale: photon noise of standard deviation noise·√v and read noise noise/10, v the
     /// pixel value in full-scale units.
     pub noise: f64,

@@ -247,7 +247,7 @@ fn hard_cases_at_the_curet_geometries_have_the_right_status_and_no_nan() {
 
     // Duplicated directions: one geometry measured many times cannot separate σ, k and the scale.
     let dup = Design::new(&pairs_deg(&[(40.0, 180.0, 40.0, 0.0); 20]), Form::Scaled, false);
-    let r = fit_tson(&dup, &vec![0.5; 20], None);
+    let r = fit_tson(&dup, &[0.5; 20], None);
     assert_eq!(r.status, Status::Singular, "{r:?}");
 
     // Badly conditioned: directions a hair apart (1e-7 rad). Many parameter sets fit; the solver

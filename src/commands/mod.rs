@@ -153,7 +153,7 @@ impl From<SolverArg> for Solver {
 
 /// The (light, view) pairs, degrees, of a `--views` argument: `paper69`, a number N of
 /// equal-area faces (`tson plan --faces N` at the paper's incident directions), or a plan file.
-pub fn views_arg(flag: &str, text: &str) -> CliResult<Vec<((f64, f64), (f64, f64))>> {
+pub fn views_arg(flag: &str, text: &str) -> CliResult<Vec<plans::CaptureDegrees>> {
     match text {
         "paper69" => Ok(plans::paper69_degrees()),
         other => match other.parse::<usize>() {

@@ -9,9 +9,12 @@ use super::{err, gray, Figure, FONT};
 
 pub struct HistogramGrid {
     pub title: String,
-    /// Rows of cells: (caption, counts of levels 0–255).
-    pub rows: Vec<Vec<Option<(String, Vec<u64>)>>>,
+    /// Rows of cells, each a caption and its counts of levels 0–255, or empty.
+    pub rows: Vec<Vec<Option<HistogramCell>>>,
 }
+
+/// A histogram's caption and counts of levels 0–255.
+pub type HistogramCell = (String, Vec<u64>);
 
 const CELL: (u32, u32) = (190, 130);
 

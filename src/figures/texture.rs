@@ -5,7 +5,7 @@ use std::path::Path;
 
 use tson_engine::analysis::texture::{self, TextureReport};
 
-use super::histograms::{HistogramGrid, PcaFigure, PcaPanel};
+use super::histograms::{HistogramCell, HistogramGrid, PcaFigure, PcaPanel};
 use super::spectrum::SpectrumFigure;
 use crate::error::CliResult;
 
@@ -27,7 +27,7 @@ pub fn histogram_grid(report: &TextureReport, title: &str) -> HistogramGrid {
             (r.light.theta - ti).abs() < 1e-6 && (r.view.theta - v.0).abs() < 1e-6 && (r.view.phi - v.1).abs() < 1e-6
         })
     };
-    let table3: Vec<Vec<Option<(String, Vec<u64>)>>> = TABLE3_VIEWS
+    let table3: Vec<Vec<Option<HistogramCell>>> = TABLE3_VIEWS
         .iter()
         .flat_map(|group| {
             TABLE3_INCIDENCE

@@ -42,7 +42,7 @@ mod tests {
     fn the_projection_keeps_areas_and_inverts() {
         // The cap θ ≤ t has solid angle 2π(1 − cos t): twice its disk area π r² (the hemisphere's
         // 2π sr fill the unit disk's π), for every t.
-        for t in [0.1f64, 0.5, 1.0, 1.5707963] {
+        for t in [0.1f64, 0.5, 1.0, 1.5] {
             let (x, _) = project(t, 0.0);
             assert!((2.0 * std::f64::consts::PI * x * x - 2.0 * std::f64::consts::PI * (1.0 - t.cos())).abs() < 1e-12);
         }

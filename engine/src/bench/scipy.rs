@@ -23,8 +23,7 @@ pub fn fits(python: &Path, values: &[f32], m: usize, n: usize) -> Result<(f64, V
         return Err(format!("{} not found; `bash scripts/test.sh` sets it up", python.display()));
     }
     let pairs = plan::paper69_degrees();
-    let column =
-        |f: &dyn Fn(&((f64, f64), (f64, f64))) -> f64| pairs.iter().map(|p| f(p).to_radians()).collect::<Vec<_>>();
+    let column = |f: &dyn Fn(&plan::CaptureDegrees) -> f64| pairs.iter().map(|p| f(p).to_radians()).collect::<Vec<_>>();
     let spec = serde_json::json!({
         "theta_i": column(&|p| p.0 .0), "phi_i": column(&|p| p.0 .1),
         "theta_r": column(&|p| p.1 .0), "phi_r": column(&|p| p.1 .1),

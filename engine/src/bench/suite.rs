@@ -251,7 +251,7 @@ pub fn run(ctx: &GpuContext, o: &SuiteOptions, progress: &dyn Fn(&str)) -> Resul
         gpu_fit::fit_batch(ctx, &data.design, first, &FitConfig { solver, ..gpu_default.clone() })?;
     }
     let compile_s = compile.elapsed().as_secs_f64();
-    let paths = vec![
+    let paths = [
         gpu_run(ctx, &data, n_gpu, &gpu_default, repeats, "GPU f32, plain LM")?,
         gpu_run(
             ctx,

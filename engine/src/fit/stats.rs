@@ -116,10 +116,11 @@ pub fn smallest_unit_pivot<const N: usize>(m: &[[f64; N]; N], idx: &[usize]) -> 
         if !(p > 0.0) {
             return smallest.min(0.0);
         }
-        for r in c + 1..n {
-            let f = a[r][c] / p;
-            for k in c..n {
-                a[r][k] -= f * a[c][k];
+        let pivot_row = a[c];
+        for row in a[c + 1..n].iter_mut() {
+            let f = row[c] / p;
+            for (x, q) in row[c..n].iter_mut().zip(&pivot_row[c..n]) {
+                *x -= f * q;
             }
         }
     }

@@ -141,7 +141,7 @@ impl GpuContext {
 
     /// The largest storage buffer one binding may hold.
     pub fn max_binding_bytes(&self) -> u64 {
-        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+        self.limits.max_storage_buffer_binding_size.min(self.limits.max_buffer_size)
     }
 
     /// A dispatch of at least `invocations` in 2-D, under the per-dimension workgroup limit.

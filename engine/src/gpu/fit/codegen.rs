@@ -578,6 +578,9 @@ pub(crate) fn quads(rows: usize) -> usize {
     rows.div_ceil(4)
 }
 
+/// The WGSL of a fit's row r.
+pub(crate) type RowWgsl<'a> = &'a dyn Fn(usize) -> String;
+
 /// The generated `fn {name}(i: u32)` that copies fit i's values (and weights) from their quads
 /// into the private arrays YS (and WS): `element(row, j)` is the WGSL of entry j's value, `row(r)`
 /// the WGSL of row r, for kernels whose entries gather several rows (a colour's channels).
@@ -589,7 +592,7 @@ pub(crate) fn quad_loads(
     m: usize,
     rows: usize,
     has_weights: bool,
-    element: &dyn Fn(&dyn Fn(usize) -> String, usize) -> String,
+    element: &dyn Fn(RowWgsl<'_>, usize) -> String,
 ) {
     let _ = writeln!(out, "const N_QUADS: u32 = {}u;\n\nfn {name}(i: u32) {{\n    let n = params.n_fits;", quads(rows));
     let arrays: &[(&str, &str)] =
