@@ -28,7 +28,7 @@ const RESULT_STRIDE: u32 = 16u;
 
 // This invocation's values and weights, copied once from the storage buffers: every pass reads
 // them again, and a private array is read with one plain load per observation where a storage
-// buffer costs a gather (lavapipe: 3× the time of the whole value pass).
+// buffer costs a gather on lavapipe.
 var<private> YS: array<f32, N_OBS>;
 var<private> WS: array<f32, N_OBS>;
 

@@ -132,9 +132,9 @@ pub const SIGMA_MAX: f64 = 1.5;
 /// Default σ starts, radians: from a glaze (0.05) to the roughest surfaces, roughly log-spaced. The
 /// optimum in σ can be multimodal (a narrow specular lobe or a broad one), so every start is run.
 pub const DEFAULT_SIGMA_STARTS: [f64; 6] = [0.05, 0.1, 0.2, 0.35, 0.6, 1.0];
-/// The CPU's default solver: in f64 on all cores the separable one fitted 1.8× as many texels a
-/// second as the plain one until plain LM stopped at a step within xtol; since, the two are level
-/// to within the machine's noise (0.9–1.2×, `tson bench fit` and BENCHMARKS.md, 2026-12-12).
+/// The CPU's default solver. In f64 both reach the same optimum at about the same speed
+/// (`tson bench fit` measures both); the separable one solves the linear parameters exactly at
+/// every σ, which makes it the reference the GPU's f32 fits are checked against.
 pub const DEFAULT_SOLVER: Solver = Solver::Separable;
 /// Default iteration cap (the GPU caps it further, see `gpu::fit::GPU_MAX_ITERATIONS`).
 pub const DEFAULT_MAX_ITERATIONS: u32 = 200;

@@ -75,8 +75,8 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
-    /// Compiled kernels by name: drivers compile at the first dispatch (lavapipe: 0.1 s and more),
-    /// so each kernel is built once per context.
+    /// Compiled kernels by name: drivers compile at the first dispatch, which for the unrolled
+    /// fit kernels is slow, so each kernel is built once per context.
     kernels: Mutex<HashMap<String, Arc<Kernel>>>,
     /// The adapter runs on the host (lavapipe): kernel buffers are mapped directly.
     host_memory: bool,
