@@ -6,6 +6,7 @@ mod backend;
 mod commands;
 mod error;
 mod figures;
+mod interrupt;
 mod report_page;
 
 use clap::{Parser, Subcommand};
@@ -53,6 +54,11 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = Cli::parse();
+    let on_tokio =
+        matches!(cli.command, Command::Acquire(_) | Command::View(_) | Command::SimDevices(_) | Command::Instrument(_));
+    if !on_tokio {
+        interrupt::install();
+    }
     let result = match cli.command {
         Command::Eval(args) => commands::eval::run(args, cli.verbose),
         Command::Grid(args) => commands::grid::run(args, cli.verbose),

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use tson_engine::analysis::in_plane::CaptureValue;
 use tson_engine::analysis::report::{self, FigureRef, ReportFile, ReportOptions, Section};
-use tson_engine::files::StagedDir;
+use tson_engine::files::{OutputFolder, StagedDir};
 use tson_engine::geometry::Angles;
 use tson_engine::model::{self, EvalOptions, Model};
 use tson_engine::plan::TABLE2;
@@ -24,10 +24,12 @@ pub struct Written {
     pub figures: usize,
 }
 
-/// Writes the report of `inputs` as the folder `out`; warnings (a maps folder whose capture set
-/// is gone) go to standard error.
-pub fn write(inputs: &[PathBuf], out: &Path, options: &ReportOptions<'_>) -> CliResult<Written> {
-    let staged = StagedDir::new(out)?;
+/// Writes the report of `inputs` as the folder `out.target` (never over an input, nor over a
+/// folder tson did not write without `out.force`); warnings (a maps folder whose capture set is
+/// gone) go to standard error.
+pub fn write(inputs: &[PathBuf], out: OutputFolder<'_>, options: &ReportOptions<'_>) -> CliResult<Written> {
+    let paths: Vec<&Path> = inputs.iter().map(PathBuf::as_path).chain(out.inputs.iter().copied()).collect();
+    let staged = StagedDir::new(OutputFolder { kind: "report", inputs: &paths, ..out })?;
     let mut sections = Vec::new();
     for (i, input) in inputs.iter().enumerate() {
         let section = report::section(input, options)?;

@@ -63,8 +63,14 @@ impl GridSpec {
         self.axes.map(|a| a.count as u64)
     }
 
+    /// The number of values, or None past u64 (`validate` refuses far fewer).
+    pub fn checked_len(&self) -> Option<u64> {
+        self.shape().iter().try_fold(1u64, |n, &c| n.checked_mul(c))
+    }
+
+    /// The number of values (`validate` first: a grid past u64 reads as u64::MAX here).
     pub fn len(&self) -> u64 {
-        self.shape().iter().product()
+        self.checked_len().unwrap_or(u64::MAX)
     }
 
     pub fn is_empty(&self) -> bool {
@@ -97,8 +103,15 @@ impl GridSpec {
         }
         check_parameters(self.model, self.sigma, self.k)?;
         // The whole grid must be addressable on disk and the .npy header; keep it to 2⁴⁰ values.
-        if self.len() > 1 << 40 {
-            return Err(Error::TooLarge(format!("the grid has {} values; at most 2^40 are supported", self.len())));
+        match self.checked_len() {
+            Some(n) if n <= 1 << 40 => {}
+            Some(n) => return Err(Error::TooLarge(format!("the grid has {n} values; at most 2^40 are supported"))),
+            None => {
+                let shape = self.shape().map(|n| n.to_string()).join(" × ");
+                return Err(Error::TooLarge(format!(
+                    "the grid has {shape} values, more than 2^64; at most 2^40 are supported"
+                )));
+            }
         }
         Ok(())
     }
@@ -112,7 +125,7 @@ impl GridSpec {
     /// Number of rows, one per (θi, φi, θr); each row runs over φr.
     pub fn row_count(&self) -> u64 {
         let [n0, n1, n2, _] = self.shape();
-        n0 * n1 * n2
+        n0.saturating_mul(n1).saturating_mul(n2)
     }
 
     /// The light direction and θr of rows `start .. start + len`, computed in f64.
@@ -223,12 +236,6 @@ pub fn sidecar_path(npy: &Path) -> PathBuf {
     npy.with_extension("json")
 }
 
-fn temporary_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().unwrap_or_default().to_os_string();
-    name.push(format!(".partial-{}", std::process::id()));
-    path.with_file_name(name)
-}
-
 /// A grid being written to a float32 `.npy` file and its JSON sidecar (`tson-grid/1`), each under
 /// a temporary name renamed at `finish`, so an interrupted run leaves no half-written file under
 /// the final name (and an unfinished one is removed when dropped).
@@ -245,6 +252,10 @@ impl<'s> GridFile<'s> {
     /// Starts writing `spec` to `path`; refuses up front a grid that would not fit on the disk.
     pub fn create(spec: &'s GridSpec, path: &Path) -> Result<GridFile<'s>> {
         spec.validate()?;
+        crate::files::check_file_target(path)?;
+        crate::files::check_file_target(&sidecar_path(path))?;
+        crate::files::remove_stale_partials(path);
+        crate::files::remove_stale_partials(&sidecar_path(path));
         let bytes = spec.len() * 4 + 4096;
         let dir = match path.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -259,7 +270,8 @@ impl<'s> GridFile<'s> {
                 free as f64 / (1u64 << 30) as f64
             )));
         }
-        let tmp = temporary_path(path);
+        let tmp = crate::files::partial_path(path);
+        crate::files::register_partial(&tmp);
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut grid =
             GridFile { spec, path: path.to_path_buf(), tmp, writer: None, non_finite: 0, started: Instant::now() };
@@ -322,7 +334,7 @@ impl<'s> GridFile<'s> {
             run: &run,
         };
         let json_path = sidecar_path(&path);
-        let json_tmp = temporary_path(&json_path);
+        let json_tmp = crate::files::partial_path(&json_path);
         let write_json = || -> std::io::Result<()> {
             let mut f = File::create(&json_tmp)?;
             serde_json::to_writer_pretty(&mut f, &sidecar)?;
@@ -343,5 +355,29 @@ impl Drop for GridFile<'_> {
     fn drop(&mut self) {
         // Not finished (an error, or renamed already): nothing to keep under the temporary name.
         let _ = std::fs::remove_file(&self.tmp);
+        crate::files::unregister_partial(&self.tmp);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(counts: [u32; 4]) -> GridSpec {
+        let axis = |count| Axis { start: 0.0, stop: 1.0, count };
+        GridSpec { model: Model::Tson, options: EvalOptions::default(), sigma: 0.3, k: 0.1, axes: counts.map(axis) }
+    }
+
+    #[test]
+    fn grid_sizes_are_counted_without_wrapping() {
+        // 65536⁴ = 2⁶⁴ wraps to 0 in u64 arithmetic: refused, not taken for an empty grid.
+        let huge = spec([65536; 4]);
+        assert_eq!(huge.checked_len(), None);
+        let e = huge.validate().unwrap_err().to_string();
+        assert!(e.contains("2^64") && e.contains("65536 × 65536"), "{e}");
+        // 2⁴⁰ values exactly is the most; one row more is refused.
+        assert!(spec([1024, 1024, 1024, 1024]).validate().is_ok());
+        let e = spec([1024, 1024, 1024, 1025]).validate().unwrap_err().to_string();
+        assert!(e.contains("2^40"), "{e}");
     }
 }

@@ -21,6 +21,7 @@ pub mod fit;
 pub mod geometry;
 pub mod gpu;
 pub mod grid;
+pub mod host;
 pub mod maps;
 pub mod model;
 pub mod observations;

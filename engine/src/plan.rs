@@ -261,12 +261,18 @@ impl Plan {
         }
         for (i, c) in plan.captures.iter().enumerate() {
             for (name, a) in [("light", c.light), ("view", c.view)] {
-                if !(0.0..=90.0).contains(&a.theta) || !a.phi.is_finite() {
+                if !(0.0..=90.0).contains(&a.theta) || !(a.phi.abs() <= 360.0) {
                     return Err(at(format!(
-                        "captures[{i}].{name}: θ = {}°, φ = {}° (θ must be in [0°, 90°])",
+                        "captures[{i}].{name}: θ = {}°, φ = {}° (θ must be in [0°, 90°], φ in [−360°, 360°])",
                         a.theta, a.phi
                     )));
                 }
+            }
+            if let Some(k) = plan.captures[..i]
+                .iter()
+                .position(|o| o.light.same_direction(&c.light) && o.view.same_direction(&c.view))
+            {
+                return Err(at(format!("captures[{i}]: the same light and view as captures[{k}]")));
             }
         }
         Ok(plan)

@@ -12,7 +12,7 @@ use crate::capture::decode::linear_to_srgb;
 use crate::capture::near_field::NearField;
 use crate::capture::rectify::{distant_corners, distant_projection, projected_extent, Homography, FILL};
 use crate::capture::{Angles, Encoding, ImageEntry, Manifest, Sample};
-use crate::files::StagedDir;
+use crate::files::{OutputFolder, StagedDir};
 use crate::maps::Maps;
 use crate::model::ObservationGeometry;
 use crate::{Error, Result};
@@ -173,11 +173,11 @@ fn oblique_view(
     (image, dims, corners)
 }
 
-/// Writes a capture set (images, captures.json) and its truth.exr as the folder `out`, whole or
-/// not at all (`files::StagedDir`).
-pub fn simulate_into(out: &Path, o: &SimulateOptions) -> Result<()> {
+/// Writes a capture set (images, captures.json) and its truth.exr as the folder `out.target`,
+/// whole or not at all (`files::StagedDir`).
+pub fn simulate_into(out: OutputFolder<'_>, o: &SimulateOptions) -> Result<()> {
     o.check()?;
-    let staged = StagedDir::new(out)?;
+    let staged = StagedDir::new(OutputFolder { kind: "captures", ..out })?;
     write_capture_set(staged.path(), o)?;
     staged.commit()
 }
@@ -191,6 +191,33 @@ impl SimulateOptions {
         if self.bits != 8 && self.bits != 16 {
             return Err(Error::invalid("--bits", format!("8 or 16, got {}", self.bits)));
         }
+        if !(0.0..=1.0).contains(&self.noise) {
+            return Err(Error::invalid(
+                "--noise",
+                format!(
+                    "must lie in [0, 1] (a relative scale: 0.01 is 1 % photon noise at full scale), got {}",
+                    self.noise
+                ),
+            ));
+        }
+        if self.unrectified && !self.near_field.is_far() {
+            return Err(Error::invalid(
+                "--unrectified",
+                "oblique views are simulated for a distant camera and lamp (no --camera-distance, --light-distance)",
+            ));
+        }
+        if self.views.is_empty() {
+            return Err(Error::invalid("--views", "no captures"));
+        }
+        // Every capture's radiance is held at once (three f64 a texel), beside the truth and an
+        // image being encoded.
+        let texels = (self.size as u64).checked_mul(self.size as u64);
+        let bytes = texels.and_then(|t| t.checked_mul(24 * self.views.len() as u64 + 128));
+        crate::host::check_memory(
+            bytes,
+            &format!("a {0}×{0} sample under {1} captures", self.size, self.views.len()),
+            "--size",
+        )?;
         let half_diagonal = 0.5 * SAMPLE_MM * std::f64::consts::SQRT_2;
         for (flag, v) in
             [("--camera-distance", self.near_field.camera_mm), ("--light-distance", self.near_field.light_mm)]
@@ -209,15 +236,6 @@ impl SimulateOptions {
 /// Writes a capture set (images, captures.json) and its truth.exr into `dir`, which must exist.
 pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
     o.check()?;
-    if !(o.noise.is_finite() && o.noise >= 0.0) {
-        return Err(Error::invalid("--noise", format!("must be ≥ 0, got {}", o.noise)));
-    }
-    if o.unrectified && !o.near_field.is_far() {
-        return Err(Error::invalid(
-            "--unrectified",
-            "oblique views are simulated for a distant camera and lamp (no --camera-distance, --light-distance)",
-        ));
-    }
     let texels = truth(o.preset, o.size, o.seed);
 
     let grid = (o.size, o.size);

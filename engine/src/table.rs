@@ -12,21 +12,64 @@ pub struct CsvTable {
     pub records: Vec<csv::StringRecord>,
 }
 
+/// The most a text input may hold, and the longest line in it: bounds that no real table nears,
+/// so that an endless input (`/dev/zero`) is refused instead of filling the memory.
+pub const MAX_TEXT_BYTES: usize = 1 << 30;
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// The text of a file, or of standard input for `-`, within `MAX_TEXT_BYTES` and `MAX_LINE_BYTES`
+/// per line; errors name the file.
+pub fn read_text(path: &Path) -> Result<String> {
+    use std::io::Read;
+    let name = if path.as_os_str() == "-" { "standard input".to_string() } else { path.display().to_string() };
+    let bad = |why: String| Error::invalid(&name, why);
+    let mut reader: Box<dyn Read> = if path.as_os_str() == "-" {
+        Box::new(std::io::stdin().lock())
+    } else {
+        Box::new(std::fs::File::open(path).map_err(|e| bad(e.to_string()))?)
+    };
+    let (mut bytes, mut chunk, mut line) = (Vec::new(), vec![0u8; 1 << 16], 0usize);
+    loop {
+        let n = match reader.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(e) => return Err(bad(e.to_string())),
+        };
+        for &b in &chunk[..n] {
+            line = if b == b'\n' { 0 } else { line + 1 };
+            if line > MAX_LINE_BYTES {
+                return Err(bad(format!(
+                    "line {} is longer than {} MiB: not a text table",
+                    bytes.iter().filter(|&&c| c == b'\n').count() + 1,
+                    MAX_LINE_BYTES >> 20
+                )));
+            }
+        }
+        if bytes.len() + n > MAX_TEXT_BYTES {
+            return Err(bad(format!("is larger than {} MiB", MAX_TEXT_BYTES >> 20)));
+        }
+        bytes.extend_from_slice(&chunk[..n]);
+    }
+    String::from_utf8(bytes).map_err(|e| bad(format!("is not UTF-8 text (at byte {})", e.utf8_error().valid_up_to())))
+}
+
 impl CsvTable {
     /// Reads the whole table; an empty file, a malformed row or a header with no rows is an error.
     /// `expected` names the header the command wants, for the message on an empty file.
     pub fn read(path: &Path, expected: &str) -> Result<CsvTable> {
         let name = path.display().to_string();
-        let text = if name == "-" {
-            std::io::read_to_string(std::io::stdin()).map_err(|e| Error::invalid("standard input", e.to_string()))?
-        } else {
-            std::fs::read_to_string(path).map_err(|e| Error::invalid(&name, e.to_string()))?
-        };
+        let text = read_text(path)?;
         if text.trim().is_empty() {
             return Err(Error::invalid(name, format!("the file is empty (expected a header with {expected})")));
         }
         let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
         let headers = reader.headers().map_err(|e| Error::invalid(&name, e.to_string()))?.clone();
+        for (i, h) in headers.iter().enumerate() {
+            if headers.iter().take(i).any(|earlier| earlier == h) {
+                return Err(Error::invalid(&name, format!("the header names column `{h}` twice")));
+            }
+        }
         let records =
             reader.records().collect::<Result<Vec<_>, _>>().map_err(|e| Error::invalid(&name, e.to_string()))?;
         if records.is_empty() {
@@ -72,6 +115,9 @@ impl CsvTable {
             *d = self.number(record, i, c)?;
             if c.starts_with("theta") && !(0.0..=90.0).contains(d) {
                 return Err(Error::invalid(self.at(record, c), format!("θ = {d}° is outside [0°, 90°]")));
+            }
+            if c.starts_with("phi") && !(d.abs() <= 360.0) {
+                return Err(Error::invalid(self.at(record, c), format!("φ = {d}° is outside [−360°, 360°]")));
             }
         }
         Ok(deg)

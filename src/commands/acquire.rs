@@ -9,6 +9,7 @@ use tson_drivers::rig::{Rig, RigConfig};
 use tson_drivers::DriverError;
 use tson_engine::backend::Backend;
 use tson_engine::capture::CaptureSet;
+use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, Refine};
 use tson_engine::maps::fit::{fit_to_folder, FolderFit};
 use tson_engine::observations::Bands;
@@ -87,8 +88,10 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
         model: "tson".into(),
         previews: false,
     };
-    fit_to_folder(&set, &bands, Backend::Cpu, &request, &dir.join("live-maps"), 0.0, &|_| {})
-        .map_err(|e| e.to_string())?;
+    // The run's own folder holds its capture set and these maps: neither is a user's input.
+    let target = dir.join("live-maps");
+    let out = OutputFolder { target: &target, kind: "maps", inputs: &[], force: false };
+    fit_to_folder(&set, &bands, Backend::Cpu, &request, out, 0.0, &|_| {}).map_err(|e| e.to_string())?;
     Ok(())
 }
 

@@ -75,7 +75,7 @@ pub struct FitBenchArgs {
     pub json: Option<PathBuf>,
     /// Multiplicative noise on the simulated values, relative standard deviation (`tson bench`
     /// uses 0.01).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.0)]
     pub noise: f64,
 }
 

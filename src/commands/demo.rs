@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::Args;
 use tson_engine::analysis::report::ReportOptions;
 use tson_engine::backend::OpenBackend;
+use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, Refine};
 use tson_engine::maps::fit::{fit_to_folder, FolderFit};
 use tson_engine::observations::Bands;
@@ -33,8 +34,6 @@ pub struct DemoArgs {
 pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
     let captures = args.out.join("captures");
     let maps = args.out.join("maps");
-    std::fs::create_dir_all(&args.out).map_err(|e| CliError::Failure(format!("{}: {e}", args.out.display())))?;
-    println!("1. simulating a {0}×{0} sample, brick on the left and a glazed tile on the right, under the paper's 69 captures", args.size);
     let options = SimulateOptions {
         preset: Preset::Mixed,
         size: args.size,
@@ -46,7 +45,12 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
         near_field: Default::default(),
         unsaturated: false,
     };
-    simulate_into(&captures, &options)?;
+    // Everything the demo will write is checked before anything is.
+    options.check()?;
+    std::fs::create_dir_all(&args.out).map_err(|e| CliError::Failure(format!("{}: {e}", args.out.display())))?;
+    println!("1. simulating a {0}×{0} sample, brick on the left and a glazed tile on the right, under the paper's 69 captures", args.size);
+    let folder = |target| OutputFolder { target, kind: "", inputs: &[], force: false };
+    simulate_into(folder(&captures), &options)?;
     println!("2. fitting TSON (σ and the specular weight shared, albedo per channel) to every texel");
     let opened = backend::open(args.backend, verbose)?;
     let set = CaptureSet::open(&captures)?;
@@ -55,8 +59,10 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
     let config =
         FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
     let request = FolderFit { config, rgb: true, model: "tson".into(), previews: true };
+    let inputs = [captures.as_path()];
+    let out = OutputFolder { target: &maps, kind: "maps", inputs: &inputs, force: false };
     let summary =
-        fit_to_folder(&set, &bands, opened.backend(), &request, &maps, started.elapsed().as_secs_f64(), &|_| {})?;
+        fit_to_folder(&set, &bands, opened.backend(), &request, out, started.elapsed().as_secs_f64(), &|_| {})?;
     println!(
         "   {} texels in {:.2} s on {}: median σ {:.4} rad, k {:.4}",
         summary.stats.texels,
@@ -70,7 +76,7 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
     // The report's only input is the maps folder, which needs no backend of its own.
     let open_backend = || OpenBackend::open(args.backend.into());
     let options = ReportOptions { window: 64, subsample: 32, open_backend: &open_backend };
-    report_page::write(std::slice::from_ref(&maps), &report, &options)?;
+    report_page::write(std::slice::from_ref(&maps), folder(&report), &options)?;
     println!("4. done. Look at:");
     println!("   {}/index.html     the report (any browser, no network needed)", report.display());
     println!("   tson view {}     relights the sample in the browser (WebGPU), beside the captures", maps.display());

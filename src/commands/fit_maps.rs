@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use clap::Args;
 use tson_engine::capture::CaptureSet;
+use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, ModelChoice, Refine};
 use tson_engine::maps::fit::{fit_to_folder, FolderFit};
 use tson_engine::observations::Bands;
@@ -18,10 +19,15 @@ use crate::error::{CliError, CliResult};
 /// colour-mapped PNG preview of each layer (scale in summary.json) and MAPS/summary.json.
 #[derive(Args, Debug)]
 pub struct FitArgs {
-    /// Capture-set folder (captures.json and its images).
+    /// Capture-set folder (captures.json and its images); only read.
     pub dir: PathBuf,
+    /// The maps folder to write (maps.exr, previews, summary.json). An existing folder is replaced
+    /// only if tson wrote it, and never the capture set or a folder holding or inside it.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace --out even if tson did not write it (the capture set is still never replaced).
+    #[arg(long)]
+    pub force: bool,
     #[arg(long, value_enum, default_value = "tson")]
     pub model: FitModelArg,
     #[arg(long, value_enum, default_value = "gpu")]
@@ -38,6 +44,9 @@ pub struct FitArgs {
 pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let started = Instant::now();
     let set = CaptureSet::open(&args.dir)?;
+    let inputs = [args.dir.as_path()];
+    let out = OutputFolder { target: &args.out, kind: "maps", inputs: &inputs, force: args.force };
+    out.check()?;
     let style = |unit: &str| {
         indicatif::ProgressStyle::with_template(&format!(
             "{{msg:>8}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{eta}} left"
@@ -62,9 +71,8 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     bar.set_message("fitting");
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let request = FolderFit { config, rgb: args.rgb, model: args.model.name().into(), previews: true };
-    let summary = fit_to_folder(&set, &bands, opened.backend(), &request, &args.out, load_s, &|done| {
-        bar.set_position(done as u64)
-    })?;
+    let summary =
+        fit_to_folder(&set, &bands, opened.backend(), &request, out, load_s, &|done| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     let fit_s = summary.timings_s.fit;
     println!(

@@ -41,10 +41,10 @@ pub struct FitPointsArgs {
     #[arg(long, value_enum)]
     pub solver: Option<SolverArg>,
     /// σ starts in radians, comma-separated; every start is run and the lowest cost kept.
-    #[arg(long, value_delimiter = ',', default_values_t = fit::DEFAULT_SIGMA_STARTS.to_vec())]
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true, default_values_t = fit::DEFAULT_SIGMA_STARTS.to_vec())]
     pub starts: Vec<f64>,
     /// Lower bound of σ, radians.
-    #[arg(long, default_value_t = fit::SIGMA_MIN)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = fit::SIGMA_MIN)]
     pub sigma_min: f64,
     #[arg(long, default_value_t = 200)]
     pub max_iterations: u32,

@@ -124,10 +124,12 @@ impl FitModelArg {
 }
 
 pub fn parse_direction(flag: &str, text: &str) -> CliResult<(f64, f64)> {
-    let bad = || CliError::input(format!("{flag}: `{text}` is not THETA,PHI in degrees with θ in [0, 90]"));
+    let bad = || {
+        CliError::input(format!("{flag}: `{text}` is not THETA,PHI in degrees with θ in [0, 90] and φ in [−360, 360]"))
+    };
     let (t, p) = text.split_once(',').ok_or_else(bad)?;
     let (t, p): (f64, f64) = (t.trim().parse().map_err(|_| bad())?, p.trim().parse().map_err(|_| bad())?);
-    if !(0.0..=90.0).contains(&t) || !p.is_finite() {
+    if !(0.0..=90.0).contains(&t) || !(p.abs() <= 360.0) {
         return Err(bad());
     }
     Ok((t, p))

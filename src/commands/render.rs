@@ -23,13 +23,13 @@ pub struct RenderArgs {
     #[arg(long, value_name = "THETA,PHI", allow_hyphen_values = true)]
     pub view: String,
     /// Radiance (for unit head-on irradiance) that maps to white.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 2.0)]
     pub exposure: f64,
     /// The lamp's distance from the sample's centre, mm (default: distant).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub light_distance: Option<f64>,
     /// The camera's distance from the sample's centre, mm (default: distant).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub camera_distance: Option<f64>,
     #[arg(long)]
     pub out: PathBuf,
@@ -47,17 +47,14 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
         Some("exr") => Output::Linear,
         _ => return Err(CliError::input(format!("--out {}: the file must end in .png or .exr", args.out.display()))),
     };
+    tson_engine::files::check_file_target(&args.out)?;
+    tson_engine::files::remove_stale_partials(&args.out);
     let path = if args.maps.is_dir() { args.maps.join("maps.exr") } else { args.maps.clone() };
     let maps = Maps::read_exr(&path).map_err(|e| CliError::input(e.to_string()))?;
     let texels = relight::texels(&maps).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
     let opened = backend::open(BackendArg::Gpu, verbose)?;
     let ctx = opened.gpu().ok_or_else(|| CliError::Failure("tson render draws on the GPU".into()))?;
     let a = |(theta, phi): (f64, f64)| Angles { theta, phi }.direction();
-    for (flag, d) in [("--light-distance", args.light_distance), ("--camera-distance", args.camera_distance)] {
-        if d.is_some_and(|d| !(d.is_finite() && d > 0.0)) {
-            return Err(CliError::input(format!("{flag}: must be a positive distance in mm")));
-        }
-    }
     let dir = if args.maps.is_dir() {
         args.maps.clone()
     } else {
@@ -66,6 +63,18 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
     let (size_mm, warning) = relight::sample_size_mm(&dir, &maps);
     if let Some(why) = warning {
         eprintln!("tson: warning: {why}");
+    }
+    // A lamp or camera at or inside the sample's half diagonal would be among the texels.
+    let half_diagonal = 0.5 * size_mm.0.hypot(size_mm.1);
+    for (flag, d) in [("--light-distance", args.light_distance), ("--camera-distance", args.camera_distance)] {
+        if d.is_some_and(|d| !(d.is_finite() && d > half_diagonal)) {
+            return Err(CliError::input(format!(
+                "{flag}: {} mm is within the {:.0} mm × {:.0} mm sample (must exceed its half diagonal, {half_diagonal:.1} mm)",
+                d.unwrap_or_default(),
+                size_mm.0,
+                size_mm.1
+            )));
+        }
     }
     let scene = Scene {
         light: a(light),
@@ -76,8 +85,8 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
         grid: (maps.width, maps.height),
     };
     let pixels = render(ctx, &texels, &scene, args.exposure, output)?;
-    let partial =
-        args.out.with_extension(format!("partial-{}.{}", std::process::id(), ext.as_deref().unwrap_or("png")));
+    let partial = tson_engine::files::partial_path(&args.out);
+    tson_engine::files::register_partial(&partial);
     let (w, h) = (maps.width, maps.height);
     let written = match output {
         Output::Display => {
@@ -85,7 +94,7 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
                 pixels.iter().flat_map(|p| p.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8)).collect();
             image::RgbImage::from_raw(w as u32, h as u32, bytes)
                 .expect("size")
-                .save(&partial)
+                .save_with_format(&partial, image::ImageFormat::Png)
                 .map_err(|e| e.to_string())
         }
         Output::Linear => exr::prelude::write_rgb_file(&partial, w, h, |x, y| {
@@ -94,10 +103,10 @@ pub fn run(args: RenderArgs, verbose: bool) -> CliResult {
         })
         .map_err(|e| e.to_string()),
     };
-    written.and_then(|_| std::fs::rename(&partial, &args.out).map_err(|e| e.to_string())).map_err(|e| {
-        let _ = std::fs::remove_file(&partial);
-        CliError::Failure(format!("{}: {e}", args.out.display()))
-    })?;
+    let result = written.and_then(|_| std::fs::rename(&partial, &args.out).map_err(|e| e.to_string()));
+    let _ = std::fs::remove_file(&partial);
+    tson_engine::files::unregister_partial(&partial);
+    result.map_err(|e| CliError::Failure(format!("{}: {e}", args.out.display())))?;
     println!(
         "rendered {w}×{h} texels lit from ({}°, {}°), seen from ({}°, {}°), on {}: {}",
         light.0,

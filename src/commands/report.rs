@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use clap::Args;
 use tson_engine::analysis::report::ReportOptions;
 use tson_engine::backend::OpenBackend;
+use tson_engine::files::OutputFolder;
 
 use crate::backend::{self, BackendArg};
 use crate::error::CliResult;
@@ -17,10 +18,16 @@ use crate::report_page;
 /// `tson fit`, a capture-set folder, or a points CSV (theta_i,phi_i,theta_r,phi_r,value).
 #[derive(Args, Debug)]
 pub struct ReportArgs {
+    /// MAPS folders of `tson fit`, capture-set folders, or points CSV files; only read.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
+    /// The report folder to write (index.html, report.json, the figures). An existing folder is
+    /// replaced only if tson wrote it, and never an input or a folder holding or inside one.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace --out even if tson did not write it (inputs are still never replaced).
+    #[arg(long)]
+    pub force: bool,
     /// Where capture sets given directly are fitted.
     #[arg(long, value_enum, default_value = "gpu")]
     pub backend: BackendArg,
@@ -37,7 +44,8 @@ pub fn run(args: ReportArgs, verbose: bool) -> CliResult {
         Ok(opened)
     };
     let options = ReportOptions { window: args.window, subsample: args.subsample, open_backend: &open_backend };
-    let written = report_page::write(&args.inputs, &args.out, &options)?;
+    let out = OutputFolder { target: &args.out, kind: "report", inputs: &[], force: args.force };
+    let written = report_page::write(&args.inputs, out, &options)?;
     println!(
         "wrote {}/index.html: {} input(s), {} figures; the data behind them in report.json",
         args.out.display(),

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use tson_engine::capture::near_field::NearField;
+use tson_engine::files::OutputFolder;
 use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
 
 use crate::error::CliResult;
@@ -33,7 +34,7 @@ pub struct SimulateArgs {
     #[arg(long, default_value = "paper69")]
     pub views: String,
     /// Noise scale: photon noise noise·√v, read noise noise/10 (v in full-scale units); 0 for none.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, allow_negative_numbers = true, default_value_t = 0.01)]
     pub noise: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -46,17 +47,21 @@ pub struct SimulateArgs {
     pub unrectified: bool,
     /// Near-field geometry: the camera's distance from the sample's centre, mm (the sample is
     /// 50 mm × 50 mm).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub camera_distance: Option<f64>,
     /// Near-field geometry: the lamp's distance from the sample's centre, mm.
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", allow_negative_numbers = true)]
     pub light_distance: Option<f64>,
     /// Expose for the brightest pixel at 90 % of full scale, so that no specular peak saturates
     /// (the default lets glossy peaks saturate, as a single exposure does).
     #[arg(long)]
     pub unsaturated: bool,
+    /// The capture-set folder to write. An existing folder is replaced only if tson wrote it.
     #[arg(long)]
     pub out: PathBuf,
+    /// Replace --out even if tson did not write it (a plan file given to --views is never replaced).
+    #[arg(long)]
+    pub force: bool,
 }
 
 pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
@@ -80,7 +85,9 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
         near_field,
         unsaturated: args.unsaturated,
     };
-    simulate_into(&args.out, &options)?;
+    let plan = std::path::Path::new(&args.views);
+    let inputs: Vec<&std::path::Path> = if plan.is_file() { vec![plan] } else { vec![] };
+    simulate_into(OutputFolder { target: &args.out, kind: "captures", inputs: &inputs, force: args.force }, &options)?;
     println!(
         "wrote {}: {} captures of a {}×{} `{}` sample, its truth in truth.exr",
         args.out.display(),

@@ -81,8 +81,7 @@ pub fn mean(lines: &[ProfileParameters]) -> ProfileParameters {
 /// Reads a profile line: CSV `x,z` (a header line allowed) or two whitespace-separated columns;
 /// `#` starts a comment. Errors name the file and line.
 pub fn read(path: &Path) -> Result<(Vec<f64>, Vec<f64>)> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::invalid(path.display().to_string(), format!("cannot read it: {e}")))?;
+    let text = crate::table::read_text(path)?;
     let (mut x, mut z) = (Vec::new(), Vec::new());
     for (i, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();

@@ -6,9 +6,39 @@ use super::rectify::Plane;
 use super::{Encoding, ImageEntry};
 use crate::{Error, Result};
 
-/// A reader of a PNG (or any format `image` knows by its content).
+/// A PNG's bit depth and colour type from its header (IHDR), where the file is a PNG.
+fn png_header(path: &Path) -> Result<Option<(u8, u8)>> {
+    use std::io::Read;
+    let mut head = [0u8; 26];
+    let mut file = std::fs::File::open(path)
+        .map_err(|e| Error::invalid(path.display().to_string(), format!("cannot open it: {e}")))?;
+    let n = file.read(&mut head).unwrap_or(0);
+    if n < 26 || head[..8] != *b"\x89PNG\r\n\x1a\n" || head[12..16] != *b"IHDR" {
+        return Ok(None);
+    }
+    Ok(Some((head[24], head[25])))
+}
+
+/// A reader of a PNG (or any format `image` knows by its content). PNGs must be 8- or 16-bit
+/// gray or RGB: the decoder would expand others (a palette, 1, 2 or 4 bits, alpha) into values
+/// the masks and encodings do not describe.
 fn open_image(path: &Path) -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>> {
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
+    if let Some((depth, colour)) = png_header(path)? {
+        let kind = match colour {
+            0 => "gray",
+            2 => "RGB",
+            3 => "palette (indexed colour)",
+            4 => "gray with alpha",
+            6 => "RGB with alpha",
+            _ => "an unknown colour type",
+        };
+        if !(matches!(colour, 0 | 2) && matches!(depth, 8 | 16)) {
+            return Err(bad(format!(
+                "is a {depth}-bit {kind} PNG; tson reads 8- or 16-bit gray or RGB PNGs (convert it, e.g. to 16-bit RGB)"
+            )));
+        }
+    }
     image::ImageReader::open(path)
         .map_err(|e| bad(format!("cannot open it: {e}")))?
         .with_guessed_format()

@@ -84,6 +84,9 @@ impl ImageEntry {
     }
 }
 
+/// The exposures a manifest may give (relative: any unit, one for the whole set).
+pub const EXPOSURE_RANGE: (f64, f64) = (1e-9, 1e9);
+
 fn manifest_error(path: &Path, what: impl std::fmt::Display) -> Error {
     Error::invalid(path.display().to_string(), what.to_string())
 }
@@ -152,19 +155,56 @@ impl Manifest {
                         format!("{} = {}° is outside [0°, 90°]", at(&format!("{field}.theta")), a.theta),
                     ));
                 }
-                if !a.phi.is_finite() {
-                    return Err(manifest_error(path, format!("{} must be finite", at(&format!("{field}.phi")))));
+                if !(a.phi.abs() <= 360.0) {
+                    return Err(manifest_error(
+                        path,
+                        format!("{} = {}° is outside [−360°, 360°]", at(&format!("{field}.phi")), a.phi),
+                    ));
                 }
             }
             if let Some(e) = im.exposure {
-                if !(e.is_finite() && e > 0.0) {
-                    return Err(manifest_error(path, format!("{} must be a positive number, got {e}", at("exposure"))));
+                if !(EXPOSURE_RANGE.0..=EXPOSURE_RANGE.1).contains(&e) {
+                    return Err(manifest_error(
+                        path,
+                        format!(
+                            "{} = {e} is outside [{:e}, {:e}] (a relative exposure: the pixel value is divided by it)",
+                            at("exposure"),
+                            EXPOSURE_RANGE.0,
+                            EXPOSURE_RANGE.1
+                        ),
+                    ));
                 }
             }
             for (field, v) in [("saturation", im.saturation), ("black", im.black)] {
                 if v.is_some_and(|v| !v.is_finite()) {
                     return Err(manifest_error(path, format!("{} must be finite", at(field))));
                 }
+            }
+            if let (Some(s), Some(b)) = (im.saturation, im.black) {
+                if s <= b {
+                    return Err(manifest_error(
+                        path,
+                        format!(
+                            "{}: saturation {s} is at or below the black level {b}: every pixel would be masked",
+                            at("saturation")
+                        ),
+                    ));
+                }
+            }
+            if let Some(k) = manifest.images[..j].iter().position(|other| other.file == im.file) {
+                return Err(manifest_error(path, format!("{}: the same file as images[{k}]", at("file"))));
+            }
+            if let Some(k) = manifest.images[..j]
+                .iter()
+                .position(|other| other.light.same_direction(&im.light) && other.view.same_direction(&im.view))
+            {
+                return Err(manifest_error(
+                    path,
+                    format!(
+                        "images[{j}] ({}): the same light and view as images[{k}] ({})",
+                        im.file, manifest.images[k].file
+                    ),
+                ));
             }
             if let Some(corners) = im.corners {
                 if im.rectified != Some(false) {

@@ -47,12 +47,24 @@ impl CaptureSet {
     /// are read by `observations::Bands`).
     pub fn open(dir: &Path) -> Result<CaptureSet> {
         let manifest = Manifest::read(dir)?;
+        let root = std::fs::canonicalize(dir).map_err(|e| Error::io(dir, e))?;
         for (j, im) in manifest.images.iter().enumerate() {
             let file = dir.join(&im.file);
             if !file.is_file() {
                 return Err(Error::invalid(
                     file.display().to_string(),
                     format!("named by {MANIFEST} images[{j}], does not exist"),
+                ));
+            }
+            // The name is inside the set (checked with the manifest); a link may still lead out.
+            let resolved = std::fs::canonicalize(&file).map_err(|e| Error::io(&file, e))?;
+            if !resolved.starts_with(&root) {
+                return Err(Error::invalid(
+                    file.display().to_string(),
+                    format!(
+                        "named by {MANIFEST} images[{j}], is a link to {}, outside the capture set",
+                        resolved.display()
+                    ),
                 ));
             }
         }

@@ -7,7 +7,6 @@
 //! `fit::FitModel`), `sigma_stderr` and `k_stderr` (−1 where undefined: a parameter on a bound,
 //! not fitted, or not determined), `n_valid`.
 
-use std::path::Path;
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -16,6 +15,7 @@ use super::summary::{Summary, Timings};
 use super::{Maps, MapsFolder};
 use crate::backend::Backend;
 use crate::capture::CaptureSet;
+use crate::files::OutputFolder;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
 use crate::gpu::fit::colour::{fit_rgb_batch_with, RgbBatch};
@@ -166,14 +166,15 @@ pub struct FolderFit {
 }
 
 /// Fits every texel of `set` (loaded in `bands`, which took `load_s` seconds) and writes the maps
-/// folder `out` — maps.exr, the previews, summary.json — whole or not at all. Returns the summary
-/// it wrote.
+/// folder `out.target` — maps.exr, the previews, summary.json — whole or not at all, never over
+/// `out.inputs` (the capture set, for a user's fit) or a folder tson did not write. Returns the
+/// summary it wrote.
 pub fn fit_to_folder(
     set: &CaptureSet,
     bands: &Bands,
     backend: Backend<'_>,
     request: &FolderFit,
-    out: &Path,
+    out: OutputFolder<'_>,
     load_s: f64,
     progress: &dyn Fn(usize),
 ) -> Result<Summary> {
@@ -184,7 +185,7 @@ pub fn fit_to_folder(
     let started = Instant::now();
     let previews = folder.write_maps(&maps, request.previews)?;
     let mut summary =
-        Summary::for_fit(out, set, bands, &maps, backend.describe(), &request.model, request.config.solver)?;
+        Summary::for_fit(out.target, set, bands, &maps, backend.describe(), &request.model, request.config.solver)?;
     summary.timings_s = Timings { load: load_s, fit: fit_s, write: started.elapsed().as_secs_f64() };
     summary.previews = previews;
     folder.commit(&summary)?;

@@ -10,7 +10,7 @@ use std::path::Path;
 use exr::prelude::*;
 
 use self::summary::{Preview, Summary, SUMMARY};
-use crate::files::StagedDir;
+use crate::files::{OutputFolder, StagedDir};
 use crate::{Error, Result as TsonResult};
 
 /// The maps' file in a maps folder.
@@ -138,8 +138,9 @@ pub struct MapsFolder {
 }
 
 impl MapsFolder {
-    pub fn create(out: &Path) -> TsonResult<MapsFolder> {
-        Ok(MapsFolder { staged: StagedDir::new(out)? })
+    /// A maps folder `out.target` (its `kind` is `maps`), checked as `files::StagedDir::new` does.
+    pub fn create(out: OutputFolder<'_>) -> TsonResult<MapsFolder> {
+        Ok(MapsFolder { staged: StagedDir::new(OutputFolder { kind: "maps", ..out })? })
     }
 
     /// The folder's final name.
