@@ -80,7 +80,12 @@ impl Bands {
         let (width, height, channels) = set.grid()?;
         let grid = (width, height);
         let m = set.manifest.images.len();
-        let row_bytes = width * channels * m * BYTES_PER_SAMPLE;
+        let row_bytes = width
+            .checked_mul(channels * m * BYTES_PER_SAMPLE)
+            .filter(|_| {
+                width.checked_mul(height).is_some_and(|n| n.checked_mul(channels * m * BYTES_PER_SAMPLE).is_some())
+            })
+            .ok_or_else(|| Error::TooLarge(format!("{width}×{height} texels × {m} captures are too many to count")))?;
         let rows_per_band = (max_band_bytes / row_bytes.max(1)).clamp(1, height);
         let n = width * height;
         let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
