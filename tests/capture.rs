@@ -277,11 +277,18 @@ fn eight_bit_srgb_and_exr_images() {
     let b = Pixels::load(&CaptureSet::open(&exr_set).unwrap()).unwrap();
     assert_eq!((a.width, a.height, a.channels, a.captures), (b.width, b.height, b.channels, b.captures));
     // The PNGs' saturated pixels (65535) are masked; in the EXR (no format maximum) they are data.
-    for ((x, y), (wa, _)) in a.values.iter().zip(&b.values).zip(a.weights.iter().zip(&b.weights)) {
-        if *wa > 0.0 {
+    let mut saturated = 0;
+    for (x, y) in a.values.iter().zip(&b.values) {
+        if x.is_finite() {
             assert!((x - y).abs() <= 1e-6 * x.abs().max(1e-3), "{x} vs {y}");
+        } else {
+            // Masked as saturated: +∞ records it.
+            assert_eq!(*x, f32::INFINITY);
+            assert!(y.is_finite());
+            saturated += 1;
         }
     }
+    assert!(saturated > 0, "the set has saturated pixels");
 }
 
 fn fit_maps(set: &Path, out: &Path, extra: &[&str]) -> Maps {
@@ -413,11 +420,11 @@ fn sets_larger_than_a_band_fit_band_by_band_to_the_same_maps() {
         let whole = dir.path().join(format!("whole-{backend}"));
         let banded = dir.path().join(format!("banded-{backend}"));
         fit_maps(&set, &whole, &["--backend", backend, "--rgb"]);
-        // 40 × 3 × 69 × 8 bytes a row: 1 MiB holds 15 rows, three bands.
+        // 40 × 3 × 69 × 4 bytes a row: 1 MiB holds 31 rows, two bands.
         fit_maps(&set, &banded, &["--backend", backend, "--rgb", "--band-mib", "1"]);
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(banded.join("summary.json")).unwrap()).unwrap();
-        assert_eq!(summary["bands"], 3);
+        assert_eq!(summary["bands"], 2);
         assert_eq!(
             std::fs::read(whole.join("maps.exr")).unwrap(),
             std::fs::read(banded.join("maps.exr")).unwrap(),

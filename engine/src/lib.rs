@@ -29,6 +29,7 @@ pub mod plan;
 pub mod points;
 pub mod relight;
 pub mod simulate;
+pub mod stages;
 pub mod table;
 
 pub use error::{Error, Result};

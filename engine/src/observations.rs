@@ -2,7 +2,7 @@
 //! (`Pixels`), in bands of texel rows (`Bands`), so that a set of any size is fitted in bounded
 //! memory. Every image is decoded (and rectified) once; when one band holds every texel the
 //! values stay in memory, else each image's slice of each band is written to an unlinked scratch
-//! file (masked values as NaN) at the band's own offset, and `band` reads one band back.
+//! file at the band's own offset, and `band` reads one band back.
 
 use std::fs::File;
 use std::os::unix::fs::FileExt;
@@ -14,9 +14,9 @@ use crate::capture::CaptureSet;
 use crate::{Error, Result};
 
 /// The linear radiance of every texel in every capture, observation-major per channel: value of
-/// channel c, capture j, texel i (= y·width + x) at `(c·captures + j)·texels + i`; weights (1, or
-/// 0 where masked) in the same layout. The layout of the GPU batches (`gpu::fit::Batch` for one
-/// channel, `gpu::fit_rgb::RgbBatch` for three).
+/// channel c, capture j, texel i (= y·width + x) at `(c·captures + j)·texels + i` — the layout of
+/// the GPU batches. A value that is not finite is masked: +∞ where the camera saturated, −∞ where
+/// it recorded black, NaN where there is no measurement (outside a rectified view).
 #[derive(Clone, Debug)]
 pub struct Pixels {
     pub width: usize,
@@ -25,7 +25,6 @@ pub struct Pixels {
     pub channels: usize,
     pub captures: usize,
     pub values: Vec<f32>,
-    pub weights: Vec<f32>,
 }
 
 impl Pixels {
@@ -38,25 +37,26 @@ impl Pixels {
         self.width * self.height
     }
 
-    /// One channel: the luminance Y (Rec. 709) of colour pixels, masked where any channel is.
-    pub fn luminance(&self) -> (Vec<f32>, Vec<f32>) {
+    /// One channel: the luminance Y (Rec. 709) of colour pixels, masked (not finite) where any
+    /// channel is (`Channels::Luminance` computes it at load, without this copy).
+    pub fn luminance(&self) -> std::borrow::Cow<'_, [f32]> {
         if self.channels == 1 {
-            return (self.values.clone(), self.weights.clone());
+            return std::borrow::Cow::Borrowed(&self.values);
         }
         let block = self.captures * self.texels();
         let (r, g, b) = (&self.values[..block], &self.values[block..2 * block], &self.values[2 * block..]);
-        let y = (0..block).map(|i| 0.2126 * r[i] + 0.7152 * g[i] + 0.0722 * b[i]).collect();
-        let w =
-            (0..block).map(|i| self.weights[i].min(self.weights[block + i]).min(self.weights[2 * block + i])).collect();
-        (y, w)
+        // +∞ and −∞ in different channels sum to NaN: masked either way.
+        std::borrow::Cow::Owned(
+            (0..block).into_par_iter().map(|i| 0.2126 * r[i] + 0.7152 * g[i] + 0.0722 * b[i]).collect(),
+        )
     }
 }
 
-/// Where a decoded image's channel goes: (image, channel, values, weights).
-type PlaneSink<'a> = &'a (dyn Fn(usize, usize, &[f32], &[f32]) -> Result<()> + Sync);
+/// Where a decoded image's channel goes: (image, channel, values).
+type PlaneSink<'a> = &'a (dyn Fn(usize, usize, &[f32]) -> Result<()> + Sync);
 
-/// Bytes of memory one texel takes during a fit, per channel and capture: its value and weight.
-const BYTES_PER_SAMPLE: usize = 8;
+/// Bytes of memory one texel takes in a band, per channel and capture: its value (f32).
+const BYTES_PER_SAMPLE: usize = 4;
 
 pub struct Bands {
     pub width: usize,
@@ -65,6 +65,8 @@ pub struct Bands {
     pub captures: usize,
     /// Texel rows per band (the last band may have fewer).
     pub rows_per_band: usize,
+    /// The bytes of raw pixel data decoded.
+    pub decoded_bytes: u64,
     store: Store,
 }
 
@@ -73,11 +75,32 @@ enum Store {
     Scratch(File),
 }
 
+/// Which channels a load keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Channels {
+    /// As the images have them: 1 where every image is gray, else 3.
+    AsStored,
+    /// The luminance Y (Rec. 709) alone, computed as each image is decoded: what a grey fit and
+    /// the analyses read, in a third of the memory.
+    Luminance,
+}
+
 impl Bands {
     /// Decodes every image of `set` once (calling `progress(j)` as image j is done, from several
-    /// threads) into bands of texel rows, each band's values and weights within `max_band_bytes`.
+    /// threads) into bands of texel rows, each band's values within `max_band_bytes`.
     pub fn load(set: &CaptureSet, max_band_bytes: usize, progress: &(dyn Fn(usize) + Sync)) -> Result<Bands> {
-        let (width, height, channels) = set.grid()?;
+        Bands::load_channels(set, Channels::AsStored, max_band_bytes, progress)
+    }
+
+    /// `load`, keeping `keep`.
+    pub fn load_channels(
+        set: &CaptureSet,
+        keep: Channels,
+        max_band_bytes: usize,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Result<Bands> {
+        let (width, height, stored) = set.grid()?;
+        let channels = if keep == Channels::Luminance { 1 } else { stored };
         let grid = (width, height);
         let m = set.manifest.images.len();
         let row_bytes = width
@@ -88,32 +111,39 @@ impl Bands {
             .ok_or_else(|| Error::TooLarge(format!("{width}×{height} texels × {m} captures are too many to count")))?;
         let rows_per_band = (max_band_bytes / row_bytes.max(1)).clamp(1, height);
         let n = width * height;
+        let decoded = std::sync::atomic::AtomicU64::new(0);
         let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
             let plane = set.rectified_plane(j, grid)?;
-            for c in 0..channels {
-                let src = c.min(plane.channels - 1);
-                let values: Vec<f32> = (0..n).map(|i| plane.values[i * plane.channels + src]).collect();
-                let weights: Vec<f32> = (0..n).map(|i| plane.weights[i * plane.channels + src]).collect();
-                write(j, c, &values, &weights)?;
+            decoded.fetch_add(plane.raw_bytes, std::sync::atomic::Ordering::Relaxed);
+            let pc = plane.channels;
+            if keep == Channels::Luminance && pc == 3 {
+                // +∞ and −∞ in different channels sum to NaN: masked either way.
+                let p = &plane.values;
+                let y: Vec<f32> =
+                    (0..n).map(|i| 0.2126 * p[3 * i] + 0.7152 * p[3 * i + 1] + 0.0722 * p[3 * i + 2]).collect();
+                write(j, 0, &y)?;
+            } else if pc == 1 {
+                write(j, 0, &plane.values)?;
+                for c in 1..channels {
+                    write(j, c, &plane.values)?;
+                }
+            } else {
+                for c in 0..channels {
+                    let values: Vec<f32> = (0..n).map(|i| plane.values[i * pc + c]).collect();
+                    write(j, c, &values)?;
+                }
             }
             progress(j);
             Ok(())
         };
         let store = if rows_per_band >= height {
-            let pixels = Mutex::new(Pixels {
-                width,
-                height,
-                channels,
-                captures: m,
-                values: vec![0.0; channels * m * n],
-                weights: vec![0.0; channels * m * n],
-            });
+            let pixels =
+                Mutex::new(Pixels { width, height, channels, captures: m, values: vec![0.0; channels * m * n] });
             (0..m).into_par_iter().try_for_each(|j| {
-                place(j, &|j, c, values, weights| {
+                place(j, &|j, c, values| {
                     let mut p = pixels.lock().expect("pixels");
                     let at = (c * m + j) * n;
                     p.values[at..at + n].copy_from_slice(values);
-                    p.weights[at..at + n].copy_from_slice(weights);
                     Ok(())
                 })
             })?;
@@ -122,14 +152,12 @@ impl Bands {
             let file = tempfile::tempfile().map_err(|e| Error::io(std::env::temp_dir(), e))?;
             let band_texels = rows_per_band * width;
             (0..m).into_par_iter().try_for_each(|j| {
-                place(j, &|j, c, values, weights| {
+                place(j, &|j, c, values| {
                     for (b, first) in (0..n).step_by(band_texels).enumerate() {
                         let count = band_texels.min(n - first);
-                        let slice: Vec<f32> = (first..first + count)
-                            .map(|i| if weights[i] > 0.0 { values[i] } else { f32::NAN })
-                            .collect();
+                        let slice = &values[first..first + count];
                         let offset = 4 * (b * channels * m * band_texels + (c * m + j) * count);
-                        file.write_all_at(bytemuck::cast_slice(&slice), offset as u64)
+                        file.write_all_at(bytemuck::cast_slice(slice), offset as u64)
                             .map_err(|e| Error::io(std::env::temp_dir(), e))?;
                     }
                     Ok(())
@@ -137,7 +165,8 @@ impl Bands {
             })?;
             Store::Scratch(file)
         };
-        Ok(Bands { width, height, channels, captures: m, rows_per_band, store })
+        let decoded_bytes = decoded.into_inner();
+        Ok(Bands { width, height, channels, captures: m, rows_per_band, decoded_bytes, store })
     }
 
     pub fn count(&self) -> usize {
@@ -166,9 +195,7 @@ impl Bands {
                 let offset = 4 * b * c * m * self.rows_per_band * self.width;
                 file.read_exact_at(bytemuck::cast_slice_mut(&mut raw), offset as u64)
                     .map_err(|e| Error::io(std::env::temp_dir(), e))?;
-                let weights = raw.iter().map(|v| if v.is_nan() { 0.0 } else { 1.0 }).collect();
-                raw.iter_mut().filter(|v| v.is_nan()).for_each(|v| *v = 0.0);
-                Ok(Pixels { width: self.width, height: rows, channels: c, captures: m, values: raw, weights })
+                Ok(Pixels { width: self.width, height: rows, channels: c, captures: m, values: raw })
             }
         }
     }

@@ -8,7 +8,7 @@ use tson_engine::capture::CaptureSet;
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, ModelChoice, Refine};
 use tson_engine::maps::fit::{fit_to_folder, FolderFit};
-use tson_engine::observations::Bands;
+use tson_engine::observations::{Bands, Channels};
 
 use super::FitModelArg;
 use crate::backend::{self, BackendArg};
@@ -56,12 +56,13 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     };
     let bar = indicatif::ProgressBar::new(set.manifest.images.len() as u64).with_style(style("images"));
     bar.set_message("loading");
-    let bands = Bands::load(&set, (args.band_mib as usize).saturating_mul(1 << 20), &|_| bar.inc(1))?;
-    bar.finish_and_clear();
-    let load_s = started.elapsed().as_secs_f64();
-    if args.rgb && bands.channels != 3 {
+    if args.rgb && set.grid()?.2 != 3 {
         return Err(CliError::input(format!("--rgb: the images of {} are gray", args.dir.display())));
     }
+    let keep = if args.rgb { Channels::AsStored } else { Channels::Luminance };
+    let bands = Bands::load_channels(&set, keep, (args.band_mib as usize).saturating_mul(1 << 20), &|_| bar.inc(1))?;
+    bar.finish_and_clear();
+    let load_s = started.elapsed().as_secs_f64();
     let texels = bands.width * bands.height;
     let opened = backend::open(args.backend, verbose)?;
     let model = ModelChoice::from(args.model);

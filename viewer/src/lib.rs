@@ -193,8 +193,9 @@ async fn capture(State(app): State<Arc<AppState>>, Path(index): Path<usize>) -> 
     let mut out = Vec::with_capacity(4 * n);
     for i in 0..n {
         let at = |c: usize| (c.min(px.channels - 1) * m + index) * n + i;
-        let valid = (0..px.channels).all(|c| px.weights[at(c)] > 0.0);
-        out.extend_from_slice(&[px.values[at(0)], px.values[at(1)], px.values[at(2)], if valid { 1.0 } else { 0.0 }]);
+        let valid = (0..px.channels).all(|c| px.values[at(c)].is_finite());
+        let value = |c: usize| if valid { px.values[at(c)] } else { 0.0 };
+        out.extend_from_slice(&[value(0), value(1), value(2), if valid { 1.0 } else { 0.0 }]);
     }
     bytes("application/octet-stream", bytemuck::cast_slice(&out).to_vec())
 }
@@ -210,9 +211,12 @@ async fn texel(State(app): State<Arc<AppState>>, Path((x, y)): Path<(usize, usiz
         l.maps.layers.iter().map(|(n, v)| (n.clone(), json!(v[i]))).collect();
     let samples: Vec<serde_json::Value> = match &app.captures {
         Some((set, px)) if px.texels() == l.maps.width * l.maps.height => {
-            let (lum, w) = px.luminance();
+            let lum = px.luminance();
             let n = px.texels();
-            set.manifest.images.iter().enumerate().map(|(j, im)| json!({"light": im.light, "view": im.view, "value": lum[j * n + i], "valid": w[j * n + i] > 0.0})).collect()
+            set.manifest.images.iter().enumerate().map(|(j, im)| {
+                let v = lum[j * n + i];
+                json!({"light": im.light, "view": im.view, "value": if v.is_finite() { v } else { 0.0 }, "valid": v.is_finite()})
+            }).collect()
         }
         _ => Vec::new(),
     };

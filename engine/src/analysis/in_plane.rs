@@ -8,7 +8,7 @@ use serde::Serialize;
 use crate::capture::CaptureSet;
 use crate::geometry::{azimuth_difference, Angles};
 use crate::model::{self, EvalOptions, Model};
-use crate::observations::Bands;
+use crate::observations::{Bands, Channels};
 use crate::{Error, Result};
 
 /// One capture's normalized median.
@@ -36,7 +36,7 @@ pub fn normalized_medians(set: &CaptureSet, max_texels: usize) -> Result<Vec<Cap
             "no capture has a normal view (θr = 0) under its light, which the normalized radiance needs",
         ));
     }
-    let bands = Bands::load(set, 256 << 20, &|_| {})?;
+    let bands = Bands::load_channels(set, Channels::Luminance, 256 << 20, &|_| {})?;
     let n = bands.width * bands.height;
     let stride = n.div_ceil(max_texels.max(1)).max(1);
     let m = images.len();
@@ -44,13 +44,13 @@ pub fn normalized_medians(set: &CaptureSet, max_texels: usize) -> Result<Vec<Cap
     for b in 0..bands.count() {
         let pixels = bands.band(b)?;
         let first = bands.first_row(b) * bands.width;
-        let (y, w) = pixels.luminance();
+        let y = pixels.luminance();
         let nb = pixels.texels();
         for i in (0..nb).filter(|i| (first + i) % stride == 0) {
             for j in 0..m {
                 if let Some(r) = normal_of[j] {
                     let (a, z) = (j * nb + i, r * nb + i);
-                    if w[a] > 0.0 && w[z] > 0.0 && y[z] > 0.0 {
+                    if y[a].is_finite() && y[z].is_finite() && y[z] > 0.0 {
                         ratios[j].push(y[a] as f64 / y[z] as f64);
                     }
                 }

@@ -17,7 +17,7 @@ use crate::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Ref
 use crate::geometry::Angles;
 use crate::maps::fit::fit_capture_set;
 use crate::maps::summary::{CapturesFound, MapStats, Preview, Summary, SUMMARY};
-use crate::observations::Bands;
+use crate::observations::{Bands, Channels};
 use crate::points::Points;
 use crate::{Error, Result};
 
@@ -113,7 +113,7 @@ pub fn section(input: &Path, options: &ReportOptions<'_>) -> Result<Section> {
     } else if input.join(MANIFEST).is_file() {
         let set = CaptureSet::open(input)?;
         let opened = (options.open_backend)()?;
-        let bands = Bands::load(&set, 512 << 20, &|_| {})?;
+        let bands = Bands::load_channels(&set, Channels::Luminance, 512 << 20, &|_| {})?;
         let config =
             FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
         let stats = MapStats::of(&fit_capture_set(&set, &bands, opened.backend(), &config, false, &|_| {})?);

@@ -16,7 +16,7 @@ use serde::Serialize;
 use crate::capture::decode::linear_to_srgb;
 use crate::capture::CaptureSet;
 use crate::geometry::Angles;
-use crate::observations::Bands;
+use crate::observations::{Bands, Channels};
 use crate::{Error, Result};
 
 /// A square gray image, row-major.
@@ -28,7 +28,7 @@ pub struct Gray {
 
 /// The central `window` × `window` texels of every capture's luminance as 8-bit gray levels.
 pub fn gray_windows(set: &CaptureSet, window: usize) -> Result<Vec<Gray>> {
-    let bands = Bands::load(set, 256 << 20, &|_| {})?;
+    let bands = Bands::load_channels(set, Channels::Luminance, 256 << 20, &|_| {})?;
     let (width, height, m) = (bands.width, bands.height, bands.captures);
     let size = window.min(width).min(height).max(1);
     let (x0, y0) = ((width - size) / 2, (height - size) / 2);
@@ -40,17 +40,18 @@ pub fn gray_windows(set: &CaptureSet, window: usize) -> Result<Vec<Gray>> {
             continue;
         }
         let pixels = bands.band(b)?;
-        let (lum, weights) = pixels.luminance();
+        let lum = pixels.luminance();
         let n = pixels.texels();
         for (j, gray) in grays.iter_mut().enumerate() {
             let exposure = set.manifest.images[j].exposure.unwrap_or(1.0);
             for y in first.max(y0)..(first + rows).min(y0 + size) {
                 for x in x0..x0 + size {
                     let i = j * n + (y - first) * width + x;
-                    // Masked pixels were saturated or black: the camera recorded its extreme there.
-                    let v = if weights[i] > 0.0 {
+                    // Masked pixels were saturated (+∞) or black (−∞): the camera recorded its
+                    // extreme there; NaN (no measurement) is shown black.
+                    let v = if lum[i].is_finite() {
                         lum[i] as f64 * exposure
-                    } else if lum[i] > 0.0 {
+                    } else if lum[i] == f32::INFINITY {
                         1.0
                     } else {
                         0.0

@@ -83,14 +83,36 @@ pub fn linear_to_srgb(v: f64) -> f64 {
     }
 }
 
-/// Decodes an image into interleaved linear values / exposure with 0/1 weights.
+/// What a raw value means, once per possible raw value of an integer format (a lookup table):
+/// its linear value divided by the exposure, +∞ where saturated, −∞ where black.
+fn raw_to_linear(raw: f64, max: Option<f64>, im: &ImageEntry, encoding: Encoding, exposure: f64) -> f32 {
+    if max.is_some_and(|m| raw >= m) || im.saturation.is_some_and(|s| raw >= s) {
+        return f32::INFINITY;
+    }
+    if im.black.is_some_and(|b| raw <= b) {
+        return f32::NEG_INFINITY;
+    }
+    let normalized = raw / max.unwrap_or(1.0);
+    let linear = match encoding {
+        Encoding::Srgb => srgb_to_linear(normalized),
+        Encoding::Linear => normalized,
+    };
+    let v = (linear / exposure) as f32;
+    if v.is_finite() {
+        v
+    } else {
+        f32::NAN
+    }
+}
+
+/// Decodes an image into interleaved linear values / exposure; a masked value is +∞ (saturated:
+/// at the format's maximum or the image's `saturation`), −∞ (at or below its `black` level) or NaN
+/// (not a number to begin with).
 pub fn decode(path: &Path, im: &ImageEntry) -> Result<Plane> {
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
     let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     let exposure = im.exposure.unwrap_or(1.0);
-    // (raw values, channels, format maximum, default encoding)
-    let (raw, channels, width, height, max, default): (Vec<f64>, usize, usize, usize, Option<f64>, Encoding) = if is_exr
-    {
+    if is_exr {
         let image = exr::prelude::read_first_rgba_layer_from_file(
             path,
             |res, _| (res.width(), vec![[0f32; 3]; res.width() * res.height()]),
@@ -98,44 +120,41 @@ pub fn decode(path: &Path, im: &ImageEntry) -> Result<Plane> {
         )
         .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
         let size = image.layer_data.size;
-        let px = image.layer_data.channel_data.pixels.1;
-        (px.iter().flat_map(|p| p.map(f64::from)).collect(), 3, size.width(), size.height(), None, Encoding::Linear)
-    } else {
-        let img = open_image(path)?.decode().map_err(|e| bad(format!("cannot decode it: {e}")))?;
-        let (w, h) = (img.width() as usize, img.height() as usize);
-        use image::DynamicImage::*;
-        match img {
-            ImageLuma8(b) => (b.into_raw().into_iter().map(f64::from).collect(), 1, w, h, Some(255.0), Encoding::Srgb),
-            ImageRgb8(b) => (b.into_raw().into_iter().map(f64::from).collect(), 3, w, h, Some(255.0), Encoding::Srgb),
-            ImageLuma16(b) => {
-                (b.into_raw().into_iter().map(f64::from).collect(), 1, w, h, Some(65535.0), Encoding::Linear)
-            }
-            ImageRgb16(b) => {
-                (b.into_raw().into_iter().map(f64::from).collect(), 3, w, h, Some(65535.0), Encoding::Linear)
-            }
-            other => {
-                return Err(bad(format!(
-                    "has pixel format {:?}; expected gray or RGB (8 or 16 bits, no alpha)",
-                    other.color()
-                )))
-            }
-        }
-    };
-    let encoding = im.encoding.unwrap_or(default);
-    let scale = max.unwrap_or(1.0);
-    let mut values = Vec::with_capacity(raw.len());
-    let mut weights = Vec::with_capacity(raw.len());
-    for &v in &raw {
-        let saturated = max.is_some_and(|m| v >= m) || im.saturation.is_some_and(|s| v >= s);
-        let black = im.black.is_some_and(|b| v <= b);
-        let normalized = v / scale;
-        let linear = match encoding {
-            Encoding::Srgb => srgb_to_linear(normalized),
-            Encoding::Linear => normalized,
-        };
-        let ok = !(saturated || black) && linear.is_finite();
-        values.push(if ok { (linear / exposure) as f32 } else { 0.0 });
-        weights.push(if ok { 1.0 } else { 0.0 });
+        let encoding = im.encoding.unwrap_or(Encoding::Linear);
+        let values = image
+            .layer_data
+            .channel_data
+            .pixels
+            .1
+            .iter()
+            .flatten()
+            .map(|&v| raw_to_linear(f64::from(v), None, im, encoding, exposure))
+            .collect();
+        let raw_bytes = (size.width() * size.height() * 3 * 4) as u64;
+        return Ok(Plane { width: size.width(), height: size.height(), channels: 3, values, raw_bytes });
     }
-    Ok(Plane { width, height, channels, values, weights })
+    let img = open_image(path)?.decode().map_err(|e| bad(format!("cannot decode it: {e}")))?;
+    let (width, height) = (img.width() as usize, img.height() as usize);
+    // Integer pixels through a table of every raw value's meaning: one lookup per value.
+    let through = |raw: &[u16], levels: usize, channels: usize, default: Encoding| {
+        let raw_bytes = (raw.len() * if levels > 256 { 2 } else { 1 }) as u64;
+        let encoding = im.encoding.unwrap_or(default);
+        let max = (levels - 1) as f64;
+        let table: Vec<f32> = (0..levels).map(|v| raw_to_linear(v as f64, Some(max), im, encoding, exposure)).collect();
+        Plane { width, height, channels, values: raw.iter().map(|&v| table[v as usize]).collect(), raw_bytes }
+    };
+    let widen = |b: &[u8]| b.iter().map(|&v| v as u16).collect::<Vec<u16>>();
+    use image::DynamicImage::*;
+    Ok(match img {
+        ImageLuma8(b) => through(&widen(b.as_raw()), 256, 1, Encoding::Srgb),
+        ImageRgb8(b) => through(&widen(b.as_raw()), 256, 3, Encoding::Srgb),
+        ImageLuma16(b) => through(b.as_raw(), 65536, 1, Encoding::Linear),
+        ImageRgb16(b) => through(b.as_raw(), 65536, 3, Encoding::Linear),
+        other => {
+            return Err(bad(format!(
+                "has pixel format {:?}; expected gray or RGB (8 or 16 bits, no alpha)",
+                other.color()
+            )))
+        }
+    })
 }

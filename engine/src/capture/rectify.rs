@@ -104,14 +104,16 @@ pub fn distant_corners(view: DVec3, width_mm: f64, height_mm: f64, image: (usize
     projected.map(|p| [0.5 * w + scale * (p.x - centre.x), 0.5 * h + scale * (p.y - centre.y)])
 }
 
-/// An interleaved image with one 0/1 weight per value.
+/// An interleaved image of linear values; a value that is not finite is masked (see
+/// `observations::Pixels` for what each kind of non-finite value records).
 #[derive(Clone, Debug)]
 pub struct Plane {
     pub width: usize,
     pub height: usize,
     pub channels: usize,
     pub values: Vec<f32>,
-    pub weights: Vec<f32>,
+    /// The bytes of raw pixel data the values were decoded from.
+    pub raw_bytes: u64,
 }
 
 impl Plane {
@@ -142,7 +144,7 @@ impl Plane {
             let mut v = 0.0;
             for (i, w) in taps {
                 if w > 0.0 {
-                    ok &= self.weights[i] > 0.0;
+                    ok &= self.values[i].is_finite();
                     v += w * self.values[i] as f64;
                 }
             }
@@ -156,13 +158,8 @@ impl Plane {
     pub fn rectify(&self, corners: [[f64; 2]; 4], width: usize, height: usize) -> Option<Plane> {
         let map = Homography::square_to_quad(corners)?;
         let c = self.channels;
-        let mut out = Plane {
-            width,
-            height,
-            channels: c,
-            values: vec![0.0; width * height * c],
-            weights: vec![0.0; width * height * c],
-        };
+        let mut out =
+            Plane { width, height, channels: c, values: vec![f32::NAN; width * height * c], raw_bytes: self.raw_bytes };
         let mut px = vec![0f32; c];
         for y in 0..height {
             for x in 0..width {
@@ -170,7 +167,6 @@ impl Plane {
                 if self.bilinear(q.x, q.y, &mut px) {
                     let at = (y * width + x) * c;
                     out.values[at..at + c].copy_from_slice(&px);
-                    out.weights[at..at + c].iter_mut().for_each(|w| *w = 1.0);
                 }
             }
         }
@@ -221,13 +217,13 @@ mod tests {
         let corners = [[4.0, 3.0], [36.0, 5.0], [35.0, 27.0], [3.0, 25.0]];
         let map = Homography::square_to_quad(corners).unwrap();
         let values: Vec<f32> = (0..w * h).map(|i| (2 * (i % w) + 3 * (i / w)) as f32).collect();
-        let plane = Plane { width: w, height: h, channels: 1, weights: vec![1.0; values.len()], values };
+        let plane = Plane { width: w, height: h, channels: 1, values, raw_bytes: 0 };
         let out = plane.rectify(corners, 16, 16).unwrap();
         for y in 0..16 {
             for x in 0..16 {
                 let q = map.apply((x as f64 + 0.5) / 16.0, (y as f64 + 0.5) / 16.0);
                 let expect = 2.0 * (q.x - 0.5) + 3.0 * (q.y - 0.5);
-                assert_eq!(out.weights[y * 16 + x], 1.0);
+                assert!(out.values[y * 16 + x].is_finite());
                 assert!((out.values[y * 16 + x] as f64 - expect).abs() < 1e-3, "({x}, {y})");
             }
         }

@@ -11,17 +11,32 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::summary::{Summary, Timings};
+use super::summary::{Summary, Throughput, Timings};
 use super::{Maps, MapsFolder};
 use crate::backend::Backend;
 use crate::capture::CaptureSet;
 use crate::files::OutputFolder;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
-use crate::gpu::fit::colour::{fit_rgb_batch_with, RgbBatch};
-use crate::gpu::fit::{fit_batch_with, Batch, FitDesigns};
+use crate::gpu::fit::colour::fit_rgb_batch_masked;
+use crate::gpu::fit::{fit_batch_masked, FitDesigns};
 use crate::observations::{Bands, Pixels};
 use crate::Result;
+
+/// The `m` values of one fit from an observation-major array (stride `n`, starting at `at`) with
+/// their weights: 0 (and the value 0) where masked.
+fn masked_column(values: &[f32], at: usize, n: usize, m: usize) -> (Vec<f64>, Vec<f64>) {
+    (0..m)
+        .map(|j| {
+            let v = values[at + j * n];
+            if v.is_finite() {
+                (f64::from(v), 1.0)
+            } else {
+                (0.0, 0.0)
+            }
+        })
+        .unzip()
+}
 
 fn se(v: Option<f64>) -> f32 {
     v.map_or(-1.0, |x| x as f32)
@@ -43,24 +58,13 @@ pub fn fit_texels(
     let design_of = |i: usize| designs.map(|d| d(i));
     if rgb && pixels.channels == 3 {
         let results: Vec<RgbFitResult> = match backend {
-            Backend::Gpu(ctx) => {
-                let weights = pixels.weights.iter().any(|&w| w != 1.0).then_some(pixels.weights.as_slice());
-                fit_rgb_batch_with(
-                    ctx,
-                    design,
-                    RgbBatch { n_fits: n, values: &pixels.values, weights },
-                    designs,
-                    config,
-                )?
-            }
+            Backend::Gpu(ctx) => fit_rgb_batch_masked(ctx, design, n, &pixels.values, designs, config)?,
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {
-                    let column = |src: &[f32], c: usize| -> Vec<f64> {
-                        (0..m).map(|j| src[(c * m + j) * n + i] as f64).collect()
-                    };
-                    let y = [0, 1, 2].map(|c| column(&pixels.values, c));
-                    let w = [0, 1, 2].map(|c| column(&pixels.weights, c));
+                    let column = |c: usize| masked_column(&pixels.values, (c * m) * n + i, n, m);
+                    let [(y0, w0), (y1, w1), (y2, w2)] = [0, 1, 2].map(column);
+                    let (y, w) = ([y0, y1, y2], [w0, w1, w2]);
                     let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
                     fit_rgb(design_of(i).as_ref().unwrap_or(design), &data, config)
                 })
@@ -93,17 +97,13 @@ pub fn fit_texels(
         maps.push("k_stderr", vec![-1.0; n]);
         maps.push("n_valid", results.iter().map(|r| r.n_valid as f32).collect());
     } else {
-        let (y, w) = pixels.luminance();
-        let weights = w.iter().any(|&x| x != 1.0).then_some(w.as_slice());
+        let y = pixels.luminance();
         let results: Vec<FitResult> = match backend {
-            Backend::Gpu(ctx) => {
-                fit_batch_with(ctx, design, Batch { n_fits: n, values: &y, weights }, designs, config)?
-            }
+            Backend::Gpu(ctx) => fit_batch_masked(ctx, design, n, &y, designs, config)?,
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {
-                    let yi: Vec<f64> = (0..m).map(|j| y[j * n + i] as f64).collect();
-                    let wi: Vec<f64> = (0..m).map(|j| w[j * n + i] as f64).collect();
+                    let (yi, wi) = masked_column(&y, i, n, m);
                     fit::fit(design_of(i).as_ref().unwrap_or(design), Data { values: &yi, weights: Some(&wi) }, config)
                 })
                 .collect(),
@@ -137,13 +137,15 @@ pub fn fit_capture_set(
     let near = !set.near_field().is_far();
     let mut maps = Maps::new(bands.width, 0);
     for b in 0..bands.count() {
-        let pixels = bands.band(b)?;
+        let pixels = crate::stages::time("fit: read band", || bands.band(b))?;
         let first = bands.first_row(b) * bands.width;
         let texel_design = move |i: usize| Design::new(&set.texel_directions(grid, first + i), Form::Scaled, false);
         let designs: Option<FitDesigns<'_>> = if near { Some(&texel_design) } else { None };
         let band = fit_texels(&design, designs, &pixels, backend, config, rgb)?;
+        let started = std::time::Instant::now();
         drop(pixels);
         maps.append_rows(band);
+        crate::stages::add("fit: maps", started.elapsed().as_secs_f64());
         progress((first + band_texels(bands, b)).min(grid.0 * grid.1));
     }
     Ok(maps)
@@ -186,7 +188,15 @@ pub fn fit_to_folder(
     let previews = folder.write_maps(&maps, request.previews)?;
     let mut summary =
         Summary::for_fit(out.target, set, bands, &maps, backend.describe(), &request.model, request.config.solver)?;
-    summary.timings_s = Timings { load: load_s, fit: fit_s, write: started.elapsed().as_secs_f64() };
+    let write_s = started.elapsed().as_secs_f64();
+    let stages = crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+    summary.timings_s = Timings { load: load_s, fit: fit_s, write: write_s, stages };
+    let texels = (bands.width * bands.height) as f64;
+    summary.throughput = Throughput {
+        texels_per_s: texels / fit_s.max(1e-9),
+        decoded_mb_per_s: bands.decoded_bytes as f64 / 1e6 / load_s.max(1e-9),
+        texels_per_s_end_to_end: texels / (load_s + fit_s + write_s).max(1e-9),
+    };
     summary.previews = previews;
     folder.commit(&summary)?;
     Ok(summary)

@@ -72,45 +72,57 @@ impl Maps {
     /// file and scale. The scale is the layer's 1st–99th percentile (codes: their full range), and
     /// negative values (−1: undefined) are drawn black.
     pub fn write_previews(&self, dir: &Path) -> TsonResult<Vec<Preview>> {
-        let mut out = Vec::new();
-        for (name, values) in &self.layers {
-            let mut finite: Vec<f32> = values.iter().copied().filter(|v| v.is_finite() && *v >= 0.0).collect();
-            finite.sort_by(f32::total_cmp);
-            let categorical = matches!(name.as_str(), "status" | "model");
-            let (min, max) = match (finite.first(), finite.last()) {
-                _ if categorical => (0.0, if name == "status" { 3.0 } else { 2.0 }),
-                (Some(_), Some(_)) => {
-                    let q = |f: f64| finite[((finite.len() - 1) as f64 * f).round() as usize];
-                    (q(0.01), q(0.99))
-                }
-                _ => (0.0, 1.0),
-            };
-            let span = if max > min { max - min } else { 1.0 };
-            let colour = |v: f32| -> [u8; 3] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return [0, 0, 0];
-                }
-                let c = colorous::VIRIDIS.eval_continuous((((v - min) / span).clamp(0.0, 1.0)) as f64);
+        use rayon::prelude::*;
+        // The colour map at 256 levels: what an 8-bit preview can show.
+        let viridis: Vec<[u8; 3]> = (0..256)
+            .map(|l| {
+                let c = colorous::VIRIDIS.eval_continuous(l as f64 / 255.0);
                 [c.r, c.g, c.b]
-            };
-            let bar = (self.height / 12).max(4);
-            let (w, h) = (self.width, self.height + bar);
-            let mut img = image::RgbImage::new(w as u32, h as u32);
-            for (i, &v) in values.iter().enumerate() {
-                img.put_pixel((i % w) as u32, (i / w) as u32, image::Rgb(colour(v)));
-            }
-            for x in 0..w {
-                let v = min + span * x as f32 / (w.max(2) - 1) as f32;
-                for y in self.height..h {
-                    img.put_pixel(x as u32, y as u32, image::Rgb(colour(v)));
+            })
+            .collect();
+        self.layers
+            .par_iter()
+            .map(|(name, values)| {
+                let categorical = matches!(name.as_str(), "status" | "model");
+                let (min, max) = if categorical {
+                    (0.0, if name == "status" { 3.0 } else { 2.0 })
+                } else {
+                    let mut finite: Vec<f32> = values.iter().copied().filter(|v| v.is_finite() && *v >= 0.0).collect();
+                    if finite.is_empty() {
+                        (0.0, 1.0)
+                    } else {
+                        let mut q = |f: f64| {
+                            let k = ((finite.len() - 1) as f64 * f).round() as usize;
+                            *finite.select_nth_unstable_by(k, f32::total_cmp).1
+                        };
+                        (q(0.01), q(0.99))
+                    }
+                };
+                let span = if max > min { max - min } else { 1.0 };
+                let colour = |v: f32| -> [u8; 3] {
+                    if !(v.is_finite() && v >= 0.0) {
+                        return [0, 0, 0];
+                    }
+                    viridis[(((v - min) / span).clamp(0.0, 1.0) * 255.0).round() as usize]
+                };
+                let bar = (self.height / 12).max(4);
+                let (w, h) = (self.width, self.height + bar);
+                let mut rgb = Vec::with_capacity(w * h * 3);
+                for &v in values {
+                    rgb.extend_from_slice(&colour(v));
                 }
-            }
-            let file = format!("preview_{name}.png");
-            let path = dir.join(&file);
-            img.save(&path).map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
-            out.push(Preview { layer: name.clone(), file, min, max, colormap: "viridis".into() });
-        }
-        Ok(out)
+                for _ in self.height..h {
+                    for x in 0..w {
+                        rgb.extend_from_slice(&colour(min + span * x as f32 / (w.max(2) - 1) as f32));
+                    }
+                }
+                let img = image::RgbImage::from_raw(w as u32, h as u32, rgb).expect("the preview's size");
+                let file = format!("preview_{name}.png");
+                let path = dir.join(&file);
+                img.save(&path).map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+                Ok(Preview { layer: name.clone(), file, min, max, colormap: "viridis".into() })
+            })
+            .collect()
     }
 
     pub fn read_exr(path: &Path) -> TsonResult<Maps> {
@@ -150,9 +162,9 @@ impl MapsFolder {
 
     /// Writes `maps.exr` and, with `previews`, a preview of each layer (returned for the summary).
     pub fn write_maps(&self, maps: &Maps, previews: bool) -> TsonResult<Vec<Preview>> {
-        maps.write_exr(&self.staged.path().join(MAPS_FILE))?;
+        crate::stages::time("write: maps.exr", || maps.write_exr(&self.staged.path().join(MAPS_FILE)))?;
         if previews {
-            maps.write_previews(self.staged.path())
+            crate::stages::time("write: previews", || maps.write_previews(self.staged.path()))
         } else {
             Ok(Vec::new())
         }

@@ -30,12 +30,26 @@ pub struct Preview {
     pub colormap: String,
 }
 
-/// Seconds per stage of the fit.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// Seconds per stage of the fit, and within them (`stages::take`: the fit's upload, kernel,
+/// statistics, …).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timings {
     pub load: f64,
     pub fit: f64,
     pub write: f64,
+    #[serde(default)]
+    pub stages: BTreeMap<String, f64>,
+}
+
+/// How fast the fit went, from its timings.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Throughput {
+    /// Texels fitted per second of the fit stage.
+    pub texels_per_s: f64,
+    /// Megabytes of raw pixel data decoded per second of the load stage.
+    pub decoded_mb_per_s: f64,
+    /// Of the whole run (load, fit and write).
+    pub texels_per_s_end_to_end: f64,
 }
 
 /// Counts and medians of a fit.
@@ -77,6 +91,8 @@ pub struct Summary {
     pub solver: Solver,
     pub layers: Vec<String>,
     pub timings_s: Timings,
+    #[serde(default)]
+    pub throughput: Throughput,
     pub previews: Vec<Preview>,
     pub stats: MapStats,
 }
@@ -153,6 +169,7 @@ impl Summary {
             solver,
             layers: maps.layers.iter().map(|(n, _)| n.clone()).collect(),
             timings_s: Timings::default(),
+            throughput: Throughput::default(),
             previews: Vec::new(),
             stats: MapStats::of(maps),
         })
@@ -254,7 +271,13 @@ mod tests {
             model: "tson".into(),
             solver: Solver::Plain,
             layers: vec!["sigma".into()],
-            timings_s: Timings { load: 1.0, fit: 2.0, write: 0.5 },
+            timings_s: Timings {
+                load: 1.0,
+                fit: 2.0,
+                write: 0.5,
+                stages: BTreeMap::from([("fit: kernel".into(), 1.5)]),
+            },
+            throughput: Throughput { texels_per_s: 2.0, decoded_mb_per_s: 400.0, texels_per_s_end_to_end: 1.0 },
             previews: vec![Preview {
                 layer: "sigma".into(),
                 file: "preview_sigma.png".into(),

@@ -14,7 +14,8 @@ use super::codegen::{
     torrance_sparrow_of, v, v3, Expr, ObservationCode, Ops, Pass, Stmt,
 };
 use super::gpu_config;
-use super::layout::{upload_designs, upload_tile, FitDesigns};
+use super::grey::partition_by_masks;
+use super::layout::{upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Source};
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
 use crate::gpu::{shaders, GpuContext};
@@ -174,18 +175,19 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
 
 /// Per texel: the valid (observation, channel) pairs, or None if a value or weight is invalid or
 /// a channel has no valid observation (as `fit::rgb::fit_rgb_model`).
-fn check_texels(batch: &RgbBatch<'_>, m: usize) -> Vec<Option<usize>> {
-    let n = batch.n_fits;
-    (0..n)
+fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<usize>> {
+    let n = source.n;
+    (0..source.fits())
         .into_par_iter()
-        .map(|i| {
+        .map(|k| {
+            let i = source.column(k);
             let mut total = 0;
             for c in 0..CHANNELS {
                 let mut valid = 0;
                 for j in 0..m {
                     let idx = (c * m + j) * n + i;
-                    let w = batch.weights.map_or(1.0, |w| w[idx]);
-                    let y = batch.values[idx];
+                    let w = source.weight(idx);
+                    let y = source.values[idx];
                     if !w.is_finite() || w < 0.0 || (w > 0.0 && !y.is_finite()) {
                         return None;
                     }
@@ -221,9 +223,6 @@ pub fn fit_rgb_batch_with(
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
 ) -> Result<Vec<RgbFitResult>> {
-    if design.form == Form::Normalized {
-        return Err(Error::invalid("--form", "colour fits are of the scaled form"));
-    }
     let m = design.len();
     let n = batch.n_fits;
     let len = CHANNELS * m * n;
@@ -233,9 +232,56 @@ pub fn fit_rgb_batch_with(
             format!("expected 3 channels × {m} observations × n_fits values (and weights)"),
         ));
     }
+    let source = Source { values: batch.values, weights: batch.weights, n, subset: None, masked_nonfinite: false };
+    fit_rgb_source(ctx, design, &source, designs, config)
+}
+
+/// Fits colour texels in which a value that is not finite is a masked observation (as
+/// `gpu::fit::fit_batch_masked`): the texels with every value valid run in the kernel without
+/// weights, the others with 0/1 weights.
+pub fn fit_rgb_batch_masked(
+    ctx: &GpuContext,
+    design: &Design,
+    n_fits: usize,
+    values: &[f32],
+    designs: Option<FitDesigns<'_>>,
+    config: &FitConfig,
+) -> Result<Vec<RgbFitResult>> {
+    let m = design.len();
+    if m == 0 || values.len() != CHANNELS * m * n_fits {
+        return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values")));
+    }
+    let (whole, masked) = partition_by_masks(values, n_fits, CHANNELS * m);
+    let mut results = vec![None; n_fits];
+    for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
+        if subset.is_empty() {
+            continue;
+        }
+        let source = Source { values, weights: None, n: n_fits, subset: Some(subset), masked_nonfinite };
+        let own = |k: usize| designs.expect("given")(source.column(k));
+        let fitted = fit_rgb_source(ctx, design, &source, designs.map(|_| &own as FitDesigns<'_>), config)?;
+        for (&i, r) in subset.iter().zip(fitted) {
+            results[i as usize] = Some(r);
+        }
+    }
+    Ok(results.into_iter().map(|r| r.expect("every texel is in one subset")).collect())
+}
+
+fn fit_rgb_source(
+    ctx: &GpuContext,
+    design: &Design,
+    source: &Source<'_>,
+    designs: Option<FitDesigns<'_>>,
+    config: &FitConfig,
+) -> Result<Vec<RgbFitResult>> {
+    if design.form == Form::Normalized {
+        return Err(Error::invalid("--form", "colour fits are of the scaled form"));
+    }
+    let m = design.len();
+    let n = source.fits();
     let config = gpu_config(config);
-    let checks = check_texels(&batch, m);
-    let (has_weights, per_fit) = (batch.weights.is_some(), designs.is_some());
+    let checks = check_texels(source, m);
+    let (has_weights, per_fit) = (source.weights.is_some() || source.masked_nonfinite, designs.is_some());
     let of = KernelOf {
         name: "fit-rgb",
         entry_point: "fit_rgb_batch",
@@ -252,9 +298,17 @@ pub fn fit_rgb_batch_with(
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
         let tile_checks = &checks[first..first + count];
-        let values = upload_tile(ctx, "fit values", batch.values, n, rows, first, tile_checks, None);
-        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, rows, first, tile_checks, None));
-        let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
+        let plain = if has_weights || tile_checks.iter().any(Option::is_none) {
+            None
+        } else {
+            upload_plain(ctx, "fit values", source, rows, first, count)
+        };
+        let values = match plain {
+            Some(values) => values,
+            None => upload_tile(ctx, "fit values", source, rows, first, tile_checks, None),
+        };
+        let weights = has_weights.then(|| upload_weights(ctx, source, rows, first, tile_checks));
+        let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
             results.par_extend(
                 raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)),

@@ -17,7 +17,9 @@ use super::codegen::{
     torrance_sparrow_exponent_scale, torrance_sparrow_of, v, write_all, Expr, ObservationCode, Ops, Pass, PassOps,
     Stmt,
 };
-use super::layout::{check_fits, fit_scales, upload_designs, upload_plain, upload_tile, FitDesigns};
+use super::layout::{
+    check_fits, fit_scales, upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Source,
+};
 use super::{gpu_config, Batch};
 use crate::fit::stats::{self, smallest_unit_pivot, F32_PIVOT_MIN};
 use crate::fit::StdErrors;
@@ -548,17 +550,87 @@ pub fn fit_batch_with(
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
 ) -> Result<Vec<FitResult>> {
-    if design.form == Form::Normalized {
-        return Err(Error::invalid("--form", "the normalized form is fitted on the CPU (use --backend cpu)"));
-    }
     let m = design.len();
     let n = batch.n_fits;
     if m == 0 || batch.values.len() != n * m || batch.weights.is_some_and(|w| w.len() != n * m) {
         return Err(Error::invalid("values", format!("expected n_fits × {m} values (and weights)")));
     }
+    fit_source(ctx, design, &Source::of(&batch), designs, config)
+}
+
+/// Fits `n_fits` fits of observation-major `values` in which a value that is not finite is a
+/// masked observation (a capture set's saturated, black or missing pixel): the fits with every
+/// observation valid run in the kernel without weights (its start scan and passes the cheap,
+/// literal ones), the others in the kernel with 0/1 weights, and the results come back in order.
+pub fn fit_batch_masked(
+    ctx: &GpuContext,
+    design: &Design,
+    n_fits: usize,
+    values: &[f32],
+    designs: Option<FitDesigns<'_>>,
+    config: &FitConfig,
+) -> Result<Vec<FitResult>> {
+    let m = design.len();
+    if m == 0 || values.len() != n_fits * m {
+        return Err(Error::invalid("values", format!("expected n_fits × {m} values")));
+    }
+    let (whole, masked) = crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, m));
+    let mut results = vec![None; n_fits];
+    for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
+        if subset.is_empty() {
+            continue;
+        }
+        let source = Source { values, weights: None, n: n_fits, subset: Some(subset), masked_nonfinite };
+        let own = |k: usize| designs.expect("given")(source.column(k));
+        let fitted = fit_source(ctx, design, &source, designs.map(|_| &own as FitDesigns<'_>), config)?;
+        for (&i, r) in subset.iter().zip(fitted) {
+            results[i as usize] = Some(r);
+        }
+    }
+    Ok(results.into_iter().map(|r| r.expect("every fit is in one subset")).collect())
+}
+
+/// The fits of an observation-major array (`rows` rows of `n`) with every value finite, and the
+/// others.
+pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize) -> (Vec<u32>, Vec<u32>) {
+    let mut whole = vec![true; n];
+    whole.par_chunks_mut(1 << 14).enumerate().for_each(|(c, chunk)| {
+        let first = c << 14;
+        for r in 0..rows {
+            let row = &values[r * n + first..r * n + first + chunk.len()];
+            for (w, v) in chunk.iter_mut().zip(row) {
+                *w &= v.is_finite();
+            }
+        }
+    });
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for (i, &w) in whole.iter().enumerate() {
+        if w {
+            a.push(i as u32)
+        } else {
+            b.push(i as u32)
+        }
+    }
+    (a, b)
+}
+
+/// The batch run: the fits of `source`, tile by tile.
+fn fit_source(
+    ctx: &GpuContext,
+    design: &Design,
+    source: &Source<'_>,
+    designs: Option<FitDesigns<'_>>,
+    config: &FitConfig,
+) -> Result<Vec<FitResult>> {
+    if design.form == Form::Normalized {
+        return Err(Error::invalid("--form", "the normalized form is fitted on the CPU (use --backend cpu)"));
+    }
+    let m = design.len();
+    let n = source.fits();
     let config = gpu_config(config);
     let per_fit = designs.is_some();
-    let kernel = compile(ctx, design, &config, batch.weights.is_some(), per_fit)?;
+    let has_weights = source.weights.is_some() || source.masked_nonfinite;
+    let kernel = compile(ctx, design, &config, has_weights, per_fit)?;
 
     // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits
     // within one 2-D dispatch.
@@ -569,26 +641,27 @@ pub fn fit_batch_with(
         // The tile's own block in quads, written straight into the mapped upload buffer.
         // Without weights, copied as it is and checked on the way (one pass over the data); where
         // that finds a value not finite or far from unit magnitude, or with weights, each fit is
-        // checked and the tile uploaded again: invalid fits as zeros (reported as invalid), NaN
-        // under weight 0 as 0, fits far from unit magnitude divided by their power of two.
-        let plain = if batch.weights.is_none() {
-            upload_plain(ctx, "fit values", batch.values, n, m, first, count)
-        } else {
-            None
-        };
+        // checked and the tile uploaded again: invalid fits as zeros (reported as invalid), masked
+        // values as 0, fits far from unit magnitude divided by their power of two.
+        let upload_started = std::time::Instant::now();
+        let plain = if !has_weights { upload_plain(ctx, "fit values", source, m, first, count) } else { None };
         let (values, tile_checks, tile_scales) = match plain {
             Some(values) => (values, vec![Some(m); count], None),
             None => {
-                let checks = check_fits(&batch, m, first, count);
-                let scales = fit_scales(&batch, m, first, count);
+                let checks = check_fits(source, m, first, count);
+                let scales = fit_scales(source, m, first, count);
                 let scales = scales.iter().any(|&s| s != 1.0).then_some(scales);
-                (upload_tile(ctx, "fit values", batch.values, n, m, first, &checks, scales.as_deref()), checks, scales)
+                (upload_tile(ctx, "fit values", source, m, first, &checks, scales.as_deref()), checks, scales)
             }
         };
         let tile_scales = tile_scales.as_deref();
-        let weights = batch.weights.map(|w| upload_tile(ctx, "fit weights", w, n, m, first, &tile_checks, None));
-        let own = designs.map(|d| upload_designs(ctx, d, m, first, count));
+        let weights = has_weights.then(|| upload_weights(ctx, source, m, first, &tile_checks));
+        let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
+        crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
+        let kernel_started = std::time::Instant::now();
+        let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
+            let results_started = std::time::Instant::now();
             let tile = raw.par_chunks(RESULT_STRIDE).zip(&tile_checks).enumerate().map(|(i, (r, check))| {
                 let (mut result, rank_deficient) = to_result(r, *check, design.form, &config);
                 if let Some(s) = tile_scales {
@@ -601,21 +674,28 @@ pub fn fit_batch_with(
                     // parameters, as the CPU takes them (rare: duplicated directions, directions
                     // at 89.9°).
                     let fit = first + i;
+                    let col = source.column(fit);
                     let own = designs.map(|d| d(fit));
-                    let values: Vec<f64> = (0..m).map(|j| f64::from(batch.values[j * n + fit])).collect();
-                    let weights: Option<Vec<f64>> =
-                        batch.weights.map(|w| (0..m).map(|j| f64::from(w[j * n + fit])).collect());
+                    let at = |j: usize| j * source.n + col;
+                    let values: Vec<f64> = (0..m)
+                        .map(|j| if source.weight(at(j)) > 0.0 { f64::from(source.values[at(j)]) } else { 0.0 })
+                        .collect();
+                    let weights: Vec<f64> = (0..m).map(|j| f64::from(source.weight(at(j)))).collect();
+                    let weights = has_weights.then_some(weights.as_slice());
                     crate::fit::finish(
                         own.as_ref().unwrap_or(design),
-                        Data { values: &values, weights: weights.as_deref() },
+                        Data { values: &values, weights },
                         &mut result,
                         &config,
                     );
                 }
                 result
             });
-            results.par_extend(tile)
+            results.par_extend(tile);
+            results_s = results_started.elapsed().as_secs_f64();
         })?;
+        crate::stages::add("fit: kernel and readback", kernel_started.elapsed().as_secs_f64() - results_s);
+        crate::stages::add("fit: statistics", results_s);
     }
     Ok(results)
 }

@@ -22,18 +22,75 @@ pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
     out
 }
 
+/// Where a batch's data come from: an observation-major array of rows of `n` values (a row an
+/// observation, or a channel's observation), the batch's fits a subset of its columns or all of
+/// them, and what makes an observation masked.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Source<'a> {
+    pub values: &'a [f32],
+    pub weights: Option<&'a [f32]>,
+    /// Values per row.
+    pub n: usize,
+    /// The fits as columns of the array, in order; None: every column.
+    pub subset: Option<&'a [u32]>,
+    /// A value that is not finite is a masked observation (a capture set's saturated, black or
+    /// missing pixel), not an invalid fit.
+    pub masked_nonfinite: bool,
+}
+
+impl<'a> Source<'a> {
+    /// A batch as it is: every fit, weights as given.
+    pub fn of(batch: &Batch<'a>) -> Source<'a> {
+        Source { values: batch.values, weights: batch.weights, n: batch.n_fits, subset: None, masked_nonfinite: false }
+    }
+
+    /// The fits of the batch.
+    pub fn fits(&self) -> usize {
+        self.subset.map_or(self.n, <[u32]>::len)
+    }
+
+    /// Fit k's column of the array.
+    pub fn column(&self, k: usize) -> usize {
+        self.subset.map_or(k, |s| s[k] as usize)
+    }
+
+    /// The weight of the value at `idx`.
+    pub fn weight(&self, idx: usize) -> f32 {
+        match self.weights {
+            Some(w) => w[idx],
+            None if self.masked_nonfinite && !self.values[idx].is_finite() => 0.0,
+            None => 1.0,
+        }
+    }
+
+    /// Row r's values of fits `first + fits` into `out`.
+    fn gather(
+        &self,
+        r: usize,
+        first: usize,
+        fits: std::ops::Range<usize>,
+        out: &mut [f32],
+        map: impl Fn(usize, f32) -> f32,
+    ) {
+        let row = &self.values[r * self.n..(r + 1) * self.n];
+        for (o, k) in out.iter_mut().zip(first + fits.start..first + fits.end) {
+            let col = self.column(k);
+            *o = map(r * self.n + col, row[col]);
+        }
+    }
+}
+
 /// Per fit of `first .. first + count`: the number of valid observations, or None if a value or
 /// weight is invalid (as `fit::Data::n_valid`).
-pub(crate) fn check_fits(batch: &Batch<'_>, m: usize, first: usize, count: usize) -> Vec<Option<usize>> {
-    let n = batch.n_fits;
+pub(crate) fn check_fits(source: &Source<'_>, m: usize, first: usize, count: usize) -> Vec<Option<usize>> {
     let mut checks = vec![Some(0usize); count];
     checks.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
         let first = first + c * 4096;
         for j in 0..m {
             for (o, check) in chunk.iter_mut().enumerate() {
-                let idx = j * n + first + o;
-                let w = batch.weights.map_or(1.0, |w| w[idx]);
-                let y = batch.values[idx];
+                let idx = j * source.n + source.column(first + o);
+                let w = source.weight(idx);
+                let y = source.values[idx];
                 *check = match *check {
                     Some(_) if !w.is_finite() || w < 0.0 || (w > 0.0 && !y.is_finite()) => None,
                     Some(k) if w > 0.0 => Some(k + 1),
@@ -47,15 +104,14 @@ pub(crate) fn check_fits(batch: &Batch<'_>, m: usize, first: usize, count: usize
 
 /// Per fit of `first .. first + count`, the power of two its values are divided by
 /// (`fit::data_scale`).
-pub(crate) fn fit_scales(batch: &Batch<'_>, m: usize, first: usize, count: usize) -> Vec<f64> {
-    let n = batch.n_fits;
+pub(crate) fn fit_scales(source: &Source<'_>, m: usize, first: usize, count: usize) -> Vec<f64> {
     let mut largest = vec![0f64; count];
     largest.par_chunks_mut(4096).enumerate().for_each(|(c, chunk)| {
         let first = first + c * 4096;
         for j in 0..m {
             for (o, l) in chunk.iter_mut().enumerate() {
-                let idx = j * n + first + o;
-                let (y, w) = (batch.values[idx], batch.weights.map_or(1.0, |w| w[idx]));
+                let idx = j * source.n + source.column(first + o);
+                let (y, w) = (source.values[idx], source.weight(idx));
                 if w > 0.0 && y.is_finite() {
                     *l = l.max(y.abs() as f64);
                 }
@@ -173,28 +229,30 @@ fn write_quads<T: Send>(
         .reduce(&identity, &fold)
 }
 
-/// The fits `first .. first + count` of an observation-major array with `rows` rows of `n`
-/// values, uploaded as they are (in quads) on all cores, each piece checked as it is copied:
-/// the buffer if every value is plain (`plain_magnitudes`), else None.
+/// The fits `first .. first + count` of `source` (`rows` rows), uploaded as they are (in quads)
+/// on all cores, each piece checked as it is copied: the buffer if every value is plain
+/// (`plain_magnitudes`), else None.
 pub(crate) fn upload_plain(
     ctx: &GpuContext,
     label: &str,
-    src: &[f32],
-    n: usize,
+    source: &Source<'_>,
     rows: usize,
     first: usize,
     count: usize,
 ) -> Option<wgpu::Buffer> {
     let mut range = (0u32, u32::MAX);
+    let n = source.n;
     let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         range = write_quads(
             view,
             count,
             rows,
             |r, fits, out| {
-                let piece = &src[r * n + first + fits.start..r * n + first + fits.end];
-                out.copy_from_slice(piece);
-                magnitudes(piece)
+                match source.subset {
+                    None => out.copy_from_slice(&source.values[r * n + first + fits.start..r * n + first + fits.end]),
+                    Some(_) => source.gather(r, first, fits, out, |_, v| v),
+                }
+                magnitudes(out)
             },
             || (0u32, u32::MAX),
             |a, b| (a.0.max(b.0), a.1.min(b.1)),
@@ -203,43 +261,66 @@ pub(crate) fn upload_plain(
     plain_magnitudes(range).then_some(buffer)
 }
 
-/// Uploads the fits `first .. first + checks.len()` of an observation-major array with `rows`
-/// rows of `n` values (observations, or channels × observations) as the tile's own block in
-/// quads, written straight into the mapped buffer, each fit divided by its `scales` entry where
-/// given. Invalid fits (`checks` None) are uploaded as zeros (and reported as invalid), NaN under
-/// weight 0 becomes 0.
-#[allow(clippy::too_many_arguments)]
+/// Uploads the values of fits `first .. first + checks.len()` of `source` (`rows` rows:
+/// observations, or channels × observations) as the tile's own block in quads, written straight
+/// into the mapped buffer, each fit divided by its `scales` entry where given. Invalid fits
+/// (`checks` None) are uploaded as zeros (and reported as invalid), values that are not finite
+/// (masked) as 0.
 pub(crate) fn upload_tile(
     ctx: &GpuContext,
     label: &str,
-    src: &[f32],
-    n: usize,
+    source: &Source<'_>,
     rows: usize,
     first: usize,
     checks: &[Option<usize>],
     scales: Option<&[f64]>,
 ) -> wgpu::Buffer {
     let count = checks.len();
-    let any_invalid = checks.iter().any(Option::is_none);
     ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         write_quads(
             view,
             count,
             rows,
             |r, fits, out| {
-                let row = &src[r * n + first + fits.start..r * n + first + fits.end];
-                let checks = &checks[fits.clone()];
-                let valid = |v: f32, c: &Option<usize>| v.is_finite() && c.is_some();
-                if let Some(s) = scales {
-                    for (((o, &v), c), &s) in out.iter_mut().zip(row).zip(checks).zip(&s[fits]) {
-                        *o = if valid(v, c) { (v as f64 / s) as f32 } else { 0.0 };
+                let tile = fits.start;
+                source.gather(r, first, fits, out, |_, v| v);
+                for (k, o) in out.iter_mut().enumerate() {
+                    let valid = o.is_finite() && checks[tile + k].is_some();
+                    *o = match (valid, scales) {
+                        (false, _) => 0.0,
+                        (true, Some(s)) => (*o as f64 / s[tile + k]) as f32,
+                        (true, None) => *o,
+                    };
+                }
+            },
+            || (),
+            |(), ()| (),
+        );
+    })
+}
+
+/// Uploads the weights of fits `first .. first + checks.len()` of `source` in the values' layout:
+/// as given, or 0 where a value is masked and 1 elsewhere; 0 throughout an invalid fit.
+pub(crate) fn upload_weights(
+    ctx: &GpuContext,
+    source: &Source<'_>,
+    rows: usize,
+    first: usize,
+    checks: &[Option<usize>],
+) -> wgpu::Buffer {
+    let count = checks.len();
+    ctx.buffer_filled("fit weights", (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        write_quads(
+            view,
+            count,
+            rows,
+            |r, fits, out| {
+                let tile = fits.start;
+                source.gather(r, first, fits, out, |idx, _| source.weight(idx));
+                for (k, o) in out.iter_mut().enumerate() {
+                    if checks[tile + k].is_none() || !o.is_finite() {
+                        *o = 0.0;
                     }
-                } else if any_invalid || row.iter().any(|v| !v.is_finite()) {
-                    for ((o, &v), c) in out.iter_mut().zip(row).zip(checks) {
-                        *o = if valid(v, c) { v } else { 0.0 };
-                    }
-                } else {
-                    out.copy_from_slice(row);
                 }
             },
             || (),

@@ -2,7 +2,7 @@
 //! nothing read back between runs: what the kernel-level figures of `tson bench` are measured on.
 
 use super::grey::{compile, RESULT_STRIDE};
-use super::layout::upload_tile;
+use super::layout::{upload_tile, Source};
 use super::{gpu_config, Batch};
 use crate::fit::{Design, FitConfig};
 use crate::gpu::fit::batch::fits_per_tile;
@@ -33,7 +33,7 @@ pub fn time_kernel(
     let kernel = compile(ctx, design, &config, batch.weights.is_some(), false)?;
     let count = fits_per_tile(ctx, 16 * quads(m)).min(batch.n_fits);
     let checks = vec![Some(m); count];
-    let values = upload_tile(ctx, "fit values", batch.values, batch.n_fits, m, 0, &checks, None);
+    let values = upload_tile(ctx, "fit values", &Source::of(&batch), m, 0, &checks, None);
     let (results, size) = kernel.results_buffer(ctx, count);
     let mut best = f64::INFINITY;
     for r in 0..=repeats {
