@@ -1,7 +1,8 @@
 // `tson view` in headless Chromium on WebGPU: the page loads with no error, its canvas matches
 // `tson render`, dragging the light moves a glossy sample's highlight toward the new mirror
 // point, layers and texel picking work, the maps refresh when refitted, the server refuses what it
-// must, and a browser without WebGPU is told so.
+// must, bound to every interface the page works through its token URL, and a browser without
+// WebGPU is told so.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFileSync, spawn } from 'node:child_process';
@@ -219,6 +220,57 @@ test('the server serves the shaders byte for byte and refuses the rest', async (
     assert.equal(await get('/', host), 403, host);
   }
   assert.equal(await get('/', 'localhost'), 200);
+});
+
+test('on every interface the page works through the token of its URL', async () => {
+  const open = spawn(TSON, ['view', join(dir, 'maps'), '--bind', '0.0.0.0', '--port', '0'], { stdio: ['ignore', 'pipe', 'ignore'] });
+  let secure;
+  try {
+    const tokenUrl = await new Promise((resolve, reject) => {
+      open.stdout.on('data', (d) => { const m = /http:\/\/[^ ]+\//.exec(d.toString()); if (m) resolve(m[0]); });
+      open.on('exit', (code) => reject(new Error(`tson view exited with ${code}`)));
+    });
+    const { host, origin, pathname, port } = new URL(tokenUrl);
+    assert.ok(!host.startsWith('0.0.0.0') && /^\/[A-Za-z0-9_-]{22,}\/$/.test(pathname), tokenUrl);
+    // Plain HTTP to an address that is not loopback is no secure context, so no WebGPU: the page
+    // says what to do (unless the printed address is loopback, the machine having no other).
+    if (!['127.0.0.1', '[::1]'].includes(new URL(tokenUrl).hostname)) {
+      const plain = await browser.newPage();
+      await plain.goto(tokenUrl, { waitUntil: 'load' });
+      await plain.waitForFunction(() => document.getElementById('message').textContent.length > 0);
+      assert.match(await plain.textContent('#message'), /secure.*ssh -L.*unsafely-treat-insecure-origin-as-secure/s);
+      await plain.close();
+    }
+    // Told to treat the origin as secure, the browser runs the page, every fetch through the token.
+    secure = await chromium.launch({ executablePath: CHROMIUM, args: [...FLAGS, `--unsafely-treat-insecure-origin-as-secure=${origin}`], headless: true });
+    const { page, errors } = await watchedPage(secure);
+    const answered = [];
+    page.on('response', (r) => answered.push([new URL(r.url()).pathname, r.status()]));
+    await page.goto(tokenUrl, { waitUntil: 'load' });
+    await page.evaluate(() => window.tson.ready);
+    // A layer, a capture and a texel's plots: every kind of fetch the page makes.
+    await page.selectOption('#mode', 'layer:sigma');
+    await page.waitForFunction(() => window.tson.state.layer === 'sigma');
+    await page.selectOption('#mode', 'capture');
+    await page.waitForFunction(() => /^capture, capture \d+/.test(document.getElementById('status').textContent));
+    const plot = await page.evaluate(() => window.tson.pickTexel(20, 30));
+    assert.equal(plot.curve.length, 179);
+    assert.deepEqual(errors, []);
+    for (const kind of ['viewer.js', 'api/info', 'api/texels', 'api/layer/sigma', 'api/capture/', 'api/texel/20/30', 'shaders/eval.wgsl']) {
+      assert.ok(answered.some(([path]) => path.startsWith(`${pathname}${kind}`)), `${kind} not fetched: ${JSON.stringify(answered)}`);
+    }
+    for (const [path, status] of answered) {
+      assert.ok(path.startsWith(pathname) && status === 200, `${path}: ${status}`);
+    }
+    // Without the token: refused.
+    const status = await new Promise((resolve, reject) => {
+      http.get({ host: '127.0.0.1', port, path: '/api/info' }, (res) => { res.resume(); resolve(res.statusCode); }).on('error', reject);
+    });
+    assert.equal(status, 403);
+  } finally {
+    await secure?.close();
+    open.kill();
+  }
 });
 
 test('without WebGPU the page says so and how to get it', async () => {

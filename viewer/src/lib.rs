@@ -2,17 +2,25 @@
 //! a fitted sample in the browser with the engine's own WGSL. It serves the page, the maps (raw
 //! little-endian float32), the captures, and every file of `shaders/` under /shaders/NAME.wgsl byte
 //! for byte. Only what it names is served: there is no path to the file system, so `..`, absolute
-//! and encoded paths find nothing (404); a Host header that is not a loopback name or address is
-//! refused (403), which defeats DNS rebinding. The maps are re-read when maps.exr changes (a live
-//! acquisition refits them), and the page polls `/api/info` for the version.
+//! and encoded paths find nothing (404). Who may ask is checked first ([`access`]): on loopback, a
+//! request whose one Host header is a loopback name or address (which defeats DNS rebinding);
+//! elsewhere, one whose path begins with the server's random token. No connection is held open for
+//! nothing ([`conn`]). The maps are re-read when maps.exr changes (a live acquisition refits them),
+//! and the page polls `/api/info` for the version.
+
+pub mod access;
+pub mod conn;
+
+pub use access::{is_loopback_host, Access};
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 use std::sync::{Arc, RwLock};
+use std::time::Duration;
 
-use axum::extract::{Path, Request, State};
-use axum::http::{header, HeaderMap, StatusCode};
-use axum::middleware::{self, Next};
+use axum::extract::{Path, State};
+use axum::http::{header, StatusCode};
+use axum::middleware;
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
@@ -40,11 +48,35 @@ pub const PAGE: [(&str, &str, &str); 12] = [
     ("style.css", "text/css; charset=utf-8", include_str!("../web/style.css")),
 ];
 
+/// How long a connection may go without completing a request head, from its start or from its
+/// last response, and how long a response may wait for the client to read it ([`conn`]).
+pub const TIMEOUT: Duration = Duration::from_secs(10);
+
 pub struct Config {
     pub maps: PathBuf,
     pub captures: Option<PathBuf>,
     pub bind: IpAddr,
     pub port: u16,
+    /// [`TIMEOUT`] but in tests.
+    pub timeout: Duration,
+}
+
+/// Where the server listens and how it is reached.
+#[derive(Clone, Debug)]
+pub struct Serving {
+    pub addr: SocketAddr,
+    pub access: Access,
+}
+
+impl Serving {
+    /// The page's URL at `host` (an address of this machine), with the token where there is one.
+    pub fn url(&self, host: IpAddr) -> String {
+        let at = SocketAddr::new(host, self.addr.port());
+        match self.access.token() {
+            None => format!("http://{at}/"),
+            Some(token) => format!("http://{at}/{token}/"),
+        }
+    }
 }
 
 struct Loaded {
@@ -88,24 +120,6 @@ impl AppState {
         }
         self.loaded.read().expect("maps")
     }
-}
-
-/// Loopback names and addresses, with or without a port.
-pub fn is_loopback_host(host: &str) -> bool {
-    let name = if let Some(rest) = host.strip_prefix('[') {
-        rest.split(']').next().unwrap_or("")
-    } else {
-        host.rsplit_once(':').map_or(host, |(h, port)| if port.chars().all(|c| c.is_ascii_digit()) { h } else { host })
-    };
-    name.eq_ignore_ascii_case("localhost") || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
-}
-
-async fn host_check(headers: HeaderMap, request: Request, next: Next) -> Response {
-    let host = headers.get(header::HOST).and_then(|h| h.to_str().ok()).unwrap_or("");
-    if !is_loopback_host(host) {
-        return (StatusCode::FORBIDDEN, format!("Host `{host}` is not a loopback name or address\n")).into_response();
-    }
-    next.run(request).await
 }
 
 fn bytes(content_type: &'static str, body: Vec<u8>) -> Response {
@@ -219,8 +233,9 @@ async fn texel(State(app): State<Arc<AppState>>, Path((x, y)): Path<(usize, usiz
     axum::Json(json!({"x": x, "y": y, "fitted": fitted, "captures": samples})).into_response()
 }
 
-/// The router (also for tests, which drive it without a socket).
-pub fn router(config: &Config) -> Result<Router, String> {
+/// The router, admitting requests as `access` says (also for tests, which drive it without a
+/// socket).
+pub fn router(config: &Config, access: &Access) -> Result<Router, String> {
     let loaded = load(&config.maps)?;
     let captures = match &config.captures {
         Some(dir) => {
@@ -241,7 +256,7 @@ pub fn router(config: &Config) -> Result<Router, String> {
         None => None,
     };
     let state = Arc::new(AppState { maps_dir: config.maps.clone(), loaded: RwLock::new(loaded), captures });
-    Ok(Router::new()
+    let routes = Router::new()
         .route("/", get(index))
         .route("/{name}", get(page_file))
         .route("/shaders/{name}", get(shader))
@@ -251,45 +266,31 @@ pub fn router(config: &Config) -> Result<Router, String> {
         .route("/api/capture/{index}", get(capture))
         .route("/api/texel/{x}/{y}", get(texel))
         .fallback(|| async { not_found() })
-        .layer(middleware::from_fn(host_check))
-        .with_state(state))
+        .with_state(state);
+    // The checks wrap the routes as a fallback, so that they run before routing (the token is
+    // stripped from the path first); then the connection's request tracking around everything.
+    Ok(Router::new()
+        .fallback_service(routes)
+        .layer(middleware::from_fn_with_state(Arc::new(access.clone()), access::check))
+        .layer(middleware::from_fn(conn::track)))
 }
 
-/// Serves until `shutdown` resolves; `ready` gets the bound address first.
+/// Serves until `shutdown` resolves; `ready` learns the bound address and the access first: on a
+/// loopback address, by Host; on any other, by a fresh token.
 pub async fn serve(
     config: Config,
-    ready: impl FnOnce(SocketAddr),
+    ready: impl FnOnce(&Serving),
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> Result<(), String> {
-    let app = router(&config)?;
+    let access = Access::for_bind(config.bind)?;
+    let app = router(&config, &access)?;
     let listener = tokio::net::TcpListener::bind((config.bind, config.port))
         .await
-        .map_err(|e| format!("cannot listen on {}:{}: {e}", config.bind, config.port))?;
-    ready(listener.local_addr().map_err(|e| e.to_string())?);
-    axum::serve(listener, app).with_graceful_shutdown(shutdown).await.map_err(|e| e.to_string())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::is_loopback_host;
-
-    #[test]
-    fn loopback_hosts() {
-        for h in [
-            "localhost",
-            "localhost:8080",
-            "127.0.0.1",
-            "127.0.0.1:9",
-            "127.5.6.7:80",
-            "[::1]:8080",
-            "[::1]",
-            "LOCALHOST:1",
-        ] {
-            assert!(is_loopback_host(h), "{h}");
-        }
-        for h in ["", "evil.com", "evil.com:8080", "localhost.evil.com", "10.0.0.1:80", "[::2]:80", "127.0.0.1.nip.io"]
-        {
-            assert!(!is_loopback_host(h), "{h}");
-        }
-    }
+        .map_err(|e| format!("cannot listen on {}: {e}", SocketAddr::new(config.bind, config.port)))?;
+    ready(&Serving { addr: listener.local_addr().map_err(|e| e.to_string())?, access });
+    let listener = conn::TimedListener { listener, timeout: config.timeout };
+    axum::serve(listener, app.into_make_service_with_connect_info::<conn::Connection>())
+        .with_graceful_shutdown(shutdown)
+        .await
+        .map_err(|e| e.to_string())
 }

@@ -17,6 +17,13 @@ const MODES_IN_SHADER = ['model', 'capture', 'residual', 'layer'];
 export class WebGpuMissing extends Error {}
 
 export async function openDevice() {
+  // Browsers offer WebGPU to secure contexts only, which plain HTTP to another machine (tson view
+  // --bind) is not.
+  if (!navigator.gpu && !window.isSecureContext) {
+    throw new WebGpuMissing(`Browsers offer WebGPU only to secure pages, and ${location.origin} is plain HTTP to another machine. ` +
+      'Reach the viewer through an SSH tunnel instead (tson view without --bind there, ssh -L 8765:127.0.0.1:8765 HOST here, then http://localhost:8765/), ' +
+      `or start Chromium with --unsafely-treat-insecure-origin-as-secure=${location.origin}.`);
+  }
   if (!navigator.gpu) {
     throw new WebGpuMissing('This page needs WebGPU, which this browser does not offer. Use a recent Chrome, Edge or Safari, or Firefox Nightly; ' +
       'on Linux start Chromium with --enable-unsafe-webgpu --enable-features=Vulkan.');
