@@ -49,7 +49,7 @@ impl FolderCamera {
                     device: self.device.clone(),
                     command: format!("a new image in {}", self.folder.display()),
                     timeout: self.timeout,
-                    received: String::new(),
+                    received: crate::error::quote(b""),
                 });
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
@@ -89,7 +89,7 @@ impl Gphoto2Camera {
                     device: self.device.clone(),
                     command: "gphoto2 --capture-image-and-download".into(),
                     timeout: self.timeout,
-                    received: String::new(),
+                    received: crate::error::quote(b""),
                 })
             }
             Ok(Err(e)) if e.kind() == std::io::ErrorKind::NotFound => {

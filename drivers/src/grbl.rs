@@ -54,11 +54,13 @@ impl Grbl {
         Grbl { port, poll: Duration::from_millis(50) }
     }
 
-    /// Sends a line and waits for its `ok`, skipping `[MSG:…]`-style information lines.
+    /// Sends a line and waits for its `ok`, skipping `[MSG:…]`-style information lines, for at most
+    /// `timeout` in all.
     pub async fn command(&mut self, line: &str, timeout: Duration) -> Result<()> {
         self.port.write(format!("{line}\n").as_bytes()).await?;
+        let deadline = tokio::time::Instant::now() + timeout;
         loop {
-            let reply = self.port.read_line(line, timeout).await?;
+            let reply = self.port.read_line_by(line, deadline, timeout).await?;
             if reply == "ok" {
                 return Ok(());
             }
@@ -111,8 +113,10 @@ impl Grbl {
 
     pub async fn status(&mut self) -> Result<GrblStatus> {
         self.port.write(b"?").await?;
+        let timeout = self.port.settings.timeout;
+        let deadline = tokio::time::Instant::now() + timeout;
         loop {
-            let reply = self.port.read_line("?", self.port.settings.timeout).await?;
+            let reply = self.port.read_line_by("?", deadline, timeout).await?;
             if reply.starts_with('<') {
                 return self.parse_status(&reply);
             }
@@ -151,7 +155,7 @@ impl Grbl {
                     device: self.port.device().into(),
                     command: line,
                     timeout,
-                    received: format!("state {}", s.state),
+                    received: crate::error::quote(format!("state {}", s.state).as_bytes()),
                 });
             }
             tokio::time::sleep(self.poll).await;
@@ -162,5 +166,23 @@ impl Grbl {
     pub async fn stop(&mut self) -> Result<()> {
         self.port.write(b"!").await?;
         self.port.write(&[0x18]).await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::port::scripted;
+
+    /// A controller that keeps sending information lines and never `ok`: the command fails at its
+    /// timeout, which the skipped lines do not extend (else it would wait for ever: the outer
+    /// limit, twenty times the timeout, only keeps the test from hanging).
+    #[tokio::test]
+    async fn information_lines_do_not_extend_the_timeout() {
+        let port = scripted::chatty(b"[MSG:Caution: Unlocked]\r\n", Duration::from_millis(20));
+        let mut grbl = Grbl::new(port);
+        let homing = grbl.command("$H", Duration::from_millis(500));
+        let e = tokio::time::timeout(Duration::from_secs(10), homing).await.expect("a timeout error").unwrap_err();
+        assert!(matches!(e, DriverError::Timeout { .. }) && e.to_string().contains("`$H` within 500ms"), "{e}");
     }
 }

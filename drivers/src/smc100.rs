@@ -151,7 +151,9 @@ impl Smc100Chain {
                     device: self.port.device().into(),
                     command: command.into(),
                     timeout,
-                    received: format!("state {:02X} ({})", s.state, state_name(s.state)),
+                    received: crate::error::quote(
+                        format!("state {:02X} ({})", s.state, state_name(s.state)).as_bytes(),
+                    ),
                 });
             }
             tokio::time::sleep(self.poll).await;
