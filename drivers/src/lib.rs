@@ -1,9 +1,10 @@
 //! Instrument drivers for gonioreflectometer rigs, async on tokio: the positioner, radiometer and
 //! camera traits; real protocols over serial ports (`pr`: Photo Research PR-655/670/7xx, `smc100`:
 //! Newport SMC100 daisy chains, `grbl`: GRBL controllers), cameras (`camera`: a folder watcher and
-//! gphoto2); `rig` (rig.toml, and the opened rig) with its `kinematics`; `sim`: simulators of each
-//! device on pseudo-terminals, with fault injection; `acquire`: journaled, resumable measurement
-//! runs. Every exchange has a timeout, and every reply is parsed strictly (`error`).
+//! gphoto2); `rig` (rig.toml, and the opened rig) with its `kinematics`; `limits`: the range every
+//! number read is held to; `sim`: simulators of each device on pseudo-terminals, with fault
+//! injection; `acquire`: journaled, resumable measurement runs. Every exchange has a timeout, and
+//! every reply is parsed strictly (`error`).
 //!
 //! What it is not: the model or the fitting (`tson-engine`), nor the command line (`tson`).
 
@@ -14,6 +15,7 @@ pub mod camera;
 pub mod error;
 pub mod grbl;
 pub mod kinematics;
+pub mod limits;
 pub mod port;
 pub mod pr;
 pub mod rig;

@@ -32,6 +32,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DriverError, Result};
+use crate::limits;
 
 #[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "kebab-case")]
@@ -244,16 +245,35 @@ fn config_error(path: &Path, what: impl std::fmt::Display) -> DriverError {
 impl RigConfig {
     pub fn read(path: &Path) -> Result<RigConfig> {
         let text = std::fs::read_to_string(path).map_err(|e| config_error(path, format!("cannot read it: {e}")))?;
-        let rig: RigConfig = toml::from_str(&text).map_err(|e| config_error(path, e.to_string().trim()))?;
+        RigConfig::parse(&text, path)
+    }
+
+    /// A rig file's text, checked as `read` checks it; errors name `path`.
+    pub fn parse(text: &str, path: &Path) -> Result<RigConfig> {
+        let rig: RigConfig = toml::from_str(text).map_err(|e| config_error(path, e.to_string().trim()))?;
         rig.check(path)?;
         Ok(rig)
     }
 
     fn check(&self, path: &Path) -> Result<()> {
+        let bad = |field: String, why: String| config_error(path, format!("{field}: {why}"));
         let roles: &[&str] = match self.kinematics.mode {
             Mode::FourAxis => &FOUR_AXIS_ROLES,
             Mode::Direct => &DIRECT_ROLES,
         };
+        let k = &self.kinematics;
+        limits::separation(k.min_arm_separation).map_err(|why| bad("kinematics.min_arm_separation".into(), why))?;
+        for (role, &value) in &k.fixed {
+            if !DIRECT_ROLES.contains(&role.as_str()) {
+                return Err(bad(
+                    format!("kinematics.fixed.{role}"),
+                    format!("not an angle of the direct kinematics (one of {})", DIRECT_ROLES.join(", ")),
+                ));
+            }
+            let range = if role.ends_with("theta") { limits::polar(value) } else { limits::angle(value) };
+            range.map_err(|why| bad(format!("kinematics.fixed.{role}"), why))?;
+        }
+        let mut taken: Vec<(&str, String)> = Vec::new();
         for (name, axis) in &self.axes {
             if !roles.contains(&name.as_str()) {
                 return Err(config_error(
@@ -289,12 +309,30 @@ impl RigConfig {
                     ))
                 }
             }
+            if let Some(address) = axis.address {
+                limits::address(address).map_err(|why| bad(format!("[axes.{name}].address"), why))?;
+            }
+            let slot = match device.kind {
+                DeviceKind::Smc100 => format!("address {}", axis.address.unwrap_or(0)),
+                _ => format!("axis {}", axis.axis.unwrap_or('?')),
+            };
+            if let Some((other, _)) = taken.iter().find(|(o, s)| self.axes[*o].device == axis.device && *s == slot) {
+                return Err(config_error(
+                    path,
+                    format!("[axes.{name}]: {slot} of device `{}` moves [axes.{other}] already", axis.device),
+                ));
+            }
+            taken.push((name.as_str(), slot));
+            for (field, value) in [("min", axis.min), ("max", axis.max), ("offset", axis.offset)] {
+                limits::angle(value).map_err(|why| bad(format!("[axes.{name}].{field}"), why))?;
+            }
             if axis.min.partial_cmp(&axis.max) != Some(std::cmp::Ordering::Less) {
                 return Err(config_error(
                     path,
                     format!("[axes.{name}]: min {} must be below max {}", axis.min, axis.max),
                 ));
             }
+            limits::SETTLE_MS.check(axis.settle_ms).map_err(|why| bad(format!("[axes.{name}].settle_ms"), why))?;
         }
         if self.kinematics.mode == Mode::FourAxis {
             for role in FOUR_AXIS_ROLES {
@@ -320,15 +358,32 @@ impl RigConfig {
             if d.kind == DeviceKind::FolderCamera && d.path.is_none() {
                 return Err(config_error(path, format!("[devices.{name}]: a folder camera needs `path`")));
             }
-        }
-        let f = &self.faults;
-        for (field, p) in [("drop", f.drop), ("garble", f.garble), ("device_error", f.device_error)] {
-            if !(0.0..=1.0).contains(&p) {
-                return Err(config_error(path, format!("faults.{field} = {p} is not a probability")));
+            if let Some(baud) = d.baud {
+                limits::BAUD.check(u64::from(baud)).map_err(|why| bad(format!("[devices.{name}].baud"), why))?;
+            }
+            for (field, value, limit) in [
+                ("timeout_ms", d.timeout_ms, limits::TIMEOUT_MS),
+                ("move_timeout_ms", d.move_timeout_ms, limits::MOVE_TIMEOUT_MS),
+                ("measure_timeout_ms", d.measure_timeout_ms, limits::MEASURE_TIMEOUT_MS),
+                ("retries", u64::from(d.retries), limits::RETRIES),
+            ] {
+                limit.check(value).map_err(|why| bad(format!("[devices.{name}].{field}"), why))?;
             }
         }
-        if f.speed.is_nan() || f.speed <= 0.0 {
-            return Err(config_error(path, format!("faults.speed = {} must be positive", f.speed)));
+        let s = &self.sample;
+        limits::sigma(s.sigma).map_err(|why| bad("[sample].sigma".into(), why))?;
+        limits::fraction(s.k).map_err(|why| bad("[sample].k".into(), why))?;
+        limits::fraction(s.albedo).map_err(|why| bad("[sample].albedo".into(), why))?;
+        let f = &self.faults;
+        for (field, p) in [("drop", f.drop), ("garble", f.garble), ("device_error", f.device_error)] {
+            limits::fraction(p).map_err(|why| bad(format!("[faults].{field}"), why))?;
+        }
+        limits::speed(f.speed).map_err(|why| bad("[faults].speed".into(), why))?;
+        limits::error_code(f.error_code).map_err(|why| bad("[faults].error_code".into(), why))?;
+        for (field, value) in [("vanish_after", f.vanish_after), ("unreference_after", f.unreference_after)] {
+            if let Some(n) = value {
+                limits::AFTER.check(n).map_err(|why| bad(format!("[faults].{field}"), why))?;
+            }
         }
         Ok(())
     }
@@ -342,5 +397,107 @@ impl RigConfig {
             .iter()
             .find(|(_, d)| matches!(d.kind, DeviceKind::FolderCamera | DeviceKind::Gphoto2))
             .map(|(n, _)| n.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const RIG: &str = r#"
+[kinematics]
+mode = "direct"
+fixed = { light_phi = 180.0 }
+
+[devices.lamp]
+kind = "grbl"
+port = "lamp"
+[devices.stage]
+kind = "smc100"
+port = "stage"
+[devices.spectro]
+kind = "pr"
+port = "spectro"
+
+[axes.light_theta]
+device = "lamp"
+axis = "X"
+min = 0.0
+max = 90.0
+[axes.view_theta]
+device = "stage"
+address = 1
+min = 0.0
+max = 90.0
+[axes.view_phi]
+device = "stage"
+address = 2
+"#;
+
+    /// The rig with `from` replaced by `to` (or `to` appended where `from` is empty): the error, if any.
+    fn refused(from: &str, to: &str) -> Option<String> {
+        let text = if from.is_empty() { format!("{RIG}\n{to}\n") } else { RIG.replacen(from, to, 1) };
+        assert!(from.is_empty() || RIG.contains(from), "{from}");
+        RigConfig::parse(&text, Path::new("bench/rig.toml")).err().map(|e| {
+            assert!(e.is_input_error(), "{e}");
+            e.to_string()
+        })
+    }
+
+    #[test]
+    fn the_example_rig_is_accepted() {
+        assert_eq!(refused("", ""), None);
+    }
+
+    /// NaN, infinities, values out of range and durations or counts past their ceiling are refused,
+    /// each naming the file and the field, and the ceiling where there is one.
+    #[test]
+    fn every_number_out_of_range_is_refused_naming_its_field() {
+        let cases: &[(&str, &str, &[&str])] = &[
+            ("light_phi = 180.0", "light_phi = nan", &["kinematics.fixed.light_phi", "NaN"]),
+            ("light_phi = 180.0", "light_phi = inf", &["kinematics.fixed.light_phi", "inf"]),
+            ("light_phi = 180.0", "light_phi = 1e308", &["kinematics.fixed.light_phi", "360"]),
+            ("light_phi = 180.0", "light_theta = 95.0", &["kinematics.fixed.light_theta", "[0, 90]"]),
+            ("light_phi = 180.0", "light_phi = 180.0, view_tilt = 3.0", &["kinematics.fixed.view_tilt"]),
+            ("mode = \"direct\"", "mode = \"direct\"\nmin_arm_separation = -1.0", &["kinematics.min_arm_separation"]),
+            (
+                "min = 0.0\nmax = 90.0\n[axes.view_theta]",
+                "min = nan\nmax = 90.0\n[axes.view_theta]",
+                &["[axes.light_theta].min"],
+            ),
+            ("address = 2", "address = 2\nmax = inf", &["[axes.view_phi].max"]),
+            ("address = 2", "address = 2\noffset = -1e300", &["[axes.view_phi].offset"]),
+            ("address = 2", "address = 2\nsettle_ms = 9223372036854775807", &["[axes.view_phi].settle_ms", "600000"]),
+            ("address = 2", "address = 0", &["[axes.view_phi].address", "[1, 31]"]),
+            ("address = 2", "address = 1", &["[axes.view_phi]", "address 1", "[axes.view_theta]"]),
+            ("port = \"lamp\"", "port = \"lamp\"\ntimeout_ms = 0", &["[devices.lamp].timeout_ms", "60000"]),
+            (
+                "port = \"lamp\"",
+                "port = \"lamp\"\nmove_timeout_ms = 9223372036854775807",
+                &["[devices.lamp].move_timeout_ms", "3600000"],
+            ),
+            (
+                "port = \"spectro\"",
+                "port = \"spectro\"\nmeasure_timeout_ms = 100000000",
+                &["[devices.spectro].measure_timeout_ms", "600000"],
+            ),
+            ("port = \"stage\"", "port = \"stage\"\nretries = 4000000000", &["[devices.stage].retries", "100"]),
+            ("port = \"stage\"", "port = \"stage\"\nbaud = 0", &["[devices.stage].baud"]),
+            ("", "[sample]\nsigma = -1.0", &["[sample].sigma", "(0, 1.5]"]),
+            ("", "[sample]\nk = 2.0", &["[sample].k", "[0, 1]"]),
+            ("", "[sample]\nalbedo = nan", &["[sample].albedo", "NaN"]),
+            ("", "[faults]\ngarble = nan", &["[faults].garble"]),
+            ("", "[faults]\nspeed = inf", &["[faults].speed", "10000"]),
+            ("", "[faults]\nspeed = 0.0", &["[faults].speed"]),
+            ("", "[faults]\nerror_code = 0", &["[faults].error_code"]),
+            ("", "[faults]\nvanish_after = 0", &["[faults].vanish_after", "leave it out"]),
+        ];
+        for (from, to, needles) in cases {
+            let e = refused(from, to).unwrap_or_else(|| panic!("`{to}` was accepted"));
+            assert!(e.starts_with("bench/rig.toml: "), "{e}");
+            for n in *needles {
+                assert!(e.contains(n), "`{to}`: {e:?} lacks {n:?}");
+            }
+        }
     }
 }
