@@ -7,6 +7,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 use crate::error::{DriverError, Result};
+use crate::limits;
 use crate::port::LinePort;
 
 pub fn error_meaning(code: u32) -> &'static str {
@@ -132,8 +133,19 @@ impl Grbl {
     }
 
     /// Rapid move to absolute `targets` (axis letter, value), then waits until Idle; returns the
-    /// machine position reached.
+    /// machine position reached. A target that is not a number within ±`limits::MAX_DEGREES`, or
+    /// a letter other than X Y Z A B C, is refused before anything is sent.
     pub async fn move_to(&mut self, targets: &[(char, f64)], timeout: Duration) -> Result<Vec<f64>> {
+        for &(axis, value) in targets {
+            if !"XYZABC".contains(axis) {
+                return Err(DriverError::Config(format!(
+                    "{}: `{axis}` is not an axis (X Y Z A B C)",
+                    self.port.device()
+                )));
+            }
+            limits::angle(value)
+                .map_err(|why| DriverError::Config(format!("{}: axis {axis}: target {why}", self.port.device())))?;
+        }
         let words: Vec<String> = targets.iter().map(|(a, v)| format!("{a}{v:.4}")).collect();
         let line = format!("G90 G0 {}", words.join(" "));
         self.command(&line, self.port.settings.timeout).await?;
@@ -172,7 +184,22 @@ impl Grbl {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::port::scripted;
+    use crate::port::{scripted, PortSettings};
+
+    #[tokio::test]
+    async fn a_target_that_is_no_position_is_refused_before_it_is_sent() {
+        let mut grbl = Grbl::new(LinePort::new(PortSettings {
+            device: "lamp".into(),
+            path: "/nonexistent/tty".into(),
+            baud: 115_200,
+            xon_xoff: false,
+            timeout: Duration::from_millis(100),
+        }));
+        for target in [f64::NAN, f64::INFINITY, 1e308, -361.0] {
+            let e = grbl.move_to(&[('X', 10.0), ('Y', target)], Duration::from_secs(1)).await.unwrap_err();
+            assert!(e.is_input_error() && e.to_string().contains("lamp: axis Y: target"), "{target}: {e}");
+        }
+    }
 
     /// A controller that keeps sending information lines and never `ok`: the command fails at its
     /// timeout, which the skipped lines do not extend (else it would wait for ever: the outer

@@ -6,6 +6,7 @@
 use std::time::Duration;
 
 use crate::error::{DriverError, Result};
+use crate::limits;
 use crate::port::LinePort;
 
 /// The controller states of `TS` (hex).
@@ -173,7 +174,11 @@ impl Smc100Chain {
     }
 
     /// Moves to `degrees` (`PA`) and waits until the axis is ready; returns the position reached.
+    /// A target that is not a number within ±`limits::MAX_DEGREES` is refused before anything is
+    /// sent.
     pub async fn move_to(&mut self, address: u8, degrees: f64, timeout: Duration) -> Result<f64> {
+        limits::angle(degrees)
+            .map_err(|why| DriverError::Config(format!("{}: axis {address}: target {why}", self.port.device())))?;
         let s = self.state(address).await?;
         if !s.is_referenced() {
             return Err(DriverError::State {
@@ -190,5 +195,28 @@ impl Smc100Chain {
 
     pub async fn stop(&mut self, address: u8) -> Result<()> {
         self.port.write(format!("{address}ST\r\n").as_bytes()).await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// NaN, infinities and targets past ±360° are refused before anything is sent: the port is
+    /// never opened (its path does not exist).
+    #[tokio::test]
+    async fn a_target_that_is_no_position_is_refused_before_it_is_sent() {
+        let port = LinePort::new(crate::port::PortSettings {
+            device: "stage".into(),
+            path: "/nonexistent/tty".into(),
+            baud: 57600,
+            xon_xoff: true,
+            timeout: Duration::from_millis(100),
+        });
+        let mut chain = Smc100Chain::new(port);
+        for target in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e308, 360.5] {
+            let e = chain.move_to(1, target, Duration::from_secs(1)).await.unwrap_err();
+            assert!(e.is_input_error() && e.to_string().contains("stage: axis 1: target"), "{target}: {e}");
+        }
     }
 }

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
+use tson_drivers::limits;
 use tson_drivers::rig::RigConfig;
 use tson_drivers::sim::Simulator;
 
@@ -50,27 +51,31 @@ pub struct SimDevicesArgs {
 
 pub fn run(args: SimDevicesArgs, _verbose: bool) -> CliResult {
     let mut config = RigConfig::read(&args.rig).map_err(CliError::from)?;
+    // Each flag is held to the range of the [faults] field it stands for.
+    let flag = |name: &str, check: Result<(), String>| check.map_err(|why| CliError::input(format!("{name}: {why}")));
     let f = &mut config.faults;
     if let Some(v) = args.speed {
+        flag("--speed", limits::speed(v))?;
         f.speed = v;
     }
-    for (flag, value, slot) in [
+    for (name, value, slot) in [
         ("--drop", args.drop, &mut f.drop),
         ("--garble", args.garble, &mut f.garble),
         ("--device-error", args.device_error, &mut f.device_error),
     ] {
         if let Some(p) = value {
-            if !(0.0..=1.0).contains(&p) {
-                return Err(CliError::input(format!("{flag}: {p} is not a probability")));
-            }
+            flag(name, limits::fraction(p))?;
             *slot = p;
         }
     }
-    if !(f.speed > 0.0) {
-        return Err(CliError::input(format!("--speed: must be positive, got {}", f.speed)));
-    }
     if let Some(c) = args.error_code {
+        flag("--error-code", limits::error_code(c))?;
         f.error_code = c;
+    }
+    for (name, value) in [("--vanish-after", args.vanish_after), ("--unreference-after", args.unreference_after)] {
+        if let Some(n) = value {
+            flag(name, limits::AFTER.check(n))?;
+        }
     }
     f.vanish_after = args.vanish_after.or(f.vanish_after);
     f.unreference_after = args.unreference_after.or(f.unreference_after);
