@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use tokio::time::Instant;
 
-use super::World;
+use super::{lock, World};
 
 /// Side of the simulated camera's images, pixels.
 pub const CAMERA_SIZE: u32 = 24;
@@ -23,7 +23,7 @@ pub(super) async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
     loop {
         tokio::time::sleep(Duration::from_millis(20)).await;
         let (moves, homed_at, still_since) = {
-            let w = world.lock().expect("world");
+            let w = lock(&world);
             let now = Instant::now();
             let last_end = w
                 .axes
@@ -51,7 +51,7 @@ pub(super) async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
         }
         shot = moves;
         let (radiance, albedo) = {
-            let w = world.lock().expect("world");
+            let w = lock(&world);
             (w.radiance() / w.config.sample.albedo.max(1e-12), w.config.sample.albedo)
         };
         let n = CAMERA_SIZE;

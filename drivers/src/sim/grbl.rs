@@ -1,7 +1,9 @@
 //! A simulated GRBL 1.1 controller, as the `grbl` driver speaks to it, driving the axes of
 //! `rig.toml` on this device by letter (X, Y, Z, A). Lines are answered `ok` or `error:N`: `$H`
-//! homes every axis, `G90 G0 X… Y…` moves absolute at a steady speed (`error:9` in alarm, `error:2`
-//! for a word that is not a letter and a number), anything else is `error:20`. The real-time
+//! homes every axis, `G90 G0 X… Y…` moves absolute at a steady speed, all of the line's axes or
+//! none (`error:9` in alarm, `error:1` for a word that does not start with a letter, `error:2` for
+//! one whose value is not a number as GRBL writes them — digits, a point, a sign —, `error:33` for a
+//! target beyond the travel of ±360), anything else is `error:20`. The real-time
 //! commands act at once, without a line end: `?` reports `<State|MPos:x,y,z,a|FS:0,0>` (Home,
 //! Alarm, Run or Idle), `!` (feed hold) and 0x85 (jog cancel) stop the axes, 0x18 (reset) stops
 //! them and prints the welcome line. The controller starts in alarm, until homed.
@@ -11,6 +13,7 @@ use std::time::Duration;
 use tokio::time::Instant;
 
 use super::{Protocol, World};
+use crate::limits::MAX_DEGREES;
 
 /// How fast an axis turns, degrees per second.
 const SPEED: f64 = 30.0;
@@ -37,6 +40,22 @@ impl Controller {
 /// The roles of the axes this controller drives.
 fn driven(roles: &Roles) -> impl Iterator<Item = &String> {
     roles.iter().filter_map(|(_, r)| r.as_ref())
+}
+
+/// A G-code word's value and letter, or the GRBL error code that refuses it.
+fn parse_word(word: &str) -> Result<(f64, char), u32> {
+    let mut chars = word.chars();
+    let letter = chars.next().filter(char::is_ascii_alphabetic).ok_or(1u32)?.to_ascii_uppercase();
+    let value = chars.as_str();
+    let digits = value.strip_prefix(['-', '+']).unwrap_or(value);
+    let numeric = digits.chars().all(|c| c.is_ascii_digit() || c == '.')
+        && digits.chars().filter(|&c| c == '.').count() <= 1
+        && digits.chars().any(|c| c.is_ascii_digit());
+    let target = value.parse::<f64>().ok().filter(|_| numeric).ok_or(2u32)?;
+    if !(target.abs() <= MAX_DEGREES) {
+        return Err(33);
+    }
+    Ok((target, letter))
 }
 
 impl Protocol for Controller {
@@ -103,12 +122,18 @@ impl Protocol for Controller {
             if alarm {
                 return (Duration::ZERO, Some("error:9\r\n".into()));
             }
+            // The whole line is checked before any axis moves.
+            let mut moves = Vec::new();
             for word in words.split_whitespace() {
-                let (letter, value) = word.split_at(1);
-                let (Some(c), Ok(target)) = (letter.chars().next(), value.parse::<f64>()) else {
-                    return (Duration::ZERO, Some("error:2\r\n".into()));
+                let (target, letter) = match parse_word(word) {
+                    Ok(w) => w,
+                    Err(code) => return (Duration::ZERO, Some(format!("error:{code}\r\n"))),
                 };
-                let Some(Some(role)) = roles.iter().find(|(l, _)| *l == c).map(|(_, r)| r.clone()) else { continue };
+                if let Some(Some(role)) = roles.iter().find(|(l, _)| *l == letter).map(|(_, r)| r.clone()) {
+                    moves.push((role, target));
+                }
+            }
+            for (role, target) in moves {
                 w.start_move(&role, target, SPEED, now);
             }
             return (Duration::ZERO, Some("ok\r\n".into()));

@@ -20,7 +20,7 @@ mod smc100;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
@@ -98,9 +98,24 @@ struct World {
     last_command: Instant,
 }
 
+/// The world, also after a device's task panicked holding it: one device's fault must not take
+/// the others down (no input is meant to make any panic).
+fn lock(world: &Mutex<World>) -> MutexGuard<'_, World> {
+    world.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The longest simulated delay (a move or measurement), whatever it is computed from.
+const MAX_DELAY: Duration = Duration::from_secs(24 * 3600);
+
 impl World {
+    /// `seconds` of simulated time in real time, at most `MAX_DELAY` (NaN or less than 0 counts as
+    /// none).
     fn scale(&self, seconds: f64) -> Duration {
-        Duration::from_secs_f64(seconds / self.config.faults.speed)
+        let real = seconds / self.config.faults.speed;
+        if !(real > 0.0) {
+            return Duration::ZERO;
+        }
+        Duration::try_from_secs_f64(real).map_or(MAX_DELAY, |d| d.min(MAX_DELAY))
     }
 
     /// The sample's radiance (TSON, unit irradiance) at the geometry the axes are at now.
@@ -233,5 +248,177 @@ impl Simulator {
             tasks.push(task);
         }
         Ok(Simulator { links, tasks })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::port::{LinePort, PortSettings};
+
+    const RIG: &str = r#"
+[kinematics]
+mode = "direct"
+fixed = { light_phi = 180.0 }
+[devices.lamp]
+kind = "grbl"
+port = "lamp"
+[devices.stage]
+kind = "smc100"
+port = "stage"
+[devices.spectro]
+kind = "pr"
+port = "spectro"
+[axes.light_theta]
+device = "lamp"
+axis = "X"
+[axes.view_theta]
+device = "stage"
+address = 1
+[axes.view_phi]
+device = "grbl2"
+axis = "Y"
+[devices.grbl2]
+kind = "grbl"
+port = "grbl2"
+[faults]
+speed = 1000
+"#;
+
+    fn config() -> RigConfig {
+        RigConfig::parse(RIG, Path::new("rig.toml")).unwrap()
+    }
+
+    fn world() -> World {
+        let config = config();
+        World {
+            axes: config.axes.keys().map(|r| (r.clone(), Axis::new())).collect(),
+            rng: rand::rngs::StdRng::seed_from_u64(1),
+            config,
+            moves: 0,
+            homed_at: 0,
+            last_command: Instant::now(),
+        }
+    }
+
+    /// Every simulated device, fed lines of random bytes and the ones a user once found (targets
+    /// that are no numbers or far out, a word led by a non-ASCII letter), answers without a panic.
+    #[test]
+    fn no_input_makes_a_simulated_device_panic() {
+        let mut w = world();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let mut lines: Vec<String> = [
+            "$H",
+            "1OR",
+            "PHOTO",
+            "1PAnan",
+            "1PAinf",
+            "1PA-inf",
+            "1PA1e308",
+            "1PA-1e308",
+            "1PA1e-320",
+            "1PA",
+            "G90 G0 \u{e9}X10",
+            "G90 G0 X\u{e9}",
+            "G90 G0 Xnan",
+            "G90 G0 Xinf",
+            "G90 G0 X1e308",
+            "G90 G0 X",
+            "G90 G0 X10 Y",
+            "255PA10",
+            "999PA10",
+            "1PA\u{1F600}",
+            "M5",
+            "D120",
+            "\u{0}\u{ff}",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        lines.push(format!("G90 G0 X{}", "9".repeat(400)));
+        lines.push(format!("1PA{}", "9".repeat(400)));
+        for _ in 0..3000 {
+            let n = rng.random_range(0..24);
+            let bytes: Vec<u8> = (0..n)
+                .map(|_| match rng.random_range(0..4) {
+                    0 => rng.random::<u8>(),
+                    _ => b"0123456789.-+eE GXYPATSOR?HM$naif"[rng.random_range(0..33)],
+                })
+                .collect();
+            lines.push(String::from_utf8_lossy(&bytes).to_string());
+        }
+        let mut pr = pr::Pr670::default();
+        let mut chain = smc100::Chain::new("stage");
+        let mut grbl = grbl::Controller::new("lamp");
+        for line in &lines {
+            for p in [&mut pr as &mut dyn Protocol, &mut chain, &mut grbl] {
+                p.line(line, &mut w);
+                for &b in line.as_bytes() {
+                    if p.is_realtime(b) {
+                        p.realtime(b, &mut w);
+                    }
+                }
+            }
+            for axis in w.axes.values() {
+                assert!(axis.to.is_finite() && axis.to.abs() <= 360.0, "`{line}` sent an axis to {}", axis.to);
+            }
+        }
+    }
+
+    /// A G0 line with a bad word partway through is refused whole: no axis moves.
+    #[test]
+    fn a_g0_line_with_a_bad_word_moves_nothing() {
+        let mut w = world();
+        let mut grbl = grbl::Controller::new("lamp");
+        assert_eq!(grbl.line("$H", &mut w).1.as_deref(), Some("ok\r\n"));
+        for (line, code) in
+            [("G90 G0 X10 Ynope", "error:2"), ("G90 G0 X10 \u{e9}5", "error:1"), ("G90 G0 X10 Y1e308", "error:2")]
+        {
+            assert_eq!(grbl.line(line, &mut w).1.as_deref(), Some(format!("{code}\r\n").as_str()), "{line}");
+            assert_eq!(w.axes["light_theta"].to, 0.0, "`{line}` moved X");
+        }
+        assert_eq!(grbl.line(&format!("G90 G0 X10 Y{}", "9".repeat(5)), &mut w).1.as_deref(), Some("error:33\r\n"));
+        assert_eq!(w.axes["light_theta"].to, 0.0);
+        assert_eq!(grbl.line("G90 G0 X10 Y5", &mut w).1.as_deref(), Some("ok\r\n"));
+        assert_eq!(w.axes["light_theta"].to, 10.0);
+    }
+
+    /// Over real pseudo-terminals: targets that are no positions are refused by the simulated
+    /// devices with their error codes, and every device goes on answering.
+    #[tokio::test]
+    async fn simulated_devices_refuse_nonsense_targets_and_keep_answering() {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Simulator::start(config(), dir.path()).unwrap();
+        let port = |name: &str| {
+            LinePort::new(PortSettings {
+                device: name.into(),
+                path: sim.links[name].display().to_string(),
+                baud: 9600,
+                xon_xoff: false,
+                timeout: Duration::from_secs(2),
+            })
+        };
+        let mut stage = port("stage");
+        stage.write(b"1OR\r\n").await.unwrap();
+        for (target, code) in [("nan", "C"), ("inf", "C"), ("-inf", "C"), ("1e308", "G"), ("", "C")] {
+            stage.write(format!("1PA{target}\r\n").as_bytes()).await.unwrap();
+            assert_eq!(stage.exchange("1TE", "\r\n").await.unwrap(), format!("1TE{code}"), "1PA{target}");
+        }
+        assert_eq!(stage.exchange("1TP?", "\r\n").await.unwrap(), "1TP0.00000");
+        let mut lamp = port("lamp");
+        assert_eq!(lamp.exchange("$H", "\n").await.unwrap(), "ok");
+        for (line, code) in
+            [("G90 G0 \u{e9}10", "error:1"), ("G90 G0 X10 Ynan", "error:2"), ("G90 G0 X10 Y1e308", "error:2")]
+        {
+            assert_eq!(lamp.exchange(line, "\n").await.unwrap(), code, "{line}");
+        }
+        lamp.write(b"?").await.unwrap();
+        assert_eq!(
+            lamp.read_line("?", Duration::from_secs(2)).await.unwrap(),
+            "<Idle|MPos:0.000,0.000,0.000,0.000|FS:0,0>"
+        );
+        let mut spectro = port("spectro");
+        assert_eq!(spectro.exchange("PHOTO", "\r").await.unwrap(), "REMOTE MODE");
+        assert_eq!(spectro.exchange("D111", "\r").await.unwrap(), "00000,PR-670");
     }
 }

@@ -11,7 +11,7 @@ use std::time::Duration;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_serial::{SerialPort, SerialStream};
 
-use super::{deliver, Protocol, World};
+use super::{deliver, lock, Protocol, World};
 use crate::error::{DriverError, Result};
 
 /// Opens the device's first terminal at `link` (an error there is the simulator's to report) and
@@ -34,7 +34,7 @@ pub(super) fn spawn<P: Protocol + 'static>(
                     Err(_) => return,
                 },
             };
-            let vanish = world.lock().expect("world").config.faults.vanish_after;
+            let vanish = lock(&world).config.faults.vanish_after;
             serve(master, &mut fresh(), &world, &mut replies, vanish).await;
             drop(slave);
             // Gone for a moment, then back at the same path.
@@ -58,6 +58,10 @@ fn new_pty(link: &Path) -> Result<(SerialStream, SerialStream)> {
     Ok((master, slave))
 }
 
+/// The longest line a simulated device takes in, as a real one's input buffer: bytes beyond it,
+/// up to the line's end, are lost.
+const MAX_INPUT: usize = 1024;
+
 /// Serves one device until it "vanishes" (after `vanish` replies in all) or its terminal fails.
 async fn serve(
     mut master: SerialStream,
@@ -79,7 +83,7 @@ async fn serve(
         };
         for &b in &chunk[..n] {
             if protocol.is_realtime(b) {
-                let reply = protocol.realtime(b, &mut world.lock().expect("world"));
+                let reply = protocol.realtime(b, &mut lock(world));
                 if send(&mut master, world, reply).await {
                     *replies += 1;
                 }
@@ -91,7 +95,7 @@ async fn serve(
                 if line.is_empty() {
                     continue;
                 }
-                let (delay, reply) = protocol.line(&line, &mut world.lock().expect("world"));
+                let (delay, reply) = protocol.line(&line, &mut lock(world));
                 if !delay.is_zero() {
                     tokio::time::sleep(delay).await;
                 }
@@ -103,7 +107,7 @@ async fn serve(
                     *replies = 0;
                     return;
                 }
-            } else {
+            } else if buffer.len() < MAX_INPUT {
                 buffer.push(b);
             }
         }
@@ -112,7 +116,7 @@ async fn serve(
 
 /// Writes `reply` as the fault model lets it out; whether anything went out.
 async fn send(master: &mut SerialStream, world: &Mutex<World>, reply: Option<String>) -> bool {
-    let Some(out) = reply.and_then(|r| deliver(&mut world.lock().expect("world"), r)) else { return false };
+    let Some(out) = reply.and_then(|r| deliver(&mut lock(world), r)) else { return false };
     let _ = master.write_all(out.as_bytes()).await;
     true
 }

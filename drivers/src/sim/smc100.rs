@@ -2,8 +2,8 @@
 //! controller's address, a two-letter command and its argument, for the axes of `rig.toml` on this
 //! device by `address`. `nTS?` reports the state (0A not referenced, 1E homing, 28 moving, 32 ready
 //! after homing, 33 ready after a move), `nTP?` the position, `nTE` the last command error and
-//! clears it (A: an unknown command, C: a parameter that is not a number, H: a move while not
-//! referenced or still moving); `nOR` homes, `nPAx` moves absolute at a steady speed, `nST` stops,
+//! clears it (A: an unknown command, C: a parameter that is not a finite number, G: a target beyond
+//! the travel of ±360, H: a move while not referenced or still moving); `nOR` homes, `nPAx` moves absolute at a steady speed, `nST` stops,
 //! all three without a reply. Axes start not referenced, and lose their reference after
 //! `faults.unreference_after` moves.
 
@@ -12,6 +12,7 @@ use std::time::Duration;
 use tokio::time::Instant;
 
 use super::{Axis, Protocol, World};
+use crate::limits::MAX_DEGREES;
 
 /// How fast an axis turns, degrees per second.
 const SPEED: f64 = 20.0;
@@ -75,16 +76,17 @@ impl Chain {
                 None
             }
             ("PA", value) => {
-                match value.parse::<f64>() {
-                    Ok(target) if axis.referenced && !axis.moving(now) => {
+                match value.parse::<f64>().ok().filter(|v| v.is_finite()) {
+                    Some(target) if !(target.abs() <= MAX_DEGREES) => error = 'G',
+                    Some(target) if axis.referenced && !axis.moving(now) => {
                         let axis = w.start_move(&role, target, SPEED, now);
                         if unreference.is_some_and(|u| u > 0 && axis.moves % u == 0) {
                             // A power glitch after the move: the reference is lost.
                             axis.referenced = false;
                         }
                     }
-                    Ok(_) => error = 'H',
-                    Err(_) => error = 'C',
+                    Some(_) => error = 'H',
+                    None => error = 'C',
                 }
                 None
             }
