@@ -34,8 +34,10 @@ pub enum DriverError {
     /// `received` is a `quote` of the bytes.
     #[error("{device}: unexpected reply to `{command}`: {received} ({why})")]
     Garbled { device: String, command: String, received: String, why: String },
+    /// A device's own error code; `transient` where a second try may pass (a radiometer that could
+    /// not sync to the lamp, or whose exposure did not settle).
     #[error("{device}: `{command}` failed with code {code}: {meaning}")]
-    Device { device: String, command: String, code: String, meaning: String },
+    Device { device: String, command: String, code: String, meaning: String, transient: bool },
     #[error("{device}: {message}")]
     State { device: String, message: String },
     #[error("{device}: the connection was lost ({why})")]
@@ -49,7 +51,9 @@ pub enum DriverError {
 }
 
 impl DriverError {
-    /// Worth another try after reconnecting: a lost reply, a garbled line, a vanished port.
+    /// Worth another try after reconnecting: a lost reply, a garbled line (also one that looks
+    /// like an error code but is no code the device has), a vanished port, a device error that
+    /// says a second try may pass.
     pub fn is_transient(&self) -> bool {
         matches!(
             self,
@@ -57,6 +61,7 @@ impl DriverError {
                 | DriverError::Garbled { .. }
                 | DriverError::Disconnected { .. }
                 | DriverError::Open { .. }
+                | DriverError::Device { transient: true, .. }
         )
     }
 

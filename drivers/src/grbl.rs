@@ -72,6 +72,7 @@ impl Grbl {
                     command: line.into(),
                     code: format!("error:{code}"),
                     meaning: error_meaning(code).into(),
+                    transient: false,
                 });
             }
             if let Some(code) = reply.strip_prefix("ALARM:") {
@@ -81,6 +82,7 @@ impl Grbl {
                     command: line.into(),
                     code: format!("ALARM:{code}"),
                     meaning: alarm_meaning(code).into(),
+                    transient: false,
                 });
             }
             if reply.starts_with('[') || reply.starts_with("Grbl ") || reply.starts_with('<') {

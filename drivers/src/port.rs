@@ -31,11 +31,14 @@ pub struct LinePort {
     pub settings: PortSettings,
     stream: Option<SerialStream>,
     buffer: Vec<u8>,
+    /// Opened and not yet written to: what the device sent before (replies to a connection given
+    /// up on, as after a garbled reply) is discarded before the first command.
+    fresh: bool,
 }
 
 impl LinePort {
     pub fn new(settings: PortSettings) -> LinePort {
-        LinePort { settings, stream: None, buffer: Vec::new() }
+        LinePort { settings, stream: None, buffer: Vec::new(), fresh: false }
     }
 
     pub fn device(&self) -> &str {
@@ -55,6 +58,7 @@ impl LinePort {
             .map_err(|e| DriverError::Open { device: s.device.clone(), port: s.path.clone(), why: e.to_string() })?;
         self.stream = Some(stream);
         self.buffer.clear();
+        self.fresh = true;
         Ok(())
     }
 
@@ -72,6 +76,7 @@ impl LinePort {
     /// Discards whatever the device sent and we have not read.
     pub async fn drain(&mut self) {
         self.buffer.clear();
+        self.fresh = false;
         if let Some(stream) = self.stream.as_mut() {
             let mut scratch = [0u8; 256];
             let deadline = tokio::time::Instant::now() + DRAIN_LIMIT;
@@ -83,8 +88,12 @@ impl LinePort {
         }
     }
 
+    /// Writes `bytes` whole; on a connection just opened, after discarding what was pending.
     pub async fn write(&mut self, bytes: &[u8]) -> Result<()> {
         self.connect()?;
+        if self.fresh {
+            self.drain().await;
+        }
         let stream = self.stream.as_mut().expect("connected");
         let written = stream.write_all(bytes).await;
         let flushed = match written {

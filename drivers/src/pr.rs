@@ -23,6 +23,13 @@ pub fn status_meaning(code: i32) -> &'static str {
     }
 }
 
+/// Whether a second measurement may pass where this code failed: 3 (no sync to the lamp's
+/// flicker) and 4 (the adaptive exposure did not settle) are of the moment; weak light, overload
+/// and a failed shutter are not, and stop a run.
+pub fn status_is_transient(code: i32) -> bool {
+    matches!(code.abs(), 3 | 4)
+}
+
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Identity {
     pub model: String,
@@ -79,6 +86,7 @@ impl PhotoResearch {
                 command: command.into(),
                 code: code.into(),
                 meaning: status_meaning(value).into(),
+                transient: status_is_transient(value),
             });
         }
         Ok(fields)
@@ -152,8 +160,10 @@ impl PhotoResearch {
     }
 
     /// `M5`: measures and reads the spectrum, checking every line against the layout.
+    /// After a reset the radiometer re-enters remote mode first (the layout is kept).
     pub async fn measure_spectrum(&mut self) -> Result<Spectrum> {
         let layout = self.layout().await?;
+        self.enter_remote().await?;
         self.port.write(b"M5\r").await?;
         let header = self.port.read_line("M5", self.measure_timeout).await.inspect_err(|_| self.remote = false)?;
         let f = self.fields("M5", &header)?;
@@ -205,5 +215,42 @@ impl PhotoResearch {
     pub fn reset_connection(&mut self) {
         self.port.disconnect();
         self.remote = false;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::port::scripted;
+
+    fn radiometer(m5: &'static [u8]) -> PhotoResearch {
+        let port = scripted::device(move |line| match line {
+            "PHOTO" => b" REMOTE MODE\r\n".to_vec(),
+            "D120" => b"00000,3,0.00,380,388,4\r\n".to_vec(),
+            "M5" => m5.to_vec(),
+            _ => Vec::new(),
+        });
+        PhotoResearch::new(port, Duration::from_secs(5))
+    }
+
+    /// A measurement that could not sync to the lamp, or whose exposure did not settle, may pass on
+    /// a second try; weak light does not.
+    #[tokio::test]
+    async fn momentary_measurement_errors_are_tried_again_and_weak_light_is_not() {
+        for (reply, transient) in [(&b"00003,0\r\n"[..], true), (b"00004,0\r\n", true), (b"00001,0\r\n", false)] {
+            let e = radiometer(reply).measure_spectrum().await.unwrap_err();
+            assert!(matches!(e, DriverError::Device { .. }), "{e}");
+            assert_eq!(e.is_transient(), transient, "{e}");
+        }
+        let s =
+            radiometer(b"00000,0,384,1.0e-3,2.0e12\r\n380,1e-4\r\n384,2e-4\r\n388,1e-4\r\n").measure_spectrum().await;
+        assert_eq!(s.unwrap().radiance, vec![1e-4, 2e-4, 1e-4]);
+    }
+
+    /// A status code with a character changed on the wire is garbled (tried again), not a code.
+    #[tokio::test]
+    async fn a_garbled_status_code_is_a_garbled_reply() {
+        let e = radiometer(b"00#01,0\r\n").measure_spectrum().await.unwrap_err();
+        assert!(matches!(e, DriverError::Garbled { .. }) && e.is_transient(), "{e}");
     }
 }

@@ -23,6 +23,12 @@ pub fn state_name(state: u8) -> &'static str {
     }
 }
 
+/// Whether `code` is a `TE` error code at all: `@` or an upper-case letter. Anything else is a
+/// garbled reply, not an error of the controller.
+pub fn is_error_code(code: char) -> bool {
+    code == '@' || code.is_ascii_uppercase()
+}
+
 /// The meaning of a `TE` error code.
 pub fn error_meaning(code: char) -> &'static str {
     match code {
@@ -110,8 +116,10 @@ impl Smc100Chain {
         let reply = self.port.exchange(&command, "\r\n").await?;
         let prefix = format!("{address}TE");
         match reply.strip_prefix(&prefix).map(|r| r.chars().collect::<Vec<_>>()) {
-            Some(c) if c.len() == 1 => Ok(c[0]),
-            _ => Err(self.port.garbled(&command, &reply, format!("expected `{prefix}` and one error letter"))),
+            Some(c) if c.len() == 1 && is_error_code(c[0]) => Ok(c[0]),
+            _ => {
+                Err(self.port.garbled(&command, &reply, format!("expected `{prefix}` and `@` or an error letter A–Z")))
+            }
         }
     }
 
@@ -123,6 +131,7 @@ impl Smc100Chain {
                 command: command.into(),
                 code: code.to_string(),
                 meaning: error_meaning(code).into(),
+                transient: false,
             });
         }
         Ok(())
@@ -161,10 +170,15 @@ impl Smc100Chain {
         }
     }
 
-    /// Homes the axis (`OR`) unless it is referenced already, and waits for it.
+    /// Homes the axis (`OR`) unless it is referenced already (or homing: a try after a lost
+    /// reply), and waits for it.
     pub async fn home(&mut self, address: u8, timeout: Duration) -> Result<()> {
         let s = self.state(address).await?;
         if s.is_referenced() && s.is_ready() {
+            return Ok(());
+        }
+        if s.state == 0x1E {
+            self.wait_ready(address, &format!("{address}OR"), timeout).await?;
             return Ok(());
         }
         let command = format!("{address}OR");
@@ -175,11 +189,14 @@ impl Smc100Chain {
 
     /// Moves to `degrees` (`PA`) and waits until the axis is ready; returns the position reached.
     /// A target that is not a number within ±`limits::MAX_DEGREES` is refused before anything is
-    /// sent.
+    /// sent. An axis still moving (a try after a lost reply) is waited for first.
     pub async fn move_to(&mut self, address: u8, degrees: f64, timeout: Duration) -> Result<f64> {
         limits::angle(degrees)
             .map_err(|why| DriverError::Config(format!("{}: axis {address}: target {why}", self.port.device())))?;
-        let s = self.state(address).await?;
+        let mut s = self.state(address).await?;
+        if matches!(s.state, 0x1E | 0x28) {
+            s = self.wait_ready(address, &format!("{address}TS?"), timeout).await?;
+        }
         if !s.is_referenced() {
             return Err(DriverError::State {
                 device: self.port.device().into(),
@@ -201,6 +218,35 @@ impl Smc100Chain {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::port::scripted;
+
+    /// An axis that is ready, whose `TE` reply came garbled (`1TE#`, as the fault model makes it):
+    /// a garbled reply, tried again, not the controller's error `#`.
+    #[tokio::test]
+    async fn a_garbled_error_letter_is_a_garbled_reply_not_an_error_code() {
+        let port = scripted::device(|line| match line {
+            "1TS?" => b"1TS000033\r\n".to_vec(),
+            "1TE" => b"1TE#\r\n".to_vec(),
+            "1TP?" => b"1TP49.90000\r\n".to_vec(),
+            _ => Vec::new(),
+        });
+        let mut chain = Smc100Chain::new(port);
+        let e = chain.move_to(1, 49.9, Duration::from_secs(5)).await.unwrap_err();
+        assert!(matches!(e, DriverError::Garbled { .. }) && e.is_transient(), "{e}");
+        assert!(e.to_string().contains("1TE#"), "{e}");
+    }
+
+    /// The controller's own letters are its errors, and stop.
+    #[tokio::test]
+    async fn an_error_letter_is_the_controllers_error() {
+        let port = scripted::device(|line| match line {
+            "1TS?" => b"1TS000033\r\n".to_vec(),
+            "1TE" => b"1TEG\r\n".to_vec(),
+            _ => Vec::new(),
+        });
+        let e = Smc100Chain::new(port).move_to(1, 49.9, Duration::from_secs(5)).await.unwrap_err();
+        assert!(matches!(e, DriverError::Device { ref code, .. } if code == "G") && !e.is_transient(), "{e}");
+    }
 
     /// NaN, infinities and targets past ±360° are refused before anything is sent: the port is
     /// never opened (its path does not exist).
