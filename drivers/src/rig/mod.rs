@@ -221,14 +221,23 @@ impl Rig {
                         let words: Vec<(char, f64)> =
                             moves.iter().map(|(_, a, v)| (a.axis.expect("checked"), *v)).collect();
                         let mpos = g.move_to(&words, timeout).await?;
-                        Ok(moves
+                        // An axis the status report has no position for is an error, not a NaN
+                        // in the journal.
+                        moves
                             .iter()
                             .map(|(_, a, _)| {
-                                mpos.get("XYZABC".find(a.axis.expect("checked")).expect("letter"))
-                                    .copied()
-                                    .unwrap_or(f64::NAN)
+                                let letter = a.axis.expect("checked");
+                                mpos.get("XYZABC".find(letter).expect("letter")).copied().ok_or_else(|| {
+                                    DriverError::State {
+                                        device: g.port.device().into(),
+                                        message: format!(
+                                            "the status report has no position for axis {letter} (it reports {} axes)",
+                                            mpos.len()
+                                        ),
+                                    }
+                                })
                             })
-                            .collect())
+                            .collect()
                     }
                 })
                 .await?;
