@@ -116,11 +116,13 @@ fn ok(args: &[&str]) -> String {
     String::from_utf8(o.stdout).unwrap()
 }
 
+/// The journal's records (not its header); none where there is no journal (a run is written
+/// from its first record on).
 fn records(out: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(out.join("journal.jsonl"))
-        .unwrap()
-        .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
+    let Ok(text) = std::fs::read_to_string(out.join("journal.jsonl")) else { return Vec::new() };
+    text.lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|r| r.get("plan_sha256").is_none())
         .collect()
 }
 
@@ -312,13 +314,12 @@ fn kill_9_at_random_points_then_resume_loses_and_repeats_nothing() {
     let rig = sim.rig.to_str().unwrap().to_string();
     let mut rng = 0x2545_f491_4f6c_dd1du64;
     let mut kills = 0;
-    let mut first = true;
     while kills < 10 {
         let mut args = vec!["acquire", "--plan", "paper", "--rig", &rig, "--out", out.to_str().unwrap()];
-        if !first {
+        // A run killed before its first record left no journal: it starts again, as it began.
+        if out.join("journal.jsonl").exists() {
             args.push("--resume");
         }
-        first = false;
         let mut child = Command::new(TSON).args(&args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
         rng ^= rng << 13;
         rng ^= rng >> 7;

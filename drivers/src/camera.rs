@@ -38,8 +38,15 @@ impl FolderCamera {
                 tokio::time::sleep(self.settle).await;
                 let again = std::fs::metadata(&new).map(|m| m.len()).unwrap_or(0);
                 if size > 0 && size == again && image_is_complete(&new) {
+                    // Across file systems, a copy under a temporary name renamed: the target is
+                    // whole or absent.
+                    let partial = target.with_extension("png.partial");
                     std::fs::rename(&new, target)
-                        .or_else(|_| std::fs::copy(&new, target).map(|_| ()).and_then(|_| std::fs::remove_file(&new)))
+                        .or_else(|_| {
+                            std::fs::copy(&new, &partial)?;
+                            std::fs::rename(&partial, target)?;
+                            std::fs::remove_file(&new)
+                        })
                         .map_err(|e| DriverError::File { path: target.display().to_string(), why: e.to_string() })?;
                     return Ok(());
                 }

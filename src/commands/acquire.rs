@@ -19,8 +19,8 @@ use crate::error::{CliError, CliResult};
 
 /// Run a plan (`paper`: the paper's 69 captures, or a plan file of `tson plan --json`) on the rig
 /// of rig.toml. Each measurement is appended to DIR/journal.jsonl and synced before the next
-/// move; --resume continues an interrupted run; DIR/points.csv holds the reached directions and
-/// integrated radiances at the end. Ctrl-C stops all motion (exit code 130).
+/// move; --resume continues an interrupted run of the same plan; DIR/points.csv holds the reached
+/// directions and integrated radiances at the end. Ctrl-C stops all motion (exit code 130).
 #[derive(Args, Debug)]
 pub struct AcquireArgs {
     #[arg(long)]
@@ -47,6 +47,10 @@ impl Progress for Bar {
         self.bar.set_length(total as u64);
         self.bar.set_position(done as u64);
         self.bar.reset_eta();
+    }
+
+    fn stage(&self, what: &str) {
+        self.bar.set_message(what.to_string());
     }
 
     fn record(&self, record: &Record, done: usize) {
@@ -99,6 +103,7 @@ pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
     } else {
         Plan::read(std::path::Path::new(&args.plan))?.capture_degrees()
     };
+    acquire::check_plan(&captures).map_err(|why| CliError::input(format!("{}: {why}", args.plan)))?;
     if config.radiometer().is_none() && config.camera().is_none() {
         return Err(CliError::input(format!(
             "{}: the rig has neither a radiometer (kind \"pr\") nor a camera (kind \"folder-camera\" or \"gphoto2\")",
@@ -106,14 +111,20 @@ pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
         )));
     }
     let journal = args.out.join(JOURNAL);
-    if journal.exists() && !args.resume {
+    // A journal without records (a start that failed before its first measurement) is no run.
+    let existing = acquire::parse_journal(&journal).map_err(CliError::from)?;
+    let records = existing.as_ref().map_or(0, |c| c.records.len());
+    if records > 0 && !args.resume {
         return Err(CliError::input(format!(
-            "{}: a run is there already; continue it with --resume, or choose another --out",
+            "{}: a run is there already ({records} measurements); continue it with --resume, or choose another --out",
             journal.display()
         )));
     }
-    if args.resume && !journal.exists() {
+    if args.resume && existing.is_none() {
         return Err(CliError::input(format!("--resume: {} does not exist", journal.display())));
+    }
+    if let Some(c) = &existing {
+        acquire::check_journal(&journal, c, &captures).map_err(CliError::from)?;
     }
     let bar = indicatif::ProgressBar::new(captures.len() as u64).with_style(
         indicatif::ProgressStyle::with_template("{pos}/{len} [{bar:40}] {elapsed} elapsed, {eta} left  {msg}")
