@@ -1,7 +1,8 @@
 //! Instrument drivers and acquisition over real pseudo-terminals: `tson sim-devices` simulates a
 //! rig (a GRBL lamp arm, an SMC100 chain, a Photo Research spectroradiometer); `tson instrument`
 //! and `tson acquire` drive it. Whole runs of the paper's plan, each fault with its recovery or its
-//! clear error, `kill -9` at random points then `--resume`, Ctrl-C.
+//! clear error, `kill -9` at random points then `--resume`, Ctrl-C; numbers that are no values
+//! refused, runs resumed only with their own plan, silent devices timed out as stated.
 
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -124,6 +125,22 @@ fn records(out: &Path) -> Vec<serde_json::Value> {
         .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
         .filter(|r| r.get("plan_sha256").is_none())
         .collect()
+}
+
+/// Refused as bad input: exit code 2, nothing on standard output; the message.
+fn refused(args: &[&str]) -> String {
+    let o = tson(args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(o.stdout.is_empty(), "{args:?} printed {}", String::from_utf8_lossy(&o.stdout));
+    err
+}
+
+/// A plan file of `tson plan` with 12 faces at one incident direction (7 captures).
+fn small_plan(dir: &Path, name: &str, incident: &str) -> PathBuf {
+    let plan = dir.join(name);
+    ok(&["plan", "--faces", "12", "--incident", incident, "--out", plan.to_str().unwrap()]);
+    plan
 }
 
 /// Every planned capture exactly once, in the journal and in points.csv.
@@ -488,4 +505,242 @@ fn the_tethered_camera_shoots_after_positioning_not_after_homing() {
     std::thread::sleep(Duration::from_millis(800));
     assert_eq!(pictures(), 1, "a move homed across owes no picture");
     drop(sim);
+}
+
+/// NaN, infinities and values out of range, wherever a number is read — rig.toml, plan files,
+/// `sim-devices` and `instrument` flags and targets — are refused with exit code 2 naming the file
+/// and field or the flag, before anything moves or anything is written; the simulators are never
+/// sent them, and go on answering.
+#[test]
+fn numbers_that_are_no_values_are_refused_naming_the_field_or_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let never = dir.path().join("never");
+    let rig = dir.path().join("bad.toml");
+    for (from, to, field) in [
+        ("light_phi = 180.0", "light_phi = nan", "kinematics.fixed.light_phi"),
+        ("light_phi = 180.0", "light_phi = 1e308", "kinematics.fixed.light_phi"),
+        ("address = 2\n", "address = 2\nsettle_ms = 9223372036854775807\n", "[axes.view_phi].settle_ms"),
+        ("timeout_ms = 300\nretries = 8\n[devices.stage]", "timeout_ms = 1e9\n", "bad.toml"),
+    ] {
+        assert!(RIG.contains(from), "{from}");
+        std::fs::write(&rig, RIG.replacen(from, to, 1)).unwrap();
+        let err =
+            refused(&["acquire", "--plan", "paper", "--rig", rig.to_str().unwrap(), "--out", never.to_str().unwrap()]);
+        assert!(err.contains("bad.toml") && err.contains(field), "{to}: {err}");
+        assert_eq!(std::fs::read_to_string(&rig).unwrap(), RIG.replacen(from, to, 1), "the rig file is left as it was");
+        assert!(!never.exists());
+    }
+    let links = dir.path().join("links");
+    for (from, to, field) in [
+        ("sigma = 0.3524", "sigma = -1.0", "[sample].sigma"),
+        ("k = 0.0268", "k = 2.0", "[sample].k"),
+        ("albedo = 0.4", "albedo = nan", "[sample].albedo"),
+    ] {
+        std::fs::write(&rig, RIG.replacen(from, to, 1)).unwrap();
+        let err = refused(&["sim-devices", "--rig", rig.to_str().unwrap(), "--dir", links.to_str().unwrap()]);
+        assert!(err.contains("bad.toml") && err.contains(field), "{to}: {err}");
+    }
+    std::fs::write(&rig, RIG).unwrap();
+    for (flag, value) in [
+        ("--speed", "inf"),
+        ("--speed", "nan"),
+        ("--drop", "nan"),
+        ("--garble", "1.5"),
+        ("--error-code", "0"),
+        ("--vanish-after", "0"),
+    ] {
+        let err =
+            refused(&["sim-devices", "--rig", rig.to_str().unwrap(), "--dir", links.to_str().unwrap(), flag, value]);
+        assert!(err.contains(flag), "{flag} {value}: {err}");
+    }
+    assert!(!links.exists(), "nothing simulated");
+    // A plan whose azimuth is no angle.
+    let far = dir.path().join("far.json");
+    std::fs::write(&far, r#"{"hemisphere": [], "incident": [], "reduced": [], "captures": [{"light": {"theta": 30, "phi": 1e308}, "view": {"theta": 0, "phi": 0}}]}"#).unwrap();
+    let sim = simulate(dir.path(), "rig", &[]);
+    let err = refused(&[
+        "acquire",
+        "--plan",
+        far.to_str().unwrap(),
+        "--rig",
+        sim.rig.to_str().unwrap(),
+        "--out",
+        never.to_str().unwrap(),
+    ]);
+    assert!(err.contains("far.json") && err.contains("capture 0: light φ"), "{err}");
+    assert!(!never.exists());
+    // Targets and flags of `tson instrument`.
+    let port = |d: &str| sim.links.join(d).to_str().unwrap().to_string();
+    let (stage, lamp, spectro) = (port("stage"), port("lamp"), port("spectro"));
+    for target in ["nan", "inf", "1e308", "360.5"] {
+        let err = refused(&["instrument", "smc100", "--port", &stage, "--address", "1", "move", target]);
+        assert!(err.contains("DEG") && err.contains("360"), "{target}: {err}");
+    }
+    for target in ["X=nan", "X=inf", "X=1e308", "Y=-400"] {
+        let err = refused(&["instrument", "grbl", "--port", &lamp, "move", target]);
+        assert!(err.contains(target), "{target}: {err}");
+    }
+    assert!(refused(&["instrument", "grbl", "--port", &lamp, "move", "X=1", "X=2"]).contains("twice"));
+    assert!(refused(&["instrument", "grbl", "--port", &lamp, "--timeout", "inf", "home"]).contains("--timeout"));
+    assert!(refused(&["instrument", "smc100", "--port", &stage, "--address", "0", "position"]).contains("--address"));
+    let err = refused(&["instrument", "pr", "--port", &spectro, "--measure-timeout", "nan", "measure"]);
+    assert!(err.contains("--measure-timeout"), "{err}");
+    // Every simulated device still answers.
+    assert!(ok(&["instrument", "smc100", "--port", &stage, "--address", "1", "position"]).contains("axis 1"));
+    assert!(ok(&["instrument", "grbl", "--port", &lamp, "status"]).contains("Alarm"));
+    assert!(ok(&["instrument", "pr", "--port", &spectro, "identify"]).contains("PR-670"));
+}
+
+/// `--resume` goes on only with the plan the journal was started with (its header holds the plan's
+/// digest); a journal from before the header goes on where its records are the plan's own
+/// captures. A refusal leaves the journal as it was.
+#[test]
+fn a_run_is_resumed_only_with_its_own_plan() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(dir.path(), "rig", &[]);
+    let (a, b) = (small_plan(dir.path(), "a.json", "30,180"), small_plan(dir.path(), "b.json", "60,180"));
+    let out = dir.path().join("run");
+    let acquire = |plan: &Path, resume: bool| {
+        let mut args = vec![
+            "acquire".to_string(),
+            "--plan".into(),
+            plan.display().to_string(),
+            "--rig".into(),
+            sim.rig.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        if resume {
+            args.push("--resume".into());
+        }
+        args
+    };
+    let run = |args: Vec<String>| ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let refuse = |args: Vec<String>| refused(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    run(acquire(&a, false));
+    assert_complete(&out, 7);
+    let journal = out.join("journal.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let header: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert_eq!(header["format"], "tson-acquire-journal");
+    assert_eq!(header["plan_sha256"].as_str().unwrap().len(), 64);
+    // The other plan has as many captures: only the digest tells them apart.
+    let err = refuse(acquire(&b, true));
+    assert!(err.contains("another plan") && err.contains("journal.jsonl"), "{err}");
+    assert_eq!(std::fs::read_to_string(&journal).unwrap(), text);
+    run(acquire(&a, true));
+    assert_complete(&out, 7);
+    // A journal without a header (an older run's): its records decide.
+    let legacy: String = text.lines().skip(1).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&journal, &legacy).unwrap();
+    let err = refuse(acquire(&b, true));
+    assert!(err.contains("no plan digest") && err.contains("capture 0"), "{err}");
+    assert_eq!(std::fs::read_to_string(&journal).unwrap(), legacy);
+    run(acquire(&a, true));
+    assert_complete(&out, 7);
+}
+
+/// A device that never answers: the command says what it waits for and how long, and fails at
+/// the stated `--timeout` with a message naming the device, the command and that timeout.
+#[test]
+fn a_silent_device_fails_at_the_stated_timeout_saying_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(dir.path(), "silent", &["--drop", "1"]);
+    let lamp = sim.links.join("lamp").to_str().unwrap().to_string();
+    let o = tson(&["instrument", "grbl", "--port", &lamp, "--timeout", "1.5", "home"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("homing ($H): waiting up to 1.5 s (--timeout)"), "{err}");
+    assert!(err.contains(&format!("GRBL at {lamp}: no reply to `$H` within 1.5s")), "{err}");
+    assert!(o.stdout.is_empty());
+}
+
+/// At 5 % garbled replies, 2 % dropped and 5 % momentary radiometer errors (cannot sync), every
+/// fault is retried as documented and the whole paper plan is measured, each capture once.
+#[test]
+fn a_whole_acquisition_through_garbled_replies_measures_every_capture_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = RIG.replace("retries = 8", "retries = 20");
+    let flags = ["--garble", "0.05", "--drop", "0.02", "--device-error", "0.05", "--error-code", "3", "--seed", "11"];
+    let sim = simulate_rig(dir.path(), "noisy", &rig, 3, &flags);
+    let out = dir.path().join("run");
+    ok(&["acquire", "--plan", "paper", "--rig", sim.rig.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_complete(&out, 69);
+    assert_eq!(records(&out).len(), 69, "each capture once");
+}
+
+/// A start that fails before its first measurement leaves no journal to block the next run (nor
+/// does a crash while the first record was written); a capture recorded twice counts once.
+#[test]
+fn a_failed_start_leaves_no_journal_and_a_capture_recorded_twice_counts_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate(dir.path(), "rig", &[]);
+    let plan = small_plan(dir.path(), "plan.json", "30,180");
+    let text = std::fs::read_to_string(&sim.rig).unwrap();
+    let lamp = sim.links.join("lamp").display().to_string();
+    assert!(text.contains(&lamp));
+    let unplugged = dir.path().join("unplugged.toml");
+    std::fs::write(&unplugged, text.replace(&lamp, &format!("{lamp}-gone")).replace("retries = 8", "retries = 0"))
+        .unwrap();
+    let out = dir.path().join("run");
+    let acquire = |rig: &Path, resume: bool| {
+        let mut args = vec![
+            "acquire",
+            "--plan",
+            plan.to_str().unwrap(),
+            "--rig",
+            rig.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            args.push("--resume");
+        }
+        tson(&args)
+    };
+    let o = acquire(&unplugged, false);
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot open"));
+    assert!(!out.join("journal.jsonl").exists(), "a failed start leaves no journal");
+    // A journal torn in its first record (a crash as it was written) is no run either.
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("journal.jsonl"), "{\"format\":\"tson-acquire-journal\",\"version\":1,\"plan_sha256\":\"00\",\"captures\":7}\n{\"capture\":0,\"requ").unwrap();
+    let o = acquire(&sim.rig, false);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_complete(&out, 7);
+    // A record written twice (a copied line): one row per capture.
+    let journal = out.join("journal.jsonl");
+    let mut text = std::fs::read_to_string(&journal).unwrap();
+    let third = text.lines().nth(3).unwrap().to_string();
+    text.push_str(&third);
+    text.push('\n');
+    std::fs::write(&journal, &text).unwrap();
+    let o = acquire(&sim.rig, true);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(out.join("points.csv")).unwrap().lines().count(), 7 + 1);
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("7 measurements"), "{}", String::from_utf8_lossy(&o.stdout));
+}
+
+/// A rig axis the controller's status report has no position for (GRBL axis B; the simulated
+/// controller reports X, Y, Z, A) stops the run with an error naming it, instead of journaling
+/// NaN directions.
+#[test]
+fn an_axis_the_controller_does_not_report_is_an_error_not_nan() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = simulate_rig(dir.path(), "b", &RIG.replace("axis = \"X\"", "axis = \"B\""), 3, &[]);
+    let plan = small_plan(dir.path(), "plan.json", "30,180");
+    let out = dir.path().join("run");
+    let o = tson(&[
+        "acquire",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--rig",
+        sim.rig.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("lamp: the status report has no position for axis B (it reports 4 axes)"), "{err}");
+    assert!(records(&out).is_empty());
 }
