@@ -7,6 +7,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 use crate::error::{DriverError, Result};
+use crate::limits;
 use crate::port::LinePort;
 
 pub fn error_meaning(code: u32) -> &'static str {
@@ -54,11 +55,13 @@ impl Grbl {
         Grbl { port, poll: Duration::from_millis(50) }
     }
 
-    /// Sends a line and waits for its `ok`, skipping `[MSG:…]`-style information lines.
+    /// Sends a line and waits for its `ok`, skipping `[MSG:…]`-style information lines, for at most
+    /// `timeout` in all.
     pub async fn command(&mut self, line: &str, timeout: Duration) -> Result<()> {
         self.port.write(format!("{line}\n").as_bytes()).await?;
+        let deadline = tokio::time::Instant::now() + timeout;
         loop {
-            let reply = self.port.read_line(line, timeout).await?;
+            let reply = self.port.read_line_by(line, deadline, timeout).await?;
             if reply == "ok" {
                 return Ok(());
             }
@@ -69,6 +72,7 @@ impl Grbl {
                     command: line.into(),
                     code: format!("error:{code}"),
                     meaning: error_meaning(code).into(),
+                    transient: false,
                 });
             }
             if let Some(code) = reply.strip_prefix("ALARM:") {
@@ -78,6 +82,7 @@ impl Grbl {
                     command: line.into(),
                     code: format!("ALARM:{code}"),
                     meaning: alarm_meaning(code).into(),
+                    transient: false,
                 });
             }
             if reply.starts_with('[') || reply.starts_with("Grbl ") || reply.starts_with('<') {
@@ -111,8 +116,10 @@ impl Grbl {
 
     pub async fn status(&mut self) -> Result<GrblStatus> {
         self.port.write(b"?").await?;
+        let timeout = self.port.settings.timeout;
+        let deadline = tokio::time::Instant::now() + timeout;
         loop {
-            let reply = self.port.read_line("?", self.port.settings.timeout).await?;
+            let reply = self.port.read_line_by("?", deadline, timeout).await?;
             if reply.starts_with('<') {
                 return self.parse_status(&reply);
             }
@@ -128,8 +135,19 @@ impl Grbl {
     }
 
     /// Rapid move to absolute `targets` (axis letter, value), then waits until Idle; returns the
-    /// machine position reached.
+    /// machine position reached. A target that is not a number within ±`limits::MAX_DEGREES`, or
+    /// a letter other than X Y Z A B C, is refused before anything is sent.
     pub async fn move_to(&mut self, targets: &[(char, f64)], timeout: Duration) -> Result<Vec<f64>> {
+        for &(axis, value) in targets {
+            if !"XYZABC".contains(axis) {
+                return Err(DriverError::Config(format!(
+                    "{}: `{axis}` is not an axis (X Y Z A B C)",
+                    self.port.device()
+                )));
+            }
+            limits::angle(value)
+                .map_err(|why| DriverError::Config(format!("{}: axis {axis}: target {why}", self.port.device())))?;
+        }
         let words: Vec<String> = targets.iter().map(|(a, v)| format!("{a}{v:.4}")).collect();
         let line = format!("G90 G0 {}", words.join(" "));
         self.command(&line, self.port.settings.timeout).await?;
@@ -151,7 +169,7 @@ impl Grbl {
                     device: self.port.device().into(),
                     command: line,
                     timeout,
-                    received: format!("state {}", s.state),
+                    received: crate::error::quote(format!("state {}", s.state).as_bytes()),
                 });
             }
             tokio::time::sleep(self.poll).await;
@@ -162,5 +180,38 @@ impl Grbl {
     pub async fn stop(&mut self) -> Result<()> {
         self.port.write(b"!").await?;
         self.port.write(&[0x18]).await
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::port::{scripted, PortSettings};
+
+    #[tokio::test]
+    async fn a_target_that_is_no_position_is_refused_before_it_is_sent() {
+        let mut grbl = Grbl::new(LinePort::new(PortSettings {
+            device: "lamp".into(),
+            path: "/nonexistent/tty".into(),
+            baud: 115_200,
+            xon_xoff: false,
+            timeout: Duration::from_millis(100),
+        }));
+        for target in [f64::NAN, f64::INFINITY, 1e308, -361.0] {
+            let e = grbl.move_to(&[('X', 10.0), ('Y', target)], Duration::from_secs(1)).await.unwrap_err();
+            assert!(e.is_input_error() && e.to_string().contains("lamp: axis Y: target"), "{target}: {e}");
+        }
+    }
+
+    /// A controller that keeps sending information lines and never `ok`: the command fails at its
+    /// timeout, which the skipped lines do not extend (else it would wait for ever: the outer
+    /// limit, twenty times the timeout, only keeps the test from hanging).
+    #[tokio::test]
+    async fn information_lines_do_not_extend_the_timeout() {
+        let port = scripted::chatty(b"[MSG:Caution: Unlocked]\r\n", Duration::from_millis(20));
+        let mut grbl = Grbl::new(port);
+        let homing = grbl.command("$H", Duration::from_millis(500));
+        let e = tokio::time::timeout(Duration::from_secs(10), homing).await.expect("a timeout error").unwrap_err();
+        assert!(matches!(e, DriverError::Timeout { .. }) && e.to_string().contains("`$H` within 500ms"), "{e}");
     }
 }
