@@ -567,7 +567,7 @@ fn numbers_that_are_no_values_are_refused_naming_the_field_or_flag() {
         "--out",
         never.to_str().unwrap(),
     ]);
-    assert!(err.contains("far.json") && err.contains("capture 0: light φ"), "{err}");
+    assert!(err.contains("far.json") && err.contains("captures[0].light") && err.contains("1e308"), "{err}");
     assert!(!never.exists());
     // Targets and flags of `tson instrument`.
     let port = |d: &str| sim.links.join(d).to_str().unwrap().to_string();

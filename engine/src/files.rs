@@ -105,7 +105,13 @@ pub fn write_atomic(path: &Path, bytes: impl AsRef<[u8]>) -> Result<()> {
     remove_stale_partials(path);
     let partial = partial_path(path);
     register(&partial);
-    let result = std::fs::write(&partial, bytes)
+    // Synced before the rename, so that a power loss leaves the old file or the whole new one.
+    let written = || -> std::io::Result<()> {
+        let mut file = std::fs::File::create(&partial)?;
+        std::io::Write::write_all(&mut file, bytes.as_ref())?;
+        file.sync_all()
+    };
+    let result = written()
         .map_err(|e| Error::io(&partial, e))
         .and_then(|()| std::fs::rename(&partial, path).map_err(|e| Error::io(path, e)));
     if result.is_err() {

@@ -263,7 +263,7 @@ impl Plan {
             for (name, a) in [("light", c.light), ("view", c.view)] {
                 if !(0.0..=90.0).contains(&a.theta) || !(a.phi.abs() <= 360.0) {
                     return Err(at(format!(
-                        "captures[{i}].{name}: θ = {}°, φ = {}° (θ must be in [0°, 90°], φ in [−360°, 360°])",
+                        "captures[{i}].{name}: θ = {:?}°, φ = {:?}° (θ must be in [0°, 90°], φ in [−360°, 360°])",
                         a.theta, a.phi
                     )));
                 }

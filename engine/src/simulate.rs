@@ -122,7 +122,7 @@ pub struct SimulateOptions {
     /// pixel value in full-scale units.
     pub noise: f64,
     pub seed: u64,
-    /// 8 (sRGB) or 16 (linear).
+    /// 8 (sRGB PNG), 16 (linear PNG) or 32 (linear float OpenEXR).
     pub bits: u8,
     /// Write every oblique view (θ > 0) as a distant camera sees it, the sample's corners in
     /// captures.json and the background black (masked with `"black": 0`).
@@ -188,8 +188,8 @@ impl SimulateOptions {
         if self.size == 0 {
             return Err(Error::invalid("--size", "must be at least 1"));
         }
-        if self.bits != 8 && self.bits != 16 {
-            return Err(Error::invalid("--bits", format!("8 or 16, got {}", self.bits)));
+        if ![8, 16, 32].contains(&self.bits) {
+            return Err(Error::invalid("--bits", format!("8, 16 or 32, got {}", self.bits)));
         }
         if !(0.0..=1.0).contains(&self.noise) {
             return Err(Error::invalid(
@@ -282,7 +282,7 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
     };
     let mut images = Vec::new();
     for (j, ((light, view), rad)) in o.views.iter().zip(&radiance).enumerate() {
-        let file = format!("{j:03}.png");
+        let file = format!("{j:03}.{}", if o.bits == 32 { "exr" } else { "png" });
         let path = dir.join(&file);
         let oblique = o.unrectified && view.0 > 0.0;
         let (image, (width, height), corners): (Vec<Option<[f64; 3]>>, _, _) = if oblique {
@@ -307,18 +307,31 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
             }
         }
         let (width, height) = (width as u32, height as u32);
-        let result = if o.bits == 8 {
-            let bytes: Vec<u8> = pixels.iter().map(|&v| (linear_to_srgb(v) * 255.0).round() as u8).collect();
-            image::RgbImage::from_raw(width, height, bytes).expect("size").save(&path)
-        } else {
-            let words: Vec<u16> = pixels.iter().map(|&v| (v * 65535.0).round() as u16).collect();
-            image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(width, height, words).expect("size").save(&path)
+        let result = match o.bits {
+            8 => {
+                let bytes: Vec<u8> = pixels.iter().map(|&v| (linear_to_srgb(v) * 255.0).round() as u8).collect();
+                image::RgbImage::from_raw(width, height, bytes).expect("size").save(&path).map_err(|e| e.to_string())
+            }
+            16 => {
+                let words: Vec<u16> = pixels.iter().map(|&v| (v * 65535.0).round() as u16).collect();
+                let image = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(width, height, words).expect("size");
+                image.save(&path).map_err(|e| e.to_string())
+            }
+            _ => {
+                let at = |x: usize, y: usize| {
+                    let i = 3 * (y * width as usize + x);
+                    (pixels[i] as f32, pixels[i + 1] as f32, pixels[i + 2] as f32)
+                };
+                exr::prelude::write_rgb_file(&path, width as usize, height as usize, at).map_err(|e| e.to_string())
+            }
         };
-        result.map_err(|e| Error::io(&path, std::io::Error::other(e.to_string())))?;
+        result.map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
         let angles = |(theta, phi): (f64, f64)| Angles { theta, phi };
         let mut entry = ImageEntry {
             exposure: Some(exposure),
             encoding: Some(if o.bits == 8 { Encoding::Srgb } else { Encoding::Linear }),
+            // A float image has no maximum of its own: full scale is 1, as the PNGs' is.
+            saturation: (o.bits == 32).then_some(1.0),
             ..ImageEntry::new(file, angles(*light), angles(*view))
         };
         if let Some(corners) = corners {

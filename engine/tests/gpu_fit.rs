@@ -512,3 +512,72 @@ fn long_curet_designs_run_as_loops_on_the_gpu() {
         }
     }
 }
+
+/// Values with +∞, −∞ and NaN at masked observations fitted by the masked entry points give what
+/// the weighted ones give for the same data with those observations' weights 0: the texels
+/// without a masked value run in the kernel without weights, the others in the one with.
+#[test]
+fn masked_values_fit_as_zero_weights_do() {
+    use tson_engine::gpu::fit::colour::{fit_rgb_batch, fit_rgb_batch_masked, RgbBatch};
+    let ctx = gpu();
+    let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
+    let m = design.len();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(17);
+    let n = 2000;
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    for channels in [1usize, 3] {
+        let mut values = vec![0f32; channels * m * n];
+        for i in 0..n {
+            // σ and the specular weight shared by the channels, the albedo each channel's own.
+            let (sigma, specular) = (rng.random_range(0.1..0.9), rng.random_range(0.02..0.4));
+            for c in 0..channels {
+                let albedo = rng.random_range(0.2..1.0);
+                let (k, scale) = (specular / (specular + albedo), specular + albedo);
+                for j in 0..m {
+                    let noise = 1.0 + 0.01 * rng.random_range(-1.0..1.0);
+                    values[(c * m + j) * n + i] = (design.predict(j, FitModel::Tson, sigma, k, scale) * noise) as f32;
+                }
+            }
+            // Two texels in five have one to three captures masked, as saturation, black or a
+            // missing pixel would.
+            if i % 5 < 2 {
+                for (t, mask) in [f32::INFINITY, f32::NEG_INFINITY, f32::NAN].iter().enumerate().take(1 + i % 3) {
+                    let j = (i * 7 + t * 23) % m;
+                    values[((i % channels) * m + j) * n + i] = *mask;
+                }
+            }
+        }
+        let weights: Vec<f32> = values.iter().map(|v| if v.is_finite() { 1.0 } else { 0.0 }).collect();
+        let zeroed: Vec<f32> = values.iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
+        // Texels without a masked value run in another kernel (literal sums, no weights): the
+        // same fit in f32 arithmetic, stopped by the same tolerances (`gpu_config`), so σ and k
+        // along a flat valley of the cost may stop a few 1e-5 away.
+        let mut over = 0;
+        let mut compare = |i: usize, masked: (f64, f64, usize), weighted: (f64, f64, usize)| {
+            assert_eq!(masked.2, weighted.2, "{channels} channels, texel {i}: n_valid");
+            let (d_sigma, d_k) = ((masked.0 - weighted.0).abs(), (masked.1 - weighted.1).abs());
+            assert!(d_sigma <= 1e-4 && d_k <= 1e-4, "{channels} channels, texel {i}: {masked:?} {weighted:?}");
+            over += usize::from(d_sigma.max(d_k) > 1e-5);
+        };
+        if channels == 1 {
+            let masked = gpu_fit::fit_batch_masked(&ctx, &design, n, &values, None, &config).unwrap();
+            let batch = Batch { n_fits: n, values: &zeroed, weights: Some(&weights) };
+            let weighted = gpu_fit::fit_batch(&ctx, &design, batch, &config).unwrap();
+            for (i, (a, b)) in masked.iter().zip(&weighted).enumerate() {
+                assert_eq!(a.status, Status::Converged, "texel {i}: {a:?}");
+                compare(i, (a.sigma, a.k, a.n_valid), (b.sigma, b.k, b.n_valid));
+            }
+            assert_eq!(masked.iter().filter(|r| r.n_valid < m).count(), 2 * n / 5);
+            assert!(masked.iter().zip(&weighted).filter(|(a, _)| a.n_valid < m).all(|(a, b)| a.sigma == b.sigma));
+        } else {
+            let masked = fit_rgb_batch_masked(&ctx, &design, n, &values, None, &config).unwrap();
+            let batch = RgbBatch { n_fits: n, values: &zeroed, weights: Some(&weights) };
+            let weighted = fit_rgb_batch(&ctx, &design, batch, &config).unwrap();
+            for (i, (a, b)) in masked.iter().zip(&weighted).enumerate() {
+                assert_eq!(a.status, Status::Converged, "texel {i}: {a:?}");
+                compare(i, (a.sigma, a.specular, a.n_valid), (b.sigma, b.specular, b.n_valid));
+            }
+        }
+        assert!(over <= n / 100, "{channels} channels: {over} of {n} texels with |Δσ| or |Δk| > 1e-5");
+    }
+}

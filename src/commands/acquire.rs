@@ -11,8 +11,7 @@ use tson_engine::backend::Backend;
 use tson_engine::capture::CaptureSet;
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, Refine};
-use tson_engine::maps::fit::{fit_to_folder, FolderFit};
-use tson_engine::observations::{Bands, Channels};
+use tson_engine::maps::fit::{fit_to_folder, load_for_fit, FolderFit};
 use tson_engine::plan::{self, Plan};
 use tson_engine::points::LiveFit;
 
@@ -85,13 +84,13 @@ fn live_fit(dir: &std::path::Path) -> Result<(), String> {
 fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
     acquire::write_capture_set(dir, records, "live").map_err(|e| e.to_string())?;
     let set = CaptureSet::open(dir).map_err(|e| e.to_string())?;
-    let bands = Bands::load_channels(&set, Channels::Luminance, 256 << 20, &|_| {}).map_err(|e| e.to_string())?;
     let request = FolderFit {
         config: FitConfig { refine: Refine::BestStart, ..Default::default() },
         rgb: false,
         model: "tson".into(),
         previews: false,
     };
+    let bands = load_for_fit(&set, Backend::Cpu, &request, 256 << 20, &|_| {}).map_err(|e| e.to_string())?;
     // The run's own folder holds its capture set and these maps: neither is a user's input.
     let target = dir.join("live-maps");
     let out = OutputFolder { target: &target, kind: "maps", inputs: &[], force: false };

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand};
 use tson_engine::bench::fit::FitBenchOptions;
+use tson_engine::bench::job::JobOptions;
 use tson_engine::bench::suite::SuiteOptions;
 use tson_engine::bench::{self, Spread};
 use tson_engine::gpu::GpuContext;
@@ -19,6 +20,7 @@ use crate::figures::{self, sweep::SweepPlot};
 ///   tson bench --quick
 ///   tson bench --markdown BENCHMARKS.md --plot benchmarks/speed-error.png --json benchmarks/bench.json
 ///   tson bench fit --texels 100000 --noise 0.01
+///   tson bench job --size 1024
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     #[command(subcommand)]
@@ -47,6 +49,23 @@ pub enum BenchWhat {
     Grid(GridBenchArgs),
     /// Per-texel fits of the paper's 69 captures: GPU vs CPU, separable vs plain.
     Fit(FitBenchArgs),
+    /// The whole job: `tson fit` and `tson fit --rgb` end to end, as their own processes, on a
+    /// simulated capture set written as 16-bit PNG and as float OpenEXR, against the GPU fit of
+    /// as many texels in the same run.
+    Job(JobBenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct JobBenchArgs {
+    /// The capture set's side, texels (69 captures of SIZE × SIZE).
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u64).range(8..=8192))]
+    pub size: u64,
+    /// Timed rounds (after one untimed round).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..=100))]
+    pub repeats: u64,
+    /// Also write the figures as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -100,6 +119,7 @@ pub fn run(args: BenchArgs, verbose: bool) -> CliResult {
     match args.what {
         Some(BenchWhat::Grid(a)) => grid(&ctx, a),
         Some(BenchWhat::Fit(a)) => fit(&ctx, a),
+        Some(BenchWhat::Job(a)) => job(&ctx, a),
         None => suite(&ctx, &args),
     }
 }
@@ -127,6 +147,21 @@ fn grid(ctx: &GpuContext, args: GridBenchArgs) -> CliResult {
     println!("gpu / cpu 1 thread:  {}", r(&b.gpu_over_cpu_one_thread));
     println!("cpu all cores / 1 thread: {:.2}×", b.cpu_all_cores_over_one_thread.median);
     println!("gpu f32 vs cpu f64: max relative difference {:.2e}", b.max_relative_difference);
+    if let Some(path) = args.json {
+        write_json(&path, &b)?;
+    }
+    Ok(())
+}
+
+fn this_binary() -> Result<PathBuf, CliError> {
+    std::env::current_exe().map_err(|e| CliError::Failure(format!("cannot find the tson binary to run: {e}")))
+}
+
+fn job(ctx: &GpuContext, args: JobBenchArgs) -> CliResult {
+    let options = JobOptions { exe: this_binary()?, size: args.size as usize, repeats: args.repeats as usize };
+    let b = bench::job::run(ctx, &options, &|part| eprintln!("tson bench job: {part}"))?;
+    println!("adapter: {}", ctx.describe());
+    print!("{}", b.markdown());
     if let Some(path) = args.json {
         write_json(&path, &b)?;
     }
@@ -218,7 +253,7 @@ fn suite(ctx: &GpuContext, args: &BenchArgs) -> CliResult {
         ctx.describe(),
         rayon::current_num_threads()
     );
-    let options = SuiteOptions { quick: args.quick, python: args.python.clone() };
+    let options = SuiteOptions { quick: args.quick, python: args.python.clone(), exe: Some(this_binary()?) };
     let s = bench::suite::run(ctx, &options, &|part| println!("  measured {part}"))?;
     println!(
         "{:<34} {:>12} {:>22} {:>14} {:>20} {:>12}",

@@ -8,8 +8,7 @@ use tson_engine::analysis::report::ReportOptions;
 use tson_engine::backend::OpenBackend;
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, Refine};
-use tson_engine::maps::fit::{fit_to_folder, FolderFit};
-use tson_engine::observations::Bands;
+use tson_engine::maps::fit::{fit_to_folder, load_for_fit, FolderFit};
 use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
 use tson_engine::{capture::CaptureSet, plan};
 
@@ -55,10 +54,10 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
     let opened = backend::open(args.backend, verbose)?;
     let set = CaptureSet::open(&captures)?;
     let started = std::time::Instant::now();
-    let bands = Bands::load(&set, 512 << 20, &|_| {})?;
     let config =
         FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
     let request = FolderFit { config, rgb: true, model: "tson".into(), previews: true };
+    let bands = load_for_fit(&set, opened.backend(), &request, 512 << 20, &|_| {})?;
     let inputs = [captures.as_path()];
     let out = OutputFolder { target: &maps, kind: "maps", inputs: &inputs, force: false };
     let summary =

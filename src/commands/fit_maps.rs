@@ -7,8 +7,7 @@ use clap::Args;
 use tson_engine::capture::CaptureSet;
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, ModelChoice, Refine};
-use tson_engine::maps::fit::{fit_to_folder, FolderFit};
-use tson_engine::observations::{Bands, Channels};
+use tson_engine::maps::fit::{fit_to_folder, load_for_fit, FolderFit};
 
 use super::FitModelArg;
 use crate::backend::{self, BackendArg};
@@ -59,22 +58,25 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     if args.rgb && set.grid()?.2 != 3 {
         return Err(CliError::input(format!("--rgb: the images of {} are gray", args.dir.display())));
     }
-    let keep = if args.rgb { Channels::AsStored } else { Channels::Luminance };
-    let bands = Bands::load_channels(&set, keep, (args.band_mib as usize).saturating_mul(1 << 20), &|_| bar.inc(1))?;
-    bar.finish_and_clear();
-    let load_s = started.elapsed().as_secs_f64();
-    let texels = bands.width * bands.height;
-    let opened = backend::open(args.backend, verbose)?;
+    let opened = tson_engine::stages::time("load: open device", || backend::open(args.backend, verbose))?;
     let model = ModelChoice::from(args.model);
     let solver = opened.backend().default_solver();
     let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
+    let request = FolderFit { config, rgb: args.rgb, model: args.model.name().into(), previews: true };
+    let band_bytes = (args.band_mib as usize).saturating_mul(1 << 20);
+    let bands = load_for_fit(&set, opened.backend(), &request, band_bytes, &|_| bar.inc(1))?;
+    bar.finish_and_clear();
+    let load_s = started.elapsed().as_secs_f64();
+    let texels = bands.width * bands.height;
     let bar = indicatif::ProgressBar::new(texels as u64).with_style(style("texels"));
     bar.set_message("fitting");
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
-    let request = FolderFit { config, rgb: args.rgb, model: args.model.name().into(), previews: true };
     let summary =
         fit_to_folder(&set, &bands, opened.backend(), &request, out, load_s, &|done| bar.set_position(done as u64))?;
     bar.finish_and_clear();
+    if verbose {
+        eprint!("{}", summary.timings_table());
+    }
     let fit_s = summary.timings_s.fit;
     println!(
         "fitted {} texels × {} captures in {fit_s:.2} s on {}; wrote {}/maps.exr and summary.json",

@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use clap::builder::TypedValueParser;
 use clap::{Args, ValueEnum};
 use tson_engine::capture::near_field::NearField;
 use tson_engine::files::OutputFolder;
@@ -38,8 +39,10 @@ pub struct SimulateArgs {
     pub noise: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// 16: linear 16-bit PNG; 8: sRGB 8-bit PNG.
-    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u8).range(8..=16))]
+    /// 16: linear 16-bit PNG; 8: sRGB 8-bit PNG; 32: linear float OpenEXR (saturated at 1, as
+    /// the PNGs are at their maximum).
+    #[arg(long, default_value_t = 16,
+          value_parser = clap::builder::PossibleValuesParser::new(["8", "16", "32"]).map(|s| s.parse::<u8>().expect("listed")))]
     pub bits: u8,
     /// Write the oblique views (θ > 0) raw, as a distant camera sees them (the sample's corners in
     /// captures.json), for `tson fit` to rectify.

@@ -10,6 +10,7 @@
 pub mod data;
 pub mod fit;
 pub mod grid;
+pub mod job;
 pub mod scipy;
 pub mod suite;
 

@@ -13,6 +13,7 @@ use serde::Serialize;
 
 use super::data::{doubled, random_design, texels, Texels};
 use super::grid::{self, GridRatio};
+use super::job::{self, JobBench, JobOptions};
 use super::{peak_rss, scipy, time_runs, Spread};
 use crate::fit::hard_cases::{all_finite, hard_cases};
 use crate::fit::{self, Data, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver, Status};
@@ -29,6 +30,8 @@ pub struct SuiteOptions {
     pub quick: bool,
     /// The Python with NumPy and SciPy for the SciPy peer (default: the test command's .venv).
     pub python: Option<PathBuf>,
+    /// The tson binary whose `tson fit` the whole-job part runs; None skips that part.
+    pub exe: Option<PathBuf>,
 }
 
 /// One fit path on the simulated texels.
@@ -149,6 +152,8 @@ pub struct Suite {
     pub peak: PeakShare,
     pub grid: GridRatio,
     pub hard_cases: Vec<HardCaseRow>,
+    /// `tson fit` end to end on a capture set (`job`), or why it did not run.
+    pub job: std::result::Result<JobBench, String>,
     pub peak_rss_bytes: u64,
     pub seconds: f64,
 }
@@ -514,6 +519,16 @@ pub fn run(ctx: &GpuContext, o: &SuiteOptions, progress: &dyn Fn(&str)) -> Resul
     }
     progress("hard cases");
 
+    // 6. The user's job: `tson fit` as its own process on a capture set of 1024² texels.
+    let job = match &o.exe {
+        Some(exe) => {
+            let options = JobOptions { exe: exe.clone(), size: if q { 256 } else { 1024 }, repeats };
+            Ok(job::run(ctx, &options, progress)?)
+        }
+        None => Err("no tson binary given".to_string()),
+    };
+    progress("the whole job");
+
     Ok(Suite {
         quick: q,
         adapter: ctx.describe(),
@@ -531,6 +546,7 @@ pub fn run(ctx: &GpuContext, o: &SuiteOptions, progress: &dyn Fn(&str)) -> Resul
         peak,
         grid,
         hard_cases: hard,
+        job,
         peak_rss_bytes: peak_rss(),
         seconds: started.elapsed().as_secs_f64(),
     })
@@ -714,6 +730,14 @@ impl Suite {
                 h.gpu_k,
                 if h.non_finite { "**yes**" } else { "none" }
             );
+        }
+        match &self.job {
+            Ok(job) => {
+                let _ = writeln!(md, "\n## The whole job: `tson fit` on a capture set\n\n{}", job.markdown());
+            }
+            Err(why) => {
+                let _ = writeln!(md, "\n## The whole job\n\nNot run: {why}.\n");
+            }
         }
         let met = |ok: bool| if ok { "met" } else { "**not met**" };
         let scipy = self.gpu_over_scipy();

@@ -20,7 +20,7 @@ use crate::fit::rgb::{fit_rgb, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
 use crate::gpu::fit::colour::fit_rgb_batch_masked;
 use crate::gpu::fit::{fit_batch_masked, FitDesigns};
-use crate::observations::{Bands, Pixels};
+use crate::observations::{Bands, Channels, Pixels};
 use crate::Result;
 
 /// The `m` values of one fit from an observation-major array (stride `n`, starting at `at`) with
@@ -155,6 +155,45 @@ fn band_texels(bands: &Bands, b: usize) -> usize {
     bands.rows_per_band.min(bands.height - bands.first_row(b)) * bands.width
 }
 
+/// The stage of `stages` that decodes the images.
+const DECODE_STAGE: &str = "load: decode";
+
+/// Loads `set` into bands for a fit by `request` (luminance, or the three channels with `rgb`)
+/// while, on the GPU, the fit's kernel compiles beside the decoding: the kernel depends only on
+/// the set's directions, and its compilation is single-threaded work of the same order as the
+/// decoding.
+pub fn load_for_fit(
+    set: &CaptureSet,
+    backend: Backend<'_>,
+    request: &FolderFit,
+    max_band_bytes: usize,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Bands> {
+    let keep = if request.rgb { Channels::AsStored } else { Channels::Luminance };
+    let load = || crate::stages::time(DECODE_STAGE, || Bands::load_channels(set, keep, max_band_bytes, progress));
+    let Backend::Gpu(ctx) = backend else {
+        return load();
+    };
+    let design = Design::new(&set.directions(), Form::Scaled, false);
+    let per_fit = !set.near_field().is_far();
+    std::thread::scope(|scope| {
+        let compiling = scope.spawn(|| {
+            crate::stages::time("load: kernel compiled beside decoding", || {
+                if request.rgb {
+                    crate::gpu::fit::colour::prepare_rgb(ctx, &design, &request.config, per_fit)
+                } else {
+                    crate::gpu::fit::prepare(ctx, &design, &request.config, per_fit)
+                }
+            })
+        });
+        let bands = load();
+        let compiled = compiling.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        let bands = bands?;
+        compiled?;
+        Ok(bands)
+    })
+}
+
 /// How a capture set is fitted into a maps folder.
 #[derive(Clone, Debug)]
 pub struct FolderFit {
@@ -186,15 +225,18 @@ pub fn fit_to_folder(
     let fit_s = started.elapsed().as_secs_f64();
     let started = Instant::now();
     let previews = folder.write_maps(&maps, request.previews)?;
-    let mut summary =
-        Summary::for_fit(out.target, set, bands, &maps, backend.describe(), &request.model, request.config.solver)?;
+    let mut summary = crate::stages::time("write: statistics", || {
+        Summary::for_fit(out.target, set, bands, &maps, backend.describe(), &request.model, request.config.solver)
+    })?;
     let write_s = started.elapsed().as_secs_f64();
-    let stages = crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+    let stages: std::collections::BTreeMap<String, f64> =
+        crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+    let decode_s = stages.get(DECODE_STAGE).copied().unwrap_or(load_s);
     summary.timings_s = Timings { load: load_s, fit: fit_s, write: write_s, stages };
     let texels = (bands.width * bands.height) as f64;
     summary.throughput = Throughput {
         texels_per_s: texels / fit_s.max(1e-9),
-        decoded_mb_per_s: bands.decoded_bytes as f64 / 1e6 / load_s.max(1e-9),
+        decoded_mb_per_s: bands.decoded_bytes as f64 / 1e6 / decode_s.max(1e-9),
         texels_per_s_end_to_end: texels / (load_s + fit_s + write_s).max(1e-9),
     };
     summary.previews = previews;

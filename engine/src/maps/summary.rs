@@ -52,6 +52,27 @@ pub struct Throughput {
     pub texels_per_s_end_to_end: f64,
 }
 
+impl Summary {
+    /// The timings per stage and the throughput as a table for a person (`tson fit --verbose`).
+    pub fn timings_table(&self) -> String {
+        let t = &self.timings_s;
+        let mut out = format!("{:<44} {:>8}\n", "stage", "seconds");
+        for (name, s) in [("load (open, decode, compile)", t.load), ("fit", t.fit), ("write", t.write)] {
+            out += &format!("{name:<44} {s:>8.3}\n");
+            let prefix = name.split(' ').next().unwrap_or(name);
+            for (stage, s) in t.stages.iter().filter(|(k, _)| k.split(':').next() == Some(prefix)) {
+                out += &format!("  {:<42} {s:>8.3}\n", stage.split_once(": ").map_or(stage.as_str(), |(_, v)| v));
+            }
+        }
+        let p = &self.throughput;
+        out += &format!(
+            "{:.0} texels/s fitted, {:.0} texels/s end to end, {:.0} MB/s of raw pixels decoded\n",
+            p.texels_per_s, p.texels_per_s_end_to_end, p.decoded_mb_per_s
+        );
+        out
+    }
+}
+
 /// Counts and medians of a fit.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MapStats {
@@ -102,8 +123,8 @@ fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return 0.0;
     }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    let middle = v.len() / 2;
+    *v.select_nth_unstable_by(middle, f64::total_cmp).1
 }
 
 impl MapStats {
@@ -111,12 +132,20 @@ impl MapStats {
     pub fn of(maps: &Maps) -> MapStats {
         let layer = |name: &str| maps.get(name).unwrap_or(&[]);
         let mut stats = MapStats { texels: maps.width * maps.height, ..Default::default() };
-        for &code in layer("status") {
-            let name = Status::from_code(code as u32).map_or("unknown", Status::name);
-            *stats.status.entry(name.to_string()).or_default() += 1;
+        // Counted by code, named once per code.
+        let counts = |name: &str| {
+            let mut by_code = std::collections::BTreeMap::<u32, usize>::new();
+            for &code in layer(name) {
+                *by_code.entry(code as u32).or_default() += 1;
+            }
+            by_code
+        };
+        for (code, count) in counts("status") {
+            let name = Status::from_code(code).map_or("unknown", Status::name);
+            *stats.status.entry(name.to_string()).or_default() += count;
         }
-        for &code in layer("model") {
-            *stats.model.entry(FitModel::from_code(code as u32).name().to_string()).or_default() += 1;
+        for (code, count) in counts("model") {
+            *stats.model.entry(FitModel::from_code(code).name().to_string()).or_default() += count;
         }
         let values = |name: &str| layer(name).iter().map(|&v| v as f64).collect::<Vec<_>>();
         stats.median_sigma = median(values("sigma"));

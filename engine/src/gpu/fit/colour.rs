@@ -236,6 +236,29 @@ pub fn fit_rgb_batch_with(
     fit_rgb_source(ctx, design, &source, designs, config)
 }
 
+/// Compiles the colour kernels that `fit_rgb_batch_masked` runs for this design (as
+/// `gpu::fit::prepare`).
+pub fn prepare_rgb(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool) -> Result<()> {
+    let config = gpu_config(config);
+    for masked in [false, true] {
+        let of = kernel_of(design, &config, masked, per_fit);
+        CompiledFit::new(ctx, &of, || kernel_source(design, &config, masked, per_fit))?;
+    }
+    Ok(())
+}
+
+fn kernel_of<'a>(design: &'a Design, config: &'a FitConfig, has_weights: bool, per_fit: bool) -> KernelOf<'a> {
+    KernelOf {
+        name: "fit-rgb",
+        entry_point: "fit_rgb_batch",
+        result_stride: RESULT_STRIDE,
+        design,
+        config,
+        has_weights,
+        per_fit,
+    }
+}
+
 /// Fits colour texels in which a value that is not finite is a masked observation (as
 /// `gpu::fit::fit_batch_masked`): the texels with every value valid run in the kernel without
 /// weights, the others with 0/1 weights.
@@ -251,13 +274,15 @@ pub fn fit_rgb_batch_masked(
     if m == 0 || values.len() != CHANNELS * m * n_fits {
         return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values")));
     }
-    let (whole, masked) = partition_by_masks(values, n_fits, CHANNELS * m);
+    let (whole, masked) =
+        crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, CHANNELS * m));
+    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, subset: None, masked_nonfinite };
+    if whole.is_empty() || masked.is_empty() {
+        return fit_rgb_source(ctx, design, &all(!masked.is_empty()), designs, config);
+    }
     let mut results = vec![None; n_fits];
     for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
-        if subset.is_empty() {
-            continue;
-        }
-        let source = Source { values, weights: None, n: n_fits, subset: Some(subset), masked_nonfinite };
+        let source = Source { subset: Some(subset), ..all(masked_nonfinite) };
         let own = |k: usize| designs.expect("given")(source.column(k));
         let fitted = fit_rgb_source(ctx, design, &source, designs.map(|_| &own as FitDesigns<'_>), config)?;
         for (&i, r) in subset.iter().zip(fitted) {
@@ -280,24 +305,19 @@ fn fit_rgb_source(
     let m = design.len();
     let n = source.fits();
     let config = gpu_config(config);
-    let checks = check_texels(source, m);
+    let checks = crate::stages::time("fit: check and upload", || check_texels(source, m));
     let (has_weights, per_fit) = (source.weights.is_some() || source.masked_nonfinite, designs.is_some());
-    let of = KernelOf {
-        name: "fit-rgb",
-        entry_point: "fit_rgb_batch",
-        result_stride: RESULT_STRIDE,
-        design,
-        config: &config,
-        has_weights,
-        per_fit,
-    };
-    let kernel = CompiledFit::new(ctx, &of, || kernel_source(design, &config, has_weights, per_fit))?;
+    let of = kernel_of(design, &config, has_weights, per_fit);
+    let kernel = crate::stages::time("fit: compile kernel", || {
+        CompiledFit::new(ctx, &of, || kernel_source(design, &config, has_weights, per_fit))
+    })?;
     let rows = CHANNELS * m;
     let per_tile = fits_per_tile(ctx, if per_fit { (16 * quads(rows)).max(32 * m) } else { 16 * quads(rows) });
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
         let tile_checks = &checks[first..first + count];
+        let upload_started = std::time::Instant::now();
         let plain = if has_weights || tile_checks.iter().any(Option::is_none) {
             None
         } else {
@@ -309,11 +329,18 @@ fn fit_rgb_source(
         };
         let weights = has_weights.then(|| upload_weights(ctx, source, rows, first, tile_checks));
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
+        crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
+        let kernel_started = std::time::Instant::now();
+        let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
+            let results_started = std::time::Instant::now();
             results.par_extend(
                 raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)),
-            )
+            );
+            results_s = results_started.elapsed().as_secs_f64();
         })?;
+        crate::stages::add("fit: kernel and readback", kernel_started.elapsed().as_secs_f64() - results_s);
+        crate::stages::add("fit: statistics", results_s);
     }
     Ok(results)
 }

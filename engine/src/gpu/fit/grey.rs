@@ -541,6 +541,16 @@ pub(crate) fn compile(
     CompiledFit::new(ctx, &of, || kernel_source(design, config, has_weights, per_fit))
 }
 
+/// Compiles the kernels that `fit_batch_masked` runs for this design (each fit with its own
+/// design if `per_fit`): the one for fits with every observation valid, then the one for fits
+/// with masked observations, so that a later fit finds them ready. A caller compiles them while
+/// it still loads the data.
+pub fn prepare(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool) -> Result<()> {
+    let config = gpu_config(config);
+    compile(ctx, design, &config, false, per_fit)?;
+    compile(ctx, design, &config, true, per_fit).map(drop)
+}
+
 /// `fit_batch`, each fit with its own design where `designs` is given (`design` then only gives
 /// the batch's length, form and interreflection).
 pub fn fit_batch_with(
@@ -575,12 +585,13 @@ pub fn fit_batch_masked(
         return Err(Error::invalid("values", format!("expected n_fits × {m} values")));
     }
     let (whole, masked) = crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, m));
+    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, subset: None, masked_nonfinite };
+    if whole.is_empty() || masked.is_empty() {
+        return fit_source(ctx, design, &all(!masked.is_empty()), designs, config);
+    }
     let mut results = vec![None; n_fits];
     for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
-        if subset.is_empty() {
-            continue;
-        }
-        let source = Source { values, weights: None, n: n_fits, subset: Some(subset), masked_nonfinite };
+        let source = Source { subset: Some(subset), ..all(masked_nonfinite) };
         let own = |k: usize| designs.expect("given")(source.column(k));
         let fitted = fit_source(ctx, design, &source, designs.map(|_| &own as FitDesigns<'_>), config)?;
         for (&i, r) in subset.iter().zip(fitted) {
@@ -630,7 +641,7 @@ fn fit_source(
     let config = gpu_config(config);
     let per_fit = designs.is_some();
     let has_weights = source.weights.is_some() || source.masked_nonfinite;
-    let kernel = compile(ctx, design, &config, has_weights, per_fit)?;
+    let kernel = crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, has_weights, per_fit))?;
 
     // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits
     // within one 2-D dispatch.

@@ -1,0 +1,263 @@
+//! The user's job against the kernel: `tson fit` run as its own process, end to end (start,
+//! device, decoding, fit, maps and previews written), on a simulated capture set of `size²`
+//! texels × the paper's 69 captures written once to a temporary folder as 16-bit PNG and as
+//! float OpenEXR, grey and `--rgb`, timed in rounds beside the batched GPU fit of as many
+//! simulated texels in this process (`tson bench fit`'s plain LM at 1 % noise), so that every
+//! ratio comes from one run on one machine.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use super::data::texels;
+use super::{Ratio, Spread};
+use crate::files::OutputFolder;
+use crate::fit::{Design, FitConfig, Form, Refine};
+use crate::gpu::fit::{self as gpu_fit, Batch};
+use crate::gpu::GpuContext;
+use crate::maps::summary::Summary;
+use crate::maps::Maps;
+use crate::simulate::{simulate_into, Preset, SimulateOptions};
+use crate::{plan, Error, Result};
+
+#[derive(Clone, Debug)]
+pub struct JobOptions {
+    /// The tson binary to run (the running one, for `tson bench`).
+    pub exe: PathBuf,
+    /// The capture set's side, texels.
+    pub size: usize,
+    pub repeats: usize,
+}
+
+/// One `tson fit` command on one input format.
+#[derive(Clone, Debug, Serialize)]
+pub struct JobRow {
+    pub input: String,
+    pub command: String,
+    /// Wall time of the process.
+    pub wall: Spread,
+    /// `wall` over the in-process GPU fit of as many texels, with its range.
+    pub over_kernel: Ratio,
+    /// The median run's summary: seconds loading (device, decoding, kernel compiled beside it),
+    /// fitting and writing.
+    pub load_s: f64,
+    pub fit_s: f64,
+    pub write_s: f64,
+    pub decoded_mb_per_s: f64,
+    /// The largest peak resident memory of the runs, bytes.
+    pub peak_rss_bytes: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct JobBench {
+    pub size: usize,
+    pub captures: usize,
+    /// The share of texels with at least one masked (saturated) capture.
+    pub masked_share: f64,
+    /// Bytes of the images of each input, as they lie on disk.
+    pub input_bytes: Vec<(String, u64)>,
+    /// The batched GPU fit of `size²` simulated texels (plain LM, 1 % noise, warm).
+    pub kernel: Spread,
+    pub rows: Vec<JobRow>,
+}
+
+/// A temporary folder removed when dropped.
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Runs `exe args…`, returning its wall time and peak resident memory; a failure is an error
+/// with the command's standard error.
+fn timed_process(exe: &Path, args: &[&str]) -> Result<(f64, u64)> {
+    let started = Instant::now();
+    let child = Command::new(exe)
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| Error::io(exe, e))?;
+    let pid = child.id() as libc::pid_t;
+    let mut stderr = child.stderr;
+    let mut status = 0;
+    // SAFETY: wait4 fills the status and the struct it is given; the child is waited for here and
+    // not again by `Child` (which is not waited for on drop).
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let waited = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    let wall = started.elapsed().as_secs_f64();
+    if waited != pid || !libc::WIFEXITED(status) || libc::WEXITSTATUS(status) != 0 {
+        let mut text = String::new();
+        if let Some(e) = stderr.as_mut() {
+            let _ = std::io::Read::read_to_string(e, &mut text);
+        }
+        return Err(Error::invalid(format!("{} {}", exe.display(), args.join(" ")), format!("failed: {text}")));
+    }
+    Ok((wall, usage.ru_maxrss as u64 * 1024))
+}
+
+fn folder_bytes(dir: &Path, extension: &str) -> u64 {
+    std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .flatten()
+                .filter(|e| e.path().extension().is_some_and(|x| x == extension))
+                .filter_map(|e| e.metadata().ok())
+                .map(|m| m.len())
+                .sum()
+        })
+        .unwrap_or(0)
+}
+
+/// Runs the whole-job benchmark; `progress` hears a line as each part is done.
+pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<JobBench> {
+    let base = std::env::temp_dir().join(format!("tson-bench-job-{}", std::process::id()));
+    std::fs::create_dir_all(&base).map_err(|e| Error::io(&base, e))?;
+    let scratch = Scratch(base);
+    let inputs = [("16-bit PNG", 16u8, "png"), ("float OpenEXR", 32, "exr")];
+    let mut input_bytes = Vec::new();
+    for (name, bits, extension) in inputs {
+        let dir = scratch.0.join(extension);
+        let options = SimulateOptions {
+            preset: Preset::Mixed,
+            size: o.size,
+            views: plan::paper69_degrees(),
+            noise: 0.01,
+            seed: 1,
+            bits,
+            unrectified: false,
+            near_field: Default::default(),
+            unsaturated: false,
+        };
+        simulate_into(OutputFolder { target: &dir, kind: "captures", inputs: &[], force: false }, &options)?;
+        input_bytes.push((name.to_string(), folder_bytes(&dir, extension)));
+    }
+    progress("the capture sets written");
+
+    // The kernel on as many simulated texels, in this process.
+    let n = o.size * o.size;
+    let data = texels(Design::new(&plan::paper69(), Form::Scaled, false), n, 7, 0.01);
+    let m = data.design.len();
+    let config = FitConfig { solver: gpu_fit::DEFAULT_SOLVER, refine: Refine::BestStart, ..Default::default() };
+    let by_observation = gpu_fit::observation_major(&data.values, m);
+    let batch = Batch { n_fits: n, values: &by_observation, weights: None };
+    let kernel_once = || -> Result<f64> {
+        let t = Instant::now();
+        gpu_fit::fit_batch(ctx, &data.design, batch, &config)?;
+        Ok(t.elapsed().as_secs_f64())
+    };
+
+    let commands: Vec<(&str, &str, bool)> =
+        inputs.iter().flat_map(|&(name, _, ext)| [(name, ext, false), (name, ext, true)]).collect();
+    let out = scratch.0.join("maps");
+    let run_fit = |ext: &str, rgb: bool| -> Result<(f64, u64)> {
+        let dir = scratch.0.join(ext);
+        let mut args = vec!["fit", dir.to_str().expect("a temporary path"), "--out", out.to_str().expect("same")];
+        if rgb {
+            args.push("--rgb");
+        }
+        let _ = std::fs::remove_dir_all(&out);
+        timed_process(&o.exe, &args)
+    };
+    // One untimed round, then the rounds, each command once a round beside the kernel.
+    kernel_once()?;
+    for &(_, ext, rgb) in &commands {
+        run_fit(ext, rgb)?;
+    }
+    let mut kernel = Vec::new();
+    let mut walls = vec![Vec::new(); commands.len()];
+    let mut summaries: Vec<Vec<Summary>> = vec![Vec::new(); commands.len()];
+    let mut peaks = vec![0u64; commands.len()];
+    let mut masked_share = 0.0;
+    for round in 0..o.repeats.max(1) {
+        kernel.push(kernel_once()?);
+        for (c, &(_, ext, rgb)) in commands.iter().enumerate() {
+            let (wall, rss) = run_fit(ext, rgb)?;
+            walls[c].push(wall);
+            peaks[c] = peaks[c].max(rss);
+            summaries[c].push(Summary::read(&out)?);
+            if round == 0 && c == 0 {
+                let maps = Maps::read_exr(&out.join(crate::maps::MAPS_FILE))?;
+                let n_valid = maps.get("n_valid").unwrap_or(&[]);
+                masked_share = n_valid.iter().filter(|&&v| (v as usize) < m).count() as f64 / n as f64;
+            }
+        }
+        progress(&format!("round {} of {}", round + 1, o.repeats.max(1)));
+    }
+    let kernel = Spread::of(kernel);
+    let rows = commands
+        .iter()
+        .enumerate()
+        .map(|(c, &(input, _, rgb))| {
+            let wall = Spread::of(walls[c].clone());
+            // The summary of the run whose wall time is nearest the median.
+            let nearest = (0..walls[c].len())
+                .min_by(|&a, &b| (walls[c][a] - wall.median).abs().total_cmp(&(walls[c][b] - wall.median).abs()))
+                .expect("a round ran");
+            let s = &summaries[c][nearest];
+            JobRow {
+                input: input.to_string(),
+                command: if rgb { "tson fit --rgb".into() } else { "tson fit".into() },
+                over_kernel: kernel.ratio_of(&wall),
+                wall,
+                load_s: s.timings_s.load,
+                fit_s: s.timings_s.fit,
+                write_s: s.timings_s.write,
+                decoded_mb_per_s: s.throughput.decoded_mb_per_s,
+                peak_rss_bytes: peaks[c],
+            }
+        })
+        .collect();
+    Ok(JobBench { size: o.size, captures: m, masked_share, input_bytes, kernel, rows })
+}
+
+impl JobBench {
+    /// The table of BENCHMARKS.md.
+    pub fn markdown(&self) -> String {
+        use std::fmt::Write as _;
+        let mut md = String::new();
+        let bytes = |name: &str| self.input_bytes.iter().find(|(n, _)| n == name).map_or(0, |(_, b)| *b);
+        let _ = writeln!(
+            md,
+            "A simulated `mixed` capture set of {0}×{0} texels × {1} captures ({2:.1} % of the texels with a saturated \
+             capture, masked), written once as 16-bit PNG ({3:.0} MB) and as float OpenEXR ({4:.0} MB); each `tson fit` \
+             run as its own process, end to end, in rounds beside the batched GPU fit of as many simulated texels in the \
+             bench's process (plain LM, 1 % noise, warm): **{5:.3} s** [{6:.3}, {7:.3}]. Load, fit and write: the median \
+             run's summary.json (load includes opening the device and compiling the kernels beside the decoding).\n\n\
+             | input | command | wall, s [min, max] | × the kernel [range] | load | fit | write | decoded MB/s | peak memory |\n\
+             |---|---|---|---|---|---|---|---|---|",
+            self.size,
+            self.captures,
+            100.0 * self.masked_share,
+            bytes("16-bit PNG") as f64 / 1e6,
+            bytes("float OpenEXR") as f64 / 1e6,
+            self.kernel.median,
+            self.kernel.min,
+            self.kernel.max
+        );
+        for r in &self.rows {
+            let _ = writeln!(
+                md,
+                "| {} | `{}` | {:.2} [{:.2}, {:.2}] | **{:.2}×** [{:.2}, {:.2}] | {:.2} | {:.2} | {:.2} | {:.0} | {:.2} GB |",
+                r.input,
+                r.command,
+                r.wall.median,
+                r.wall.min,
+                r.wall.max,
+                r.over_kernel.median,
+                r.over_kernel.min,
+                r.over_kernel.max,
+                r.load_s,
+                r.fit_s,
+                r.write_s,
+                r.decoded_mb_per_s,
+                r.peak_rss_bytes as f64 / 1e9
+            );
+        }
+        md
+    }
+}
