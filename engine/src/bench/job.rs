@@ -46,7 +46,7 @@ pub struct JobRow {
     pub fit_s: f64,
     pub write_s: f64,
     pub decoded_mb_per_s: f64,
-    /// The largest peak resident memory of the runs, bytes.
+    /// The largest peak resident memory of the runs (their summaries'), bytes.
     pub peak_rss_bytes: u64,
 }
 
@@ -72,32 +72,22 @@ impl Drop for Scratch {
     }
 }
 
-/// Runs `exe args…`, returning its wall time and peak resident memory; a failure is an error
-/// with the command's standard error.
-fn timed_process(exe: &Path, args: &[&str]) -> Result<(f64, u64)> {
+/// Runs `exe args…`, returning its wall time; a failure is an error with the command's standard
+/// error.
+fn timed_process(exe: &Path, args: &[&str]) -> Result<f64> {
     let started = Instant::now();
-    let child = Command::new(exe)
+    let output = Command::new(exe)
         .args(args)
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
-        .spawn()
+        .output()
         .map_err(|e| Error::io(exe, e))?;
-    let pid = child.id() as libc::pid_t;
-    let mut stderr = child.stderr;
-    let mut status = 0;
-    // SAFETY: wait4 fills the status and the struct it is given; the child is waited for here and
-    // not again by `Child` (which is not waited for on drop).
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    let waited = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
     let wall = started.elapsed().as_secs_f64();
-    if waited != pid || !libc::WIFEXITED(status) || libc::WEXITSTATUS(status) != 0 {
-        let mut text = String::new();
-        if let Some(e) = stderr.as_mut() {
-            let _ = std::io::Read::read_to_string(e, &mut text);
-        }
-        return Err(Error::invalid(format!("{} {}", exe.display(), args.join(" ")), format!("failed: {text}")));
+    if !output.status.success() {
+        let why = String::from_utf8_lossy(&output.stderr);
+        return Err(Error::invalid(format!("{} {}", exe.display(), args.join(" ")), format!("failed: {why}")));
     }
-    Ok((wall, usage.ru_maxrss as u64 * 1024))
+    Ok(wall)
 }
 
 fn folder_bytes(dir: &Path, extension: &str) -> u64 {
@@ -154,7 +144,7 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
     let commands: Vec<(&str, &str, bool)> =
         inputs.iter().flat_map(|&(name, _, ext)| [(name, ext, false), (name, ext, true)]).collect();
     let out = scratch.0.join("maps");
-    let run_fit = |ext: &str, rgb: bool| -> Result<(f64, u64)> {
+    let run_fit = |ext: &str, rgb: bool| -> Result<f64> {
         let dir = scratch.0.join(ext);
         let mut args = vec!["fit", dir.to_str().expect("a temporary path"), "--out", out.to_str().expect("same")];
         if rgb {
@@ -176,10 +166,10 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
     for round in 0..o.repeats.max(1) {
         kernel.push(kernel_once()?);
         for (c, &(_, ext, rgb)) in commands.iter().enumerate() {
-            let (wall, rss) = run_fit(ext, rgb)?;
-            walls[c].push(wall);
-            peaks[c] = peaks[c].max(rss);
-            summaries[c].push(Summary::read(&out)?);
+            walls[c].push(run_fit(ext, rgb)?);
+            let summary = Summary::read(&out)?;
+            peaks[c] = peaks[c].max(summary.peak_memory_bytes);
+            summaries[c].push(summary);
             if round == 0 && c == 0 {
                 let maps = Maps::read_exr(&out.join(crate::maps::MAPS_FILE))?;
                 let n_valid = maps.get("n_valid").unwrap_or(&[]);

@@ -64,8 +64,5 @@ pub fn time_runs(repeats: usize, mut f: impl FnMut() -> Result<()>) -> Result<Sp
 
 /// The process's peak resident memory so far, bytes.
 pub fn peak_rss() -> u64 {
-    // SAFETY: getrusage fills the struct it is given.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
-    usage.ru_maxrss as u64 * 1024
+    crate::host::peak_resident_bytes()
 }

@@ -240,6 +240,7 @@ pub fn fit_to_folder(
         texels_per_s_end_to_end: texels / (load_s + fit_s + write_s).max(1e-9),
     };
     summary.previews = previews;
+    summary.peak_memory_bytes = crate::host::peak_resident_bytes();
     folder.commit(&summary)?;
     Ok(summary)
 }

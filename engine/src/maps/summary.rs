@@ -66,8 +66,11 @@ impl Summary {
         }
         let p = &self.throughput;
         out += &format!(
-            "{:.0} texels/s fitted, {:.0} texels/s end to end, {:.0} MB/s of raw pixels decoded\n",
-            p.texels_per_s, p.texels_per_s_end_to_end, p.decoded_mb_per_s
+            "{:.0} texels/s fitted, {:.0} texels/s end to end, {:.0} MB/s of raw pixels decoded; peak memory {:.2} GB\n",
+            p.texels_per_s,
+            p.texels_per_s_end_to_end,
+            p.decoded_mb_per_s,
+            self.peak_memory_bytes as f64 / 1e9
         );
         out
     }
@@ -114,6 +117,9 @@ pub struct Summary {
     pub timings_s: Timings,
     #[serde(default)]
     pub throughput: Throughput,
+    /// The fitting process's peak resident memory, bytes (0: not recorded).
+    #[serde(default)]
+    pub peak_memory_bytes: u64,
     pub previews: Vec<Preview>,
     pub stats: MapStats,
 }
@@ -199,6 +205,7 @@ impl Summary {
             layers: maps.layers.iter().map(|(n, _)| n.clone()).collect(),
             timings_s: Timings::default(),
             throughput: Throughput::default(),
+            peak_memory_bytes: 0,
             previews: Vec::new(),
             stats: MapStats::of(maps),
         })
