@@ -314,6 +314,7 @@ mod tests {
                 stages: BTreeMap::from([("fit: kernel".into(), 1.5)]),
             },
             throughput: Throughput { texels_per_s: 2.0, decoded_mb_per_s: 400.0, texels_per_s_end_to_end: 1.0 },
+            peak_memory_bytes: 1 << 30,
             previews: vec![Preview {
                 layer: "sigma".into(),
                 file: "preview_sigma.png".into(),
