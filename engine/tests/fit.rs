@@ -330,6 +330,8 @@ fn colour_fits_share_sigma_and_specular_and_recover_each_albedo_at_the_curet_geo
     let r = fit_rgb(&design, &data, &FitConfig::default());
     assert!((r.sigma - 0.3).abs() < 1e-8 && (r.albedo[0] - 0.64).abs() < 1e-8, "{r:?}");
     assert_eq!(r.n_valid, 3 * m - m.div_ceil(7));
+    // The maps count captures: one with its red masked does not count.
+    assert_eq!(r.n_valid_captures, m - m.div_ceil(7));
     // The shared NNLS against a brute-force search.
     let sums: [tson_engine::fit::sums::Sums; 3] = [0.5, 1.0, 1.5].map(|a: f64| tson_engine::fit::sums::Sums {
         ss: 1.0,
@@ -357,4 +359,45 @@ fn colour_fits_share_sigma_and_specular_and_recover_each_albedo_at_the_curet_geo
         }
     }
     assert!(best.objective <= brute + 1e-12, "{best:?} vs {brute}");
+}
+
+/// A standard normal deviate (Box–Muller).
+fn normal(rng: &mut impl Rng) -> f64 {
+    let (u, v): (f64, f64) = (rng.random_range(f64::EPSILON..1.0), rng.random_range(0.0..1.0));
+    (-2.0 * u.ln()).sqrt() * (2.0 * PI * v).cos()
+}
+
+#[test]
+fn the_colour_k_stderr_matches_the_spread_of_repeated_noisy_fits() {
+    use tson_engine::fit::rgb::{fit_rgb, luminance_k};
+    // The paper's 69 captures, a glossy texel, noise of constant standard deviation (the
+    // covariance s²(JᵀJ)⁻¹ assumes it).
+    let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
+    let m = design.len();
+    let (sigma, specular, albedo) = (0.2, 0.08, [0.5, 0.35, 0.2]);
+    let truth: Vec<Vec<f64>> = albedo
+        .iter()
+        .map(|&a| {
+            (0..m).map(|j| design.predict(j, FitModel::Tson, sigma, specular / (specular + a), specular + a)).collect()
+        })
+        .collect();
+    let k_true = luminance_k(specular, albedo);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(18);
+    let (mut ks, mut stderrs) = (Vec::new(), Vec::new());
+    for _ in 0..400 {
+        let y: Vec<Vec<f64>> = truth.iter().map(|c| c.iter().map(|v| v + 0.004 * normal(&mut rng)).collect()).collect();
+        let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: None });
+        let r = fit_rgb(&design, &data, &FitConfig::default());
+        assert_eq!(r.status, Status::Converged, "{r:?}");
+        ks.push(luminance_k(r.specular, r.albedo));
+        stderrs.push(r.stderr.k.expect("k is fitted and off its bounds"));
+    }
+    let mean = ks.iter().sum::<f64>() / ks.len() as f64;
+    let spread = (ks.iter().map(|k| (k - mean).powi(2)).sum::<f64>() / (ks.len() - 1) as f64).sqrt();
+    stderrs.sort_by(f64::total_cmp);
+    let median = stderrs[stderrs.len() / 2];
+    eprintln!("k {mean:.5} (truth {k_true:.5}), spread {spread:.3e}, median stderr {median:.3e}");
+    // 400 fits estimate the spread to about 4 %.
+    assert!((median / spread - 1.0).abs() < 0.12, "stderr {median:.3e} vs spread {spread:.3e}");
+    assert!((mean - k_true).abs() < 3.0 * spread / (ks.len() as f64).sqrt() + 1e-4, "k {mean} vs {k_true}");
 }

@@ -409,7 +409,7 @@ fn colour_fits_on_the_gpu_match_the_cpu() {
         let (y, w): (Vec<_>, Vec<_>) = (0..3).map(channel).unzip();
         let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
         let cpu = fit_rgb(&design, &data, &config);
-        assert_eq!(cpu.n_valid, g.n_valid);
+        assert_eq!((cpu.n_valid, cpu.n_valid_captures), (g.n_valid, g.n_valid_captures));
         assert!((cpu.sigma - g.sigma).abs() <= 1e-4 * cpu.sigma, "texel {i}: CPU {cpu:?} GPU {g:?}");
     }
 }
@@ -580,4 +580,43 @@ fn masked_values_fit_as_zero_weights_do() {
         }
         assert!(over <= n / 100, "{channels} channels: {over} of {n} texels with |Δσ| or |Δk| > 1e-5");
     }
+}
+
+#[test]
+fn the_colour_k_stderr_on_the_gpu_matches_the_cpu() {
+    use tson_engine::fit::rgb::fit_rgb;
+    use tson_engine::gpu::fit::colour::{fit_rgb_batch, RgbBatch};
+    let ctx = gpu();
+    let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
+    let m = design.len();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(81);
+    let n = 200;
+    let mut values = vec![0f32; 3 * m * n];
+    for i in 0..n {
+        let (sigma, specular) = (rng.random_range(0.1..0.6), rng.random_range(0.03..0.3));
+        for c in 0..3 {
+            let a: f64 = rng.random_range(0.1..0.8);
+            for j in 0..m {
+                let v = design.predict(j, FitModel::Tson, sigma, specular / (specular + a), specular + a);
+                values[(c * m + j) * n + i] = (v * (1.0 + 0.01 * rng.random_range(-1.0..1.0))) as f32;
+            }
+        }
+    }
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    let batch = RgbBatch { n_fits: n, values: &values, weights: None };
+    let gpu_results = fit_rgb_batch(&ctx, &design, batch, &config).unwrap();
+    let mut ratios = Vec::new();
+    for (i, g) in gpu_results.iter().enumerate() {
+        let y: Vec<Vec<f64>> = (0..3).map(|c| (0..m).map(|j| values[(c * m + j) * n + i] as f64).collect()).collect();
+        let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: None });
+        let cpu = fit_rgb(&design, &data, &config);
+        let (Some(a), Some(b)) = (cpu.stderr.k, g.stderr.k) else {
+            panic!("texel {i}: k_stderr undefined: CPU {cpu:?} GPU {g:?}");
+        };
+        ratios.push(b / a);
+    }
+    ratios.sort_by(f64::total_cmp);
+    let (median, worst) = (ratios[n / 2], ratios.iter().map(|r| (r - 1.0).abs()).fold(0.0, f64::max));
+    eprintln!("GPU/CPU k_stderr: median ratio {median:.4}, worst deviation {worst:.3}");
+    assert!((median - 1.0).abs() < 0.01 && worst < 0.02, "median {median}, worst {worst}");
 }

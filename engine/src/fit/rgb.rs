@@ -120,6 +120,23 @@ pub struct RgbStdErrors {
     pub sigma: Option<f64>,
     pub specular: Option<f64>,
     pub albedo: [Option<f64>; CHANNELS],
+    /// Of the luminance specular fraction a_s / (a_s + Y) (`luminance_k`), propagated from the
+    /// covariance; None where k is not fitted, on a bound (0 or 1), or undetermined.
+    pub k: Option<f64>,
+}
+
+/// The Rec. 709 luminance weights that turn the three albedos into one (Y).
+pub const LUMINANCE: [f64; CHANNELS] = [0.2126, 0.7152, 0.0722];
+
+/// The specular fraction of a colour texel in the terms of a grey one: k = a_s / (a_s + Y), Y the
+/// luminance of the albedos (0 where both are 0).
+pub fn luminance_k(specular: f64, albedo: [f64; CHANNELS]) -> f64 {
+    let y: f64 = LUMINANCE.iter().zip(albedo).map(|(w, a)| w * a).sum();
+    if specular + y > 0.0 {
+        specular / (specular + y)
+    } else {
+        0.0
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -139,7 +156,10 @@ pub struct RgbFitResult {
     pub status: Status,
     pub stderr: RgbStdErrors,
     pub at_bound: Vec<&'static str>,
+    /// Valid (capture, channel) pairs: the observations of the statistics and the BIC.
     pub n_valid: usize,
+    /// Captures in which all three channels are valid (the maps' `n_valid`).
+    pub n_valid_captures: usize,
     pub bic: f64,
 }
 
@@ -165,7 +185,14 @@ pub fn fit_rgb(design: &Design, data: &[Data<'_>; CHANNELS], config: &FitConfig)
     }
 }
 
-pub fn invalid(model: FitModel, n_valid: usize) -> RgbFitResult {
+/// Captures whose three channels all have positive weight.
+pub fn valid_captures(data: &[Data<'_>; CHANNELS]) -> usize {
+    let m = data[0].values.len();
+    (0..m).filter(|&j| data.iter().all(|d| d.weight(j) > 0.0)).count()
+}
+
+/// A colour fit that fitted nothing (`Status::InvalidInput`): every number 0, no standard error.
+pub fn invalid(model: FitModel, n_valid: usize, n_valid_captures: usize) -> RgbFitResult {
     RgbFitResult {
         model,
         sigma: 0.0,
@@ -179,6 +206,7 @@ pub fn invalid(model: FitModel, n_valid: usize) -> RgbFitResult {
         stderr: RgbStdErrors::default(),
         at_bound: Vec::new(),
         n_valid,
+        n_valid_captures,
         bic: f64::MAX,
     }
 }
@@ -194,11 +222,12 @@ pub fn fit_rgb_model(
     for d in data {
         match d.n_valid() {
             Some(n) => n_valid += n,
-            None => return invalid(model, 0),
+            None => return invalid(model, 0, 0),
         }
     }
+    let n_valid_captures = valid_captures(data);
     if n_valid < n_params(model) || data.iter().any(|d| d.n_valid() == Some(0)) {
-        return invalid(model, n_valid);
+        return invalid(model, n_valid, n_valid_captures);
     }
     let specular = model == FitModel::Tson;
     let (p, iterations, status) = if model == FitModel::Lambert {
@@ -283,12 +312,46 @@ pub fn fit_rgb_model(
             stderr: RgbStdErrors::default(),
             at_bound: Vec::new(),
             n_valid,
+            n_valid_captures,
             bic: 0.0,
         },
         weight_sum,
         &jtj,
         config,
     )
+}
+
+/// The standard error of k = a_s / (a_s + Y), Y = Σ w_c a_c, by first-order propagation of the
+/// covariance s²·`inv` over the `free` parameters (σ, a_s, a_R, a_G, a_B by index):
+///
+///   ∂k/∂a_s = Y / (a_s + Y)²,   ∂k/∂a_c = −a_s w_c / (a_s + Y)²,   ∂k/∂σ = 0,
+///   Var k = s² gᵀ (JᵀJ)⁻¹ g.
+///
+/// Parameters on a bound are held fixed, as for the other standard errors.
+fn luminance_k_stderr(
+    specular: f64,
+    albedo: [f64; CHANNELS],
+    free: &[usize],
+    inv: &[[f64; 5]; 5],
+    s2: f64,
+) -> Option<f64> {
+    let y: f64 = LUMINANCE.iter().zip(albedo).map(|(w, a)| w * a).sum();
+    let t2 = (specular + y) * (specular + y);
+    let g: Vec<f64> = free
+        .iter()
+        .map(|&i| match i {
+            0 => 0.0,
+            1 => y / t2,
+            c => -specular * LUMINANCE[c - 2] / t2,
+        })
+        .collect();
+    let mut var = 0.0;
+    for (a, ga) in g.iter().enumerate() {
+        for (b, gb) in g.iter().enumerate() {
+            var += ga * inv[a][b] * gb;
+        }
+    }
+    Some((s2 * var).sqrt()).filter(|v| v.is_finite())
 }
 
 /// k, RMS, bounds, standard errors, BIC and the singular status of a colour fit, from its final
@@ -314,6 +377,7 @@ pub fn finish_rgb(mut r: RgbFitResult, weight_sum: f64, jtj: &[[f64; 5]; 5], con
     let s2 = if dof > 0.0 { 2.0 * cost / dof } else { f64::NAN };
     let mut stderr = RgbStdErrors::default();
     let mut status = r.status;
+    let k = luminance_k(x.specular, x.albedo);
     match invert_sub(jtj, &free) {
         Some(inv) => {
             for (a, &i) in free.iter().enumerate() {
@@ -323,6 +387,9 @@ pub fn finish_rgb(mut r: RgbFitResult, weight_sum: f64, jtj: &[[f64; 5]; 5], con
                     1 => stderr.specular = se,
                     c => stderr.albedo[c - 2] = se,
                 }
+            }
+            if free.contains(&1) && k > tol && k < 1.0 - tol {
+                stderr.k = luminance_k_stderr(x.specular, x.albedo, &free, &inv, s2);
             }
         }
         None if !free.is_empty() => status = Status::Singular,

@@ -3,9 +3,10 @@
 //! texels or, for near-field sets, each texel's own.
 //!
 //! Layers: `sigma`, `k`, `albedo` (the diffuse albedo a·(1−k); with colour, `albedo.R/G/B` and
-//! the shared `specular` weight), `rms`, `status` and `model` (the codes of `fit::Status` and
-//! `fit::FitModel`), `sigma_stderr` and `k_stderr` (−1 where undefined: a parameter on a bound,
-//! not fitted, or not determined), `n_valid`.
+//! the shared `specular` weight, k then a_s/(a_s + Y) of the albedos' luminance Y), `rms`,
+//! `status` and `model` (the codes of `fit::Status` and `fit::FitModel`), `sigma_stderr` and
+//! `k_stderr` (−1 where undefined: a parameter on a bound, not fitted, or not determined),
+//! `n_valid` (captures with every fitted channel valid).
 
 use std::time::Instant;
 
@@ -16,7 +17,7 @@ use super::{Maps, MapsFolder};
 use crate::backend::Backend;
 use crate::capture::CaptureSet;
 use crate::files::OutputFolder;
-use crate::fit::rgb::{fit_rgb, RgbFitResult};
+use crate::fit::rgb::{fit_rgb, luminance_k, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
 use crate::gpu::fit::colour::fit_rgb_batch_masked;
 use crate::gpu::fit::{fit_batch_masked, FitDesigns};
@@ -70,22 +71,8 @@ pub fn fit_texels(
                 })
                 .collect(),
         };
-        let lum = |r: &RgbFitResult| 0.2126 * r.albedo[0] + 0.7152 * r.albedo[1] + 0.0722 * r.albedo[2];
         maps.push("sigma", results.iter().map(|r| r.sigma as f32).collect());
-        maps.push(
-            "k",
-            results
-                .iter()
-                .map(|r| {
-                    let a = lum(r);
-                    if r.specular + a > 0.0 {
-                        (r.specular / (r.specular + a)) as f32
-                    } else {
-                        0.0
-                    }
-                })
-                .collect(),
-        );
+        maps.push("k", results.iter().map(|r| luminance_k(r.specular, r.albedo) as f32).collect());
         for (c, name) in ["albedo.R", "albedo.G", "albedo.B"].iter().enumerate() {
             maps.push(name, results.iter().map(|r| r.albedo[c] as f32).collect());
         }
@@ -94,8 +81,8 @@ pub fn fit_texels(
         maps.push("status", results.iter().map(|r| r.status.code() as f32).collect());
         maps.push("model", results.iter().map(|r| r.model.code() as f32).collect());
         maps.push("sigma_stderr", results.iter().map(|r| se(r.stderr.sigma)).collect());
-        maps.push("k_stderr", vec![-1.0; n]);
-        maps.push("n_valid", results.iter().map(|r| r.n_valid as f32).collect());
+        maps.push("k_stderr", results.iter().map(|r| se(r.stderr.k)).collect());
+        maps.push("n_valid", results.iter().map(|r| r.n_valid_captures as f32).collect());
     } else {
         let y = pixels.luminance();
         let results: Vec<FitResult> = match backend {

@@ -173,9 +173,10 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
     shaders::with_model(&(out + shaders::FIT_COMMON + shaders::FIT_RGB_KERNEL))
 }
 
-/// Per texel: the valid (observation, channel) pairs, or None if a value or weight is invalid or
-/// a channel has no valid observation (as `fit::rgb::fit_rgb_model`).
-fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<usize>> {
+/// Per texel: the valid (observation, channel) pairs and the captures with all three channels
+/// valid, or None if a value or weight is invalid or a channel has no valid observation (as
+/// `fit::rgb::fit_rgb_model`).
+fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<(usize, usize)>> {
     let n = source.n;
     (0..source.fits())
         .into_par_iter()
@@ -198,7 +199,8 @@ fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<usize>> {
                 }
                 total += valid;
             }
-            Some(total)
+            let captures = (0..m).filter(|&j| (0..CHANNELS).all(|c| source.weight((c * m + j) * n + i) > 0.0)).count();
+            Some((total, captures))
         })
         .collect()
 }
@@ -306,6 +308,8 @@ fn fit_rgb_source(
     let n = source.fits();
     let config = gpu_config(config);
     let checks = crate::stages::time("fit: check and upload", || check_texels(source, m));
+    // The uploads need only which texels are valid.
+    let valid: Vec<Option<usize>> = checks.iter().map(|c| c.map(|(pairs, _)| pairs)).collect();
     let (has_weights, per_fit) = (source.weights.is_some() || source.masked_nonfinite, designs.is_some());
     let of = kernel_of(design, &config, has_weights, per_fit);
     let kernel = crate::stages::time("fit: compile kernel", || {
@@ -316,7 +320,7 @@ fn fit_rgb_source(
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
-        let tile_checks = &checks[first..first + count];
+        let tile_checks = &valid[first..first + count];
         let upload_started = std::time::Instant::now();
         let plain = if has_weights || tile_checks.iter().any(Option::is_none) {
             None
@@ -335,7 +339,9 @@ fn fit_rgb_source(
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
             let results_started = std::time::Instant::now();
             results.par_extend(
-                raw.par_chunks(RESULT_STRIDE).zip(tile_checks).map(|(r, check)| to_result(r, *check, &config)),
+                raw.par_chunks(RESULT_STRIDE)
+                    .zip(&checks[first..first + count])
+                    .map(|(r, check)| to_result(r, *check, &config)),
             );
             results_s = results_started.elapsed().as_secs_f64();
         })?;
@@ -345,12 +351,12 @@ fn fit_rgb_source(
     Ok(results)
 }
 
-fn to_result(r: &[f32], check: Option<usize>, config: &FitConfig) -> RgbFitResult {
+fn to_result(r: &[f32], check: Option<(usize, usize)>, config: &FitConfig) -> RgbFitResult {
     let model = FitModel::from_code(r[10] as u32);
-    let n_valid = match check {
-        Some(n) if n >= n_params(model) => n,
-        Some(n) => return invalid(model, n),
-        None => return invalid(model, 0),
+    let (n_valid, n_valid_captures) = match check {
+        Some((n, captures)) if n >= n_params(model) => (n, captures),
+        Some((n, captures)) => return invalid(model, n, captures),
+        None => return invalid(model, 0, 0),
     };
     let f = |i: usize| r[i] as f64;
     // JᵀJ over (σ, a_s, a_R, a_G, a_B) from its blocks; the albedos are uncoupled to each other.
@@ -383,6 +389,7 @@ fn to_result(r: &[f32], check: Option<usize>, config: &FitConfig) -> RgbFitResul
         stderr: RgbStdErrors::default(),
         at_bound: Vec::new(),
         n_valid,
+        n_valid_captures,
         bic: 0.0,
     };
     finish_rgb(result, f(6), &jtj, config)
