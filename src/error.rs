@@ -11,6 +11,8 @@ pub enum CliError {
     Input(String),
     /// Anything else (no GPU, I/O failure): exit code 1.
     Failure(String),
+    /// The command did its work but warned, and `--strict` asked for that to fail: exit code 3.
+    Warnings(String),
 }
 
 impl CliError {
@@ -22,6 +24,7 @@ impl CliError {
         match self {
             CliError::Input(_) => 2,
             CliError::Failure(_) => 1,
+            CliError::Warnings(_) => 3,
         }
     }
 }
@@ -29,7 +32,7 @@ impl CliError {
 impl fmt::Display for CliError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            CliError::Input(m) | CliError::Failure(m) => f.write_str(m),
+            CliError::Input(m) | CliError::Failure(m) | CliError::Warnings(m) => f.write_str(m),
         }
     }
 }

@@ -1,6 +1,6 @@
 //! `tson`: the command line over the tson engine. Each subcommand is a thin layer in
 //! `commands/`; errors carry their context up to `main`, which prints them once and picks the exit
-//! code (2 for usage and input errors, 1 for everything else).
+//! code (2 for usage and input errors, 3 for warnings under `--strict`, 1 for everything else).
 
 mod backend;
 mod commands;

@@ -318,6 +318,56 @@ fn every_command_refuses_bad_input_with_exit_2_and_changes_nothing() {
     }
     cases.push(case(&["fit", "nothere", "--out", "m"], &["nothere"]));
 
+    // --- Capture sets whose design cannot determine the model: refused before fitting, saying
+    // what is missing and what the set can fit instead.
+    let half_angle = |im: &serde_json::Value| {
+        let d = |a: &serde_json::Value| {
+            let (t, p) = (a["theta"].as_f64().unwrap().to_radians(), a["phi"].as_f64().unwrap().to_radians());
+            [t.sin() * p.cos(), t.sin() * p.sin(), t.cos()]
+        };
+        let (l, v) = (d(&im["light"]), d(&im["view"]));
+        let h = [l[0] + v[0], l[1] + v[1], l[2] + v[2]];
+        (h[2] / (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt()).acos().to_degrees()
+    };
+    let truncate = |n: usize| {
+        move |m: &mut serde_json::Value, _: &Path| {
+            m["images"].as_array_mut().unwrap().truncate(n);
+        }
+    };
+    let one = c.set_variant("design-one", &truncate(1));
+    let three = c.set_variant("design-three", &truncate(3));
+    let rotated = c.set_variant("design-rotated", &|m, _| {
+        let images = m["images"].as_array_mut().unwrap();
+        images.truncate(5);
+        for (i, im) in images.iter_mut().enumerate() {
+            im["light"] = serde_json::json!({"theta": 30.0, "phi": 72.0 * i as f64});
+            im["view"] = serde_json::json!({"theta": 30.0, "phi": (72.0 * i as f64 + 180.0) % 360.0});
+        }
+    });
+    let no_mirror = c.set_variant("design-no-mirror", &|m, _| {
+        m["images"].as_array_mut().unwrap().retain(|im| half_angle(im) > 15.0)
+    });
+    let masked = c.set_variant("design-masked", &|m, _| {
+        for im in m["images"].as_array_mut().unwrap().iter_mut().skip(2) {
+            im["black"] = 70000.0.into();
+        }
+    });
+    for (set, model, needles) in [
+        (&one, "tson", vec!["at least 4 captures", "has 1", "no model can be fitted"]),
+        (&three, "tson", vec!["has 3", "--model on, --model lambert or --model auto"]),
+        (&one, "auto", vec!["needs what on needs"]),
+        (&rotated, "lambert", vec!["one geometry", "no model can be fitted"]),
+        (&no_mirror, "tson", vec!["specular lobe", "--model on, --model lambert or --model auto"]),
+        (&masked, "on", vec!["wholly masked", "--model lambert"]),
+    ] {
+        let mut needles = needles.clone();
+        needles.extend([set.as_str(), "captures.json"]);
+        for backend in ["cpu", "gpu"] {
+            cases.push(case(&["fit", set, "--out", "out-maps", "--backend", backend, "--model", model], &needles));
+        }
+        cases.push(case(&["fit", set, "--out", "out-maps", "--rgb", "--model", model], &needles));
+    }
+
     // --- Outputs that must not be written over.
     let theirs = c.root.join("theirs");
     std::fs::create_dir_all(&theirs).unwrap();

@@ -425,11 +425,18 @@ fn sets_larger_than_a_band_fit_band_by_band_to_the_same_maps() {
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(banded.join("summary.json")).unwrap()).unwrap();
         assert_eq!(summary["bands"], 2);
-        assert_eq!(
-            std::fs::read(whole.join("maps.exr")).unwrap(),
-            std::fs::read(banded.join("maps.exr")).unwrap(),
-            "{backend}"
-        );
+        // The same values bit for bit; the headers differ only in the command line recorded.
+        let (a, b) =
+            (Maps::read_exr(&whole.join("maps.exr")).unwrap(), Maps::read_exr(&banded.join("maps.exr")).unwrap());
+        let bits = |m: &Maps| -> Vec<(String, Vec<u32>)> {
+            m.layers.iter().map(|(n, v)| (n.clone(), v.iter().map(|x| x.to_bits()).collect())).collect()
+        };
+        assert!(bits(&a) == bits(&b), "{backend}: the banded maps differ");
+        let mut headers = [a.attributes, b.attributes];
+        for h in &mut headers {
+            assert!(h.remove("tsonCommandLine").is_some());
+        }
+        assert_eq!(headers[0], headers[1], "{backend}");
     }
 }
 

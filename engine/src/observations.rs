@@ -10,6 +10,7 @@ use std::sync::Mutex;
 
 use rayon::prelude::*;
 
+use crate::capture::masks::CaptureMasks;
 use crate::capture::CaptureSet;
 use crate::{Error, Result};
 
@@ -67,6 +68,8 @@ pub struct Bands {
     pub rows_per_band: usize,
     /// The bytes of raw pixel data decoded.
     pub decoded_bytes: u64,
+    /// Each capture's texels by mask, counted as it was decoded.
+    pub masks: Vec<CaptureMasks>,
     store: Store,
 }
 
@@ -112,9 +115,11 @@ impl Bands {
         let rows_per_band = (max_band_bytes / row_bytes.max(1)).clamp(1, height);
         let n = width * height;
         let decoded = std::sync::atomic::AtomicU64::new(0);
+        let masks = Mutex::new(vec![CaptureMasks::default(); m]);
         let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
             let plane = set.rectified_plane(j, grid)?;
             decoded.fetch_add(plane.raw_bytes, std::sync::atomic::Ordering::Relaxed);
+            masks.lock().expect("masks")[j] = CaptureMasks::of(&plane.values, plane.channels);
             let pc = plane.channels;
             if keep == Channels::Luminance && pc == 3 {
                 // +∞ and −∞ in different channels sum to NaN: masked either way.
@@ -166,7 +171,8 @@ impl Bands {
             Store::Scratch(file)
         };
         let decoded_bytes = decoded.into_inner();
-        Ok(Bands { width, height, channels, captures: m, rows_per_band, decoded_bytes, store })
+        let masks = masks.into_inner().expect("masks");
+        Ok(Bands { width, height, channels, captures: m, rows_per_band, decoded_bytes, masks, store })
     }
 
     pub fn count(&self) -> usize {

@@ -11,7 +11,7 @@ use tson_engine::backend::Backend;
 use tson_engine::capture::CaptureSet;
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, Refine};
-use tson_engine::maps::fit::{fit_to_folder, load_for_fit, FolderFit};
+use tson_engine::maps::fit::{fit_to_folder, load_for_fit, require_design, FolderFit};
 use tson_engine::plan::{self, Plan};
 use tson_engine::points::LiveFit;
 
@@ -89,7 +89,13 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
         rgb: false,
         model: "tson".into(),
         previews: false,
+        command_line: std::env::args().collect(),
     };
+    // Until the captures so far can determine TSON (the specular lobe sampled, enough
+    // directions) there is nothing to show yet.
+    if require_design(&set, &[], request.config.model).is_err() {
+        return Ok(());
+    }
     let bands = load_for_fit(&set, Backend::Cpu, &request, 256 << 20, &|_| {}).map_err(|e| e.to_string())?;
     // The run's own folder holds its capture set and these maps: neither is a user's input.
     let target = dir.join("live-maps");

@@ -56,7 +56,8 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
     let started = std::time::Instant::now();
     let config =
         FitConfig { solver: opened.backend().default_solver(), refine: Refine::BestStart, ..Default::default() };
-    let request = FolderFit { config, rgb: true, model: "tson".into(), previews: true };
+    let request =
+        FolderFit { config, rgb: true, model: "tson".into(), previews: true, command_line: std::env::args().collect() };
     let bands = load_for_fit(&set, opened.backend(), &request, 512 << 20, &|_| {})?;
     let inputs = [captures.as_path()];
     let out = OutputFolder { target: &maps, kind: "maps", inputs: &inputs, force: false };

@@ -7,7 +7,7 @@ use clap::Args;
 use tson_engine::capture::CaptureSet;
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, ModelChoice, Refine};
-use tson_engine::maps::fit::{fit_to_folder, load_for_fit, FolderFit};
+use tson_engine::maps::fit::{fit_to_folder, load_for_fit, require_design, FolderFit};
 
 use super::FitModelArg;
 use crate::backend::{self, BackendArg};
@@ -16,6 +16,10 @@ use crate::error::{CliError, CliResult};
 /// Fit every texel of a capture set and write MAPS/maps.exr (layers sigma, k, albedo — or
 /// albedo.R/G/B and specular with --rgb —, rms, status, model, sigma_stderr, k_stderr, n_valid), a
 /// colour-mapped PNG preview of each layer (scale in summary.json) and MAPS/summary.json.
+///
+/// A model the capture set's directions cannot determine is refused before fitting (exit 2,
+/// saying what is missing and what the set can fit instead). Warnings about the maps (texels that did not converge, an albedo above 1, captures
+/// mostly saturated or dark) go to standard error and summary.json.
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// Capture-set folder (captures.json and its images); only read.
@@ -38,6 +42,9 @@ pub struct FitArgs {
     /// once to a scratch file and fitted band by band.
     #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u64).range(1..))]
     pub band_mib: u64,
+    /// Exit with code 3 when the fit warns (the maps are still written, warnings and all).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 pub fn run(args: FitArgs, verbose: bool) -> CliResult {
@@ -46,6 +53,9 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
     let inputs = [args.dir.as_path()];
     let out = OutputFolder { target: &args.out, kind: "maps", inputs: &inputs, force: args.force };
     out.check()?;
+    let model = ModelChoice::from(args.model);
+    // By the directions alone before anything is decoded; the fit checks again with the masks.
+    require_design(&set, &[], model)?;
     let style = |unit: &str| {
         indicatif::ProgressStyle::with_template(&format!(
             "{{msg:>8}} [{{bar:40}}] {{pos}}/{{len}} {unit}, {{eta}} left"
@@ -59,10 +69,15 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
         return Err(CliError::input(format!("--rgb: the images of {} are gray", args.dir.display())));
     }
     let opened = tson_engine::stages::time("load: open device", || backend::open(args.backend, verbose))?;
-    let model = ModelChoice::from(args.model);
     let solver = opened.backend().default_solver();
     let config = FitConfig { model, solver, refine: Refine::BestStart, ..Default::default() };
-    let request = FolderFit { config, rgb: args.rgb, model: args.model.name().into(), previews: true };
+    let request = FolderFit {
+        config,
+        rgb: args.rgb,
+        model: args.model.name().into(),
+        previews: true,
+        command_line: std::env::args().collect(),
+    };
     let band_bytes = (args.band_mib as usize).saturating_mul(1 << 20);
     let bands = load_for_fit(&set, opened.backend(), &request, band_bytes, &|_| bar.inc(1))?;
     bar.finish_and_clear();
@@ -93,5 +108,16 @@ pub fn run(args: FitArgs, verbose: bool) -> CliResult {
         summary.stats.median_rms,
         summary.stats.status
     );
+    for w in &summary.warnings {
+        eprintln!("tson: warning: {}", w.message);
+    }
+    if args.strict && !summary.warnings.is_empty() {
+        return Err(CliError::Warnings(format!(
+            "--strict: the fit gave {} warning{} (the maps are written: {})",
+            summary.warnings.len(),
+            if summary.warnings.len() == 1 { "" } else { "s" },
+            args.out.display()
+        )));
+    }
     Ok(())
 }

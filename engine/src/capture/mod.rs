@@ -17,10 +17,13 @@
 //! format's maximum or at/above the image's `saturation`, and at/below its `black` level, are masked
 //! out per channel. Input files are only read.
 //!
-//! Its pixels become observations in `observations` (bands of texel rows, in bounded memory).
+//! Its pixels become observations in `observations` (bands of texel rows, in bounded memory);
+//! `design` says which models its directions determine, `masks` how much of each capture is usable.
 
 pub mod decode;
+pub mod design;
 pub mod manifest;
+pub mod masks;
 pub mod near_field;
 pub mod rectify;
 

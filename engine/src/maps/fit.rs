@@ -7,18 +7,25 @@
 //! `status` and `model` (the codes of `fit::Status` and `fit::FitModel`), `sigma_stderr` and
 //! `k_stderr` (−1 where undefined: a parameter on a bound, not fitted, or not determined),
 //! `n_valid` (captures with every fitted channel valid).
+//!
+//! `fit_to_folder` refuses a model the set's design cannot determine (`capture::design`) before
+//! fitting, and records the fit's warnings (`warnings`) and provenance (`provenance`) with the
+//! maps.
 
 use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::provenance::Provenance;
 use super::summary::{Summary, Throughput, Timings};
 use super::{Maps, MapsFolder};
 use crate::backend::Backend;
-use crate::capture::CaptureSet;
+use crate::capture::design::DesignCheck;
+use crate::capture::masks::CaptureMasks;
+use crate::capture::{CaptureSet, MANIFEST};
 use crate::files::OutputFolder;
 use crate::fit::rgb::{fit_rgb, luminance_k, RgbFitResult};
-use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
+use crate::fit::{self, Data, Design, FitConfig, FitResult, Form, ModelChoice};
 use crate::gpu::fit::colour::fit_rgb_batch_masked;
 use crate::gpu::fit::{fit_batch_masked, FitDesigns};
 use crate::observations::{Bands, Channels, Pixels};
@@ -191,12 +198,25 @@ pub struct FolderFit {
     pub model: String,
     /// Write a preview PNG of each layer.
     pub previews: bool,
+    /// The command that asked for the fit, the program first (recorded with the maps).
+    pub command_line: Vec<String>,
+}
+
+/// What `set`'s directions determine, counting the captures with valid pixels by `masks` (every
+/// capture where `masks` is empty: before the pixels are read), and an input error naming what
+/// is missing and what the set can fit instead where it cannot determine `model`.
+pub fn require_design(set: &CaptureSet, masks: &[CaptureMasks], model: ModelChoice) -> Result<DesignCheck> {
+    let usable: Vec<bool> = masks.iter().map(|m| m.valid() > 0).collect();
+    let design = DesignCheck::of(&set.manifest, &usable);
+    design.require(model, &set.dir.join(MANIFEST))?;
+    Ok(design)
 }
 
 /// Fits every texel of `set` (loaded in `bands`, which took `load_s` seconds) and writes the maps
 /// folder `out.target` — maps.exr, the previews, summary.json — whole or not at all, never over
-/// `out.inputs` (the capture set, for a user's fit) or a folder tson did not write. Returns the
-/// summary it wrote.
+/// `out.inputs` (the capture set, for a user's fit) or a folder tson did not write. A model the
+/// set's design cannot determine is refused before anything is fitted or written
+/// (`require_design`). Returns the summary it wrote, its `warnings` included.
 pub fn fit_to_folder(
     set: &CaptureSet,
     bands: &Bands,
@@ -206,15 +226,20 @@ pub fn fit_to_folder(
     load_s: f64,
     progress: &dyn Fn(usize),
 ) -> Result<Summary> {
+    let design = require_design(set, &bands.masks, request.config.model)?;
     let folder = MapsFolder::create(out)?;
     let started = Instant::now();
-    let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
+    let mut maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
     let fit_s = started.elapsed().as_secs_f64();
     let started = Instant::now();
+    let provenance = Provenance::of_fit(set, &maps, &request.command_line)?;
+    maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, &request.model));
     let previews = folder.write_maps(&maps, request.previews)?;
     let mut summary = crate::stages::time("write: statistics", || {
         Summary::for_fit(out.target, set, bands, &maps, backend.describe(), &request.model, request.config.solver)
     })?;
+    summary.warnings = super::warnings::after_fit(&summary.stats, &bands.masks, &set.manifest, &design);
+    summary.provenance = provenance;
     let write_s = started.elapsed().as_secs_f64();
     let stages: std::collections::BTreeMap<String, f64> =
         crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();

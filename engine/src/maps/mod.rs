@@ -3,8 +3,12 @@
 //! ground truth.
 
 pub mod fit;
+pub mod provenance;
+pub mod stats;
 pub mod summary;
+pub mod warnings;
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use exr::prelude::*;
@@ -16,17 +20,19 @@ use crate::{Error, Result as TsonResult};
 /// The maps' file in a maps folder.
 pub const MAPS_FILE: &str = "maps.exr";
 
-/// Named maps of `width × height` texels, row-major (texel i = y·width + x).
+/// Named maps of `width × height` texels, row-major (texel i = y·width + x), with the text
+/// attributes of their EXR header (`provenance`: what they mean and where they came from).
 #[derive(Clone, Debug, Default)]
 pub struct Maps {
     pub width: usize,
     pub height: usize,
     pub layers: Vec<(String, Vec<f32>)>,
+    pub attributes: BTreeMap<String, String>,
 }
 
 impl Maps {
     pub fn new(width: usize, height: usize) -> Maps {
-        Maps { width, height, layers: Vec::new() }
+        Maps { width, height, layers: Vec::new(), attributes: BTreeMap::new() }
     }
 
     pub fn push(&mut self, name: &str, values: Vec<f32>) {
@@ -55,9 +61,15 @@ impl Maps {
     pub fn write_exr(&self, path: &Path) -> TsonResult<()> {
         let channels: Vec<AnyChannel<FlatSamples>> =
             self.layers.iter().map(|(name, v)| AnyChannel::new(name.as_str(), FlatSamples::F32(v.clone()))).collect();
+        let mut attributes = LayerAttributes::named("tson");
+        for (name, value) in &self.attributes {
+            // OpenEXR's text attributes are bytes; these are UTF-8 (a command line may hold any path).
+            let text = |s: &str| Text::from_bytes_unchecked(SmallVec::from_slice(s.as_bytes()));
+            attributes.other.insert(text(name), AttributeValue::Text(text(value)));
+        }
         let layer = Layer::new(
             (self.width, self.height),
-            LayerAttributes::named("tson"),
+            attributes,
             exr::prelude::Encoding::FAST_LOSSLESS,
             AnyChannels::sort(SmallVec::from_vec(channels)),
         );
@@ -138,6 +150,12 @@ impl Maps {
         let mut maps = Maps::new(size.width(), size.height());
         for channel in &image.layer_data.channel_data.list {
             maps.push(&channel.name.to_string(), channel.sample_data.values_as_f32().collect());
+        }
+        for (name, value) in &image.layer_data.attributes.other {
+            if let AttributeValue::Text(text) = value {
+                let utf8 = |t: &Text| String::from_utf8_lossy(t.bytes()).into_owned();
+                maps.attributes.insert(utf8(name), utf8(text));
+            }
         }
         Ok(maps)
     }

@@ -3,16 +3,20 @@
 //! texel grid, the backend and solver, the layers and their previews, timings, and the counts and
 //! medians of the fit. One type with one writer (`MapsFolder::commit`) and one reader
 //! (`Summary::read`); `tson fit` and `tson acquire --live` write it, the viewer, `tson render` and
-//! `tson report` read it. Its fields are described in docs/capture-format.md.
+//! `tson report` read it. Its fields are described in docs/capture-format.md. Summaries written
+//! before `warnings` and `provenance` existed read with both empty.
 
 use std::collections::BTreeMap;
 use std::path::{Component, Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::provenance::Provenance;
+pub use super::stats::MapStats;
+use super::warnings::Warning;
 use super::Maps;
 use crate::capture::CaptureSet;
-use crate::fit::{FitModel, Solver, Status};
+use crate::fit::Solver;
 use crate::observations::Bands;
 use crate::{Error, Result};
 
@@ -76,20 +80,6 @@ impl Summary {
     }
 }
 
-/// Counts and medians of a fit.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MapStats {
-    pub texels: usize,
-    /// Texels per status name (`fit::Status::name`).
-    pub status: BTreeMap<String, usize>,
-    /// Texels per model name (`fit::FitModel::name`).
-    pub model: BTreeMap<String, usize>,
-    pub median_sigma: f64,
-    pub median_k: f64,
-    pub median_albedo: f64,
-    pub median_rms: f64,
-}
-
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Summary {
@@ -122,49 +112,12 @@ pub struct Summary {
     pub peak_memory_bytes: u64,
     pub previews: Vec<Preview>,
     pub stats: MapStats,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.retain(|x| x.is_finite());
-    if v.is_empty() {
-        return 0.0;
-    }
-    let middle = v.len() / 2;
-    *v.select_nth_unstable_by(middle, f64::total_cmp).1
-}
-
-impl MapStats {
-    /// Counts per status and model, and the medians, read off finished maps.
-    pub fn of(maps: &Maps) -> MapStats {
-        let layer = |name: &str| maps.get(name).unwrap_or(&[]);
-        let mut stats = MapStats { texels: maps.width * maps.height, ..Default::default() };
-        // Counted by code, named once per code.
-        let counts = |name: &str| {
-            let mut by_code = std::collections::BTreeMap::<u32, usize>::new();
-            for &code in layer(name) {
-                *by_code.entry(code as u32).or_default() += 1;
-            }
-            by_code
-        };
-        for (code, count) in counts("status") {
-            let name = Status::from_code(code).map_or("unknown", Status::name);
-            *stats.status.entry(name.to_string()).or_default() += count;
-        }
-        for (code, count) in counts("model") {
-            *stats.model.entry(FitModel::from_code(code).name().to_string()).or_default() += count;
-        }
-        let values = |name: &str| layer(name).iter().map(|&v| v as f64).collect::<Vec<_>>();
-        stats.median_sigma = median(values("sigma"));
-        stats.median_k = median(values("k"));
-        stats.median_albedo = if maps.get("albedo").is_some() {
-            median(values("albedo"))
-        } else {
-            let (r, g, b) = (layer("albedo.R"), layer("albedo.G"), layer("albedo.B"));
-            median((0..r.len()).map(|i| 0.2126 * r[i] as f64 + 0.7152 * g[i] as f64 + 0.0722 * b[i] as f64).collect())
-        };
-        stats.median_rms = median(values("rms"));
-        stats
-    }
+    /// What the user should know about the maps (`warnings::after_fit`); empty when nothing.
+    #[serde(default)]
+    pub warnings: Vec<Warning>,
+    /// What the maps mean and where they came from (also in maps.exr's header).
+    #[serde(default)]
+    pub provenance: Provenance,
 }
 
 /// What a missing capture set means to the one who reads the summary.
@@ -208,6 +161,8 @@ impl Summary {
             peak_memory_bytes: 0,
             previews: Vec::new(),
             stats: MapStats::of(maps),
+            warnings: Vec::new(),
+            provenance: Provenance::default(),
         })
     }
 
@@ -323,6 +278,18 @@ mod tests {
                 colormap: "viridis".into(),
             }],
             stats,
+            warnings: vec![Warning {
+                kind: crate::maps::warnings::WarningKind::NotConverged,
+                message: "2 of 4 texels did not converge".into(),
+            }],
+            provenance: Provenance {
+                tson_version: "0.1.0".into(),
+                command_line: vec!["tson".into(), "fit".into()],
+                captures_sha256: "ab".repeat(32),
+                units: BTreeMap::from([("sigma".into(), "rad".into())]),
+                status_codes: BTreeMap::from([(0, "converged".into())]),
+                ..Default::default()
+            },
         };
         std::fs::write(maps_dir.join(SUMMARY), serde_json::to_string(&summary).unwrap()).unwrap();
         let read = Summary::read(&maps_dir).unwrap();
