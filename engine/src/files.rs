@@ -369,7 +369,7 @@ mod tests {
     }
 
     #[test]
-    fn partials_of_dead_processes_are_removed_and_of_this_one_on_request() {
+    fn partials_of_dead_processes_are_removed_and_of_live_ones_kept() {
         let dir = tempfile::tempdir().unwrap();
         let target = dir.path().join("grid.npy");
         // A process id that is not running (the largest pid there can be is below 2^22).
@@ -379,8 +379,7 @@ mod tests {
         std::fs::write(&live, "ours").unwrap();
         remove_stale_partials(&target);
         assert!(!dead.exists() && live.exists());
-        register_partial(&live);
-        assert!(remove_partials().contains(&live));
-        assert!(!live.exists());
+        // `remove_partials` empties the whole process's registry, so it is tested in a process of
+        // its own (engine/tests/partials.rs) rather than beside the other tests' writers.
     }
 }
