@@ -4,9 +4,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 
-# The SciPy peer tests run in a virtual environment of their own.
+# Every Python test (the package's, the SciPy peer's) runs in one virtual environment.
 if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest" 2>/dev/null; then
-  echo "== setting up .venv for the SciPy peer tests"
+  echo "== setting up .venv for the Python tests"
   python3 -m venv .venv || {
     apt_install "Python virtual environments" python3-venv && python3 -m venv .venv
   }
@@ -17,7 +17,7 @@ echo "== format, lints and module layering"
 rustup component list --installed 2>/dev/null | grep -q '^rustfmt' || rustup component add rustfmt clippy
 cargo fmt --all --check
 cargo clippy --workspace --all-targets --locked --quiet -- -D warnings
-python3 scripts/check_modules.py engine/src src drivers/src viewer/src
+python3 scripts/check_modules.py engine/src src drivers/src viewer/src python/src
 
 echo "== cargo test (engine, shaders, CLI; GPU tests on the Vulkan adapter, lavapipe without a GPU)"
 cargo test --release --workspace --locked
@@ -32,6 +32,11 @@ fi
 echo "== SciPy peer tests (tests/peer)"
 cargo build --release --locked --quiet
 TSON_BIN="$PWD/target/release/tson" .venv/bin/python -m pytest -q tests/peer
+
+# The package builds against the same target folder and lock file as the rest of the workspace.
+echo "== the Python package (python/: pip install ./python, then python/tests)"
+.venv/bin/pip install -q --disable-pip-version-check ./python
+TSON_BIN="$PWD/target/release/tson" .venv/bin/python -m pytest -q python/tests
 
 echo "== browser tests (tests/browser: headless Chromium)"
 (cd tests/browser && TSON_BIN="$PWD/../../target/release/tson" node --test)

@@ -4,7 +4,7 @@
 //! methods below (evaluation, grids) or match on it (fits).
 
 use crate::eval::EvalRow;
-use crate::fit::Solver;
+use crate::fit::{Data, Design, FitConfig, FitResult, Form, Solver};
 use crate::gpu::eval::EvalKernel;
 use crate::gpu::grid::GridKernel;
 use crate::gpu::GpuContext;
@@ -82,6 +82,23 @@ impl Backend<'_> {
         match self {
             Backend::Cpu => crate::fit::DEFAULT_SOLVER,
             Backend::Gpu(_) => crate::gpu::fit::DEFAULT_SOLVER,
+        }
+    }
+
+    /// One fit of `data` at `design`: in f64 on the CPU, or as a batch of one in the GPU's f32
+    /// kernel (scaled forms only).
+    pub fn fit_one(self, design: &Design, data: Data<'_>, config: &FitConfig) -> Result<FitResult> {
+        match self {
+            Backend::Cpu => Ok(crate::fit::fit(design, data, config)),
+            Backend::Gpu(_) if design.form == Form::Normalized => {
+                Err(crate::Error::invalid("--backend gpu", "the normalized form is fitted on the CPU (--backend cpu)"))
+            }
+            Backend::Gpu(ctx) => {
+                let values: Vec<f32> = data.values.iter().map(|&v| v as f32).collect();
+                let weights: Option<Vec<f32>> = data.weights.map(|w| w.iter().map(|&w| w as f32).collect());
+                let batch = crate::gpu::fit::Batch { n_fits: 1, values: &values, weights: weights.as_deref() };
+                Ok(crate::gpu::fit::fit_batch(ctx, design, batch, config)?.remove(0))
+            }
         }
     }
 

@@ -4,15 +4,12 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use serde_json::json;
-use tson_engine::fit::{self, lm, Data, Design, FitConfig, Form, ModelChoice, SIGMA_MAX};
+use tson_engine::fit::{self, lm, Data, Design, FitConfig, Form, ModelChoice};
 use tson_engine::points::Points;
-
-use tson_engine::gpu::fit::{self as gpu_fit, Batch};
 
 use super::{FitModelArg, SolverArg};
 use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
-use tson_engine::backend::OpenBackend;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum FormArg {
@@ -59,18 +56,6 @@ pub struct FitPointsArgs {
 }
 
 pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
-    if !(args.sigma_min > 0.0 && args.sigma_min < SIGMA_MAX) {
-        return Err(CliError::input(format!("--sigma-min: must lie in (0, {SIGMA_MAX}), got {}", args.sigma_min)));
-    }
-    if args.starts.is_empty() {
-        return Err(CliError::input("--starts: give at least one σ"));
-    }
-    if let Some(s) = args.starts.iter().find(|s| !(s.is_finite() && **s >= args.sigma_min && **s <= SIGMA_MAX)) {
-        return Err(CliError::input(format!("--starts: σ = {s} is outside [{}, {SIGMA_MAX}] rad", args.sigma_min)));
-    }
-    if args.max_iterations == 0 {
-        return Err(CliError::input("--max-iterations: must be at least 1"));
-    }
     if args.brdf && args.form == FormArg::Normalized {
         return Err(CliError::input("--brdf applies to --form scaled only (the normalized form is a ratio)"));
     }
@@ -79,9 +64,6 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         (FormArg::Scaled, true) => Form::ScaledBrdf,
         (FormArg::Scaled, false) => Form::Scaled,
     };
-
-    let points = Points::read(&args.input, form)?;
-    let (pairs, values) = (points.pairs(), &points.values);
 
     let model = ModelChoice::from(args.model);
     let config = FitConfig {
@@ -98,22 +80,14 @@ pub fn run(args: FitPointsArgs, verbose: bool) -> CliResult {
         interreflection: args.interreflection,
         ..Default::default()
     };
+    config.check()?;
+    let points = Points::read(&args.input, form)?;
+    let (pairs, values) = (points.pairs(), &points.values);
     let design = Design::new(&pairs, form, args.interreflection);
     let data = Data { values, weights: points.weights.as_deref() };
     let n_valid = (0..points.len()).filter(|&i| points.weight(i) > 0.0).count();
-    if args.backend == BackendArg::Gpu && form == Form::Normalized {
-        return Err(CliError::input("--backend gpu: the normalized form is fitted on the CPU (--backend cpu)"));
-    }
     let opened = backend::open(args.backend, verbose)?;
-    let result = match &opened {
-        OpenBackend::Cpu => fit::fit(&design, data, &config),
-        OpenBackend::Gpu(ctx) => {
-            let values32: Vec<f32> = values.iter().map(|&v| v as f32).collect();
-            let weights32: Option<Vec<f32>> = points.weights.as_ref().map(|w| w.iter().map(|&w| w as f32).collect());
-            let batch = Batch { n_fits: 1, values: &values32, weights: weights32.as_deref() };
-            gpu_fit::fit_batch(ctx, &design, batch, &config)?.remove(0)
-        }
-    };
+    let result = opened.backend().fit_one(&design, data, &config)?;
     if result.status == fit::Status::InvalidInput {
         let p = match model {
             ModelChoice::Fixed(m) => m.n_params(form),

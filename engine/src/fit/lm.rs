@@ -145,6 +145,7 @@ fn best_of(
         status,
         stderr: StdErrors::default(),
         at_bound: Vec::new(),
+        covariance: None,
         n_valid: 0,
         bic: 0.0,
     }

@@ -125,6 +125,43 @@ pub enum ModelChoice {
     Auto,
 }
 
+impl Solver {
+    pub const ALL: [Solver; 2] = [Solver::Separable, Solver::Plain];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Solver::Separable => "separable",
+            Solver::Plain => "plain",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Solver> {
+        Solver::ALL.into_iter().find(|s| s.name() == name)
+    }
+}
+
+impl ModelChoice {
+    pub const ALL: [ModelChoice; 4] = [
+        ModelChoice::Fixed(FitModel::Tson),
+        ModelChoice::Fixed(FitModel::OrenNayar),
+        ModelChoice::Fixed(FitModel::Lambert),
+        ModelChoice::Auto,
+    ];
+
+    /// The name used on the command line and in files: a model's name, or `auto`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelChoice::Fixed(m) => m.name(),
+            ModelChoice::Auto => "auto",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<ModelChoice> {
+        ModelChoice::ALL.into_iter().find(|m| m.name() == name)
+    }
+}
+
 /// Lower bound of σ by default, radians: below it a lobe is narrower than any measurement resolves.
 pub const SIGMA_MIN: f64 = 1e-3;
 /// Upper bound of σ, radians (docs/fitting.md).
@@ -187,6 +224,33 @@ pub struct FitConfig {
     /// `ModelChoice::Auto` skips TSON where the lobe probe shows it cannot pay (`select`); off, it
     /// fits all three models everywhere (to measure what the probe saves).
     pub lobe_probe: bool,
+}
+
+impl FitConfig {
+    /// Every setting a caller chooses in its domain; errors name the command line's flag.
+    pub fn check(&self) -> crate::Result<()> {
+        if !(self.sigma_min > 0.0 && self.sigma_min < SIGMA_MAX) {
+            return Err(crate::Error::invalid(
+                "--sigma-min",
+                format!("must lie in (0, {SIGMA_MAX}), got {}", self.sigma_min),
+            ));
+        }
+        if self.sigma_starts.is_empty() {
+            return Err(crate::Error::invalid("--starts", "give at least one σ"));
+        }
+        if let Some(s) =
+            self.sigma_starts.iter().find(|s| !(s.is_finite() && **s >= self.sigma_min && **s <= SIGMA_MAX))
+        {
+            return Err(crate::Error::invalid(
+                "--starts",
+                format!("σ = {s} is outside [{}, {SIGMA_MAX}] rad", self.sigma_min),
+            ));
+        }
+        if self.max_iterations == 0 {
+            return Err(crate::Error::invalid("--max-iterations", "must be at least 1"));
+        }
+        Ok(())
+    }
 }
 
 impl Default for FitConfig {
@@ -277,6 +341,10 @@ pub struct FitResult {
     pub n_valid: usize,
     /// Bayesian information criterion n ln(2·cost/n) + p ln n, for model selection.
     pub bic: f64,
+    /// The covariance s²(JᵀJ)⁻¹ over (σ, k, scale), rows and columns of the parameters that are
+    /// not fitted or sit on a bound zero; None where it is undefined (singular, no degrees of
+    /// freedom left).
+    pub covariance: Option<[[f64; 3]; 3]>,
 }
 
 impl FitResult {
@@ -294,6 +362,7 @@ impl FitResult {
             at_bound: Vec::new(),
             n_valid,
             bic: f64::MAX,
+            covariance: None,
         }
     }
 }
@@ -500,6 +569,13 @@ pub fn finish_from_stats(r: &mut FitResult, stats: &stats::Stats, form: Form, co
     let dof = r.n_valid as f64 - fitted.len() as f64;
     let s2 = if dof > 0.0 { 2.0 * stats.cost / dof } else { f64::NAN };
     let mut stderr = StdErrors::default();
+    // Where each fitted parameter sits in (σ, k, scale).
+    let slot = |name: &str| match name {
+        "sigma" => 0,
+        "k" => 1,
+        _ => 2,
+    };
+    let mut covariance = None;
     match stats::invert_sub(&stats.jtj, free) {
         Some(inv) => {
             for (a, &i) in free.iter().enumerate() {
@@ -511,6 +587,13 @@ pub fn finish_from_stats(r: &mut FitResult, stats: &stats::Stats, form: Form, co
                     _ => stderr.scale = se,
                 }
             }
+            let mut c = [[0.0; 3]; 3];
+            for (a, &i) in free.iter().enumerate() {
+                for (b, &j) in free.iter().enumerate() {
+                    c[slot(fitted[i])][slot(fitted[j])] = s2 * inv[a][b];
+                }
+            }
+            covariance = (!free.is_empty() && c.iter().flatten().all(|v| v.is_finite())).then_some(c);
         }
         None => {
             if !free.is_empty() {
@@ -519,6 +602,7 @@ pub fn finish_from_stats(r: &mut FitResult, stats: &stats::Stats, form: Form, co
         }
     }
     r.stderr = stderr;
+    r.covariance = covariance;
     r.at_bound = at_bound;
     let n = r.n_valid as f64;
     r.bic = n * (2.0 * stats.cost / n).max(1e-300).ln() + fitted.len() as f64 * n.ln();

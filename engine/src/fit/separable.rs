@@ -111,6 +111,7 @@ pub fn fit_separable(design: &Design, data: Data<'_>, model: FitModel, config: &
         status,
         stderr: StdErrors::default(),
         at_bound: Vec::new(),
+        covariance: None,
         n_valid: 0,
         bic: 0.0,
     }
@@ -141,6 +142,7 @@ pub fn fit_lambert(design: &Design, data: Data<'_>) -> FitResult {
         status,
         stderr: StdErrors::default(),
         at_bound: Vec::new(),
+        covariance: None,
         n_valid: 0,
         bic: 0.0,
     }

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::summary::{Summary, Throughput, Timings};
+use super::summary::{Summary, Throughput};
 use super::{Maps, MapsFolder};
 use crate::backend::Backend;
 use crate::capture::CaptureSet;
@@ -206,9 +206,63 @@ pub struct FolderFit {
     pub previews: bool,
 }
 
+/// A capture set fitted in memory: its maps, and their summary with the load's and the fit's
+/// timings (the writing's are added when it is written).
+pub struct FittedSet {
+    pub maps: Maps,
+    pub summary: Summary,
+}
+
+/// Fits every texel of `set` (loaded in `bands`, which took `load_s` seconds) in memory.
+pub fn fit_in_memory(
+    set: &CaptureSet,
+    bands: &Bands,
+    backend: Backend<'_>,
+    request: &FolderFit,
+    load_s: f64,
+    progress: &dyn Fn(usize),
+) -> Result<FittedSet> {
+    let started = Instant::now();
+    let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
+    let fit_s = started.elapsed().as_secs_f64();
+    let mut summary = crate::stages::time("write: statistics", || {
+        Summary::for_fit(set, bands, &maps, backend.describe(), &request.model, request.config.solver)
+    })?;
+    let texels = (bands.width * bands.height) as f64;
+    summary.timings_s.load = load_s;
+    summary.timings_s.fit = fit_s;
+    summary.timings_s.stages = crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+    let decode_s = summary.timings_s.stages.get(DECODE_STAGE).copied().unwrap_or(load_s);
+    summary.throughput = Throughput {
+        texels_per_s: texels / fit_s.max(1e-9),
+        decoded_mb_per_s: bands.decoded_bytes as f64 / 1e6 / decode_s.max(1e-9),
+        texels_per_s_end_to_end: texels / (load_s + fit_s).max(1e-9),
+    };
+    Ok(FittedSet { maps, summary })
+}
+
+impl FittedSet {
+    /// Writes the maps folder `out.target` — maps.exr, with `previews` a preview of each layer,
+    /// summary.json — whole or not at all, never over `out.inputs` or a folder tson did not write.
+    /// Returns the summary it wrote, with the timings of every stage.
+    pub fn write(mut self, out: OutputFolder<'_>, previews: bool) -> Result<Summary> {
+        let folder = MapsFolder::create(out)?;
+        let started = Instant::now();
+        self.summary.previews = folder.write_maps(&self.maps, previews)?;
+        let t = &mut self.summary.timings_s;
+        t.write = started.elapsed().as_secs_f64() + t.stages.get("write: statistics").copied().unwrap_or(0.0);
+        // The load's and the fit's stages were taken with the fit; these are the writing's.
+        t.stages.extend(crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)));
+        let texels = (self.maps.width * self.maps.height) as f64;
+        self.summary.throughput.texels_per_s_end_to_end = texels / (t.load + t.fit + t.write).max(1e-9);
+        self.summary.peak_memory_bytes = crate::host::peak_resident_bytes();
+        folder.commit(&self.summary)?;
+        Ok(self.summary)
+    }
+}
+
 /// Fits every texel of `set` (loaded in `bands`, which took `load_s` seconds) and writes the maps
-/// folder `out.target` — maps.exr, the previews, summary.json — whole or not at all, never over
-/// `out.inputs` (the capture set, for a user's fit) or a folder tson did not write. Returns the
+/// folder `out.target` (`FittedSet::write`), the folder checked before the fit. Returns the
 /// summary it wrote.
 pub fn fit_to_folder(
     set: &CaptureSet,
@@ -219,28 +273,6 @@ pub fn fit_to_folder(
     load_s: f64,
     progress: &dyn Fn(usize),
 ) -> Result<Summary> {
-    let folder = MapsFolder::create(out)?;
-    let started = Instant::now();
-    let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
-    let fit_s = started.elapsed().as_secs_f64();
-    let started = Instant::now();
-    let previews = folder.write_maps(&maps, request.previews)?;
-    let mut summary = crate::stages::time("write: statistics", || {
-        Summary::for_fit(out.target, set, bands, &maps, backend.describe(), &request.model, request.config.solver)
-    })?;
-    let write_s = started.elapsed().as_secs_f64();
-    let stages: std::collections::BTreeMap<String, f64> =
-        crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
-    let decode_s = stages.get(DECODE_STAGE).copied().unwrap_or(load_s);
-    summary.timings_s = Timings { load: load_s, fit: fit_s, write: write_s, stages };
-    let texels = (bands.width * bands.height) as f64;
-    summary.throughput = Throughput {
-        texels_per_s: texels / fit_s.max(1e-9),
-        decoded_mb_per_s: bands.decoded_bytes as f64 / 1e6 / decode_s.max(1e-9),
-        texels_per_s_end_to_end: texels / (load_s + fit_s + write_s).max(1e-9),
-    };
-    summary.previews = previews;
-    summary.peak_memory_bytes = crate::host::peak_resident_bytes();
-    folder.commit(&summary)?;
-    Ok(summary)
+    out.check()?;
+    fit_in_memory(set, bands, backend, request, load_s, progress)?.write(out, request.previews)
 }

@@ -170,10 +170,15 @@ impl MapsFolder {
         }
     }
 
-    /// Writes `summary.json` and renames the folder into place.
+    /// Writes `summary.json`, the capture set's path in it relative to the folder, and renames the
+    /// folder into place.
     pub fn commit(self, summary: &Summary) -> TsonResult<()> {
         let path = self.staged.path().join(SUMMARY);
-        let text = serde_json::to_string_pretty(summary).expect("a summary serializes") + "\n";
+        let mut summary = summary.clone();
+        if summary.captures.is_absolute() {
+            summary.captures = summary::relative_path(self.staged.target(), &summary.captures)?;
+        }
+        let text = serde_json::to_string_pretty(&summary).expect("a summary serializes") + "\n";
         std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
         self.staged.commit()
     }

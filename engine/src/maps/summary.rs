@@ -177,10 +177,10 @@ pub enum CapturesFound {
 }
 
 impl Summary {
-    /// The summary of `maps` fitted to `set` (loaded in `bands`) for the folder `out`, with
+    /// The summary of `maps` fitted to `set` (loaded in `bands`), the capture set named by its
+    /// absolute path until the summary is written (`MapsFolder::commit` makes it relative), with
     /// `timings_s` and `previews` left for the caller to fill.
     pub fn for_fit(
-        out: &Path,
         set: &CaptureSet,
         bands: &Bands,
         maps: &Maps,
@@ -190,7 +190,7 @@ impl Summary {
     ) -> Result<Summary> {
         Ok(Summary {
             format: FORMAT.to_string(),
-            captures: relative_path(out, &set.dir)?,
+            captures: std::fs::canonicalize(&set.dir).map_err(|e| Error::io(&set.dir, e))?,
             sample: set.manifest.sample.name.clone(),
             width: maps.width,
             height: maps.height,

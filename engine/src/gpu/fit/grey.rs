@@ -736,6 +736,7 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
         },
         stderr: StdErrors::default(),
         at_bound: Vec::new(),
+        covariance: None,
         n_valid,
         bic: 0.0,
     };
