@@ -17,7 +17,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use super::provenance::Provenance;
-use super::summary::{Summary, Throughput, Timings};
+use super::summary::{Summary, Throughput};
 use super::{Maps, MapsFolder};
 use crate::backend::Backend;
 use crate::capture::design::DesignCheck;
@@ -151,6 +151,9 @@ fn band_texels(bands: &Bands, b: usize) -> usize {
 
 /// The stage of `stages` that decodes the images.
 const DECODE_STAGE: &str = "load: decode";
+/// Stages of the writing that run with the fit, before the maps folder is written.
+const STATISTICS_STAGE: &str = "write: statistics";
+const DIGEST_STAGE: &str = "write: capture-set digest";
 
 /// Loads `set` into bands for a fit by `request` (luminance, or the three channels with `rgb`)
 /// while, on the GPU, the fit's kernel compiles beside the decoding: the kernel depends only on
@@ -212,11 +215,73 @@ pub fn require_design(set: &CaptureSet, masks: &[CaptureMasks], model: ModelChoi
     Ok(design)
 }
 
+/// A capture set fitted in memory: its maps, and their summary with the load's and the fit's
+/// timings (the writing's are added when it is written).
+pub struct FittedSet {
+    pub maps: Maps,
+    pub summary: Summary,
+}
+
+/// Fits every texel of `set` (loaded in `bands`, which took `load_s` seconds) in memory. A model
+/// the set's design cannot determine is refused before anything is fitted (`require_design`); the
+/// summary holds the fit's `warnings` and, with the maps' EXR attributes, its `provenance`.
+pub fn fit_in_memory(
+    set: &CaptureSet,
+    bands: &Bands,
+    backend: Backend<'_>,
+    request: &FolderFit,
+    load_s: f64,
+    progress: &dyn Fn(usize),
+) -> Result<FittedSet> {
+    let design = require_design(set, &bands.masks, request.config.model)?;
+    let started = Instant::now();
+    let mut maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
+    let fit_s = started.elapsed().as_secs_f64();
+    let provenance = crate::stages::time(DIGEST_STAGE, || Provenance::of_fit(set, &maps, &request.command_line))?;
+    maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, &request.model));
+    let mut summary = crate::stages::time(STATISTICS_STAGE, || {
+        Summary::for_fit(set, bands, &maps, backend.describe(), &request.model, request.config.solver)
+    })?;
+    summary.warnings = super::warnings::after_fit(&summary.stats, &bands.masks, &set.manifest, &design);
+    summary.provenance = provenance;
+    let texels = (bands.width * bands.height) as f64;
+    summary.timings_s.load = load_s;
+    summary.timings_s.fit = fit_s;
+    summary.timings_s.stages = crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
+    let decode_s = summary.timings_s.stages.get(DECODE_STAGE).copied().unwrap_or(load_s);
+    summary.throughput = Throughput {
+        texels_per_s: texels / fit_s.max(1e-9),
+        decoded_mb_per_s: bands.decoded_bytes as f64 / 1e6 / decode_s.max(1e-9),
+        texels_per_s_end_to_end: texels / (load_s + fit_s).max(1e-9),
+    };
+    Ok(FittedSet { maps, summary })
+}
+
+impl FittedSet {
+    /// Writes the maps folder `out.target` — maps.exr, with `previews` a preview of each layer,
+    /// summary.json — whole or not at all, never over `out.inputs` or a folder tson did not write.
+    /// Returns the summary it wrote, with the timings of every stage.
+    pub fn write(mut self, out: OutputFolder<'_>, previews: bool) -> Result<Summary> {
+        let folder = MapsFolder::create(out)?;
+        let started = Instant::now();
+        self.summary.previews = folder.write_maps(&self.maps, previews)?;
+        let t = &mut self.summary.timings_s;
+        let before: f64 = [STATISTICS_STAGE, DIGEST_STAGE].iter().filter_map(|s| t.stages.get(*s)).sum();
+        t.write = started.elapsed().as_secs_f64() + before;
+        // The load's and the fit's stages were taken with the fit; these are the writing's.
+        t.stages.extend(crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)));
+        let texels = (self.maps.width * self.maps.height) as f64;
+        self.summary.throughput.texels_per_s_end_to_end = texels / (t.load + t.fit + t.write).max(1e-9);
+        self.summary.peak_memory_bytes = crate::host::peak_resident_bytes();
+        folder.commit(&self.summary)?;
+        Ok(self.summary)
+    }
+}
+
 /// Fits every texel of `set` (loaded in `bands`, which took `load_s` seconds) and writes the maps
-/// folder `out.target` — maps.exr, the previews, summary.json — whole or not at all, never over
-/// `out.inputs` (the capture set, for a user's fit) or a folder tson did not write. A model the
-/// set's design cannot determine is refused before anything is fitted or written
-/// (`require_design`). Returns the summary it wrote, its `warnings` included.
+/// folder `out.target` (`FittedSet::write`), the folder checked before the fit; a model the set's
+/// design cannot determine is refused before anything is fitted or written. Returns the summary
+/// it wrote, its `warnings` included.
 pub fn fit_to_folder(
     set: &CaptureSet,
     bands: &Bands,
@@ -226,33 +291,6 @@ pub fn fit_to_folder(
     load_s: f64,
     progress: &dyn Fn(usize),
 ) -> Result<Summary> {
-    let design = require_design(set, &bands.masks, request.config.model)?;
-    let folder = MapsFolder::create(out)?;
-    let started = Instant::now();
-    let mut maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
-    let fit_s = started.elapsed().as_secs_f64();
-    let started = Instant::now();
-    let provenance = Provenance::of_fit(set, &maps, &request.command_line)?;
-    maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, &request.model));
-    let previews = folder.write_maps(&maps, request.previews)?;
-    let mut summary = crate::stages::time("write: statistics", || {
-        Summary::for_fit(out.target, set, bands, &maps, backend.describe(), &request.model, request.config.solver)
-    })?;
-    summary.warnings = super::warnings::after_fit(&summary.stats, &bands.masks, &set.manifest, &design);
-    summary.provenance = provenance;
-    let write_s = started.elapsed().as_secs_f64();
-    let stages: std::collections::BTreeMap<String, f64> =
-        crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)).collect();
-    let decode_s = stages.get(DECODE_STAGE).copied().unwrap_or(load_s);
-    summary.timings_s = Timings { load: load_s, fit: fit_s, write: write_s, stages };
-    let texels = (bands.width * bands.height) as f64;
-    summary.throughput = Throughput {
-        texels_per_s: texels / fit_s.max(1e-9),
-        decoded_mb_per_s: bands.decoded_bytes as f64 / 1e6 / decode_s.max(1e-9),
-        texels_per_s_end_to_end: texels / (load_s + fit_s + write_s).max(1e-9),
-    };
-    summary.previews = previews;
-    summary.peak_memory_bytes = crate::host::peak_resident_bytes();
-    folder.commit(&summary)?;
-    Ok(summary)
+    out.check()?;
+    fit_in_memory(set, bands, backend, request, load_s, progress)?.write(out, request.previews)
 }

@@ -93,7 +93,7 @@ impl Provenance {
         Ok(Provenance {
             tson_version: VERSION.to_string(),
             command_line: command_line.to_vec(),
-            captures_sha256: crate::stages::time("write: capture-set digest", || captures_sha256(set))?,
+            captures_sha256: captures_sha256(set)?,
             captures_digest_rule: DIGEST_RULE.to_string(),
             units: maps.layers.iter().map(|(n, _)| (n.clone(), layer_unit(n).to_string())).collect(),
             status_codes: Status::ALL.iter().map(|s| (s.code(), s.name().to_string())).collect(),
