@@ -5,7 +5,7 @@ cd "$(dirname "$0")/.."
 source scripts/setup.sh
 
 # Every Python test (the package's, the SciPy peer's) runs in one virtual environment.
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest" 2>/dev/null; then
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest, distributed, dask_jobqueue" 2>/dev/null; then
   echo "== setting up .venv for the Python tests"
   python3 -m venv .venv || {
     apt_install "Python virtual environments" python3-venv && python3 -m venv .venv

@@ -101,18 +101,23 @@ pub fn check_file_target(path: &Path) -> Result<()> {
 
 /// Writes `bytes` to `path` whole or not at all; `path` must be absent or a regular file.
 pub fn write_atomic(path: &Path, bytes: impl AsRef<[u8]>) -> Result<()> {
+    write_atomic_with(path, |partial| {
+        let mut file = std::fs::File::create(partial).map_err(|e| Error::io(partial, e))?;
+        std::io::Write::write_all(&mut file, bytes.as_ref()).map_err(|e| Error::io(partial, e))
+    })
+}
+
+/// `write_atomic` for a writer that makes the file itself: `write(partial)` writes the partial
+/// file, which is synced and renamed over `path` when it succeeds and removed when it fails.
+pub fn write_atomic_with(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
     check_file_target(path)?;
     remove_stale_partials(path);
     let partial = partial_path(path);
     register(&partial);
     // Synced before the rename, so that a power loss leaves the old file or the whole new one.
-    let written = || -> std::io::Result<()> {
-        let mut file = std::fs::File::create(&partial)?;
-        std::io::Write::write_all(&mut file, bytes.as_ref())?;
-        file.sync_all()
-    };
-    let result = written()
-        .map_err(|e| Error::io(&partial, e))
+    let synced = |p: &Path| std::fs::File::open(p).and_then(|f| f.sync_all()).map_err(|e| Error::io(p, e));
+    let result = write(&partial)
+        .and_then(|()| synced(&partial))
         .and_then(|()| std::fs::rename(&partial, path).map_err(|e| Error::io(path, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&partial);

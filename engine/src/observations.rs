@@ -60,7 +60,12 @@ const BYTES_PER_SAMPLE: usize = 4;
 
 pub struct Bands {
     pub width: usize,
+    /// The texel rows loaded: the set's, or those `load_rows` was asked for.
     pub height: usize,
+    /// The set's texel row that is the first loaded (0 unless `load_rows`).
+    pub row_offset: usize,
+    /// The set's texel rows.
+    pub set_height: usize,
     pub channels: usize,
     pub captures: usize,
     /// Texel rows per band (the last band may have fewer).
@@ -99,9 +104,29 @@ impl Bands {
         max_band_bytes: usize,
         progress: &(dyn Fn(usize) + Sync),
     ) -> Result<Bands> {
-        let (width, height, stored) = set.grid()?;
+        let (_, height, _) = set.grid()?;
+        Bands::load_rows(set, keep, 0..height, max_band_bytes, progress)
+    }
+
+    /// `load_channels` of the texel rows `rows` of the set alone (a band fitted on its own, by one
+    /// task of a distributed fit): `height` is then the rows', and `row_offset` their first.
+    pub fn load_rows(
+        set: &CaptureSet,
+        keep: Channels,
+        rows: std::ops::Range<usize>,
+        max_band_bytes: usize,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Result<Bands> {
+        let (width, set_height, stored) = set.grid()?;
+        if rows.start >= rows.end || rows.end > set_height {
+            return Err(Error::invalid(
+                "rows",
+                format!("{}..{} is not a range of the set's {set_height} texel rows", rows.start, rows.end),
+            ));
+        }
+        let height = rows.len();
+        let skip = rows.start * width;
         let channels = if keep == Channels::Luminance { 1 } else { stored };
-        let grid = (width, height);
         let m = set.manifest.images.len();
         let row_bytes = width
             .checked_mul(channels * m * BYTES_PER_SAMPLE)
@@ -113,23 +138,24 @@ impl Bands {
         let n = width * height;
         let decoded = std::sync::atomic::AtomicU64::new(0);
         let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
-            let plane = set.rectified_plane(j, grid)?;
+            let plane = set.rectified_plane(j, (width, set_height))?;
             decoded.fetch_add(plane.raw_bytes, std::sync::atomic::Ordering::Relaxed);
             let pc = plane.channels;
+            let rows_values = &plane.values[skip * pc..(skip + n) * pc];
             if keep == Channels::Luminance && pc == 3 {
                 // +∞ and −∞ in different channels sum to NaN: masked either way.
-                let p = &plane.values;
+                let p = rows_values;
                 let y: Vec<f32> =
                     (0..n).map(|i| 0.2126 * p[3 * i] + 0.7152 * p[3 * i + 1] + 0.0722 * p[3 * i + 2]).collect();
                 write(j, 0, &y)?;
             } else if pc == 1 {
-                write(j, 0, &plane.values)?;
+                write(j, 0, rows_values)?;
                 for c in 1..channels {
-                    write(j, c, &plane.values)?;
+                    write(j, c, rows_values)?;
                 }
             } else {
                 for c in 0..channels {
-                    let values: Vec<f32> = (0..n).map(|i| plane.values[i * pc + c]).collect();
+                    let values: Vec<f32> = (0..n).map(|i| rows_values[i * pc + c]).collect();
                     write(j, c, &values)?;
                 }
             }
@@ -166,7 +192,17 @@ impl Bands {
             Store::Scratch(file)
         };
         let decoded_bytes = decoded.into_inner();
-        Ok(Bands { width, height, channels, captures: m, rows_per_band, decoded_bytes, store })
+        Ok(Bands {
+            width,
+            height,
+            row_offset: rows.start,
+            set_height,
+            channels,
+            captures: m,
+            rows_per_band,
+            decoded_bytes,
+            store,
+        })
     }
 
     pub fn count(&self) -> usize {

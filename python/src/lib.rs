@@ -5,6 +5,7 @@
 // A Python function's keyword arguments are its parameters: as many as the call has options.
 #![allow(clippy::too_many_arguments)]
 
+mod bands;
 mod device;
 mod errors;
 mod eval;
@@ -32,5 +33,7 @@ fn _tson(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sets::render_maps, m)?)?;
     m.add_function(wrap_pyfunction!(sets::plan_json, m)?)?;
     m.add_function(wrap_pyfunction!(sets::plan_read, m)?)?;
+    m.add_function(wrap_pyfunction!(bands::fit_rows, m)?)?;
+    m.add_function(wrap_pyfunction!(bands::assemble_rows, m)?)?;
     Ok(())
 }

@@ -9,6 +9,7 @@ use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
+use tson_engine::backend::Backend;
 use tson_engine::capture::CaptureSet;
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, ModelChoice, Refine};
@@ -58,7 +59,22 @@ pub fn capture_set_observations(
     Ok((pixels.values.into_pyarray(py), w, h, c, m))
 }
 
-fn model_choice(model: &str) -> PyResult<ModelChoice> {
+/// How `tson fit` fits a set into a maps folder (the backend's default solver, previews on).
+pub(crate) fn folder_fit(model: ModelChoice, rgb: bool, backend: Backend<'_>) -> FolderFit {
+    let config = FitConfig { model, solver: backend.default_solver(), refine: Refine::BestStart, ..Default::default() };
+    FolderFit { config, rgb, model: model.name().into(), previews: true }
+}
+
+/// A capture set opened for a fit, refused where `rgb` asks for colour the images lack.
+pub(crate) fn open_for_fit(dir: &std::path::Path, rgb: bool) -> tson_engine::Result<CaptureSet> {
+    let set = CaptureSet::open(dir)?;
+    if rgb && set.grid()?.2 != 3 {
+        return Err(tson_engine::Error::invalid("rgb", format!("the images of {} are gray", dir.display())));
+    }
+    Ok(set)
+}
+
+pub(crate) fn model_choice(model: &str) -> PyResult<ModelChoice> {
     ModelChoice::from_name(model).ok_or_else(|| {
         let names: Vec<&str> = ModelChoice::ALL.iter().map(|m| m.name()).collect();
         invalid("model", format!("one of {}, got {model:?}", names.join(", ")))
@@ -97,18 +113,13 @@ pub fn fit_capture_set<'py>(
     let started = std::time::Instant::now();
     let fitted: FittedSet = py
         .detach(|| {
-            let set = CaptureSet::open(&dir)?;
-            if rgb && set.grid()?.2 != 3 {
-                return Err(tson_engine::Error::invalid("rgb", format!("the images of {} are gray", dir.display())));
-            }
+            let set = open_for_fit(&dir, rgb)?;
             let inputs = [dir.as_path()];
             let folder = out.as_deref().map(|target| OutputFolder { target, kind: "maps", inputs: &inputs, force });
             if let Some(folder) = folder {
                 folder.check()?;
             }
-            let config =
-                FitConfig { model, solver: backend.default_solver(), refine: Refine::BestStart, ..Default::default() };
-            let request = FolderFit { config, rgb, model: model.name().into(), previews: true };
+            let request = folder_fit(model, rgb, backend);
             let bands = load_for_fit(&set, backend, &request, band_mib.saturating_mul(1 << 20), &|_| {})?;
             let fitted = fit_in_memory(&set, &bands, backend, &request, started.elapsed().as_secs_f64(), &|_| {})?;
             match folder {

@@ -22,6 +22,11 @@ raises ``RuntimeError`` naming the fix.
 
 from __future__ import annotations
 
+import os as _os
+
+# Mesa's device-select layer complains on every Vulkan instance about what it does not need.
+_os.environ.setdefault("NODEVICE_SELECT", "1")
+
 from . import plan
 from ._tson import __version__
 from .captures import CaptureSet, Observations, simulate

@@ -317,8 +317,10 @@ fn suite(ctx: &GpuContext, args: &BenchArgs) -> CliResult {
         None => None,
     };
     if let Some(path) = &args.markdown {
-        std::fs::write(path, s.markdown(plot.as_deref()))
-            .map_err(|e| CliError::Failure(format!("{}: {e}", path.display())))?;
+        // The sections other benchmarks generated (benchmarks/*.py) stay on the page.
+        let old = std::fs::read_to_string(path).unwrap_or_default();
+        let page = tson_engine::bench::page::with_generated_sections(&s.markdown(plot.as_deref()), &old);
+        tson_engine::files::write_atomic(path, page)?;
     }
     if let Some(path) = &args.json {
         write_json(path, &s)?;

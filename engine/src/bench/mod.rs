@@ -11,6 +11,7 @@ pub mod data;
 pub mod fit;
 pub mod grid;
 pub mod job;
+pub mod page;
 pub mod scipy;
 pub mod suite;
 

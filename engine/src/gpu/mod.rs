@@ -6,6 +6,7 @@
 //! 256 MiB), and every kernel tiles its work under `max_binding_bytes` and 65535 workgroups per
 //! dispatch dimension.
 
+pub mod adapter;
 pub mod eval;
 pub mod fit;
 pub mod grid;
@@ -83,7 +84,7 @@ pub struct GpuContext {
 }
 
 impl GpuContext {
-    /// Opens the first Vulkan adapter, preferring a discrete GPU.
+    /// Opens the Vulkan adapter `adapter::open` chooses (a discrete GPU first, or `TSON_ADAPTER`'s).
     pub fn new() -> Result<Self> {
         pollster::block_on(Self::new_async())
     }
@@ -92,15 +93,7 @@ impl GpuContext {
         let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
         desc.backends = wgpu::Backends::VULKAN;
         let instance = wgpu::Instance::new(desc);
-        let adapter = instance
-            .request_adapter(&wgpu::RequestAdapterOptions {
-                power_preference: wgpu::PowerPreference::HighPerformance,
-                force_fallback_adapter: false,
-                compatible_surface: None,
-                apply_limit_buckets: false,
-            })
-            .await
-            .map_err(|e| Error::NoAdapter(format!("{NO_ADAPTER_HELP} ({e})")))?;
+        let adapter = adapter::open(&instance).await?;
         let limits = adapter.limits();
         let info = adapter.get_info();
         // A software adapter's "device memory" is host memory: buffers the kernels read can be

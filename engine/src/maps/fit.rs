@@ -133,12 +133,14 @@ pub fn fit_capture_set(
 ) -> Result<Maps> {
     let pairs = set.directions();
     let design = Design::new(&pairs, Form::Scaled, false);
-    let grid = (bands.width, bands.height);
+    let grid = (bands.width, bands.set_height);
     let near = !set.near_field().is_far();
     let mut maps = Maps::new(bands.width, 0);
     for b in 0..bands.count() {
         let pixels = crate::stages::time("fit: read band", || bands.band(b))?;
-        let first = bands.first_row(b) * bands.width;
+        let done = bands.first_row(b) * bands.width;
+        // Texel i of the band is texel `first + i` of the set (whose rows start at `row_offset`).
+        let first = (bands.row_offset + bands.first_row(b)) * bands.width;
         let texel_design = move |i: usize| Design::new(&set.texel_directions(grid, first + i), Form::Scaled, false);
         let designs: Option<FitDesigns<'_>> = if near { Some(&texel_design) } else { None };
         let band = fit_texels(&design, designs, &pixels, backend, config, rgb)?;
@@ -146,7 +148,7 @@ pub fn fit_capture_set(
         drop(pixels);
         maps.append_rows(band);
         crate::stages::add("fit: maps", started.elapsed().as_secs_f64());
-        progress((first + band_texels(bands, b)).min(grid.0 * grid.1));
+        progress(done + band_texels(bands, b));
     }
     Ok(maps)
 }
@@ -169,8 +171,25 @@ pub fn load_for_fit(
     max_band_bytes: usize,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Bands> {
+    load_rows_for_fit(set, None, backend, request, max_band_bytes, progress)
+}
+
+/// `load_for_fit` of the texel rows `rows` alone (every row where `None`).
+pub fn load_rows_for_fit(
+    set: &CaptureSet,
+    rows: Option<std::ops::Range<usize>>,
+    backend: Backend<'_>,
+    request: &FolderFit,
+    max_band_bytes: usize,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Bands> {
     let keep = if request.rgb { Channels::AsStored } else { Channels::Luminance };
-    let load = || crate::stages::time(DECODE_STAGE, || Bands::load_channels(set, keep, max_band_bytes, progress));
+    let load = || {
+        crate::stages::time(DECODE_STAGE, || match &rows {
+            Some(rows) => Bands::load_rows(set, keep, rows.clone(), max_band_bytes, progress),
+            None => Bands::load_channels(set, keep, max_band_bytes, progress),
+        })
+    };
     let Backend::Gpu(ctx) = backend else {
         return load();
     };
@@ -226,7 +245,7 @@ pub fn fit_in_memory(
     let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
     let fit_s = started.elapsed().as_secs_f64();
     let mut summary = crate::stages::time("write: statistics", || {
-        Summary::for_fit(set, bands, &maps, backend.describe(), &request.model, request.config.solver)
+        Summary::for_fit(set, bands.count(), &maps, backend.describe(), &request.model, request.config.solver)
     })?;
     let texels = (bands.width * bands.height) as f64;
     summary.timings_s.load = load_s;

@@ -2,6 +2,7 @@
 //! `albedo.R/G/B`, `rms`, `status`, `model`, …), as `tson fit` writes and `tson simulate` writes its
 //! ground truth.
 
+pub mod band;
 pub mod fit;
 pub mod summary;
 

@@ -13,7 +13,6 @@ use serde::{Deserialize, Serialize};
 use super::Maps;
 use crate::capture::CaptureSet;
 use crate::fit::{FitModel, Solver, Status};
-use crate::observations::Bands;
 use crate::{Error, Result};
 
 pub const FORMAT: &str = "tson-maps/1";
@@ -177,12 +176,12 @@ pub enum CapturesFound {
 }
 
 impl Summary {
-    /// The summary of `maps` fitted to `set` (loaded in `bands`), the capture set named by its
-    /// absolute path until the summary is written (`MapsFolder::commit` makes it relative), with
-    /// `timings_s` and `previews` left for the caller to fill.
+    /// The summary of `maps` fitted to `set` (loaded in `bands` bands of texel rows), the capture
+    /// set named by its absolute path until the summary is written (`MapsFolder::commit` makes it
+    /// relative), with `timings_s` and `previews` left for the caller to fill.
     pub fn for_fit(
         set: &CaptureSet,
-        bands: &Bands,
+        bands: usize,
         maps: &Maps,
         backend: String,
         model: &str,
@@ -195,8 +194,8 @@ impl Summary {
             width: maps.width,
             height: maps.height,
             channels: if maps.get("albedo.R").is_some() { 3 } else { 1 },
-            n_captures: bands.captures,
-            bands: bands.count(),
+            n_captures: set.manifest.images.len(),
+            bands,
             near_field: !set.near_field().is_far(),
             unrectified_images: set.manifest.images.iter().filter(|im| im.rectified == Some(false)).count(),
             backend,
