@@ -6,6 +6,7 @@ mod backend;
 mod commands;
 mod error;
 mod figures;
+mod format;
 mod interrupt;
 mod report_page;
 

@@ -1,7 +1,12 @@
 //! A fitted sample relit under any light and view from its maps (`tson render` and the viewer):
 //! the per-texel weights of `shaders/relight.wgsl`, L_c = a_s·S + a_c·D, from grey maps (albedo
 //! a(1 − k) and k: a_c = albedo, a_s = albedo·k/(1 − k)) or colour maps (albedo.R/G/B and
-//! specular). Texels whose fit failed are marked invalid (drawn black).
+//! specular). Texels whose fit failed are marked invalid (drawn black). The texels can be resampled
+//! to another size before they are relit ([`resample`]), and an exposure chosen from what the
+//! picture holds ([`exposure`]).
+
+pub mod exposure;
+pub mod resample;
 
 use crate::fit::Status;
 use crate::maps::summary::{CapturesFound, Summary};
