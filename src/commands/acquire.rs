@@ -23,10 +23,14 @@ use crate::error::{CliError, CliResult};
 /// directions and integrated radiances at the end. Ctrl-C stops all motion (exit code 130).
 #[derive(Args, Debug)]
 pub struct AcquireArgs {
+    /// The plan: `paper` (the paper's 69 captures) or a plan file of `tson plan --json`.
     #[arg(long)]
     pub plan: String,
+    /// The rig file (rig.toml: devices, axes, kinematics), as docs/drivers.md describes it.
     #[arg(long)]
     pub rig: PathBuf,
+    /// The run's folder: journal.jsonl as it goes, points.csv at the end (a camera rig: the
+    /// capture set).
     #[arg(long)]
     pub out: PathBuf,
     /// Continue the run whose journal is in --out.

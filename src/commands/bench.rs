@@ -15,12 +15,6 @@ use crate::figures::{self, sweep::SweepPlot};
 
 /// Speed against error. With no subcommand, the whole report (`--quick` for a short run,
 /// `--markdown BENCHMARKS.md --plot benchmarks/speed-error.png` for the repository's page).
-///
-/// Examples:
-///   tson bench --quick
-///   tson bench --markdown BENCHMARKS.md --plot benchmarks/speed-error.png --json benchmarks/bench.json
-///   tson bench fit --texels 100000 --noise 0.01
-///   tson bench job --size 1024
 #[derive(Args, Debug)]
 pub struct BenchArgs {
     #[command(subcommand)]

@@ -26,6 +26,7 @@ pub struct DemoArgs {
     /// Texels per side.
     #[arg(long, default_value_t = 128)]
     pub size: usize,
+    /// Where the sample is fitted.
     #[arg(long, value_enum, default_value = "gpu")]
     pub backend: BackendArg,
 }

@@ -22,6 +22,7 @@ use tson_engine::table::{line, CsvTable, DIRECTION_COLUMNS};
 pub struct EvalArgs {
     #[command(flatten)]
     pub model: ModelArgs,
+    /// Where the model is evaluated.
     #[arg(long, value_enum, default_value = "gpu")]
     pub backend: BackendArg,
     /// CSV file, or `-` for standard input.

@@ -27,8 +27,11 @@ pub struct FitArgs {
     /// Replace --out even if tson did not write it (the capture set is still never replaced).
     #[arg(long)]
     pub force: bool,
+    /// The model fitted to every texel; `auto` keeps, per texel, the lowest BIC of Lambert,
+    /// Oren–Nayar and TSON.
     #[arg(long, value_enum, default_value = "tson")]
     pub model: FitModelArg,
+    /// Where the texels are fitted.
     #[arg(long, value_enum, default_value = "gpu")]
     pub backend: BackendArg,
     /// Fit the three channels (σ and the specular weight shared, the albedo per channel).

@@ -29,11 +29,13 @@ pub enum FormArg {
 /// standard errors and the parameters on a bound.
 #[derive(Args, Debug)]
 pub struct FitPointsArgs {
+    /// What the values are, and so which parameters are fitted.
     #[arg(long, value_enum, default_value = "scaled")]
     pub form: FormArg,
     /// The values are BRDF (scaled form: model scale·L/cos θi).
     #[arg(long)]
     pub brdf: bool,
+    /// The model fitted; `auto` fits Lambert, Oren–Nayar and TSON and keeps the lowest BIC.
     #[arg(long, value_enum, default_value = "tson")]
     pub model: FitModelArg,
     /// Solver; by default the faster one measured for the backend (`tson bench fit`): separable on
@@ -46,6 +48,8 @@ pub struct FitPointsArgs {
     /// Lower bound of σ, radians.
     #[arg(long, allow_negative_numbers = true, default_value_t = fit::SIGMA_MIN)]
     pub sigma_min: f64,
+    /// The most Levenberg–Marquardt iterations accepted per start before the fit ends with
+    /// status `iteration_limit`.
     #[arg(long, default_value_t = 200)]
     pub max_iterations: u32,
     /// Add Oren–Nayar's interreflection term to D.

@@ -17,14 +17,19 @@ use crate::error::{CliError, CliResult};
 pub struct GridArgs {
     #[command(flatten)]
     pub model: ModelArgs,
+    /// Incident polar angles θi: A to B degrees (0 to 90), N values, both ends included.
     #[arg(long = "theta-i", value_name = "A:B:N", allow_hyphen_values = true)]
     pub theta_i: String,
+    /// Incident azimuths φi: A to B degrees (−360 to 360), N values, both ends included.
     #[arg(long = "phi-i", value_name = "A:B:N", allow_hyphen_values = true)]
     pub phi_i: String,
+    /// Viewing polar angles θr: A to B degrees (0 to 90), N values, both ends included.
     #[arg(long = "theta-r", value_name = "A:B:N", allow_hyphen_values = true)]
     pub theta_r: String,
+    /// Viewing azimuths φr: A to B degrees (−360 to 360), N values, both ends included.
     #[arg(long = "phi-r", value_name = "A:B:N", allow_hyphen_values = true)]
     pub phi_r: String,
+    /// Where the grid is evaluated.
     #[arg(long, value_enum, default_value = "gpu")]
     pub backend: BackendArg,
     /// Output .npy file (its sidecar is the same name with .json).

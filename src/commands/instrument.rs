@@ -25,8 +25,10 @@ pub struct InstrumentArgs {
 pub enum Device {
     /// Photo Research PR-655/670/7xx in remote mode.
     Pr {
+        /// The serial port (a device path such as /dev/ttyUSB0, or a link `tson sim-devices` made).
         #[arg(long)]
         port: String,
+        /// The port's speed, baud (the PR-655/670's remote mode runs at 9600).
         #[arg(long, default_value_t = 9600)]
         baud: u32,
         /// Seconds a measurement may take.
@@ -40,8 +42,10 @@ pub enum Device {
     },
     /// A Newport SMC100 axis on its daisy chain.
     Smc100 {
+        /// The serial port of the chain (a device path, or a link `tson sim-devices` made).
         #[arg(long)]
         port: String,
+        /// The port's speed, baud (the SMC100's is 57600).
         #[arg(long, default_value_t = 57600)]
         baud: u32,
         /// The controller's address on the chain (1 to 31).
@@ -58,8 +62,10 @@ pub enum Device {
     },
     /// A GRBL controller.
     Grbl {
+        /// The serial port (a device path, or a link `tson sim-devices` made).
         #[arg(long)]
         port: String,
+        /// The port's speed, baud (GRBL 1.1's is 115200).
         #[arg(long, default_value_t = 115_200)]
         baud: u32,
         /// Seconds homing or a move may take.
@@ -83,21 +89,27 @@ pub enum PrAction {
 
 #[derive(Subcommand, Debug)]
 pub enum Smc100Action {
+    /// Home the axis (search for its reference) and wait until it is ready.
     Home,
     /// Move to DEG (absolute, within ±360) and wait for the move to end.
     Move {
+        /// The target position, degrees.
         #[arg(allow_negative_numbers = true)]
         degrees: f64,
     },
+    /// Print the axis' position, degrees, and its controller state.
     Position,
 }
 
 #[derive(Subcommand, Debug)]
 pub enum GrblAction {
+    /// Print the controller's state and its axes' positions.
     Status,
+    /// Run the homing cycle and wait until Idle.
     Home,
     /// Move to AXIS=VALUE... (absolute, rapid, each value within ±360) and wait until Idle.
     Move {
+        /// AXIS=VALUE pairs, e.g. X=45 Y=-10 (the unit is the controller's, degrees on a rig).
         targets: Vec<String>,
     },
 }

@@ -15,10 +15,6 @@ use crate::error::{CliError, CliResult};
 /// constants, loads and observation passes generated for the batch (the design's direction-only
 /// constants as literals), then the solver. --verbose reports the operations each pass runs per
 /// observation, as `tson bench` counts them.
-///
-/// Examples:
-///   tson kernel > paper69.wgsl
-///   tson kernel --design out/demo/captures --rgb --weights --out demo-rgb.wgsl
 #[derive(Args, Debug)]
 pub struct KernelArgs {
     /// The directions: `paper69` (the paper's 69 captures), a number N of equal-area faces (`tson

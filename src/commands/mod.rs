@@ -52,6 +52,7 @@ impl From<ModelArg> for Model {
 /// The model and the quantity to compute, shared by `eval` and `grid`.
 #[derive(Args, Clone, Debug)]
 pub struct ModelArgs {
+    /// The model evaluated.
     #[arg(long, value_enum, default_value = "tson")]
     pub model: ModelArg,
     /// Facet slope standard deviation σ, radians (0 < σ).

@@ -14,6 +14,7 @@ use crate::error::{CliError, CliResult};
 /// columns, x at equal steps.
 #[derive(Args, Debug)]
 pub struct ProfileArgs {
+    /// Profile files (CSV `x,z` or two whitespace-separated columns), one line each.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// Print JSON: {"lines": [{"file", "Rt", "Ra", "Rmax", "Rz", "sigma"}...], "mean": {...}}.

@@ -31,8 +31,11 @@ pub struct ReportArgs {
     /// Where capture sets given directly are fitted.
     #[arg(long, value_enum, default_value = "gpu")]
     pub backend: BackendArg,
+    /// The central window of each capture the texture analysis reads, texels (the paper's 64).
     #[arg(long, default_value_t = 64)]
     pub window: usize,
+    /// The window box-averaged down to this size, texels, for the histograms and the PCA (the
+    /// paper's 32).
     #[arg(long, default_value_t = 32)]
     pub subsample: usize,
 }

@@ -16,6 +16,7 @@ use crate::error::{CliError, CliResult};
 /// which the flags override.
 #[derive(Args, Debug)]
 pub struct SimDevicesArgs {
+    /// The rig file (rig.toml) whose serial devices are simulated.
     #[arg(long)]
     pub rig: PathBuf,
     /// Where the links to the pseudo-terminals go.
@@ -45,6 +46,7 @@ pub struct SimDevicesArgs {
     /// SMC100 axes lose their reference after this many moves.
     #[arg(long)]
     pub unreference_after: Option<u64>,
+    /// Seed of the simulated faults and measurement noise (default: rig.toml's [faults] seed, 0 where it has none).
     #[arg(long)]
     pub seed: Option<u64>,
 }

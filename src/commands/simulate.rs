@@ -12,10 +12,15 @@ use crate::error::CliResult;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum PresetArg {
+    /// Red brick: σ 0.3524 rad, k 0.0268 (the paper's brick), with mortar joints.
     Brick,
+    /// Painted brick: σ 0.3574 rad, k 0.005, nearly white.
     PaintedBrick,
+    /// Glazed tile: σ 0.1064 rad, k 0.314 (glossy), with grout lines.
     SmoothTile,
+    /// Unglazed tile: σ 0.3819 rad, k 0.0808.
     RoughTile,
+    /// Brick on the left, smooth tile on the right.
     Mixed,
 }
 
@@ -23,6 +28,7 @@ pub enum PresetArg {
 /// truth (truth.exr: sigma, k, albedo, albedo.R/G/B).
 #[derive(Args, Debug)]
 pub struct SimulateArgs {
+    /// The simulated sample.
     #[arg(long, value_enum)]
     pub preset: PresetArg,
     /// Texels per side.
@@ -37,6 +43,7 @@ pub struct SimulateArgs {
     /// Noise scale: photon noise noise·√v, read noise noise/10 (v in full-scale units); 0 for none.
     #[arg(long, allow_negative_numbers = true, default_value_t = 0.01)]
     pub noise: f64,
+    /// Seed of the noise and of the sample's texture: the same seed writes the same set.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// 16: linear 16-bit PNG; 8: sRGB 8-bit PNG; 32: linear float OpenEXR (saturated at 1, as

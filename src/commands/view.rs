@@ -16,10 +16,12 @@ use crate::error::{CliError, CliResult};
 /// Prints the URL; Ctrl-C stops it.
 #[derive(Args, Debug)]
 pub struct ViewArgs {
+    /// A maps folder of `tson fit` (maps.exr and summary.json).
     pub maps: PathBuf,
+    /// The capture set shown beside the model (default: the one the maps' summary.json names).
     #[arg(long)]
     pub captures: Option<PathBuf>,
-    /// 0 picks a free port.
+    /// The TCP port to listen on; 0 picks a free one.
     #[arg(long, default_value_t = 8765)]
     pub port: u16,
     /// The address to listen on. On loopback (the default) requests must name a loopback host;
