@@ -124,8 +124,8 @@ test('dragging the light moves the highlight toward the new mirror point', async
   // Drag the light's marker to (20°, 90°) on the disk.
   const box = await page.locator('#light-disk').boundingBox();
   const at = async (theta, phi) => {
-    const [x, y] = await page.evaluate(([t, p]) => window.tson.project(t, p), [theta, phi]);
-    return [box.x + box.width / 2 * (1 + 0.98 * x), box.y + box.height / 2 * (1 - 0.98 * y)];
+    const [x, y, rim] = await page.evaluate(([t, p]) => [...window.tson.project(t, p), window.tson.diskRim], [theta, phi]);
+    return [box.x + box.width / 2 * (1 + rim * x), box.y + box.height / 2 * (1 - rim * y)];
   };
   const [x0, y0] = await at(20, 180);
   const [x1, y1] = await at(20, 90);
@@ -156,7 +156,7 @@ test('layers, captures and texel picking', async () => {
   const { page, errors } = await openViewer();
   await page.selectOption('#mode', 'layer:sigma');
   await page.waitForFunction(() => window.tson.state.layer === 'sigma');
-  assert.match(await page.textContent('#legend-readout'), /^sigma: /);
+  assert.match(await page.textContent('#legend'), /^sigma: σ, the facet slope standard deviation \(rad\)/);
   const px = await page.evaluate(async () => Array.from(await window.tson.readPixels()));
   const colormap = await page.evaluate(() => window.tson.state.info.colormap.map((c) => c.map((v) => Math.round(v * 255))));
   // Every pixel is a colour of the map; grout (σ 0.42, texel 0) is further along it than glaze.
@@ -187,6 +187,184 @@ test('layers, captures and texel picking', async () => {
     const m = plot.curve.find((c) => c[0] === Math.round(d.s));
     if (m && Math.abs(d.s - Math.round(d.s)) < 1e-6) assert.ok(Math.abs(m[1] - d.v) <= 0.05 * d.v + 1e-3, `θr ${d.s}: model ${m[1]} vs data ${d.v}`);
   }
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+// The residual's value at each pixel from viewer.wgsl's colours (red: model brighter, blue:
+// darker, full colour at ±scale), null where the pixel is not a residual colour (masked: grey).
+function residuals(px, scale) {
+  const out = [];
+  for (let i = 0; i < px.length / 4; i++) {
+    const [r, g, b] = [px[4 * i], px[4 * i + 1], px[4 * i + 2]];
+    if (r === 255 && g === b) out.push(((255 - g) / 255) * scale);
+    else if (b === 255 && r === g) out.push(((r - 255) / 255) * scale);
+    else out.push(null);
+  }
+  return out;
+}
+
+test('the residual at every capture is taken at its own light and view, below the noise', async () => {
+  const { page, errors } = await openViewer();
+  await page.selectOption('#mode', 'residual');
+  await page.waitForFunction(() => document.getElementById('status').textContent.includes('at its own light and view'));
+  const n = await page.evaluate(() => window.tson.state.info.captures.length);
+  assert.equal(n, 69);
+  // At a high exposure the scale is fine: full colour at ±0.1 / exposure.
+  await page.evaluate(() => { window.tson.state.exposure = 8; });
+  const scale = 0.1 / 8;
+  // The simulated set's default noise at full scale (simulate --noise 0.01): a noise-free fit must
+  // stay well below it at every capture's own geometry.
+  const noise = 0.01;
+  for (let i = 0; i < n; i++) {
+    const { px, light, view, own } = await page.evaluate(async (index) => {
+      await window.tson.chooseCapture(index);
+      const s = window.tson.state, c = s.info.captures[index];
+      return { px: Array.from(await window.tson.readPixels()), light: s.light, view: s.view, own: c };
+    }, i);
+    assert.deepEqual([light, view], [own.light, own.view], `capture ${i}: the light and view snap to its own`);
+    const r = residuals(px, scale).filter((v) => v !== null).map(Math.abs).sort((a, b) => a - b);
+    assert.ok(r.length > 0, `capture ${i}: no texel with a residual`);
+    const p95 = r[Math.floor(0.95 * (r.length - 1))];
+    assert.ok(p95 < noise / 2, `capture ${i}: 95th percentile |residual| ${p95} ≥ ${noise / 2}`);
+  }
+  // Dragged off the capture's geometry, the residual is not drawn and the page says why.
+  await page.evaluate(() => { window.tson.state.light = { theta: 85.5, phi: 180 }; window.tson.render(); });
+  assert.match(await page.textContent('#notice'), /defined only at a capture's own light and view/);
+  const off = await page.evaluate(async () => Array.from(await window.tson.readPixels()));
+  assert.equal(residuals(off, scale).filter((v) => v !== null).length, 0, 'no residual colours off the capture');
+  // Enter snaps back.
+  await page.keyboard.press('Enter');
+  await page.waitForFunction(() => document.getElementById('notice').textContent === '');
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('each mode has its legend: scales, the residual diverging, the codes by name', async () => {
+  const { page, errors } = await openViewer();
+  const legend = async (mode) => {
+    await page.evaluate((m) => window.tson.setMode(m), mode);
+    return page.evaluate(() => {
+      const l = document.getElementById('legend');
+      return { mode: l.dataset.mode, text: l.textContent, names: [...l.querySelectorAll('.legend-codes .name')].map((e) => e.textContent), ticks: [...l.querySelectorAll('.tick')].map((e) => e.textContent), bar: Boolean(l.querySelector('canvas.legend-bar')) };
+    });
+  };
+  const model = await legend('model');
+  assert.equal(model.mode, 'model');
+  assert.match(model.text, /radiance/);
+  assert.ok(model.bar && model.ticks.length >= 2, JSON.stringify(model));
+  const residual = await legend('residual');
+  assert.equal(residual.mode, 'residual');
+  assert.match(residual.text, /red: the model brighter than the capture, blue: darker/);
+  assert.ok(residual.ticks.includes('0') && residual.ticks.some((t) => t.startsWith('−')), residual.ticks.join(' '));
+  const status = await legend('layer:status');
+  assert.equal(status.mode, 'layer:status');
+  assert.ok(!status.bar, 'codes have no continuous bar');
+  for (const name of ['converged', 'iteration_limit', 'singular', 'invalid_input']) assert.ok(status.names.some((t) => t.startsWith(`${['converged', 'iteration_limit', 'singular', 'invalid_input'].indexOf(name)} ${name}`)), `${name}: ${status.names}`);
+  const kept = await legend('layer:model');
+  for (const name of ['0 lambert', '1 on', '2 tson']) assert.ok(kept.names.some((t) => t.startsWith(name)), `${name}: ${kept.names}`);
+  // The status colours are the legend's: every pixel is one of its swatches (or undefined grey).
+  const swatches = await page.evaluate(() => { window.tson.setMode('layer:status'); return [...document.querySelectorAll('#legend .swatch')].map((s) => s.style.background); });
+  const px = await page.evaluate(async () => { await window.tson.setMode('layer:status'); return Array.from(await window.tson.readPixels()); });
+  for (let i = 0; i < px.length / 4; i += 37) {
+    const c = `rgb(${px[4 * i]}, ${px[4 * i + 1]}, ${px[4 * i + 2]})`;
+    assert.ok(swatches.includes(c), `pixel ${i} ${c} not in ${swatches}`);
+  }
+  const stderr = await legend('layer:k_stderr');
+  assert.match(stderr.text, /^k_stderr: standard error of k/);
+  assert.ok(stderr.bar && stderr.ticks.length >= 2, JSON.stringify(stderr));
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('a colour fit\'s k_stderr, −1 at every texel, reads as undefined', async () => {
+  execFileSync(TSON, ['fit', join(dir, 'set'), '--rgb', '--out', join(dir, 'rgb-maps'), '--backend', 'cpu'], { stdio: ['ignore', 'pipe', 'inherit'] });
+  const rgb = spawn(TSON, ['view', join(dir, 'rgb-maps'), '--port', '0'], { stdio: ['ignore', 'pipe', 'inherit'] });
+  try {
+    const rgbUrl = await new Promise((resolve, reject) => {
+      rgb.stdout.on('data', (d) => { const m = /http:\/\/[^ ]+\//.exec(d.toString()); if (m) resolve(m[0]); });
+      rgb.on('exit', (code) => reject(new Error(`tson view exited with ${code}`)));
+    });
+    const { page, errors } = await watchedPage(browser);
+    await page.goto(rgbUrl, { waitUntil: 'load' });
+    await page.evaluate(() => window.tson.ready);
+    await page.evaluate(() => window.tson.setMode('layer:k_stderr'));
+    const text = await page.textContent('#legend');
+    assert.match(text, /undefined \(−1\): 2304 of 2304 texels/);
+    assert.match(text, /undefined at every texel/);
+    assert.doesNotMatch(text, /−1\.0/);
+    // Drawn in the undefined grey, which the legend's swatch shows.
+    const px = await page.evaluate(async () => Array.from(await window.tson.readPixels()));
+    for (let i = 0; i < px.length / 4; i += 41) assert.deepEqual(px.slice(4 * i, 4 * i + 3), [128, 128, 128], `pixel ${i}`);
+    assert.equal(await page.evaluate(() => document.querySelector('#legend .swatch').style.background), 'rgb(128, 128, 128)');
+    assert.deepEqual(errors, []);
+    await page.close();
+  } finally {
+    rgb.kill();
+  }
+});
+
+test('plots and disks have axes, ticks, units and labels, crisp at a device-pixel ratio of 2', async () => {
+  const page = await browser.newPage({ deviceScaleFactor: 2 });
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  await page.goto(url, { waitUntil: 'load' });
+  await page.evaluate(() => window.tson.ready);
+  await page.evaluate(() => window.tson.pickTexel(20, 30));
+  const drawn = await page.evaluate(() => Object.fromEntries(['in-plane', 'texel-disk', 'light-disk', 'view-disk', 'sample'].map((id) => {
+    const c = document.getElementById(id);
+    return [id, { axes: c.dataset.axes ? JSON.parse(c.dataset.axes) : null, width: c.width, css: c.clientWidth }];
+  })));
+  for (const [id, d] of Object.entries(drawn)) assert.equal(d.width, 2 * d.css, `${id}: ${d.width} device pixels over ${d.css} CSS pixels`);
+  const plane = drawn['in-plane'].axes;
+  assert.match(plane.x.label, /signed θr \(°\)/);
+  assert.match(plane.y.label, /radiance/);
+  assert.ok(plane.x.ticks.includes('0°') && plane.x.ticks.includes('−90°') && plane.y.ticks.length >= 2, JSON.stringify(plane));
+  assert.match(plane.source, /source side/);
+  const disk = drawn['texel-disk'].axes;
+  assert.deepEqual(disk.rings, ['30°', '60°', '90°']);
+  assert.match(disk.colourBar.label, /radiance/);
+  assert.ok(disk.colourBar.ticks.length >= 2);
+  // The hemisphere is drawn whole at the display's pixels: π r² of them, r = 100 CSS pixels × 2.
+  assert.ok(Math.abs(disk.pixels - Math.PI * 200 * 200) < 0.01 * Math.PI * 200 * 200, `${disk.pixels} pixels`);
+  for (const id of ['light-disk', 'view-disk']) {
+    assert.deepEqual(drawn[id].axes.rings, ['30°', '60°', '90°']);
+    assert.ok(drawn[id].axes.azimuths.includes('φ 0°'));
+  }
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('keys step through captures and modes; the image and the view are saved', async () => {
+  const { page, errors } = await openViewer();
+  await page.locator('body').click({ position: { x: 5, y: 5 } });
+  await page.keyboard.press('ArrowRight');
+  await page.waitForFunction(() => window.tson.state.capture === 0);
+  const snapped = await page.evaluate(() => { const s = window.tson.state; return [s.light, s.view, s.info.captures[0].light, s.info.captures[0].view]; });
+  assert.deepEqual(snapped.slice(0, 2), snapped.slice(2));
+  await page.keyboard.press('ArrowRight');
+  await page.waitForFunction(() => window.tson.state.capture === 1);
+  await page.keyboard.press('ArrowDown');
+  await page.waitForFunction(() => window.tson.state.mode === 'capture');
+  const [png] = await Promise.all([page.waitForEvent('download'), page.keyboard.press('s')]);
+  const pngPath = join(dir, 'saved.png');
+  await png.saveAs(pngPath);
+  const bytes = readFileSync(pngPath);
+  assert.deepEqual([...bytes.subarray(1, 4)].map((b) => String.fromCharCode(b)).join(''), 'PNG');
+  // The PNG is what is shown: the canvas's own pixels.
+  const { width, pixels } = await page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = `data:image/png;base64,${b64}`;
+    await img.decode();
+    return { width: img.width, pixels: img.width * img.height };
+  }, bytes.toString('base64'));
+  assert.equal(width, await page.evaluate(() => document.getElementById('sample').width));
+  assert.ok(pixels > 0);
+  const [json] = await Promise.all([page.waitForEvent('download'), page.keyboard.press('j')]);
+  const view = JSON.parse(readFileSync(await json.path(), 'utf8'));
+  const state = await page.evaluate(() => ({ light: window.tson.state.light, view: window.tson.state.view }));
+  assert.equal(view.format, 'tson-view/1');
+  assert.deepEqual([view.light, view.view, view.mode, view.capture.index], [state.light, state.view, 'capture', 1]);
   assert.deepEqual(errors, []);
   await page.close();
 });

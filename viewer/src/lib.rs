@@ -27,13 +27,15 @@ use axum::Router;
 use serde_json::json;
 use tson_engine::capture::CaptureSet;
 use tson_engine::gpu::shaders;
+use tson_engine::maps::layers::{self, LayerCode};
+use tson_engine::maps::summary::Summary;
 use tson_engine::maps::Maps;
 use tson_engine::observations::Pixels;
 use tson_engine::relight;
 
 /// The page's own files, compiled in, as (name, content type, text): viewer.js is the entry module
 /// and imports the others by name.
-pub const PAGE: [(&str, &str, &str); 12] = [
+pub const PAGE: [(&str, &str, &str); 14] = [
     ("index.html", "text/html; charset=utf-8", include_str!("../web/index.html")),
     ("viewer.js", "text/javascript; charset=utf-8", include_str!("../web/viewer.js")),
     ("state.js", "text/javascript; charset=utf-8", include_str!("../web/state.js")),
@@ -44,6 +46,8 @@ pub const PAGE: [(&str, &str, &str); 12] = [
     ("hemisphere.js", "text/javascript; charset=utf-8", include_str!("../web/hemisphere.js")),
     ("api.js", "text/javascript; charset=utf-8", include_str!("../web/api.js")),
     ("dom.js", "text/javascript; charset=utf-8", include_str!("../web/dom.js")),
+    ("axes.js", "text/javascript; charset=utf-8", include_str!("../web/axes.js")),
+    ("save.js", "text/javascript; charset=utf-8", include_str!("../web/save.js")),
     ("viewer.wgsl", "text/wgsl; charset=utf-8", include_str!("../web/viewer.wgsl")),
     ("style.css", "text/css; charset=utf-8", include_str!("../web/style.css")),
 ];
@@ -84,6 +88,8 @@ struct Loaded {
     maps: Maps,
     texels: Vec<[f32; 4]>,
     size_mm: (f64, f64),
+    /// The sample's name from the maps' summary.json (empty without one).
+    sample: String,
 }
 
 struct AppState {
@@ -106,7 +112,8 @@ fn load(dir: &std::path::Path) -> Result<Loaded, String> {
     let texels = relight::texels(&maps).map_err(|e| format!("{}: {e}", dir.join("maps.exr").display()))?;
     // A missing capture set is reported by `tson view` when it starts.
     let (size_mm, _) = relight::sample_size_mm(dir, &maps);
-    Ok(Loaded { version, maps, texels, size_mm })
+    let sample = Summary::read(dir).map(|s| s.sample).unwrap_or_default();
+    Ok(Loaded { version, maps, texels, size_mm, sample })
 }
 
 impl AppState {
@@ -155,18 +162,39 @@ fn colormap() -> Vec<[f32; 3]> {
         .collect()
 }
 
-async fn info(State(app): State<Arc<AppState>>) -> Response {
-    let l = app.current();
-    let layers: Vec<serde_json::Value> = l
-        .maps
-        .layers
+/// A layer as the page's legends describe it (`maps::layers`): its meaning, unit and kind, the
+/// range of its defined values (`min`, `max`: null where none is defined) and how many texels are
+/// undefined; for a coded layer its codes with their names and colours and how many texels have
+/// each.
+fn layer_json(name: &str, values: &[f32]) -> serde_json::Value {
+    let info = layers::describe(name);
+    let range = info.range(values);
+    let codes: Vec<serde_json::Value> = info
+        .codes()
+        .unwrap_or_default()
         .iter()
-        .map(|(name, v)| {
-            let finite: Vec<f32> = v.iter().copied().filter(|x| x.is_finite()).collect();
-            let (lo, hi) = finite.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
-            json!({"name": name, "min": if lo.is_finite() { lo } else { 0.0 }, "max": if hi.is_finite() { hi } else { 1.0 }})
+        .map(|&LayerCode { code, name }| {
+            let texels = range.counts.iter().find(|(c, _)| *c == code).map_or(0, |(_, n)| *n);
+            json!({"code": code, "name": name, "colour": layers::code_colour(code), "texels": texels})
         })
         .collect();
+    let mut out = json!({
+        "name": name, "title": info.title(), "unit": info.unit, "min": range.min, "max": range.max,
+        "undefined": range.undefined, "texels": values.len(),
+    });
+    let extra = serde_json::to_value(&info.values).expect("layer values serialize");
+    if let (Some(o), serde_json::Value::Object(e)) = (out.as_object_mut(), extra) {
+        o.extend(e);
+        if info.codes().is_some() {
+            o.insert("codes".into(), json!(codes));
+        }
+    }
+    out
+}
+
+async fn info(State(app): State<Arc<AppState>>) -> Response {
+    let l = app.current();
+    let layers: Vec<serde_json::Value> = l.maps.layers.iter().map(|(name, v)| layer_json(name, v)).collect();
     let captures: Vec<serde_json::Value> = app
         .captures
         .as_ref()
@@ -181,7 +209,7 @@ async fn info(State(app): State<Arc<AppState>>) -> Response {
         .unwrap_or_default();
     let sample = app.captures.as_ref().map(|(set, _)| &set.manifest.sample);
     let body = json!({
-        "width": l.maps.width, "height": l.maps.height, "version": l.version.to_string(),
+        "sample": l.sample, "width": l.maps.width, "height": l.maps.height, "version": l.version.to_string(),
         "size_mm": [l.size_mm.0, l.size_mm.1], "layers": layers, "captures": captures, "colormap": colormap(),
         "light_distance_mm": sample.and_then(|s| s.light_distance_mm), "camera_distance_mm": sample.and_then(|s| s.camera_distance_mm),
     });

@@ -5,6 +5,7 @@
 
 import { fetchPageShader, fetchShader } from './api.js';
 import { direction } from './hemisphere.js';
+import { atCapture, residualScale } from './state.js';
 
 // The model's files of shaders/ (the engine's gpu::shaders::MODEL_FILES).
 const MODEL_FILES = ['constants', 'geometry', 'torrance_sparrow', 'oren_nayar', 'lambert', 'tson'];
@@ -69,15 +70,14 @@ export class Renderer {
     this.context = canvas.getContext('webgpu');
     this.format = navigator.gpu.getPreferredCanvasFormat();
     this.context.configure({ device, format: this.format, alphaMode: 'opaque' });
-    const colormap = new Float32Array(256 * 4);
-    info.colormap.forEach((c, i) => colormap.set([c[0], c[1], c[2], 1], 4 * i));
     [this.width, this.height] = [info.width, info.height];
     this.shaded = this.#shadedBuffer();
     this.uniform = device.createBuffer({ size: 80, usage: GPUBufferUsage.UNIFORM | GPUBufferUsage.COPY_DST });
     this.texels = this.#storage(texels);
     this.capture = this.#storage(new Float32Array(4));
     this.layer = this.#storage(new Float32Array(4));
-    this.colormap = this.#storage(colormap);
+    this.colormap = this.#storage(new Float32Array(256 * 4));
+    this.setColours(info.colormap.map((c) => c.map((v) => Math.round(v * 255))));
     // The evaluation kernel's pipeline, built when a texel is first picked.
     this.evalPipeline = null;
     this.#rebind();
@@ -151,6 +151,16 @@ export class Renderer {
     this.#rebind();
   }
 
+  // The layer mode's 256 colours, RGB in 0–255: the colour map, or a coded layer's colours by code.
+  setColours(colours) {
+    const table = new Float32Array(256 * 4);
+    for (let i = 0; i < 256; i++) {
+      const c = colours[i] || [128, 128, 128];
+      table.set([c[0] / 255, c[1] / 255, c[2] / 255, 1], 4 * i);
+    }
+    this.device.queue.writeBuffer(this.colormap, 0, table);
+  }
+
   // A map's layer from /api/layer/NAME, for the layer mode.
   setLayer(data) {
     this.layer.destroy();
@@ -169,7 +179,9 @@ export class Renderer {
     w.set([info.width, info.height], 10);
     f.set([targetW, targetH, state.exposure], 12);
     const layer = info.layers.find((l) => l.name === state.layer);
-    f.set([layer ? layer.min : 0, layer ? layer.max : 1], 16);
+    const flags = (atCapture() ? 1 : 0) | (layer && layer.negative_undefined ? 2 : 0) | (layer && layer.kind === 'codes' ? 4 : 0);
+    w.set([flags], 15);
+    f.set([layer && layer.min !== null ? layer.min : 0, layer && layer.max !== null ? layer.max : 1, residualScale()], 16);
     this.device.queue.writeBuffer(this.uniform, 0, u);
   }
 
@@ -201,8 +213,12 @@ export class Renderer {
 
   // The sample as RGBA8 at `scale` × `scale` pixels per texel, drawn by the canvas's own passes
   // (for tests: 1 shades per pixel, more goes through the compute pass and the draw).
-  async readPixels(state, scale = 1) {
-    const [width, height] = [state.info.width * scale, state.info.height * scale];
+  readPixels(state, scale = 1) {
+    return this.readFrame(state, state.info.width * scale, state.info.height * scale);
+  }
+
+  // The sample as RGBA8 at `width` × `height` pixels, drawn as the canvas is.
+  async readFrame(state, width, height) {
     const texture = this.device.createTexture({ size: [width, height], format: 'rgba8unorm', usage: GPUTextureUsage.RENDER_ATTACHMENT | GPUTextureUsage.COPY_SRC });
     const bytesPerRow = Math.ceil(width * 4 / 256) * 256;
     const buffer = this.device.createBuffer({ size: bytesPerRow * height, usage: GPUBufferUsage.COPY_DST | GPUBufferUsage.MAP_READ });

@@ -23,6 +23,14 @@ export const state = {
   refreshes: 0,
 };
 
+// The display modes in the order the menu and the ↑/↓ keys step through them, as the menu's
+// values: the three views of the sample, then `layer:NAME` for each layer of the maps.
+export function modes() {
+  return ['model', 'capture', 'residual', ...state.info.layers.map((l) => `layer:${l.name}`)];
+}
+
+export const modeValue = () => (state.mode === 'layer' ? `layer:${state.layer}` : state.mode);
+
 export function setInfo(info) {
   state.info = info;
 }
@@ -63,6 +71,32 @@ export function setCapture(index) {
   state.capture = index;
 }
 
+// Capture `index` chosen: the light and the view snap to its own directions, and the lamp and
+// camera to the capture set's distances, so that the model is relit where the capture was taken.
+export function snapToCapture(index) {
+  const c = state.info.captures[index];
+  if (!c) return;
+  state.capture = index;
+  state.light = { theta: c.light.theta, phi: c.light.phi };
+  state.view = { theta: c.view.theta, phi: c.view.phi };
+  state.lightDistance = state.info.light_distance_mm || 0;
+  state.cameraDistance = state.info.camera_distance_mm || 0;
+}
+
+// Where the chosen capture was taken, or null without one.
+export const captureShown = () => state.info.captures[state.capture] || null;
+
+// Whether the light, the view and the distances are the chosen capture's own: only there is a
+// residual between the model and the capture defined.
+export function atCapture() {
+  const c = captureShown();
+  if (!c) return false;
+  const same = (a, b) => angleBetween(a, b) < 1e-6;
+  return same(c.light, state.light) && same(c.view, state.view)
+    && state.lightDistance === (state.info.light_distance_mm || 0)
+    && state.cameraDistance === (state.info.camera_distance_mm || 0);
+}
+
 export function setPicked(texel) {
   state.picked = texel;
 }
@@ -72,6 +106,9 @@ export function countRefresh() {
 }
 
 export const showsCapture = () => state.mode === 'capture' || state.mode === 'residual';
+
+// The residual's full colour, in radiance: a tenth of what the exposure shows as white.
+export const residualScale = () => 0.1 / state.exposure;
 
 // The capture whose light and view are nearest the current ones (the sum of the two angles), -1
 // where the set has none.

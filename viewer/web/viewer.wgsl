@@ -1,6 +1,6 @@
 // The viewer page's passes. Each texel's colour is the model relit (relight.wgsl, the engine's
-// functions), the nearest measured capture, the residual between them, or a map layer through a
-// colour map. Where every texel covers at most one pixel, `fs_shade` shades each pixel's texel
+// functions), the nearest measured capture, the residual between them (at the capture's own light
+// and view only), or a map layer through a colour map (or a coded layer's own colours). Where every texel covers at most one pixel, `fs_shade` shades each pixel's texel
 // directly; where texels cover several pixels, a compute pass (`shade_texels`) shades every texel
 // once and `fs_main` shows each texel's colour over its pixels: either way the cost follows the
 // smaller of the texel and pixel counts. The page prepends the model files and relight.wgsl,
@@ -20,12 +20,25 @@ struct ViewParams {
     // The render target's size in pixels.
     target_px: vec2<f32>,
     exposure: f32,
-    _pad2: u32,
+    // FLAG_* bits.
+    flags: u32,
     layer_min: f32,
     layer_max: f32,
+    // The residual's full colour, in radiance.
+    residual_scale: f32,
     _pad0: u32,
-    _pad1: u32,
 }
+
+// The light and view are the capture's own: the residual is defined.
+const FLAG_AT_CAPTURE: u32 = 1u;
+// The layer marks undefined values as negative (−1, the standard errors).
+const FLAG_NEGATIVE_UNDEFINED: u32 = 2u;
+// The layer is coded: each value indexes the colour table itself.
+const FLAG_CODES: u32 = 4u;
+// Where a value is undefined or a capture's pixel masked (legend.js's UNDEFINED_GREY).
+const UNDEFINED: vec3<f32> = vec3<f32>(128.0 / 255.0);
+// Where the residual is not defined: the light or the view is not the capture's.
+const OFF_CAPTURE: vec3<f32> = vec3<f32>(0.12);
 
 @group(0) @binding(0) var<uniform> p: ViewParams;
 @group(0) @binding(1) var<storage, read> texels: array<vec4<f32>>;
@@ -57,18 +70,30 @@ fn shade(x: u32, y: u32) -> vec3<f32> {
             return display(capture[i].xyz, p.exposure);
         }
         case 2u: {
-            if (capture[i].w == 0.0) {
-                return vec3<f32>(0.5);
+            if ((p.flags & FLAG_AT_CAPTURE) == 0u) {
+                return OFF_CAPTURE;
             }
-            // Model − data: red where the model is brighter, blue where darker; full colour at a
-            // tenth of the exposure's white.
+            if (capture[i].w == 0.0) {
+                return UNDEFINED;
+            }
+            // Model − data: red where the model is brighter, blue where darker; full colour at
+            // ±residual_scale.
             let model = relight(texels[2u * i], texels[2u * i + 1u], g);
-            let t = clamp(10.0 * p.exposure * (luminance(model) - luminance(capture[i].xyz)), -1.0, 1.0);
+            let t = clamp((luminance(model) - luminance(capture[i].xyz)) / p.residual_scale, -1.0, 1.0);
             return select(vec3<f32>(1.0 + t, 1.0 + t, 1.0), vec3<f32>(1.0, 1.0 - t, 1.0 - t), t >= 0.0);
         }
         case 3u: {
+            let v = layer[i];
+            // NaN compares unequal to itself; infinities lie beyond the largest finite f32.
+            let finite = v == v && abs(v) <= 0x1.fffffep+127f;
+            if (!finite || ((p.flags & FLAG_NEGATIVE_UNDEFINED) != 0u && v < 0.0)) {
+                return UNDEFINED;
+            }
+            if ((p.flags & FLAG_CODES) != 0u) {
+                return colormap[u32(clamp(round(v), 0.0, 255.0))].xyz;
+            }
             let span = max(p.layer_max - p.layer_min, 1e-30);
-            let t = clamp((layer[i] - p.layer_min) / span, 0.0, 1.0);
+            let t = clamp((v - p.layer_min) / span, 0.0, 1.0);
             return colormap[u32(round(t * 255.0))].xyz;
         }
         default: {

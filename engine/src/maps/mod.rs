@@ -3,6 +3,7 @@
 //! ground truth.
 
 pub mod fit;
+pub mod layers;
 pub mod summary;
 
 use std::path::Path;
@@ -55,9 +56,18 @@ impl Maps {
     pub fn write_exr(&self, path: &Path) -> TsonResult<()> {
         let channels: Vec<AnyChannel<FlatSamples>> =
             self.layers.iter().map(|(name, v)| AnyChannel::new(name.as_str(), FlatSamples::F32(v.clone()))).collect();
+        // The names of the coded layers' codes travel with the file, for any EXR reader to show.
+        let mut attributes = LayerAttributes::named("tson");
+        for name in ["status", "model"].into_iter().filter(|n| self.get(n).is_some()) {
+            let codes = layers::describe(name).codes().unwrap_or_default().to_vec();
+            let text = codes.iter().map(|c| format!("{} {}", c.code, c.name)).collect::<Vec<_>>().join(", ");
+            attributes
+                .other
+                .insert(Text::new_or_panic(format!("{name}_codes")), AttributeValue::Text(Text::new_or_panic(text)));
+        }
         let layer = Layer::new(
             (self.width, self.height),
-            LayerAttributes::named("tson"),
+            attributes,
             exr::prelude::Encoding::FAST_LOSSLESS,
             AnyChannels::sort(SmallVec::from_vec(channels)),
         );
@@ -69,7 +79,8 @@ impl Maps {
 
     /// A colour-mapped PNG of each layer, `preview_NAME.png`, with a colour bar along its bottom
     /// edge running from the scale's minimum (left) to its maximum (right); returns each preview's
-    /// file and scale. The scale is the layer's 1st–99th percentile (codes: their full range), and
+    /// file and scale. The scale is the layer's 1st–99th percentile; codes (`status`, `model`) are
+    /// drawn in their own colours (`layers::code_colour`), their bar running over every code; and
     /// negative values (−1: undefined) are drawn black.
     pub fn write_previews(&self, dir: &Path) -> TsonResult<Vec<Preview>> {
         use rayon::prelude::*;
@@ -83,9 +94,9 @@ impl Maps {
         self.layers
             .par_iter()
             .map(|(name, values)| {
-                let categorical = matches!(name.as_str(), "status" | "model");
-                let (min, max) = if categorical {
-                    (0.0, if name == "status" { 3.0 } else { 2.0 })
+                let info = layers::describe(name);
+                let (min, max) = if let Some(codes) = info.codes() {
+                    (0.0, codes.iter().map(|c| c.code).max().unwrap_or(1) as f32)
                 } else {
                     let mut finite: Vec<f32> = values.iter().copied().filter(|v| v.is_finite() && *v >= 0.0).collect();
                     if finite.is_empty() {
@@ -102,6 +113,9 @@ impl Maps {
                 let colour = |v: f32| -> [u8; 3] {
                     if !(v.is_finite() && v >= 0.0) {
                         return [0, 0, 0];
+                    }
+                    if info.codes().is_some() {
+                        return layers::code_colour(v.round() as u32);
                     }
                     viridis[(((v - min) / span).clamp(0.0, 1.0) * 255.0).round() as usize]
                 };
