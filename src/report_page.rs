@@ -10,13 +10,16 @@ use tson_engine::analysis::in_plane::CaptureValue;
 use tson_engine::analysis::report::{self, FigureRef, ReportFile, ReportOptions, Section};
 use tson_engine::files::{OutputFolder, StagedDir};
 use tson_engine::geometry::Angles;
+use tson_engine::maps::layers;
 use tson_engine::model::{self, EvalOptions, Model};
 use tson_engine::plan::TABLE2;
 
 use crate::error::{CliError, CliResult};
 use crate::figures::hemisphere::{HemisphereFigure, HemispherePanel};
 use crate::figures::in_plane::InPlaneFigure;
+use crate::figures::layer_map::LayerMapFigure;
 use crate::figures::{self};
+use crate::format::significant;
 
 /// What a written report holds.
 pub struct Written {
@@ -32,7 +35,7 @@ pub fn write(inputs: &[PathBuf], out: OutputFolder<'_>, options: &ReportOptions<
     let staged = StagedDir::new(OutputFolder { kind: "report", inputs: &paths, ..out })?;
     let mut sections = Vec::new();
     for (i, input) in inputs.iter().enumerate() {
-        let section = report::section(input, options)?;
+        let section = report::section(input, options, out.target)?;
         for warning in &section.warnings {
             eprintln!("tson: warning: {warning}");
         }
@@ -64,7 +67,8 @@ fn label(v: &CaptureValue) -> String {
 /// hemisphere graphs, then the maps' previews (copied), then the texture figures.
 fn draw(s: &Section, dir: &Path, stem: &str) -> CliResult<Vec<FigureRef>> {
     let mut out = Vec::new();
-    let mut push = |caption: String, [png, svg]: [String; 2]| out.push(FigureRef { caption, png, svg });
+    let mut push =
+        |kind: &'static str, caption: String, [png, svg]: [String; 2]| out.push(FigureRef { kind, caption, png, svg });
     if !s.curves.is_empty() {
         let fig = InPlaneFigure {
             title: format!("{}: normalized BRDF in the plane of incidence", s.name),
@@ -73,6 +77,7 @@ fn draw(s: &Section, dir: &Path, stem: &str) -> CliResult<Vec<FigureRef>> {
             k: s.k,
         };
         push(
+            "plot",
             "Normalized BRDF in the plane of incidence (Fig. 3 style): measured medians, fitted TSON, Lambertian"
                 .into(),
             figures::save(&fig, dir, &format!("{stem}in-plane"))?,
@@ -80,6 +85,7 @@ fn draw(s: &Section, dir: &Path, stem: &str) -> CliResult<Vec<FigureRef>> {
     }
     if let Some(fig) = hemisphere_figure(s) {
         push(
+            "plot",
             "Equal-area hemisphere density graphs (Figs. 4–5 style): data (faces of the nearest measured view, Table 2 \
              indices) and the fitted model"
                 .into(),
@@ -87,13 +93,37 @@ fn draw(s: &Section, dir: &Path, stem: &str) -> CliResult<Vec<FigureRef>> {
         );
     }
     for (p, file) in &s.previews {
-        let target = format!("{stem}{}", p.file);
-        std::fs::copy(file, dir.join(&target)).map_err(|e| CliError::Failure(format!("{}: {e}", file.display())))?;
-        push(format!("map `{}` ({} to {}, {})", p.layer, p.min, p.max, p.colormap), [target, String::new()]);
+        let info = layers::describe(&p.layer);
+        let caption = match info.codes() {
+            Some(_) => format!("map `{}`: {}, a colour per code", p.layer, info.title()),
+            None => format!(
+                "map `{}`: {}, viridis from {} to {} (the 1st to 99th percentile)",
+                p.layer,
+                info.title(),
+                significant(p.min as f64, 3),
+                significant(p.max as f64, 3)
+            ),
+        };
+        // Drawn again from maps.exr, larger and with a labelled scale; the preview itself where
+        // the maps do not have the layer.
+        let values = s.maps.as_ref().and_then(|m| m.get(&p.layer).map(|v| (m.width, m.height, v)));
+        let target = match values {
+            Some((width, height, values)) => {
+                let fig = LayerMapFigure { info, width, height, values, min: p.min as f64, max: p.max as f64 };
+                figures::save_png(&fig, dir, &format!("{stem}map-{}", p.layer))?
+            }
+            None => {
+                let target = format!("{stem}{}", p.file);
+                std::fs::copy(file, dir.join(&target))
+                    .map_err(|e| CliError::Failure(format!("{}: {e}", file.display())))?;
+                target
+            }
+        };
+        push("map", caption, [target, String::new()]);
     }
     if let Some(texture) = &s.texture {
         for (caption, png, svg) in crate::figures::texture::draw_figures(texture, dir, &s.name, stem)? {
-            push(caption, [png, svg]);
+            push("plot", caption, [png, svg]);
         }
     }
     Ok(out)
@@ -137,7 +167,8 @@ fn html(sections: &[(Section, Vec<FigureRef>)]) -> String {
     let mut h = String::from(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>tson report</title>\n<style>\n\
          body { font-family: sans-serif; margin: 2em; max-width: 1400px; }\nfigure { margin: 1.5em 0; }\n\
-         img { max-width: 100%; border: 1px solid #ccc; }\ntable { border-collapse: collapse; }\n\
+         img { max-width: 100%; border: 1px solid #ccc; }\n.maps { display: flex; flex-wrap: wrap; gap: 0 1.5em; }\n\
+         .maps figure { width: 362px; margin: 0.8em 0; }\n\ntable { border-collapse: collapse; }\n\
          td, th { border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; }\n</style>\n</head>\n<body>\n<h1>tson report</h1>\n",
     );
     for (s, figures) in sections {
@@ -151,7 +182,13 @@ fn html(sections: &[(Section, Vec<FigureRef>)]) -> String {
             let _ = writeln!(h, "<tr><th>{}</th><td>{}</td></tr>", escape(key), escape(value));
         }
         h.push_str("</table>\n");
-        for FigureRef { caption, png, svg } in figures {
+        // The maps side by side, as many to a row as the page is wide.
+        let mut in_maps = false;
+        for FigureRef { kind, caption, png, svg } in figures {
+            if (*kind == "map") != in_maps {
+                h.push_str(if in_maps { "</div>\n" } else { "<div class=\"maps\">\n" });
+                in_maps = !in_maps;
+            }
             let link = if svg.is_empty() { String::new() } else { format!(" (<a href=\"{}\">SVG</a>)", escape(svg)) };
             let _ = write!(
                 h,
@@ -160,6 +197,9 @@ fn html(sections: &[(Section, Vec<FigureRef>)]) -> String {
                 escape(caption),
                 escape(caption)
             );
+        }
+        if in_maps {
+            h.push_str("</div>\n");
         }
         h.push_str("</section>\n");
     }

@@ -88,7 +88,7 @@ fn disk<DB: DrawingBackend>(
 
 impl Figure for HemisphereFigure {
     fn size(&self) -> (u32, u32) {
-        (2 * DISK + 90, 30 + DISK * self.panels.len().max(1) as u32)
+        (2 * DISK + 120, 30 + DISK * self.panels.len().max(1) as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
@@ -110,7 +110,8 @@ impl Figure for HemisphereFigure {
             .margin_top(40)
             .margin_bottom(40)
             .margin_left(10)
-            .y_label_area_size(40)
+            .margin_right(40)
+            .y_label_area_size(62)
             .build_cartesian_2d(0f64..1f64, 0f64..1f64)
             .map_err(err)?;
         chart
@@ -118,7 +119,9 @@ impl Figure for HemisphereFigure {
             .disable_x_mesh()
             .disable_x_axis()
             .y_labels(5)
+            .y_desc("fraction of the row's white")
             .label_style((FONT, 11))
+            .axis_desc_style((FONT, 11))
             .draw()
             .map_err(err)?;
         chart

@@ -6,6 +6,7 @@
 pub mod hemisphere;
 pub mod histograms;
 pub mod in_plane;
+pub mod layer_map;
 pub mod spectrum;
 pub mod sweep;
 pub mod texture;
@@ -42,6 +43,24 @@ pub fn err<E: std::fmt::Debug>(e: E) -> String {
 
 /// Writes `DIR/STEM.png` and `DIR/STEM.svg`; returns their file names.
 pub fn save(figure: &impl Figure, dir: &Path, stem: &str) -> CliResult<[String; 2]> {
+    let png = save_png(figure, dir, stem)?;
+    let failure =
+        |what: &str, e: String| CliError::Failure(format!("{}: drawing the {what}: {e}", dir.join(stem).display()));
+    let (w, h) = figure.size();
+    let svg = format!("{stem}.svg");
+    {
+        let svg_path = dir.join(&svg);
+        let root = SVGBackend::new(&svg_path, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| failure("SVG", err(e)))?;
+        figure.draw(&root).map_err(|e| failure("SVG", e))?;
+        root.present().map_err(|e| failure("SVG", err(e)))?;
+    }
+    Ok([png, svg])
+}
+
+/// Writes `DIR/STEM.png` only (a raster figure, whose SVG would hold an element per pixel);
+/// returns its file name.
+pub fn save_png(figure: &impl Figure, dir: &Path, stem: &str) -> CliResult<String> {
     register_font();
     let (w, h) = figure.size();
     let failure =
@@ -58,15 +77,7 @@ pub fn save(figure: &impl Figure, dir: &Path, stem: &str) -> CliResult<[String; 
         .expect("buffer size")
         .save(dir.join(&png))
         .map_err(|e| CliError::Failure(format!("{}: {e}", dir.join(&png).display())))?;
-    let svg = format!("{stem}.svg");
-    {
-        let svg_path = dir.join(&svg);
-        let root = SVGBackend::new(&svg_path, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| failure("SVG", err(e)))?;
-        figure.draw(&root).map_err(|e| failure("SVG", e))?;
-        root.present().map_err(|e| failure("SVG", err(e)))?;
-    }
-    Ok([png, svg])
+    Ok(png)
 }
 
 /// A gray level 0–1 (clamped) as a colour.

@@ -16,7 +16,8 @@ use crate::capture::{CaptureSet, MANIFEST};
 use crate::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Refine, Status};
 use crate::geometry::Angles;
 use crate::maps::fit::fit_capture_set;
-use crate::maps::summary::{CapturesFound, MapStats, Preview, Summary, SUMMARY};
+use crate::maps::summary::{relative_path, CapturesFound, MapStats, Preview, Summary, SUMMARY};
+use crate::maps::Maps;
 use crate::observations::{Bands, Channels};
 use crate::points::Points;
 use crate::{Error, Result};
@@ -48,7 +49,7 @@ impl InputKind {
 /// One input's part of the report.
 #[derive(Clone, Debug)]
 pub struct Section {
-    /// The input's file or folder name.
+    /// The sample's name (a fit's or a capture set's), else the input's file name.
     pub name: String,
     pub kind: InputKind,
     /// The median σ and k of a fit, or the normalized fit of a points file.
@@ -61,6 +62,8 @@ pub struct Section {
     pub curves: Vec<InPlaneCurve>,
     /// A maps folder's previews, with the file each is in.
     pub previews: Vec<(Preview, PathBuf)>,
+    /// A maps folder's layers, for figures drawn larger than the previews.
+    pub maps: Option<Maps>,
     pub texture: Option<TextureReport>,
     /// What the reader should know about missing parts (a capture set that is not there).
     pub warnings: Vec<String>,
@@ -76,8 +79,20 @@ pub struct ReportOptions<'a> {
     pub open_backend: &'a dyn Fn() -> Result<OpenBackend>,
 }
 
-/// The section of one input.
-pub fn section(input: &Path, options: &ReportOptions<'_>) -> Result<Section> {
+/// `path` as the report page at `report_dir` reaches it: relative where a relative path leads there.
+fn shown_path(report_dir: &Path, path: &Path) -> String {
+    relative_path(report_dir, path).unwrap_or_else(|_| path.to_path_buf()).display().to_string()
+}
+
+/// Texels per name, as "converged 2300, singular 4" (largest first).
+fn counts_text(counts: &std::collections::BTreeMap<String, usize>) -> String {
+    let mut sorted: Vec<(&String, &usize)> = counts.iter().filter(|(_, n)| **n > 0).collect();
+    sorted.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
+    sorted.iter().map(|(name, n)| format!("{name} {n}")).collect::<Vec<_>>().join(", ")
+}
+
+/// The section of one input; paths on the page are relative to the report's folder `report_dir`.
+pub fn section(input: &Path, options: &ReportOptions<'_>, report_dir: &Path) -> Result<Section> {
     let name = input.file_name().map_or_else(|| input.display().to_string(), |n| n.to_string_lossy().to_string());
     let mut s = Section {
         name,
@@ -88,23 +103,33 @@ pub fn section(input: &Path, options: &ReportOptions<'_>) -> Result<Section> {
         values: Vec::new(),
         curves: Vec::new(),
         previews: Vec::new(),
+        maps: None,
         texture: None,
         warnings: Vec::new(),
     };
     let set = if input.join(SUMMARY).is_file() {
         let summary = Summary::read(input)?;
         s.kind = InputKind::Maps;
+        if !summary.sample.is_empty() {
+            s.name = summary.sample.clone();
+        }
         (s.sigma, s.k) = (summary.stats.median_sigma, summary.stats.median_k);
+        s.facts.push(("maps".into(), shown_path(report_dir, input)));
         s.facts.push(("texels".into(), format!("{} × {}", summary.width, summary.height)));
         s.facts.push(("fitted on".into(), summary.backend.clone()));
-        s.facts.push(("status".into(), serde_json::to_string(&summary.stats.status).expect("counts serialize")));
+        s.facts.push(("status (texels)".into(), counts_text(&summary.stats.status)));
+        s.facts.push(("model kept (texels)".into(), counts_text(&summary.stats.model)));
         s.previews = summary.previews.iter().map(|p| (p.clone(), input.join(&p.file))).collect();
+        s.maps = Some(Maps::read_exr(&input.join(crate::maps::MAPS_FILE))?);
         match summary.open_captures(input)? {
             CapturesFound::Found(set) => Some(*set),
             CapturesFound::Missing(why) => {
                 s.facts.push((
                     "capture set".into(),
-                    format!("{} (not found: no measured data in this section)", summary.captures_dir(input).display()),
+                    format!(
+                        "{} (not found: no measured data in this section)",
+                        shown_path(report_dir, &summary.captures_dir(input))
+                    ),
                 ));
                 s.warnings.push(why);
                 None
@@ -112,6 +137,9 @@ pub fn section(input: &Path, options: &ReportOptions<'_>) -> Result<Section> {
         }
     } else if input.join(MANIFEST).is_file() {
         let set = CaptureSet::open(input)?;
+        if !set.manifest.sample.name.is_empty() {
+            s.name = set.manifest.sample.name.clone();
+        }
         let opened = (options.open_backend)()?;
         let bands = Bands::load_channels(&set, Channels::Luminance, 512 << 20, &|_| {})?;
         let config =
@@ -135,7 +163,10 @@ pub fn section(input: &Path, options: &ReportOptions<'_>) -> Result<Section> {
         ));
     };
     if let Some(set) = set {
-        s.facts.push(("capture set".into(), format!("{} ({} captures)", set.dir.display(), set.manifest.images.len())));
+        s.facts.push((
+            "capture set".into(),
+            format!("{} ({} captures)", shown_path(report_dir, &set.dir), set.manifest.images.len()),
+        ));
         s.texture = Some(texture::analyze(&set, options.window, options.subsample)?);
         s.values = in_plane::normalized_medians(&set, 1 << 16)?;
     }
@@ -192,6 +223,8 @@ fn fit_normalized(values: &[CaptureValue]) -> Result<(f64, f64)> {
 /// none).
 #[derive(Clone, Debug, Serialize)]
 pub struct FigureRef {
+    /// "plot" (a figure of the paper's kind) or "map" (a layer of a fit's maps).
+    pub kind: &'static str,
     pub caption: String,
     pub png: String,
     pub svg: String,

@@ -106,6 +106,13 @@ pub fn code_colour(code: u32) -> [u8; 3] {
     [c.r, c.g, c.b]
 }
 
+/// The colour map's colour at `t` in [0, 1] (viridis, clamped): what the previews, the report and
+/// the viewer draw quantities in.
+pub fn map_colour(t: f64) -> [u8; 3] {
+    let c = colorous::VIRIDIS.eval_continuous(t.clamp(0.0, 1.0));
+    [c.r, c.g, c.b]
+}
+
 /// What a layer's values span: the defined values' smallest and largest (None where there is
 /// none), how many texels are undefined, and for a coded layer how many texels have each code.
 #[derive(Clone, Debug, PartialEq, Serialize)]
