@@ -88,7 +88,7 @@ fn disk<DB: DrawingBackend>(
 
 impl Figure for HemisphereFigure {
     fn size(&self) -> (u32, u32) {
-        (2 * DISK + 120, 30 + DISK * self.panels.len().max(1) as u32)
+        (2 * DISK + 140, 30 + DISK * self.panels.len().max(1) as u32)
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
@@ -109,9 +109,9 @@ impl Figure for HemisphereFigure {
         let mut chart = ChartBuilder::on(&bar)
             .margin_top(40)
             .margin_bottom(40)
-            .margin_left(10)
-            .margin_right(40)
-            .y_label_area_size(62)
+            .margin_left(4)
+            .margin_right(30)
+            .y_label_area_size(66)
             .build_cartesian_2d(0f64..1f64, 0f64..1f64)
             .map_err(err)?;
         chart
