@@ -198,8 +198,10 @@ mod tests {
             Some(exr::prelude::AttributeValue::Text(t)) => t.to_string(),
             v => panic!("{name}: {v:?}"),
         };
-        assert_eq!(text("status_codes"), "0 converged, 1 iteration_limit, 2 singular, 3 invalid_input");
-        assert_eq!(text("model_codes"), "0 lambert, 1 on, 2 tson");
+        assert_eq!(
+            text("codes"),
+            "status: 0 converged, 1 iteration_limit, 2 singular, 3 invalid_input; model: 0 lambert, 1 on, 2 tson"
+        );
     }
 
     #[test]

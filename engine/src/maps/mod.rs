@@ -56,14 +56,23 @@ impl Maps {
     pub fn write_exr(&self, path: &Path) -> TsonResult<()> {
         let channels: Vec<AnyChannel<FlatSamples>> =
             self.layers.iter().map(|(name, v)| AnyChannel::new(name.as_str(), FlatSamples::F32(v.clone()))).collect();
-        // The names of the coded layers' codes travel with the file, for any EXR reader to show.
+        // The names of the coded layers' codes travel with the file, for any EXR reader to show; as
+        // one attribute, because the header's other attributes are written in a hash map's order,
+        // and the same maps must make the same bytes.
         let mut attributes = LayerAttributes::named("tson");
-        for name in ["status", "model"].into_iter().filter(|n| self.get(n).is_some()) {
-            let codes = layers::describe(name).codes().unwrap_or_default().to_vec();
-            let text = codes.iter().map(|c| format!("{} {}", c.code, c.name)).collect::<Vec<_>>().join(", ");
+        let codes: Vec<String> = ["status", "model"]
+            .into_iter()
+            .filter(|n| self.get(n).is_some())
+            .map(|name| {
+                let codes = layers::describe(name).codes().unwrap_or_default().to_vec();
+                let text = codes.iter().map(|c| format!("{} {}", c.code, c.name)).collect::<Vec<_>>().join(", ");
+                format!("{name}: {text}")
+            })
+            .collect();
+        if !codes.is_empty() {
             attributes
                 .other
-                .insert(Text::new_or_panic(format!("{name}_codes")), AttributeValue::Text(Text::new_or_panic(text)));
+                .insert(Text::new_or_panic("codes"), AttributeValue::Text(Text::new_or_panic(codes.join("; "))));
         }
         let layer = Layer::new(
             (self.width, self.height),
