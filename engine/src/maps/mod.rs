@@ -4,6 +4,7 @@
 
 pub mod band;
 pub mod fit;
+pub mod layers;
 pub mod provenance;
 pub mod stats;
 pub mod summary;
@@ -68,6 +69,22 @@ impl Maps {
             let text = |s: &str| Text::from_bytes_unchecked(SmallVec::from_slice(s.as_bytes()));
             attributes.other.insert(text(name), AttributeValue::Text(text(value)));
         }
+        // The names of the coded layers' codes travel with every maps file (a simulated set's truth
+        // too), for any EXR reader to show.
+        let codes: Vec<String> = ["status", "model"]
+            .into_iter()
+            .filter(|n| self.get(n).is_some())
+            .map(|name| {
+                let codes = layers::describe(name).codes().unwrap_or_default().to_vec();
+                let text = codes.iter().map(|c| format!("{} {}", c.code, c.name)).collect::<Vec<_>>().join(", ");
+                format!("{name}: {text}")
+            })
+            .collect();
+        if !codes.is_empty() {
+            attributes
+                .other
+                .insert(Text::new_or_panic("codes"), AttributeValue::Text(Text::new_or_panic(codes.join("; "))));
+        }
         let layer = Layer::new(
             (self.width, self.height),
             attributes,
@@ -82,7 +99,8 @@ impl Maps {
 
     /// A colour-mapped PNG of each layer, `preview_NAME.png`, with a colour bar along its bottom
     /// edge running from the scale's minimum (left) to its maximum (right); returns each preview's
-    /// file and scale. The scale is the layer's 1st–99th percentile (codes: their full range), and
+    /// file and scale. The scale is the layer's 1st–99th percentile; codes (`status`, `model`) are
+    /// drawn in their own colours (`layers::code_colour`), their bar running over every code; and
     /// negative values (−1: undefined) are drawn black.
     pub fn write_previews(&self, dir: &Path) -> TsonResult<Vec<Preview>> {
         use rayon::prelude::*;
@@ -96,9 +114,9 @@ impl Maps {
         self.layers
             .par_iter()
             .map(|(name, values)| {
-                let categorical = matches!(name.as_str(), "status" | "model");
-                let (min, max) = if categorical {
-                    (0.0, if name == "status" { 3.0 } else { 2.0 })
+                let info = layers::describe(name);
+                let (min, max) = if let Some(codes) = info.codes() {
+                    (0.0, codes.iter().map(|c| c.code).max().unwrap_or(1) as f32)
                 } else {
                     let mut finite: Vec<f32> = values.iter().copied().filter(|v| v.is_finite() && *v >= 0.0).collect();
                     if finite.is_empty() {
@@ -115,6 +133,9 @@ impl Maps {
                 let colour = |v: f32| -> [u8; 3] {
                     if !(v.is_finite() && v >= 0.0) {
                         return [0, 0, 0];
+                    }
+                    if info.codes().is_some() {
+                        return layers::code_colour(v.round() as u32);
                     }
                     viridis[(((v - min) / span).clamp(0.0, 1.0) * 255.0).round() as usize]
                 };
