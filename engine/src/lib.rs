@@ -26,6 +26,7 @@ pub mod maps;
 pub mod model;
 pub mod observations;
 pub mod plan;
+pub mod planning;
 pub mod points;
 pub mod relight;
 pub mod simulate;
