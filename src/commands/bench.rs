@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand};
 use tson_engine::bench::fit::FitBenchOptions;
 use tson_engine::bench::job::JobOptions;
+use tson_engine::bench::plan::PlanBenchOptions;
 use tson_engine::bench::suite::SuiteOptions;
 use tson_engine::bench::{self, Spread};
 use tson_engine::gpu::GpuContext;
@@ -53,6 +54,38 @@ pub enum BenchWhat {
     /// simulated capture set written as 16-bit PNG and as float OpenEXR, against the GPU fit of
     /// as many texels in the same run.
     Job(JobBenchArgs),
+    /// Adaptive capture planning on simulated samples: the captures each plan needs to reach the
+    /// paper's 69-capture accuracy, the error at equal counts, and the planner's time per pick.
+    Plan(PlanBenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct PlanBenchArgs {
+    /// The simulated sets' side, texels.
+    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u64).range(4..=512))]
+    pub size: u64,
+    /// Candidates: every (light, view) pair of an equal-area sampling of this many faces.
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(2..=400))]
+    pub faces: u64,
+    /// Captures of each adaptive run, the seed included.
+    #[arg(long, default_value_t = 69, value_parser = clap::value_parser!(u64).range(7..=400))]
+    pub budget: u64,
+    /// Representative texels the planner clusters the fit into.
+    #[arg(long, default_value_t = tson_engine::planning::DEFAULT_REPRESENTATIVES as u64,
+          value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub representatives: u64,
+    /// The side of the set the planner's time per pick is measured on.
+    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u64).range(8..=4096))]
+    pub timing_size: u64,
+    /// Noise scale of the simulated camera (as `tson simulate --noise`).
+    #[arg(long, default_value_t = 0.01)]
+    pub noise: f64,
+    /// Also write the figures as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Draw the error against captures to this PNG (an SVG beside it).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -112,6 +145,9 @@ pub struct GridBenchArgs {
 }
 
 pub fn run(args: BenchArgs, verbose: bool) -> CliResult {
+    if let Some(BenchWhat::Plan(a)) = args.what {
+        return plan(a);
+    }
     let ctx = GpuContext::new()?;
     if verbose {
         eprintln!("tson: adapter: {}", ctx.describe());
@@ -120,6 +156,7 @@ pub fn run(args: BenchArgs, verbose: bool) -> CliResult {
         Some(BenchWhat::Grid(a)) => grid(&ctx, a),
         Some(BenchWhat::Fit(a)) => fit(&ctx, a),
         Some(BenchWhat::Job(a)) => job(&ctx, a),
+        Some(BenchWhat::Plan(_)) => unreachable!("run without a GPU above"),
         None => suite(&ctx, &args),
     }
 }
@@ -166,6 +203,43 @@ fn job(ctx: &GpuContext, args: JobBenchArgs) -> CliResult {
         write_json(&path, &b)?;
     }
     Ok(())
+}
+
+fn plan(args: PlanBenchArgs) -> CliResult {
+    if !(0.0..=1.0).contains(&args.noise) {
+        return Err(CliError::input(format!("--noise: must lie in [0, 1], got {}", args.noise)));
+    }
+    let options = PlanBenchOptions {
+        size: args.size as usize,
+        noise: args.noise,
+        faces: args.faces as usize,
+        representatives: args.representatives as usize,
+        budget: args.budget as usize,
+        timing_size: args.timing_size as usize,
+        ..Default::default()
+    };
+    let b = bench::plan::run(&options, &|part| eprintln!("tson bench plan: {part}"))?;
+    let plot = match &args.plot {
+        Some(path) => Some(save_plot(path, &figures::plan::ErrorPlot { bench: &b })?),
+        None => None,
+    };
+    print!("{}", b.markdown(plot.as_deref()));
+    if let Some(path) = args.json {
+        write_json(&path, &b)?;
+    }
+    Ok(())
+}
+
+/// Draws `figure` to the PNG `path` (an SVG beside it), making its folder; returns the path.
+fn save_plot(path: &std::path::Path, figure: &impl figures::Figure) -> CliResult<String> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    std::fs::create_dir_all(&dir).map_err(|e| CliError::Failure(format!("{}: {e}", dir.display())))?;
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("plan").to_string();
+    figures::save(figure, &dir, &stem)?;
+    Ok(path.display().to_string())
 }
 
 fn fit(ctx: &GpuContext, args: FitBenchArgs) -> CliResult {

@@ -6,6 +6,7 @@
 pub mod hemisphere;
 pub mod histograms;
 pub mod in_plane;
+pub mod plan;
 pub mod spectrum;
 pub mod sweep;
 pub mod texture;

@@ -11,7 +11,9 @@ pub mod data;
 pub mod fit;
 pub mod grid;
 pub mod job;
+pub mod plan;
 pub mod scipy;
+pub mod sim_camera;
 pub mod suite;
 
 use std::time::Instant;

@@ -1,8 +1,11 @@
-//! Greedy D-optimal choice of the next captures (docs/planning.md#the-criterion): each pick is the
-//! candidate that most increases the area-weighted sum over the representative texels of
-//! log det of their information,
+//! Greedy choice of the next captures (docs/planning.md#the-criteria): each pick is the candidate
+//! of the largest gain over the representative texels r, weighted by their area shares,
 //!
-//!   gain(c) = Σ_r  share_r · ln(1 + w_rc · j_rcᵀ M_r⁻¹ j_rc),
+//!   D-optimal:  gain(c) = Σ_r share_r · ln(1 + w_rc · j_rcᵀ M_r⁻¹ j_rc),
+//!               the increase of Σ share·log det M (every parameter, each texel relative to itself);
+//!   A (σ, k):   gain(c) = Σ_r share_r · (Δvar σ_rc / V_σ + Δvar k_rc / V_k),
+//!               the relative decrease of the area-mean variances V_σ = Σ share·(M_r⁻¹)_σσ and V_k
+//!               (the squared RMS errors of the maps, which the figures measure),
 //!
 //! then every M_r takes the pick in (M_r += w_rc j_rc j_rcᵀ) before the next. A representative
 //! whose predicted pixel would saturate gains nothing from the capture; a capture that would
@@ -18,7 +21,7 @@ use serde::Serialize;
 
 use super::camera::Camera;
 use super::candidates::{same_capture, vectors};
-use super::information::{gain, jacobian, Information};
+use super::information::{gain, jacobian, variance_reduction, Information};
 use super::representatives::Representative;
 use crate::model::ObservationGeometry;
 use crate::plan::Capture;
@@ -44,11 +47,51 @@ pub struct Pick {
     pub capture: Capture,
     /// The exposure to take it at (None without a camera).
     pub exposure: Option<f64>,
-    /// The expected increase of the area-weighted log det of the representatives' information,
-    /// nats (exp(gain): by how much the confidence ellipsoids' squared volume shrinks).
+    /// What the criterion expects it to gain: D, the increase of the area-weighted log det of the
+    /// representatives' information, nats (exp(gain): by how much the confidence ellipsoids'
+    /// squared volume shrinks); A, the relative decrease of the mean variance of σ plus that of k.
     pub gain: f64,
     /// The area share of the representatives it would saturate at that exposure.
     pub saturated_share: f64,
+}
+
+/// What a pick maximizes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Criterion {
+    /// The area-weighted increase of log det of each texel's information (σ, k and ln a).
+    #[default]
+    D,
+    /// The relative decrease of the area-mean variances of σ and of k.
+    A,
+}
+
+impl Criterion {
+    pub const ALL: [Criterion; 2] = [Criterion::D, Criterion::A];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Criterion::D => "d",
+            Criterion::A => "a",
+        }
+    }
+}
+
+/// Each representative's current covariance, and the A-criterion's normalization.
+struct State {
+    inverses: Vec<Matrix3<f64>>,
+    /// V_σ and V_k: the area-mean variances.
+    mean_variance: (f64, f64),
+}
+
+impl State {
+    fn of(information: &[Information], representatives: &[Representative]) -> State {
+        let inverses: Vec<Matrix3<f64>> =
+            information.iter().map(|m| m.inverse().unwrap_or_else(Matrix3::zeros)).collect();
+        let mean = |i: usize| inverses.iter().zip(representatives).map(|(c, r)| r.share * c[(i, i)]).sum::<f64>();
+        let mean_variance = (mean(0).max(1e-300), mean(1).max(1e-300));
+        State { inverses, mean_variance }
+    }
 }
 
 /// What the planner chooses from.
@@ -62,6 +105,7 @@ pub struct Problem<'a> {
     /// Candidates the same as a capture taken up to a rotation about the normal count as taken
     /// (far-field sets); else only the same directions do.
     pub isotropic: bool,
+    pub criterion: Criterion,
 }
 
 /// A candidate's gain at its better exposure, and the share it saturates there.
@@ -134,28 +178,37 @@ impl Problem<'_> {
     }
 
     /// The gain of candidate `c` at exposure `e`, and the share it saturates.
-    fn gain_at(&self, inverses: &[Matrix3<f64>], rows: &[Vec<Row>], c: usize, e: Option<f64>) -> (f64, f64) {
+    fn gain_at(&self, state: &State, rows: &[Vec<Row>], c: usize, e: Option<f64>) -> (f64, f64) {
         let (mut total, mut saturated) = (0.0, 0.0);
-        for ((rep, inv), rows) in self.representatives.iter().zip(inverses).zip(rows) {
+        let (vs, vk) = state.mean_variance;
+        for ((rep, inv), rows) in self.representatives.iter().zip(&state.inverses).zip(rows) {
             let row = &rows[c];
             if self.saturates(row.bright, e) {
                 saturated += rep.share;
                 continue;
             }
-            total += rep.share * gain(inv, &row.j, self.weight(row.y, e));
+            let w = self.weight(row.y, e);
+            total += rep.share
+                * match self.criterion {
+                    Criterion::D => gain(inv, &row.j, w),
+                    Criterion::A => {
+                        let (ds, dk) = variance_reduction(inv, &row.j, w);
+                        ds / vs + dk / vk
+                    }
+                };
         }
         (total, saturated)
     }
 
     /// The better of the planned exposure and the shortened one for candidate `c`.
-    fn best_exposure(&self, inverses: &[Matrix3<f64>], rows: &[Vec<Row>], c: usize) -> Scored {
+    fn best_exposure(&self, state: &State, rows: &[Vec<Row>], c: usize) -> Scored {
         let planned = self.camera.map(|cam| cam.exposure);
-        let (gain, saturated) = self.gain_at(inverses, rows, c, planned);
+        let (gain, saturated) = self.gain_at(state, rows, c, planned);
         let mut best = Scored { gain, exposure: planned, saturated };
         if let Some(cam) = self.camera {
             let peak = rows.iter().map(|r| r[c].bright).fold(0.0, f64::max);
             if let Some(e) = cam.shortened(peak) {
-                let (gain, saturated) = self.gain_at(inverses, rows, c, Some(e));
+                let (gain, saturated) = self.gain_at(state, rows, c, Some(e));
                 if gain > best.gain {
                     best = Scored { gain, exposure: Some(e), saturated };
                 }
@@ -193,11 +246,10 @@ pub fn choose(problem: &Problem<'_>, count: usize) -> Vec<Pick> {
     let mut information = problem.information(&rows);
     let mut picks = Vec::with_capacity(count);
     while picks.len() < count {
-        let inverses: Vec<Matrix3<f64>> =
-            information.iter().map(|m| m.inverse().unwrap_or_else(Matrix3::zeros)).collect();
+        let state = State::of(&information, problem.representatives);
         let scored: Vec<Option<Scored>> = (0..problem.candidates.len())
             .into_par_iter()
-            .map(|c| available[c].then(|| problem.best_exposure(&inverses, &rows, c)))
+            .map(|c| available[c].then(|| problem.best_exposure(&state, &rows, c)))
             .collect();
         // The largest gain, the first candidate of it on a tie: the same picks on every run.
         let mut best: Option<(usize, Scored)> = None;
@@ -280,8 +332,14 @@ mod tests {
         let candidates = face_pairs(10).unwrap();
         for (seeded, camera) in [(0, None), (3, Some(Camera::at(1.0))), (6, Some(Camera::at(1.0)))] {
             let taken = taken_of(&crate::planning::seed::SEED[..seeded], camera.map(|c| c.exposure));
-            let problem =
-                Problem { representatives: &reps, taken: &taken, candidates: &candidates, camera, isotropic: true };
+            let problem = Problem {
+                representatives: &reps,
+                taken: &taken,
+                candidates: &candidates,
+                camera,
+                isotropic: true,
+                criterion: Criterion::D,
+            };
             let picks = choose(&problem, 4);
             assert_eq!(picks.len(), 4);
             let mut so_far: Vec<(usize, Option<f64>)> = Vec::new();
@@ -316,6 +374,38 @@ mod tests {
         }
     }
 
+    /// The A-criterion's gain of each pick is the relative decrease of the area-mean variances of σ
+    /// and k that inverting the information before and after the pick gives.
+    #[test]
+    fn a_criterion_gains_are_the_brute_force_decrease_of_mean_variance() {
+        let reps = [rep(0.35, 0.03, 0.4, 0.6), rep(0.1, 0.3, 0.9, 0.4)];
+        let candidates = face_pairs(10).unwrap();
+        let taken = taken_of(&crate::planning::seed::SEED, None);
+        let problem = Problem {
+            representatives: &reps,
+            taken: &taken,
+            candidates: &candidates,
+            camera: None,
+            isotropic: true,
+            criterion: Criterion::A,
+        };
+        let geometry: Vec<(DVec3, DVec3)> = candidates.iter().map(vectors).collect();
+        let rows = rows(&problem, &geometry);
+        let mut information = problem.information(&rows);
+        let mean = |info: &[Information], i: usize| -> f64 {
+            info.iter().zip(&reps).map(|(m, r)| r.share * m.inverse().unwrap()[(i, i)]).sum()
+        };
+        for pick in choose(&problem, 3) {
+            let before = (mean(&information, 0), mean(&information, 1));
+            for (m, rows) in information.iter_mut().zip(&rows) {
+                m.add(&rows[pick.candidate].j, 1.0);
+            }
+            let after = (mean(&information, 0), mean(&information, 1));
+            let brute = (before.0 - after.0) / before.0 + (before.1 - after.1) / before.1;
+            assert!(brute > 0.0 && (pick.gain - brute).abs() <= 1e-6 * brute, "{} vs {brute}", pick.gain);
+        }
+    }
+
     /// A capture taken, or the same up to a rotation about the normal, is never picked, nor is one
     /// picked twice.
     #[test]
@@ -323,8 +413,14 @@ mod tests {
         let reps = [rep(0.3, 0.1, 1.0, 1.0)];
         let candidates = face_pairs(8).unwrap();
         let taken = taken_of(&crate::planning::seed::SEED, None);
-        let problem =
-            Problem { representatives: &reps, taken: &taken, candidates: &candidates, camera: None, isotropic: true };
+        let problem = Problem {
+            representatives: &reps,
+            taken: &taken,
+            candidates: &candidates,
+            camera: None,
+            isotropic: true,
+            criterion: Criterion::D,
+        };
         let picks = choose(&problem, 30);
         let mut seen: Vec<(DVec3, DVec3)> = taken.iter().map(|t| (t.light, t.view)).collect();
         for p in &picks {
@@ -355,6 +451,7 @@ mod tests {
             candidates: &candidates,
             camera: Some(fixed),
             isotropic: true,
+            criterion: Criterion::D,
         };
         let picks = choose(&problem, 12);
         assert!(!picks.is_empty());

@@ -16,6 +16,13 @@
 //!   log det(M + w·j·jᵀ) − log det M = ln(1 + w·jᵀ M⁻¹ j),
 //!
 //! one quadratic form per candidate instead of a determinant.
+//!
+//! The covariance itself takes the capture in by Sherman–Morrison: with u = M⁻¹ j,
+//!
+//!   (M + w·j·jᵀ)⁻¹ = M⁻¹ − w·u·uᵀ / (1 + w·jᵀu),
+//!
+//! so the variance of σ falls by w·u_σ²/(1 + w·jᵀu), that of k by w·u_k²/(1 + w·jᵀu): what the
+//! A-criterion of `greedy` adds up.
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -79,6 +86,13 @@ pub fn gain(inverse: &Matrix3<f64>, j: &Vector3<f64>, w: f64) -> f64 {
     (w * j.dot(&(inverse * j))).max(0.0).ln_1p()
 }
 
+/// How much one measurement (j, w) lowers the variances of σ and of k, given M⁻¹ (Sherman–Morrison).
+pub fn variance_reduction(inverse: &Matrix3<f64>, j: &Vector3<f64>, w: f64) -> (f64, f64) {
+    let u = inverse * j;
+    let d = 1.0 + w * j.dot(&u);
+    (w * u[0] * u[0] / d, w * u[1] * u[1] / d)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -91,10 +105,10 @@ mod tests {
         )
     }
 
-    /// The lemma against the determinants themselves, on small designs of random captures, and the
-    /// Jacobian against central differences of the model.
+    /// The lemma against the determinants themselves and Sherman–Morrison against the inverses, on
+    /// small designs of random captures, and the Jacobian against central differences of the model.
     #[test]
-    fn the_gain_is_the_increase_of_log_det_computed_by_brute_force() {
+    fn the_gains_are_what_determinants_and_inverses_computed_by_brute_force_give() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(7);
         for case in 0..50 {
@@ -118,6 +132,13 @@ mod tests {
             let lemma = gain(&inverse, &j, w);
             assert!((brute - lemma).abs() <= 1e-9 * (1.0 + brute.abs()), "case {case}: {brute} vs {lemma}");
             assert!(lemma >= 0.0);
+            let after_inverse = after.inverse().unwrap();
+            let (ds, dk) = variance_reduction(&inverse, &j, w);
+            let (bs, bk) = (inverse[(0, 0)] - after_inverse[(0, 0)], inverse[(1, 1)] - after_inverse[(1, 1)]);
+            assert!(
+                (ds - bs).abs() <= 1e-7 * inverse[(0, 0)] && (dk - bk).abs() <= 1e-7 * inverse[(1, 1)],
+                "case {case}"
+            );
         }
         let g = geometry(30.0, 40.0, 10.0);
         let p = Params { sigma: 0.3, k: 0.2, scale: 1.7 };

@@ -28,7 +28,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 pub use self::camera::Camera;
-pub use self::greedy::{choose, Pick, Problem, Taken};
+pub use self::greedy::{choose, Criterion, Pick, Problem, Taken};
 pub use self::representatives::{cluster, fitted_params, Representative};
 use crate::backend::Backend;
 use crate::capture::CaptureSet;
@@ -56,11 +56,18 @@ pub struct NextOptions {
     /// The shortest exposure a pick may be given (None: `DEFAULT_SHORTEST` of the planned one;
     /// the planned one itself: a pick that would saturate is never shortened).
     pub min_exposure: Option<f64>,
+    pub criterion: Criterion,
 }
 
 impl Default for NextOptions {
     fn default() -> Self {
-        NextOptions { count: 1, representatives: DEFAULT_REPRESENTATIVES, exposure: None, min_exposure: None }
+        NextOptions {
+            count: 1,
+            representatives: DEFAULT_REPRESENTATIVES,
+            exposure: None,
+            min_exposure: None,
+            criterion: Criterion::D,
+        }
     }
 }
 
@@ -208,6 +215,7 @@ pub fn next(set: &CaptureSet, maps: &Maps, candidates: &[Capture], options: &Nex
         candidates,
         camera: Some(camera),
         isotropic: set.near_field().is_far(),
+        criterion: options.criterion,
     };
     let started = Instant::now();
     let repeats_left_out = problem.available().iter().filter(|a| !**a).count();
