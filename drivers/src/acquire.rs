@@ -198,12 +198,22 @@ pub fn read_journal(path: &Path) -> Result<Vec<Record>> {
 /// without a header (from a run before tson wrote one) goes on where its records alone show it
 /// is of this plan. A journal without records is no run, and holds nothing to check.
 pub fn check_journal(path: &Path, contents: &Contents, plan: &[tson_engine::plan::CaptureDegrees]) -> Result<()> {
+    check_journal_of(path, contents, plan, &Header::of(plan))
+}
+
+/// `check_journal` for a run whose header is `ours` (an adaptive run's names its seed and budget,
+/// not the captures so far, which grow as it goes).
+pub fn check_journal_of(
+    path: &Path,
+    contents: &Contents,
+    plan: &[tson_engine::plan::CaptureDegrees],
+    ours: &Header,
+) -> Result<()> {
     if contents.records.is_empty() {
         return Ok(());
     }
     let refuse = |why: String| DriverError::Config(format!("{}: {why}", path.display()));
     let short = |d: &str| d.chars().take(12).collect::<String>();
-    let ours = Header::of(plan);
     match &contents.header {
         Some(h) if h.format != JOURNAL_FORMAT || h.version != JOURNAL_VERSION => {
             return Err(refuse(format!(
@@ -376,6 +386,20 @@ pub async fn run(
     progress: &dyn Progress,
     interrupt: &mut (impl std::future::Future<Output = ()> + Unpin),
 ) -> Result<Vec<Record>> {
+    run_of(rig, plan, &Header::of(plan), dir, progress, interrupt, &mut false).await
+}
+
+/// `run` under the journal header `header`, homing first unless `homed` (which it then sets):
+/// an adaptive run calls it once per capture chosen, with the plan so far.
+pub async fn run_of(
+    rig: &mut Rig,
+    plan: &[tson_engine::plan::CaptureDegrees],
+    header: &Header,
+    dir: &Path,
+    progress: &dyn Progress,
+    interrupt: &mut (impl std::future::Future<Output = ()> + Unpin),
+    homed: &mut bool,
+) -> Result<Vec<Record>> {
     check_plan(plan).map_err(DriverError::Config)?;
     let angles = |(theta, phi): (f64, f64)| Angles { theta, phi };
     let mut targets = Vec::with_capacity(plan.len());
@@ -396,11 +420,11 @@ pub async fn run(
     }
     std::fs::create_dir_all(dir).map_err(|e| file_error(dir, e))?;
     let journal_path = dir.join(JOURNAL);
-    let header = Header::of(plan);
+    let header = header.clone();
     let contents = parse_journal(&journal_path)?;
     let (mut records, mut journal) = match contents {
         Some(c) if !c.records.is_empty() => {
-            check_journal(&journal_path, &c, plan)?;
+            check_journal_of(&journal_path, &c, plan, &header)?;
             if c.complete < c.len {
                 // A torn last line (a crash mid-write) is cut off before anything is appended.
                 let f = std::fs::OpenOptions::new()
@@ -435,9 +459,10 @@ pub async fn run(
         };
     }
 
-    if done.len() < plan.len() {
+    if done.len() < plan.len() && !*homed {
         progress.stage("homing");
         interruptible!(rig.home())?;
+        *homed = true;
     }
     for (i, &(l, v)) in plan.iter().enumerate() {
         if done.contains(&i) {

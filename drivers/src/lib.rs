@@ -11,6 +11,7 @@
 #![allow(async_fn_in_trait)]
 
 pub mod acquire;
+pub mod adaptive;
 pub mod camera;
 pub mod error;
 pub mod grbl;
@@ -18,6 +19,7 @@ pub mod kinematics;
 pub mod limits;
 pub mod port;
 pub mod pr;
+pub mod reach;
 pub mod rig;
 pub mod sim;
 pub mod smc100;

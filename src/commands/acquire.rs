@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use tson_drivers::acquire::{self, Progress, Record, JOURNAL};
+use tson_drivers::adaptive::{AdaptiveOptions, AdaptiveRun, Stop};
 use tson_drivers::rig::{Rig, RigConfig};
 use tson_drivers::DriverError;
 use tson_engine::backend::Backend;
@@ -18,13 +19,33 @@ use tson_engine::points::LiveFit;
 use crate::error::{CliError, CliResult};
 
 /// Run a plan (`paper`: the paper's 69 captures, or a plan file of `tson plan --json`) on the rig
-/// of rig.toml. Each measurement is appended to DIR/journal.jsonl and synced before the next
-/// move; --resume continues an interrupted run of the same plan; DIR/points.csv holds the reached
-/// directions and integrated radiances at the end. Ctrl-C stops all motion (exit code 130).
+/// of rig.toml, or with --adaptive let the fit choose each next capture. Each measurement is
+/// appended to DIR/journal.jsonl and synced before the next move; --resume continues an
+/// interrupted run of the same plan; DIR/points.csv holds the reached directions and integrated
+/// radiances at the end. Ctrl-C stops all motion (exit code 130).
 #[derive(Args, Debug)]
 pub struct AcquireArgs {
-    #[arg(long)]
-    pub plan: String,
+    #[arg(long, required_unless_present = "adaptive", conflicts_with = "adaptive")]
+    pub plan: Option<String>,
+    /// Camera rigs: take a 6-capture seed, then after each refit the capture that most increases
+    /// the information about σ, k and the albedo (`tson plan next`), until --budget or
+    /// --target-stderr (sequence in DIR/adaptive.json).
+    #[arg(long, requires = "budget")]
+    pub adaptive: bool,
+    /// With --adaptive: captures at most, the seed's included.
+    #[arg(long, requires = "adaptive")]
+    pub budget: Option<usize>,
+    /// With --adaptive: stop once the 95th percentile over the texels of the standard errors of σ
+    /// (radians) and of k are both at most this.
+    #[arg(long, requires = "adaptive", allow_negative_numbers = true)]
+    pub target_stderr: Option<f64>,
+    /// With --adaptive: candidates are the pairs of an equal-area sampling of this many faces that
+    /// the rig reaches.
+    #[arg(long, requires = "adaptive", default_value_t = 40)]
+    pub faces: usize,
+    /// With --adaptive: clusters of fitted texels to plan for.
+    #[arg(long, requires = "adaptive", default_value_t = tson_engine::planning::DEFAULT_REPRESENTATIVES)]
+    pub representatives: usize,
     #[arg(long)]
     pub rig: PathBuf,
     #[arg(long)]
@@ -98,14 +119,107 @@ fn live_maps(dir: &std::path::Path, records: &[Record]) -> Result<(), String> {
     Ok(())
 }
 
+fn bar(len: usize) -> indicatif::ProgressBar {
+    indicatif::ProgressBar::new(len as u64).with_style(
+        indicatif::ProgressStyle::with_template("{pos}/{len} [{bar:40}] {elapsed} elapsed, {eta} left  {msg}")
+            .expect("template")
+            .progress_chars("=> "),
+    )
+}
+
+/// Runs `work` on the rig until it ends or Ctrl-C, which stops all motion (exit code 130).
+fn on_rig<T>(
+    config: RigConfig,
+    work: impl AsyncFnOnce(
+        &mut Rig,
+        &mut std::pin::Pin<Box<dyn std::future::Future<Output = ()>>>,
+    ) -> tson_drivers::Result<T>,
+) -> CliResult<Option<T>> {
+    let runtime =
+        tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
+    let result = runtime.block_on(async {
+        let mut rig = Rig::open(config);
+        let mut interrupt: std::pin::Pin<Box<dyn std::future::Future<Output = ()>>> = Box::pin(async {
+            let _ = tokio::signal::ctrl_c().await;
+        });
+        work(&mut rig, &mut interrupt).await
+    });
+    match result {
+        Ok(t) => Ok(Some(t)),
+        Err(DriverError::Interrupted) => Ok(None),
+        Err(e) => Err(CliError::from(e)),
+    }
+}
+
+fn interrupted() -> ! {
+    eprintln!(
+        "tson: interrupted: motion stopped; the journal holds every finished measurement (continue with --resume)"
+    );
+    std::process::exit(130);
+}
+
+fn adaptive(args: AcquireArgs, config: RigConfig) -> CliResult {
+    let options = AdaptiveOptions {
+        budget: args.budget.expect("clap: --adaptive requires --budget"),
+        target_stderr: args.target_stderr,
+        faces: args.faces,
+        representatives: args.representatives,
+    };
+    options.check().map_err(CliError::from)?;
+    if config.camera().is_none() {
+        return Err(CliError::input(format!(
+            "{}: --adaptive needs a camera (kind \"folder-camera\" or \"gphoto2\"): it plans for the texels of a capture set",
+            args.rig.display()
+        )));
+    }
+    let journal = args.out.join(JOURNAL);
+    let existing = acquire::read_journal(&journal).map_err(CliError::from)?;
+    if !existing.is_empty() && !args.resume {
+        return Err(CliError::input(format!(
+            "{}: a run is there already ({} measurements); continue it with --resume, or choose another --out",
+            journal.display(),
+            existing.len()
+        )));
+    }
+    if args.resume && existing.is_empty() && AdaptiveRun::read(&args.out).map_err(CliError::from)?.is_none() {
+        return Err(CliError::input(format!("--resume: {} does not exist", journal.display())));
+    }
+    let progress = Bar { bar: bar(options.budget), live: args.live.then(|| args.out.clone()) };
+    let out = args.out.clone();
+    let result = on_rig(config, async |rig, interrupt| {
+        tson_drivers::adaptive::run(rig, &options, &out, &progress, interrupt).await
+    });
+    progress.bar.finish_and_clear();
+    let Some(run) = result? else { interrupted() };
+    let why = match run.stopped {
+        Some(Stop::Target) => "the target standard error reached",
+        Some(Stop::NoCandidate) => "no candidate left adds information",
+        _ => "the budget spent",
+    };
+    let p95 = run
+        .stderr_p95
+        .map_or(String::new(), |(s, k)| format!("; 95th percentile standard errors σ {s:.4} rad, k {k:.4}"));
+    println!(
+        "{} captures ({why}){p95}; a capture set in {} (captures.json, images/, the sequence in {})",
+        run.sequence.len(),
+        args.out.display(),
+        tson_drivers::adaptive::STATE
+    );
+    Ok(())
+}
+
 pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
     let config = RigConfig::read(&args.rig).map_err(CliError::from)?;
-    let captures = if args.plan == "paper" {
+    if args.adaptive {
+        return adaptive(args, config);
+    }
+    let plan_arg = args.plan.clone().expect("clap: --plan unless --adaptive");
+    let captures = if plan_arg == "paper" {
         plan::paper69_degrees()
     } else {
-        Plan::read(std::path::Path::new(&args.plan))?.capture_degrees()
+        Plan::read(std::path::Path::new(&plan_arg))?.capture_degrees()
     };
-    acquire::check_plan(&captures).map_err(|why| CliError::input(format!("{}: {why}", args.plan)))?;
+    acquire::check_plan(&captures).map_err(|why| CliError::input(format!("{plan_arg}: {why}")))?;
     if config.radiometer().is_none() && config.camera().is_none() {
         return Err(CliError::input(format!(
             "{}: the rig has neither a radiometer (kind \"pr\") nor a camera (kind \"folder-camera\" or \"gphoto2\")",
@@ -128,24 +242,12 @@ pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
     if let Some(c) = &existing {
         acquire::check_journal(&journal, c, &captures).map_err(CliError::from)?;
     }
-    let bar = indicatif::ProgressBar::new(captures.len() as u64).with_style(
-        indicatif::ProgressStyle::with_template("{pos}/{len} [{bar:40}] {elapsed} elapsed, {eta} left  {msg}")
-            .expect("template")
-            .progress_chars("=> "),
-    );
-    let progress = Bar { bar, live: args.live.then(|| args.out.clone()) };
-    let runtime =
-        tokio::runtime::Runtime::new().map_err(|e| CliError::Failure(format!("cannot start the runtime: {e}")))?;
-    let result = runtime.block_on(async {
-        let mut rig = Rig::open(config);
-        let mut interrupt = Box::pin(async {
-            let _ = tokio::signal::ctrl_c().await;
-        });
-        acquire::run(&mut rig, &captures, &args.out, &progress, &mut interrupt).await
-    });
+    let progress = Bar { bar: bar(captures.len()), live: args.live.then(|| args.out.clone()) };
+    let out = args.out.clone();
+    let result = on_rig(config, async |rig, interrupt| acquire::run(rig, &captures, &out, &progress, interrupt).await);
     progress.bar.finish_and_clear();
-    match result {
-        Ok(records) => {
+    match result? {
+        Some(records) => {
             let output = if records.iter().any(|r| r.image.is_some()) {
                 "a capture set in it (captures.json, images/)".to_string()
             } else {
@@ -154,10 +256,6 @@ pub fn run(args: AcquireArgs, _verbose: bool) -> CliResult {
             println!("{} measurements in {}/{JOURNAL}; {output}", records.len(), args.out.display());
             Ok(())
         }
-        Err(DriverError::Interrupted) => {
-            eprintln!("tson: interrupted: motion stopped; the journal holds every finished measurement (continue with --resume)");
-            std::process::exit(130);
-        }
-        Err(e) => Err(CliError::from(e)),
+        None => interrupted(),
     }
 }

@@ -7,6 +7,9 @@ use tson_engine::bench::plan::{Accuracy, PlanBench};
 
 use super::{err, Figure, FONT};
 
+/// One error of an accuracy.
+type Value = fn(&Accuracy) -> f64;
+
 pub struct ErrorPlot<'a> {
     pub bench: &'a PlanBench,
 }
@@ -27,8 +30,7 @@ impl Figure for ErrorPlot<'_> {
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, plotters::coord::Shift>) -> Result<(), String> {
         let panels = root.split_evenly((1, 2));
-        let parts: [(&str, fn(&Accuracy) -> f64); 2] =
-            [("σ RMS error (rad)", |a| a.sigma_rms), ("k RMS error", |a| a.k_rms)];
+        let parts: [(&str, Value); 2] = [("σ RMS error (rad)", |a| a.sigma_rms), ("k RMS error", |a| a.k_rms)];
         let x_max = self
             .bench
             .samples
@@ -90,7 +92,7 @@ impl Figure for ErrorPlot<'_> {
                         [(0.0, level), (x_max as f64, level)],
                         3,
                         4,
-                        colour.stroke_width(1).into(),
+                        colour.stroke_width(1),
                     ))
                     .map_err(err)?;
             }
