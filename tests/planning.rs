@@ -178,7 +178,7 @@ fn plan_next_picks_new_reachable_captures_the_same_from_maps_on_disk() {
     let picks = report["picks"].as_array().unwrap();
     assert_eq!(picks.len(), 4);
     assert_eq!(report["captures_in_set"], 14);
-    assert_eq!(report["candidates"], 1600, "every pair of 40 faces");
+    assert_eq!(report["candidates"], 3600, "every pair of 60 faces");
     // None repeats a capture of the set, or another pick, up to a rotation about the normal.
     let manifest = json(&set.join("captures.json"));
     let mut seen: Vec<[f64; 3]> =
@@ -219,7 +219,7 @@ fn plan_next_picks_new_reachable_captures_the_same_from_maps_on_disk() {
         "--json",
     ]))
     .unwrap();
-    assert!(reach["candidates"].as_u64().unwrap() < 1600);
+    assert!(reach["candidates"].as_u64().unwrap() < 3600);
     for p in reach["picks"].as_array().unwrap() {
         let light = &p["capture"]["light"];
         assert!(

@@ -41,6 +41,7 @@ pub struct AdaptiveOptions {
     /// rig reaches.
     pub faces: usize,
     pub representatives: usize,
+    pub criterion: Criterion,
 }
 
 impl AdaptiveOptions {
@@ -164,6 +165,7 @@ pub fn header(options: &AdaptiveOptions) -> Header {
         hash.update((n as u64).to_le_bytes());
     }
     hash.update(options.target_stderr.unwrap_or(-1.0).to_le_bytes());
+    hash.update(options.criterion.name().as_bytes());
     hash.update(acquire::plan_digest(&seed::SEED).as_bytes());
     Header {
         format: JOURNAL_FORMAT.into(),
@@ -264,7 +266,7 @@ pub async fn run(
             representatives: options.representatives,
             exposure: Some(exposure),
             min_exposure: Some(exposure),
-            criterion: Criterion::D,
+            criterion: options.criterion,
         };
         // The set's directions are the reached ones, off the requested by the axes' resolution:
         // the candidates requested already are left out here, so that none is taken twice.

@@ -41,11 +41,14 @@ pub struct AcquireArgs {
     pub target_stderr: Option<f64>,
     /// With --adaptive: candidates are the pairs of an equal-area sampling of this many faces that
     /// the rig reaches.
-    #[arg(long, requires = "adaptive", default_value_t = 40)]
+    #[arg(long, requires = "adaptive", default_value_t = 60)]
     pub faces: usize,
     /// With --adaptive: clusters of fitted texels to plan for.
     #[arg(long, requires = "adaptive", default_value_t = tson_engine::planning::DEFAULT_REPRESENTATIVES)]
     pub representatives: usize,
+    /// With --adaptive: what each pick maximizes (as `tson plan next --criterion`).
+    #[arg(long, requires = "adaptive", value_enum, default_value = "a")]
+    pub criterion: super::plan::CriterionArg,
     #[arg(long)]
     pub rig: PathBuf,
     #[arg(long)]
@@ -164,6 +167,7 @@ fn adaptive(args: AcquireArgs, config: RigConfig) -> CliResult {
         target_stderr: args.target_stderr,
         faces: args.faces,
         representatives: args.representatives,
+        criterion: args.criterion.into(),
     };
     options.check().map_err(CliError::from)?;
     if config.camera().is_none() {
@@ -198,7 +202,7 @@ fn adaptive(args: AcquireArgs, config: RigConfig) -> CliResult {
     };
     let p95 = run
         .stderr_p95
-        .map_or(String::new(), |(s, k)| format!("; 95th percentile standard errors σ {s:.4} rad, k {k:.4}"));
+        .map_or(String::new(), |(s, k)| format!("; 95th percentile standard errors σ {s:.2e} rad, k {k:.2e}"));
     println!(
         "{} captures ({why}){p95}; a capture set in {} (captures.json, images/, the sequence in {})",
         run.sequence.len(),

@@ -65,7 +65,7 @@ pub struct PlanBenchArgs {
     #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u64).range(4..=512))]
     pub size: u64,
     /// Candidates: every (light, view) pair of an equal-area sampling of this many faces.
-    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u64).range(2..=400))]
+    #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(2..=400))]
     pub faces: u64,
     /// Captures of each adaptive run, the seed included.
     #[arg(long, default_value_t = 69, value_parser = clap::value_parser!(u64).range(7..=400))]
@@ -80,6 +80,9 @@ pub struct PlanBenchArgs {
     /// Noise scale of the simulated camera (as `tson simulate --noise`).
     #[arg(long, default_value_t = 0.01)]
     pub noise: f64,
+    /// What each adaptive pick maximizes (as `tson plan next --criterion`).
+    #[arg(long, value_enum, default_value = "a")]
+    pub criterion: super::plan::CriterionArg,
     /// Also write the figures as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -216,6 +219,7 @@ fn plan(args: PlanBenchArgs) -> CliResult {
         representatives: args.representatives as usize,
         budget: args.budget as usize,
         timing_size: args.timing_size as usize,
+        criterion: args.criterion.into(),
         ..Default::default()
     };
     let b = bench::plan::run(&options, &|part| eprintln!("tson bench plan: {part}"))?;

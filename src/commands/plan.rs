@@ -44,18 +44,27 @@ pub struct PlanArgs {
 #[derive(Subcommand, Debug)]
 pub enum PlanWhat {
     /// Choose the next captures of a capture set: the candidates the rig can reach that most
-    /// increase the information about σ, k and the albedo of its fitted texels (greedy D-optimal
-    /// over representative texels weighted by area), each checked against the camera's saturation.
+    /// increase the information about the parameters of its fitted texels (greedy, over
+    /// representative texels weighted by area), each checked against the camera's saturation.
     Next(NextArgs),
 }
 
 /// `--criterion`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum CriterionArg {
-    /// The increase of log det of each texel's Fisher information (σ, k and the albedo).
+    /// D-optimal: the increase of log det of each texel's Fisher information (σ, k and the albedo).
     D,
-    /// The relative decrease of the area-mean variances of σ and of k.
+    /// The relative decrease of the area-mean variances of σ and of k (the RMS errors of the maps).
     A,
+}
+
+impl From<CriterionArg> for Criterion {
+    fn from(c: CriterionArg) -> Criterion {
+        match c {
+            CriterionArg::D => Criterion::D,
+            CriterionArg::A => Criterion::A,
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -69,7 +78,7 @@ pub struct NextArgs {
     #[arg(long, value_name = "PLAN.json", conflicts_with = "faces")]
     pub candidates: Option<PathBuf>,
     /// Candidates: every pair of a light and a view direction of an equal-area sampling of N
-    /// faces (the default, 40 faces, where neither this nor --candidates is given).
+    /// faces (the default, 60 faces, where neither this nor --candidates is given).
     #[arg(long, value_name = "N")]
     pub faces: Option<usize>,
     /// Keep only the candidates this rig's kinematics reach (rig.toml).
@@ -88,7 +97,7 @@ pub struct NextArgs {
     /// one; the planned one: never shortened, such a pick counts its saturated texels for nothing).
     #[arg(long, allow_negative_numbers = true)]
     pub min_exposure: Option<f64>,
-    #[arg(long, value_enum, default_value = "d")]
+    #[arg(long, value_enum, default_value = "a")]
     pub criterion: CriterionArg,
     /// Backend of the fit where --maps is left out.
     #[arg(long, value_enum, default_value = "gpu")]
@@ -102,7 +111,7 @@ pub struct NextArgs {
 }
 
 /// Equal-area faces of the default candidates.
-const DEFAULT_FACES: usize = 40;
+const DEFAULT_FACES: usize = 60;
 
 fn next(args: NextArgs, verbose: bool) -> CliResult {
     let set = CaptureSet::open(&args.dir)?;
@@ -111,10 +120,7 @@ fn next(args: NextArgs, verbose: bool) -> CliResult {
         representatives: args.representatives,
         exposure: args.exposure,
         min_exposure: args.min_exposure,
-        criterion: match args.criterion {
-            CriterionArg::D => Criterion::D,
-            CriterionArg::A => Criterion::A,
-        },
+        criterion: args.criterion.into(),
     };
     options.check()?;
     let mut candidates = match (&args.candidates, args.faces) {

@@ -1,6 +1,6 @@
 //! `tson bench plan`: what the adaptive plan (`planning`) saves. On simulated samples (the
 //! paper's four and the mixed one, `simulate::Preset`, the simulator's noise), the σ and k error
-//! against the truth after each capture of an adaptive run (the seed, then one greedy D-optimal
+//! against the truth after each capture of an adaptive run (the seed, then one greedy
 //! pick after each refit), of the paper's 69 captures, and of equal-area plans of about as many
 //! captures; the captures each needs to reach the paper's 69-capture accuracy; and the
 //! planner's own time per pick for a large set, measured on its representative texels.
@@ -45,12 +45,12 @@ impl Default for PlanBenchOptions {
         PlanBenchOptions {
             size: 32,
             noise: 0.01,
-            faces: 40,
+            faces: 60,
             representatives: crate::planning::DEFAULT_REPRESENTATIVES,
             budget: 69,
             timing_size: 1024,
             seed: 1,
-            criterion: Criterion::D,
+            criterion: Criterion::default(),
         }
     }
 }
@@ -126,6 +126,7 @@ pub struct PlanBench {
     pub candidates: usize,
     pub representatives: usize,
     pub budget: usize,
+    pub criterion: Criterion,
     /// The paper's captures, and the target: the paper's accuracy with at most a third of them.
     pub paper_captures: usize,
     pub target_captures: usize,
@@ -320,6 +321,7 @@ pub fn run(o: &PlanBenchOptions, progress: &dyn Fn(&str)) -> Result<PlanBench> {
         candidates: candidates.len(),
         representatives: o.representatives,
         budget: o.budget,
+        criterion: o.criterion,
         paper_captures: 69,
         target_captures: 23,
         samples,
@@ -336,15 +338,16 @@ impl PlanBench {
         let _ = writeln!(
             s,
             "Simulated {0}×{0} sets of each sample at noise {1}, one exposure for every plan (the one `tson simulate` \
-             gives the paper's); the adaptive run starts from the {2}-capture seed and picks one capture per refit among \
-             {3} candidates (every pair of {4} equal-area faces) for {5} representative texels. Error: RMS over the \
+             gives the paper's); the adaptive run starts from the {2}-capture seed and picks one capture per refit ({6}-criterion) \
+             among {3} candidates (every pair of {4} equal-area faces) for {5} representative texels. Error: RMS over the \
              texels of |Δσ| (rad) and |Δk| against the truth.\n",
             self.size,
             self.noise,
             SEED.len(),
             self.candidates,
             self.faces,
-            self.representatives
+            self.representatives,
+            self.criterion.name().to_uppercase()
         );
         let _ = writeln!(
             s,
@@ -401,5 +404,35 @@ impl PlanBench {
             let _ = writeln!(s, "\n![error against captures]({plot})");
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::candidates::{same_capture, vectors};
+
+    /// A small run: every sample, each adaptive curve from the seed to the budget without a capture
+    /// twice, more accurate at the end than after the seed, and the report naming every sample.
+    #[test]
+    fn a_small_plan_bench_runs_every_sample_to_its_budget() {
+        let o = PlanBenchOptions { size: 8, faces: 12, budget: 12, timing_size: 16, ..Default::default() };
+        let b = run(&o, &|_| {}).unwrap();
+        assert_eq!(b.samples.len(), Preset::ALL.len());
+        for s in &b.samples {
+            let counts: Vec<usize> = s.adaptive.iter().map(|a| a.captures).collect();
+            assert_eq!(counts, (SEED.len()..=12).collect::<Vec<_>>(), "{}", s.sample);
+            let (first, last) = (s.adaptive[0], *s.adaptive.last().unwrap());
+            assert!(last.sigma_rms < first.sigma_rms, "{}: {first:?} → {last:?}", s.sample);
+            let mut taken: Vec<_> = SEED.iter().map(|&c| vectors(&capture(c))).collect();
+            for p in &s.picks {
+                assert!(!taken.iter().any(|&t| same_capture(t, vectors(p), true)), "{}: {p:?} twice", s.sample);
+                taken.push(vectors(p));
+            }
+            assert!(s.equal_area.windows(2).all(|w| w[0].captures < w[1].captures));
+        }
+        let report = b.markdown(None);
+        assert!(Preset::ALL.iter().all(|p| report.contains(p.name())), "{report}");
+        assert!(b.timing.per_pick_s.median > 0.0 && b.timing.texels == 256);
     }
 }

@@ -56,13 +56,14 @@ pub struct Pick {
 }
 
 /// What a pick maximizes.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Criterion {
     /// The area-weighted increase of log det of each texel's information (σ, k and ln a).
-    #[default]
     D,
-    /// The relative decrease of the area-mean variances of σ and of k.
+    /// The relative decrease of the area-mean variances of σ and of k: the default, as it reaches
+    /// a given accuracy of the σ and k maps in fewer captures (BENCHMARKS.md).
+    #[default]
     A,
 }
 

@@ -1,6 +1,6 @@
 //! Choosing the next captures from the maps' own uncertainty (docs/planning.md): among candidate
 //! (light, view) pairs, the ones that most increase the information about σ, k and the albedo,
-//! summed over representative texels weighted by area — a greedy D-optimal design over the
+//! summed over representative texels weighted by area — a greedy A- or D-optimal design over the
 //! Fisher information JᵀWJ each texel's fit already has, with the predicted pixel checked
 //! against the camera's saturation at the planned exposure (Lensch et al. 2003 chose views to
 //! "minimize the uncertainty in the estimated parameters" in the same spirit).
@@ -66,7 +66,7 @@ impl Default for NextOptions {
             representatives: DEFAULT_REPRESENTATIVES,
             exposure: None,
             min_exposure: None,
-            criterion: Criterion::D,
+            criterion: Criterion::default(),
         }
     }
 }
