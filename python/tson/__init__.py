@@ -7,7 +7,8 @@ The same engine and kernels as the ``tson`` command, with NumPy arrays in and ou
 - :func:`fit_points` fits one sample's measurements, :func:`fit_texels` a batch of texels;
 - :class:`CaptureSet`, :func:`fit`, :class:`Maps`, :func:`simulate` and :func:`render` work with
   capture sets and maps folders as the command line writes them;
-- :mod:`tson.plan` gives measurement plans.
+- :mod:`tson.plan` gives measurement plans, and :func:`tson.plan.next` the next captures a
+  capture set needs.
 
 Angles are in degrees at every argument (θ from the surface normal, φ the azimuth); σ, the
 roughness, is in radians. ``backend="gpu"`` runs on the first Vulkan adapter (Mesa's lavapipe on a

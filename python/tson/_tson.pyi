@@ -54,3 +54,15 @@ def render_maps(
 ) -> F32: ...
 def plan_json(faces: Optional[int] = None, incident: Optional[List[Tuple[float, float]]] = None) -> str: ...
 def plan_read(path: str) -> str: ...
+def plan_next(
+    dir: str,
+    maps: Optional[str] = None,
+    faces: int = 60,
+    candidates: Optional[str] = None,
+    count: int = 1,
+    representatives: int = 16,
+    exposure: Optional[float] = None,
+    min_exposure: Optional[float] = None,
+    criterion: str = "a",
+    backend: str = "gpu",
+) -> Tuple[str, str]: ...

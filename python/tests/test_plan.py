@@ -1,0 +1,33 @@
+"""`tson.plan.next` against `tson plan next`: the same picks from the same fit, bad input a
+ValueError naming the argument."""
+
+import json
+
+import pytest
+
+import tson
+from conftest import run_cli
+
+
+def test_next_picks_what_tson_plan_next_picks(tmp_path, capture_set):
+    maps = tmp_path / "maps"
+    run_cli("fit", capture_set, "--out", maps, "--backend", "cpu")
+    cli = json.loads(run_cli("plan", "next", capture_set, "--maps", maps, "--count", "3", "--json").stdout)
+    chosen = tson.plan.next(capture_set, maps=maps, count=3)
+    assert len(chosen.picks) == 3 and chosen.candidates == cli["candidates"] == 3600
+    for p, c in zip(chosen.picks, cli["picks"]):
+        assert p.light == (c["capture"]["light"]["theta"], c["capture"]["light"]["phi"])
+        assert p.view == (c["capture"]["view"]["theta"], c["capture"]["view"]["phi"])
+        assert p.gain == pytest.approx(c["gain"], rel=1e-12) and p.gain > 0
+    assert [(l, v) for l, v in chosen.plan.captures] == [(p.light, p.view) for p in chosen.picks]
+    # Fitted in memory on the CPU where no maps are given: the same fit, the same picks.
+    assert tson.plan.next(capture_set, count=3, backend="cpu").picks == chosen.picks
+    d = tson.plan.next(capture_set, maps=maps, count=2, criterion="d", faces=12)
+    assert d.candidates == 144 and len(d.picks) == 2
+
+
+def test_next_refuses_bad_input_naming_the_argument(capture_set):
+    with pytest.raises(ValueError, match="--count"):
+        tson.plan.next(capture_set, count=0, backend="cpu")
+    with pytest.raises(ValueError, match="criterion"):
+        tson.plan.next(capture_set, criterion="e", backend="cpu")
