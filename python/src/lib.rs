@@ -10,6 +10,7 @@ mod device;
 mod errors;
 mod eval;
 mod fit;
+mod planning;
 mod sets;
 
 use pyo3::prelude::*;
@@ -33,6 +34,7 @@ fn _tson(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sets::render_maps, m)?)?;
     m.add_function(wrap_pyfunction!(sets::plan_json, m)?)?;
     m.add_function(wrap_pyfunction!(sets::plan_read, m)?)?;
+    m.add_function(wrap_pyfunction!(planning::plan_next, m)?)?;
     m.add_function(wrap_pyfunction!(bands::fit_rows, m)?)?;
     m.add_function(wrap_pyfunction!(bands::assemble_rows, m)?)?;
     Ok(())

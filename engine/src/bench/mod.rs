@@ -12,7 +12,9 @@ pub mod fit;
 pub mod grid;
 pub mod job;
 pub mod page;
+pub mod plan;
 pub mod scipy;
+pub mod sim_camera;
 pub mod suite;
 
 use std::time::Instant;
