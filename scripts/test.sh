@@ -4,13 +4,14 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 
-# Every Python test (the package's, the SciPy peer's) runs in one virtual environment.
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest" 2>/dev/null; then
+# Every Python test (the package's, the SciPy peer's) runs in one virtual environment; the
+# package's export tests add Mitsuba 3 (a 63 MB wheel, 200 MB installed).
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest, mitsuba" 2>/dev/null; then
   echo "== setting up .venv for the Python tests"
   python3 -m venv .venv || {
     apt_install "Python virtual environments" python3-venv && python3 -m venv .venv
   }
-  .venv/bin/pip install -q --disable-pip-version-check -r tests/peer/requirements.txt
+  .venv/bin/pip install -q --disable-pip-version-check -r tests/peer/requirements.txt -r python/tests/requirements.txt
 fi
 
 echo "== format, lints and module layering"

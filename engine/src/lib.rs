@@ -16,6 +16,7 @@ pub mod constants;
 pub mod curet;
 pub mod error;
 pub mod eval;
+pub mod export;
 pub mod files;
 pub mod fit;
 pub mod geometry;

@@ -4,6 +4,7 @@ pub mod acquire;
 pub mod bench;
 pub mod demo;
 pub mod eval;
+pub mod export;
 pub mod fit_maps;
 pub mod fit_points;
 pub mod grid;

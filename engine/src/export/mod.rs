@@ -1,0 +1,52 @@
+//! The maps leave tson (docs/export.md): a maps folder written out for other renderers.
+//!
+//! - `mitsuba`: the exact model, for the TSON BSDF of the Python package (`tson.mitsuba3`) in
+//!   Mitsuba 3: the σ, specular-weight and albedo textures and a scene (a textured plane, a
+//!   directional light, a camera that sees one texel per pixel) that renders the sample as
+//!   `tson render` relights it.
+
+pub mod mitsuba;
+pub mod textures;
+
+use std::path::Path;
+
+use glam::DVec3;
+
+use self::textures::MaterialWeights;
+use crate::files::{OutputFolder, StagedDir};
+use crate::maps::Maps;
+use crate::{Error, Result};
+
+/// Where the exported sample is seen from and lit from, for the scene an export writes.
+#[derive(Clone, Copy, Debug)]
+pub struct ExportView {
+    /// The direction toward the light (unit, n = +z).
+    pub light: DVec3,
+    /// The direction toward the camera (unit, n = +z).
+    pub view: DVec3,
+}
+
+/// What an export wrote.
+#[derive(Clone, Debug)]
+pub struct Exported {
+    /// The files written, relative to the output folder.
+    pub files: Vec<String>,
+    pub width: usize,
+    pub height: usize,
+    /// Why the sample's size was taken as 50 mm wide, where it was.
+    pub warning: Option<String>,
+}
+
+/// Writes `maps` (read from `maps_file`, a maps folder's maps.exr) as a Mitsuba 3 scene folder
+/// `out`, whole or not at all.
+pub fn export_mitsuba(maps_file: &Path, maps: &Maps, view: &ExportView, out: OutputFolder<'_>) -> Result<Exported> {
+    let out = OutputFolder { kind: "export", ..out };
+    out.check()?;
+    let weights =
+        MaterialWeights::from_maps(maps).map_err(|e| Error::invalid(maps_file.display().to_string(), e.to_string()))?;
+    let maps_dir = maps_file.parent().unwrap_or(Path::new("."));
+    let staged = StagedDir::new(out)?;
+    let (files, warning) = mitsuba::write(staged.path(), maps_dir, maps, &weights, view)?;
+    staged.commit()?;
+    Ok(Exported { files, width: maps.width, height: maps.height, warning })
+}

@@ -1,0 +1,69 @@
+//! `tson export`: a maps folder written out for another renderer (docs/export.md).
+
+use std::path::PathBuf;
+
+use clap::{Args, ValueEnum};
+use tson_engine::export::{export_mitsuba, ExportView};
+use tson_engine::files::OutputFolder;
+use tson_engine::geometry::Angles;
+use tson_engine::maps::Maps;
+
+use super::parse_direction;
+use crate::error::{CliError, CliResult};
+
+/// `--to`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ExportTarget {
+    /// Mitsuba 3 with the TSON BSDF of the Python package (tson.mitsuba3): the exact model.
+    Mitsuba,
+}
+
+/// Write MAPS (a maps folder or its maps.exr) for another renderer: with `--to mitsuba`, the σ,
+/// specular and albedo textures and a Mitsuba 3 scene lit from --light and seen from --view
+/// (THETA,PHI in degrees), one texel per pixel.
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    pub maps: PathBuf,
+    #[arg(long, value_enum)]
+    pub to: ExportTarget,
+    /// The scene's light direction.
+    #[arg(long, value_name = "THETA,PHI", allow_hyphen_values = true, default_value = "45,180")]
+    pub light: String,
+    /// The scene's view direction (θ below 90°).
+    #[arg(long, value_name = "THETA,PHI", allow_hyphen_values = true, default_value = "45,0")]
+    pub view: String,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace an existing --out folder that tson did not write.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn run(args: ExportArgs, _verbose: bool) -> CliResult {
+    let light = parse_direction("--light", &args.light)?;
+    let view = parse_direction("--view", &args.view)?;
+    if view.0 >= 90.0 {
+        return Err(CliError::input(format!("--view: θ = {}° sees the sample edge-on; choose θ below 90°", view.0)));
+    }
+    let path = if args.maps.is_dir() { args.maps.join(tson_engine::maps::MAPS_FILE) } else { args.maps.clone() };
+    let maps = Maps::read_exr(&path).map_err(|e| CliError::input(e.to_string()))?;
+    let a = |(theta, phi): (f64, f64)| Angles { theta, phi }.direction();
+    let export_view = ExportView { light: a(light), view: a(view) };
+    let inputs = [args.maps.as_path()];
+    let out = OutputFolder { target: &args.out, kind: "export", inputs: &inputs, force: args.force };
+    let exported = match args.to {
+        ExportTarget::Mitsuba => export_mitsuba(&path, &maps, &export_view, out)?,
+    };
+    if let Some(why) = exported.warning {
+        eprintln!("tson: warning: {why}");
+    }
+    println!(
+        "exported {}×{} texels for {:?} into {}: {}",
+        exported.width,
+        exported.height,
+        args.to,
+        args.out.display(),
+        exported.files.join(", ")
+    );
+    Ok(())
+}

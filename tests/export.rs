@@ -1,0 +1,99 @@
+//! `tson export`: the folder it writes for Mitsuba 3 (the textures hold relighting's weights, the
+//! scene names them), and its refusals (exit code 2, nothing written). The renders themselves are
+//! compared with `tson render` in python/tests/test_mitsuba.py, where Mitsuba runs.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use tson_engine::maps::Maps;
+
+fn tson(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tson")).args(args).output().expect("run tson")
+}
+
+fn ok(args: &[&str]) {
+    let o = tson(args);
+    assert!(o.status.success(), "tson {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn exr_channels(path: &Path) -> Vec<(String, Vec<f32>)> {
+    use exr::prelude::*;
+    let image = read_all_flat_layers_from_file(path).unwrap();
+    let layer = &image.layer_data[0];
+    layer
+        .channel_data
+        .list
+        .iter()
+        .map(|c| {
+            (
+                c.name.to_string(),
+                (0..c.sample_data.len()).map(|i| c.sample_data.value_by_flat_index(i).to_f32()).collect(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn mitsuba_export_writes_the_relighting_weights_and_a_scene_naming_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    ok(&["simulate", "--preset", "mixed", "--size", "8", "--out", &d("set")]);
+    ok(&["fit", &d("set"), "--backend", "cpu", "--out", &d("maps")]);
+    ok(&["export", &d("maps"), "--to", "mitsuba", "--light", "37.4,180", "--view", "49.9,-85.3", "--out", &d("out")]);
+    let maps = Maps::read_exr(&dir.path().join("maps/maps.exr")).unwrap();
+    let texels = tson_engine::relight::texels(&maps).unwrap();
+    let out = dir.path().join("out");
+    let sigma = exr_channels(&out.join("sigma.exr"));
+    let specular = exr_channels(&out.join("specular.exr"));
+    let albedo = exr_channels(&out.join("albedo.exr"));
+    assert_eq!(sigma[0].0, "Y");
+    assert_eq!(albedo.iter().map(|c| c.0.as_str()).collect::<Vec<_>>(), ["B", "G", "R"]);
+    for i in 0..64 {
+        let ([r, _, b, s], [sig, valid, _, _]) = (texels[2 * i], texels[2 * i + 1]);
+        assert_eq!(valid, 1.0);
+        assert_eq!((sigma[0].1[i], specular[0].1[i]), (sig, s));
+        assert_eq!((albedo[2].1[i], albedo[0].1[i]), (r, b));
+    }
+    let scene = std::fs::read_to_string(out.join("scene.xml")).unwrap();
+    for needle in
+        ["<bsdf type=\"tson\">", "value=\"sigma.exr\"", "<integer name=\"width\" value=\"8\"/>", "directional"]
+    {
+        assert!(scene.contains(needle), "scene.xml lacks {needle}");
+    }
+    // Exported again over its own output: replaced.
+    ok(&["export", &d("maps"), "--to", "mitsuba", "--out", &d("out")]);
+}
+
+#[test]
+fn export_refuses_bad_input_with_exit_code_2_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let mut no_sigma = Maps::new(2, 2);
+    no_sigma.push("k", vec![0.1; 4]);
+    std::fs::create_dir(dir.path().join("bare")).unwrap();
+    no_sigma.write_exr(&dir.path().join("bare/maps.exr")).unwrap();
+    std::fs::create_dir(dir.path().join("theirs")).unwrap();
+    std::fs::write(dir.path().join("theirs/notes.txt"), "mine").unwrap();
+    for (args, names) in [
+        (vec!["export", &d("bare"), "--to", "mitsuba", "--out", &d("o1")], vec!["maps.exr", "sigma"]),
+        (vec!["export", &d("none"), "--to", "mitsuba", "--out", &d("o2")], vec!["none"]),
+        (vec!["export", &d("bare"), "--to", "mitsuba", "--light", "95,0", "--out", &d("o3")], vec!["--light"]),
+        (vec!["export", &d("bare"), "--to", "mitsuba", "--view", "90,0", "--out", &d("o4")], vec!["--view"]),
+        (vec!["export", &d("bare"), "--to", "mitsuba", "--out", &d("bare")], vec!["input"]),
+    ] {
+        let o = tson(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        for n in names {
+            assert!(err.contains(n), "{args:?}: `{err}` does not name {n}");
+        }
+        assert!(o.stdout.is_empty());
+    }
+    for o in ["o1", "o2", "o3", "o4"] {
+        assert!(!dir.path().join(o).exists(), "{o} was written");
+    }
+    assert!(dir.path().join("bare/maps.exr").exists());
+    let o = tson(&["export", &d("bare"), "--to", "mitsuba", "--out", &d("theirs")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(std::fs::read_to_string(dir.path().join("theirs/notes.txt")).unwrap(), "mine");
+}
