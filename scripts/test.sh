@@ -23,9 +23,10 @@ python3 scripts/check_modules.py engine/src src drivers/src viewer/src python/sr
 echo "== cargo test (engine, shaders, CLI; GPU tests on the Vulkan adapter, lavapipe without a GPU)"
 cargo test --release --workspace --locked
 
-# The browser tests drive Debian's Chromium (never a downloaded browser) with playwright-core.
+# The browser tests drive Debian's Chromium (never a downloaded browser) with playwright-core;
+# the glTF export's test validates with the Khronos gltf-validator (0.4 MB).
 apt_install "the browser tests' headless Chromium" chromium
-if [ ! -d tests/browser/node_modules/playwright-core ]; then
+if [ ! -d tests/browser/node_modules/playwright-core ] || [ ! -d tests/browser/node_modules/gltf-validator ]; then
   echo "== installing the browser tests' npm packages"
   (cd tests/browser && npm ci --no-audit --no-fund --silent)
 fi

@@ -97,3 +97,30 @@ fn export_refuses_bad_input_with_exit_code_2_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(std::fs::read_to_string(dir.path().join("theirs/notes.txt")).unwrap(), "mine");
 }
+
+#[test]
+fn gltf_export_writes_fitted_textures_the_error_map_and_its_summary() {
+    use tson_engine::export::summary::ExportSummary;
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    ok(&["simulate", "--preset", "smooth-tile", "--size", "6", "--out", &d("set")]);
+    ok(&["fit", &d("set"), "--backend", "cpu", "--out", &d("maps")]);
+    ok(&["export", &d("maps"), "--to", "gltf", "--out", &d("out")]);
+    let out = dir.path().join("out");
+    let summary = ExportSummary::read(&out).unwrap();
+    assert_eq!((summary.width, summary.height, summary.target.as_str()), (6, 6, "gltf"));
+    let errors = &exr_channels(&out.join(&summary.error_map))[0].1;
+    assert_eq!(errors.len(), 36);
+    let max = errors.iter().copied().fold(0.0f32, f32::max);
+    assert!((f64::from(max) - summary.conversion_error.max).abs() < 1e-6 * summary.conversion_error.max);
+    let e = summary.conversion_error;
+    assert!(e.texels == 36 && e.median > 0.0 && e.median <= e.p95 && e.p95 <= e.max && e.max < 1.0, "{e:?}");
+    let roughness = image::open(out.join("metallic_roughness.png")).unwrap().to_rgb8();
+    assert_eq!(roughness.dimensions(), (6, 6));
+    for mr in roughness.pixels() {
+        assert!(mr[1] >= 5 && mr[2] == 0, "roughness at least 0.02, metallic 0: {mr:?}");
+    }
+    let gltf: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sample.gltf")).unwrap()).unwrap();
+    assert_eq!(gltf["materials"][0]["pbrMetallicRoughness"]["metallicFactor"], 0.0);
+}

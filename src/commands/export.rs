@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use tson_engine::export::{export_mitsuba, ExportView};
+use tson_engine::export::{export_gltf, export_mitsuba, ExportView};
 use tson_engine::files::OutputFolder;
 use tson_engine::geometry::Angles;
 use tson_engine::maps::Maps;
@@ -16,11 +16,14 @@ use crate::error::{CliError, CliResult};
 pub enum ExportTarget {
     /// Mitsuba 3 with the TSON BSDF of the Python package (tson.mitsuba3): the exact model.
     Mitsuba,
+    /// glTF 2.0: a textured quad with each texel's fitted GGX dielectric (KHR_materials_specular).
+    Gltf,
 }
 
 /// Write MAPS (a maps folder or its maps.exr) for another renderer: with `--to mitsuba`, the σ,
 /// specular and albedo textures and a Mitsuba 3 scene lit from --light and seen from --view
-/// (THETA,PHI in degrees), one texel per pixel.
+/// (THETA,PHI in degrees), one texel per pixel; with `--to gltf`, a glTF 2.0 quad with each
+/// texel's fitted material and the per-texel conversion error.
 #[derive(Args, Debug)]
 pub struct ExportArgs {
     pub maps: PathBuf,
@@ -53,6 +56,15 @@ pub fn run(args: ExportArgs, _verbose: bool) -> CliResult {
     let out = OutputFolder { target: &args.out, kind: "export", inputs: &inputs, force: args.force };
     let exported = match args.to {
         ExportTarget::Mitsuba => export_mitsuba(&path, &maps, &export_view, out)?,
+        ExportTarget::Gltf => {
+            let (exported, summary) = export_gltf(&path, &maps, out)?;
+            let e = summary.conversion_error;
+            println!(
+                "conversion error (relative RMS over the hemisphere) over {} texels: median {:.4}, 95th percentile {:.4}, max {:.4}; fitted in {:.2} s",
+                e.texels, e.median, e.p95, e.max, summary.fit_s
+            );
+            exported
+        }
     };
     if let Some(why) = exported.warning {
         eprintln!("tson: warning: {why}");

@@ -4,8 +4,14 @@
 //!   Mitsuba 3: the σ, specular-weight and albedo textures and a scene (a textured plane, a
 //!   directional light, a camera that sees one texel per pixel) that renders the sample as
 //!   `tson render` relights it.
+//! - `gltf`: fitted, glTF 2.0's dielectric (GGX, KHR_materials_specular) fitted to each texel's
+//!   TSON BRDF over the hemisphere (`fitted`), with the per-texel conversion error.
 
+pub mod fitted;
+pub mod ggx;
+pub mod gltf;
 pub mod mitsuba;
+pub mod summary;
 pub mod textures;
 
 use std::path::Path;
@@ -49,4 +55,25 @@ pub fn export_mitsuba(maps_file: &Path, maps: &Maps, view: &ExportView, out: Out
     let (files, warning) = mitsuba::write(staged.path(), maps_dir, maps, &weights, view)?;
     staged.commit()?;
     Ok(Exported { files, width: maps.width, height: maps.height, warning })
+}
+
+/// Writes `maps` (read from `maps_file`) as a glTF 2.0 folder `out` with each texel's fitted
+/// material and the conversion-error map, whole or not at all.
+pub fn export_gltf(maps_file: &Path, maps: &Maps, out: OutputFolder<'_>) -> Result<(Exported, summary::ExportSummary)> {
+    let out = OutputFolder { kind: "export", ..out };
+    out.check()?;
+    let weights =
+        MaterialWeights::from_maps(maps).map_err(|e| Error::invalid(maps_file.display().to_string(), e.to_string()))?;
+    let maps_dir = maps_file.parent().unwrap_or(Path::new("."));
+    let (size_mm, warning) = crate::relight::sample_size_mm(maps_dir, maps);
+    let staged = StagedDir::new(out)?;
+    let started = std::time::Instant::now();
+    let design = fitted::Design::new();
+    let fits = fitted::fit_all(&design, &weights);
+    let fit_s = started.elapsed().as_secs_f64();
+    let summary = gltf::write(staged.path(), (maps.width, maps.height), size_mm, &fits, design.len(), fit_s)?;
+    staged.commit()?;
+    let mut files = summary.files.clone();
+    files.push(summary::SUMMARY_FILE.to_string());
+    Ok((Exported { files, width: maps.width, height: maps.height, warning }, summary))
 }
