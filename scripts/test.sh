@@ -5,8 +5,8 @@ cd "$(dirname "$0")/.."
 source scripts/setup.sh
 
 # Every Python test (the package's, the SciPy peer's) runs in one virtual environment; the
-# package's export tests add Mitsuba 3 (a 63 MB wheel, 200 MB installed).
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest, mitsuba" 2>/dev/null; then
+# package's export tests add Mitsuba 3 (a 63 MB wheel, 200 MB installed) and MaterialX (11 MB).
+if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest, mitsuba, MaterialX" 2>/dev/null; then
   echo "== setting up .venv for the Python tests"
   python3 -m venv .venv || {
     apt_install "Python virtual environments" python3-venv && python3 -m venv .venv

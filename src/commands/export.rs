@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
-use tson_engine::export::{export_gltf, export_mitsuba, ExportView};
+use tson_engine::export::{export_fitted, export_mitsuba, ExportView, Fitted};
 use tson_engine::files::OutputFolder;
 use tson_engine::geometry::Angles;
 use tson_engine::maps::Maps;
@@ -18,6 +18,9 @@ pub enum ExportTarget {
     Mitsuba,
     /// glTF 2.0: a textured quad with each texel's fitted GGX dielectric (KHR_materials_specular).
     Gltf,
+    /// MaterialX: standard_surface and open_pbr_surface documents with the same fit, σ as the
+    /// diffuse roughness.
+    Materialx,
 }
 
 /// Write MAPS (a maps folder or its maps.exr) for another renderer: with `--to mitsuba`, the σ,
@@ -56,8 +59,9 @@ pub fn run(args: ExportArgs, _verbose: bool) -> CliResult {
     let out = OutputFolder { target: &args.out, kind: "export", inputs: &inputs, force: args.force };
     let exported = match args.to {
         ExportTarget::Mitsuba => export_mitsuba(&path, &maps, &export_view, out)?,
-        ExportTarget::Gltf => {
-            let (exported, summary) = export_gltf(&path, &maps, out)?;
+        ExportTarget::Gltf | ExportTarget::Materialx => {
+            let target = if args.to == ExportTarget::Gltf { Fitted::Gltf } else { Fitted::MaterialX };
+            let (exported, summary) = export_fitted(target, &path, &maps, out)?;
             let e = summary.conversion_error;
             println!(
                 "conversion error (relative RMS over the hemisphere) over {} texels: median {:.4}, 95th percentile {:.4}, max {:.4}; fitted in {:.2} s",

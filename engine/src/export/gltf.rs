@@ -151,9 +151,7 @@ pub fn write(
         height: h,
         design_pairs,
         error_map: ERROR_FILE.to_string(),
-        conversion_error: ErrorStats::of(
-            &fits.iter().filter(|f| f.specular > 0.0 || f.albedo != [0.0; 3]).map(|f| f.error).collect::<Vec<_>>(),
-        ),
+        conversion_error: ErrorStats::of_fits(fits),
         files: files.iter().map(|f| f.to_string()).collect(),
         fit_s,
     };

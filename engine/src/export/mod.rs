@@ -6,10 +6,13 @@
 //!   `tson render` relights it.
 //! - `gltf`: fitted, glTF 2.0's dielectric (GGX, KHR_materials_specular) fitted to each texel's
 //!   TSON BRDF over the hemisphere (`fitted`), with the per-texel conversion error.
+//! - `materialx`: the same fit as `standard_surface` and `open_pbr_surface` documents, with σ as
+//!   the diffuse roughness.
 
 pub mod fitted;
 pub mod ggx;
 pub mod gltf;
+pub mod materialx;
 pub mod mitsuba;
 pub mod summary;
 pub mod textures;
@@ -57,9 +60,21 @@ pub fn export_mitsuba(maps_file: &Path, maps: &Maps, view: &ExportView, out: Out
     Ok(Exported { files, width: maps.width, height: maps.height, warning })
 }
 
-/// Writes `maps` (read from `maps_file`) as a glTF 2.0 folder `out` with each texel's fitted
-/// material and the conversion-error map, whole or not at all.
-pub fn export_gltf(maps_file: &Path, maps: &Maps, out: OutputFolder<'_>) -> Result<(Exported, summary::ExportSummary)> {
+/// A fitted target.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fitted {
+    Gltf,
+    MaterialX,
+}
+
+/// Writes `maps` (read from `maps_file`) as a glTF 2.0 or MaterialX folder `out` with each
+/// texel's fitted material and the conversion-error map, whole or not at all.
+pub fn export_fitted(
+    target: Fitted,
+    maps_file: &Path,
+    maps: &Maps,
+    out: OutputFolder<'_>,
+) -> Result<(Exported, summary::ExportSummary)> {
     let out = OutputFolder { kind: "export", ..out };
     out.check()?;
     let weights =
@@ -71,7 +86,10 @@ pub fn export_gltf(maps_file: &Path, maps: &Maps, out: OutputFolder<'_>) -> Resu
     let design = fitted::Design::new();
     let fits = fitted::fit_all(&design, &weights);
     let fit_s = started.elapsed().as_secs_f64();
-    let summary = gltf::write(staged.path(), (maps.width, maps.height), size_mm, &fits, design.len(), fit_s)?;
+    let summary = match target {
+        Fitted::Gltf => gltf::write(staged.path(), (maps.width, maps.height), size_mm, &fits, design.len(), fit_s)?,
+        Fitted::MaterialX => materialx::write(staged.path(), &weights, &fits, design.len(), fit_s)?,
+    };
     staged.commit()?;
     let mut files = summary.files.clone();
     files.push(summary::SUMMARY_FILE.to_string());

@@ -23,6 +23,13 @@ pub struct ErrorStats {
 }
 
 impl ErrorStats {
+    /// Over the fitted texels that hold a material.
+    pub fn of_fits(fits: &[crate::export::fitted::GgxFit]) -> ErrorStats {
+        let held: Vec<f64> =
+            fits.iter().filter(|f| f.specular > 0.0 || f.albedo != [0.0; 3]).map(|f| f.error).collect();
+        ErrorStats::of(&held)
+    }
+
     pub fn of(errors: &[f64]) -> ErrorStats {
         let mut v: Vec<f64> = errors.iter().copied().filter(|e| e.is_finite()).collect();
         if v.is_empty() {
@@ -44,7 +51,7 @@ impl ErrorStats {
 #[serde(deny_unknown_fields)]
 pub struct ExportSummary {
     pub format: String,
-    /// `gltf`.
+    /// `gltf` or `materialx`.
     pub target: String,
     pub width: usize,
     pub height: usize,
