@@ -8,6 +8,7 @@
 mod device;
 mod errors;
 mod eval;
+mod export;
 mod fit;
 mod sets;
 
@@ -32,5 +33,6 @@ fn _tson(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sets::render_maps, m)?)?;
     m.add_function(wrap_pyfunction!(sets::plan_json, m)?)?;
     m.add_function(wrap_pyfunction!(sets::plan_read, m)?)?;
+    m.add_function(wrap_pyfunction!(export::export_maps, m)?)?;
     Ok(())
 }

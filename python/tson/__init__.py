@@ -7,6 +7,8 @@ The same engine and kernels as the ``tson`` command, with NumPy arrays in and ou
 - :func:`fit_points` fits one sample's measurements, :func:`fit_texels` a batch of texels;
 - :class:`CaptureSet`, :func:`fit`, :class:`Maps`, :func:`simulate` and :func:`render` work with
   capture sets and maps folders as the command line writes them;
+- :func:`export` writes maps for other renderers (Mitsuba 3 with :mod:`tson.mitsuba3`, glTF,
+  MaterialX, Blender);
 - :mod:`tson.plan` gives measurement plans.
 
 Angles are in degrees at every argument (θ from the surface normal, φ the azimuth); σ, the
@@ -26,6 +28,7 @@ from . import plan
 from ._tson import __version__
 from .captures import CaptureSet, Observations, simulate
 from .maps import Maps, fit, render
+from .exporting import export
 from .model import eval, grid
 from .fitting import STATUS_NAMES, MODEL_NAMES, FitResult, fit_points, fit_texels, describe_backend
 
@@ -44,6 +47,7 @@ __all__ = [
     "fit",
     "Maps",
     "render",
+    "export",
     "plan",
     "describe_backend",
 ]

@@ -21,6 +21,8 @@ pub enum ExportTarget {
     /// MaterialX: standard_surface and open_pbr_surface documents with the same fit, σ as the
     /// diffuse roughness.
     Materialx,
+    /// Blender: the same fit and a script building a Principled BSDF material.
+    Blender,
 }
 
 /// Write MAPS (a maps folder or its maps.exr) for another renderer: with `--to mitsuba`, the σ,
@@ -59,8 +61,12 @@ pub fn run(args: ExportArgs, _verbose: bool) -> CliResult {
     let out = OutputFolder { target: &args.out, kind: "export", inputs: &inputs, force: args.force };
     let exported = match args.to {
         ExportTarget::Mitsuba => export_mitsuba(&path, &maps, &export_view, out)?,
-        ExportTarget::Gltf | ExportTarget::Materialx => {
-            let target = if args.to == ExportTarget::Gltf { Fitted::Gltf } else { Fitted::MaterialX };
+        ExportTarget::Gltf | ExportTarget::Materialx | ExportTarget::Blender => {
+            let target = match args.to {
+                ExportTarget::Gltf => Fitted::Gltf,
+                ExportTarget::Materialx => Fitted::MaterialX,
+                _ => Fitted::Blender,
+            };
             let (exported, summary) = export_fitted(target, &path, &maps, out)?;
             let e = summary.conversion_error;
             println!(

@@ -8,7 +8,9 @@
 //!   TSON BRDF over the hemisphere (`fitted`), with the per-texel conversion error.
 //! - `materialx`: the same fit as `standard_surface` and `open_pbr_surface` documents, with σ as
 //!   the diffuse roughness.
+//! - `blender`: the same fit and a script that builds a Principled BSDF material in Blender.
 
+pub mod blender;
 pub mod fitted;
 pub mod ggx;
 pub mod gltf;
@@ -65,6 +67,7 @@ pub fn export_mitsuba(maps_file: &Path, maps: &Maps, view: &ExportView, out: Out
 pub enum Fitted {
     Gltf,
     MaterialX,
+    Blender,
 }
 
 /// Writes `maps` (read from `maps_file`) as a glTF 2.0 or MaterialX folder `out` with each
@@ -89,6 +92,7 @@ pub fn export_fitted(
     let summary = match target {
         Fitted::Gltf => gltf::write(staged.path(), (maps.width, maps.height), size_mm, &fits, design.len(), fit_s)?,
         Fitted::MaterialX => materialx::write(staged.path(), &weights, &fits, design.len(), fit_s)?,
+        Fitted::Blender => blender::write(staged.path(), &weights, size_mm, &fits, design.len(), fit_s)?,
     };
     staged.commit()?;
     let mut files = summary.files.clone();

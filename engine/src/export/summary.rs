@@ -51,7 +51,7 @@ impl ErrorStats {
 #[serde(deny_unknown_fields)]
 pub struct ExportSummary {
     pub format: String,
-    /// `gltf` or `materialx`.
+    /// `gltf`, `materialx` or `blender`.
     pub target: String,
     pub width: usize,
     pub height: usize,
