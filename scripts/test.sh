@@ -24,9 +24,11 @@ echo "== cargo test (engine, shaders, CLI; GPU tests on the Vulkan adapter, lava
 cargo test --release --workspace --locked
 
 # The browser tests drive Debian's Chromium (never a downloaded browser) with playwright-core;
-# the glTF export's test validates with the Khronos gltf-validator (0.4 MB).
+# the glTF export's tests validate with the Khronos gltf-validator (0.4 MB) and load the export
+# with three.js's GLTFLoader (npm three, 24 MB).
 apt_install "the browser tests' headless Chromium" chromium
-if [ ! -d tests/browser/node_modules/playwright-core ] || [ ! -d tests/browser/node_modules/gltf-validator ]; then
+if [ ! -d tests/browser/node_modules/playwright-core ] || [ ! -d tests/browser/node_modules/gltf-validator ] \
+  || [ ! -d tests/browser/node_modules/three ]; then
   echo "== installing the browser tests' npm packages"
   (cd tests/browser && npm ci --no-audit --no-fund --silent)
 fi
