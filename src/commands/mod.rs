@@ -5,6 +5,7 @@ pub mod bench;
 pub mod demo;
 pub mod eval;
 pub mod export;
+pub mod fit_many;
 pub mod fit_maps;
 pub mod fit_points;
 pub mod grid;
