@@ -4,13 +4,15 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/setup.sh
 
-# Every Python test (the package's, the SciPy peer's) runs in one virtual environment.
-if [ ! -x .venv/bin/python ] || ! .venv/bin/python -c "import numpy, scipy, pytest, distributed, dask_jobqueue" 2>/dev/null; then
+# Every Python test (the package's, the SciPy peer's) runs in one virtual environment; the
+# package's export tests add Mitsuba 3 (a 63 MB wheel, 200 MB installed) and MaterialX (11 MB).
+if [ ! -x .venv/bin/python ] \
+  || ! .venv/bin/python -c "import numpy, scipy, pytest, distributed, dask_jobqueue, mitsuba, MaterialX" 2>/dev/null; then
   echo "== setting up .venv for the Python tests"
   python3 -m venv .venv || {
     apt_install "Python virtual environments" python3-venv && python3 -m venv .venv
   }
-  .venv/bin/pip install -q --disable-pip-version-check -r tests/peer/requirements.txt
+  .venv/bin/pip install -q --disable-pip-version-check -r tests/peer/requirements.txt -r python/tests/requirements.txt
 fi
 
 echo "== format, lints and module layering"
@@ -22,9 +24,12 @@ python3 scripts/check_modules.py engine/src src drivers/src viewer/src python/sr
 echo "== cargo test (engine, shaders, CLI; GPU tests on the Vulkan adapter, lavapipe without a GPU)"
 cargo test --release --workspace --locked
 
-# The browser tests drive Debian's Chromium (never a downloaded browser) with playwright-core.
+# The browser tests drive Debian's Chromium (never a downloaded browser) with playwright-core;
+# the glTF export's tests validate with the Khronos gltf-validator (0.4 MB) and load the export
+# with three.js's GLTFLoader (npm three, 24 MB).
 apt_install "the browser tests' headless Chromium" chromium
-if [ ! -d tests/browser/node_modules/playwright-core ]; then
+if [ ! -d tests/browser/node_modules/playwright-core ] || [ ! -d tests/browser/node_modules/gltf-validator ] \
+  || [ ! -d tests/browser/node_modules/three ]; then
   echo "== installing the browser tests' npm packages"
   (cd tests/browser && npm ci --no-audit --no-fund --silent)
 fi

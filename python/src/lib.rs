@@ -9,6 +9,7 @@ mod bands;
 mod device;
 mod errors;
 mod eval;
+mod export;
 mod fit;
 mod planning;
 mod sets;
@@ -35,6 +36,7 @@ fn _tson(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sets::plan_json, m)?)?;
     m.add_function(wrap_pyfunction!(sets::plan_read, m)?)?;
     m.add_function(wrap_pyfunction!(planning::plan_next, m)?)?;
+    m.add_function(wrap_pyfunction!(export::export_maps, m)?)?;
     m.add_function(wrap_pyfunction!(bands::fit_rows, m)?)?;
     m.add_function(wrap_pyfunction!(bands::assemble_rows, m)?)?;
     Ok(())

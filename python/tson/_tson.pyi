@@ -66,6 +66,9 @@ def plan_next(
     criterion: str = "a",
     backend: str = "gpu",
 ) -> Tuple[str, str]: ...
+def export_maps(
+    maps: str, to: str, out: str, light: Tuple[float, float], view: Tuple[float, float], force: bool = False,
+) -> Tuple[List[str], Optional[str]]: ...
 def fit_rows(
     dir: str, first: int, end: int, file: str, rgb: bool, model: str, backend: str, band_mib: int = 512,
 ) -> str: ...
