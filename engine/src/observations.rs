@@ -17,6 +17,10 @@ use crate::{Error, Result};
 /// channel c, capture j, texel i (= y·width + x) at `(c·captures + j)·texels + i` — the layout of
 /// the GPU batches. A value that is not finite is masked: +∞ where the camera saturated, −∞ where
 /// it recorded black, NaN where there is no measurement (outside a rectified view).
+///
+/// A set with exposure brackets (`capture::bracket`) also carries each value's weight, in the
+/// same layout (0 where masked); other sets carry none, and every finite value weighs 1, so that
+/// their fits read no weights at all.
 #[derive(Clone, Debug)]
 pub struct Pixels {
     pub width: usize,
@@ -25,6 +29,7 @@ pub struct Pixels {
     pub channels: usize,
     pub captures: usize,
     pub values: Vec<f32>,
+    pub weights: Option<Vec<f32>>,
 }
 
 impl Pixels {
@@ -47,15 +52,58 @@ impl Pixels {
         let (r, g, b) = (&self.values[..block], &self.values[block..2 * block], &self.values[2 * block..]);
         // +∞ and −∞ in different channels sum to NaN: masked either way.
         std::borrow::Cow::Owned(
-            (0..block).into_par_iter().map(|i| 0.2126 * r[i] + 0.7152 * g[i] + 0.0722 * b[i]).collect(),
+            (0..block)
+                .into_par_iter()
+                .map(|i| LUMINANCE[0] * r[i] + LUMINANCE[1] * g[i] + LUMINANCE[2] * b[i])
+                .collect(),
         )
+    }
+
+    /// The weights of `luminance`, where the pixels have weights (`luminance_weight`).
+    pub fn luminance_weights(&self) -> Option<std::borrow::Cow<'_, [f32]>> {
+        let w = self.weights.as_ref()?;
+        if self.channels == 1 {
+            return Some(std::borrow::Cow::Borrowed(w));
+        }
+        let block = self.captures * self.texels();
+        let v = &self.values;
+        Some(std::borrow::Cow::Owned(
+            (0..block)
+                .into_par_iter()
+                .map(|i| {
+                    let at = [i, block + i, 2 * block + i];
+                    luminance_weight(at.map(|k| v[k]), at.map(|k| w[k]))
+                })
+                .collect(),
+        ))
     }
 }
 
-/// Where a decoded image's channel goes: (image, channel, values).
-type PlaneSink<'a> = &'a (dyn Fn(usize, usize, &[f32]) -> Result<()> + Sync);
+/// Rec. 709's luminance coefficients: Y = 0.2126 R + 0.7152 G + 0.0722 B.
+pub const LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
 
-/// Bytes of memory one texel takes in a band, per channel and capture: its value (f32).
+/// The weight of the luminance of three weighted channels: its inverse variance relative to
+/// full weight. Under photon noise channel c's variance is ∝ v_c / w_c, so
+/// Var(Y) ∝ Σ y_c² v_c / w_c and w_Y = Σ y_c² v_c / Σ (y_c² v_c / w_c) (y_c the coefficients);
+/// without signal, the least weight. 0 where a channel is masked.
+pub fn luminance_weight(values: [f32; 3], weights: [f32; 3]) -> f32 {
+    if values.iter().any(|v| !v.is_finite()) || weights.iter().any(|w| !(*w > 0.0)) {
+        return 0.0;
+    }
+    let a: [f64; 3] = [0, 1, 2].map(|c| f64::from(LUMINANCE[c]).powi(2) * f64::from(values[c]).max(0.0));
+    let sum: f64 = a.iter().sum();
+    if sum > 0.0 {
+        (sum / (0..3).map(|c| a[c] / f64::from(weights[c])).sum::<f64>()) as f32
+    } else {
+        weights.iter().copied().fold(f32::INFINITY, f32::min)
+    }
+}
+
+/// Where a decoded image's channel goes: (image, channel, values, their weights).
+type PlaneSink<'a> = &'a (dyn Fn(usize, usize, &[f32], Option<&[f32]>) -> Result<()> + Sync);
+
+/// Bytes of memory one texel takes in a band, per channel and capture: its value (f32), and its
+/// weight (f32) in a set with weights.
 const BYTES_PER_SAMPLE: usize = 4;
 
 pub struct Bands {
@@ -72,7 +120,8 @@ pub struct Bands {
 
 enum Store {
     Memory(Mutex<Option<Pixels>>),
-    Scratch(File),
+    /// The values, and the weights where the set has them.
+    Scratch(File, Option<File>),
 }
 
 /// Which channels a load keeps.
@@ -103,11 +152,11 @@ impl Bands {
         let channels = if keep == Channels::Luminance { 1 } else { stored };
         let grid = (width, height);
         let m = set.manifest.images.len();
+        let weighted = set.has_weights();
+        let sample_bytes = BYTES_PER_SAMPLE * if weighted { 2 } else { 1 };
         let row_bytes = width
-            .checked_mul(channels * m * BYTES_PER_SAMPLE)
-            .filter(|_| {
-                width.checked_mul(height).is_some_and(|n| n.checked_mul(channels * m * BYTES_PER_SAMPLE).is_some())
-            })
+            .checked_mul(channels * m * sample_bytes)
+            .filter(|_| width.checked_mul(height).is_some_and(|n| n.checked_mul(channels * m * sample_bytes).is_some()))
             .ok_or_else(|| Error::TooLarge(format!("{width}×{height} texels × {m} captures are too many to count")))?;
         let rows_per_band = (max_band_bytes / row_bytes.max(1)).clamp(1, height);
         let n = width * height;
@@ -116,54 +165,78 @@ impl Bands {
             let plane = set.rectified_plane(j, grid)?;
             decoded.fetch_add(plane.raw_bytes, std::sync::atomic::Ordering::Relaxed);
             let pc = plane.channels;
+            // In a set with weights every image has them: 1 where an image's own value is valid.
+            let weights: Option<Vec<f32>> = weighted.then(|| match &plane.weights {
+                Some(w) => plane.values.iter().zip(w).map(|(v, w)| if v.is_finite() { *w } else { 0.0 }).collect(),
+                None => plane.values.iter().map(|v| if v.is_finite() { 1.0 } else { 0.0 }).collect(),
+            });
             if keep == Channels::Luminance && pc == 3 {
                 // +∞ and −∞ in different channels sum to NaN: masked either way.
                 let p = &plane.values;
-                let y: Vec<f32> =
-                    (0..n).map(|i| 0.2126 * p[3 * i] + 0.7152 * p[3 * i + 1] + 0.0722 * p[3 * i + 2]).collect();
-                write(j, 0, &y)?;
+                let y: Vec<f32> = (0..n)
+                    .map(|i| LUMINANCE[0] * p[3 * i] + LUMINANCE[1] * p[3 * i + 1] + LUMINANCE[2] * p[3 * i + 2])
+                    .collect();
+                let wy: Option<Vec<f32>> = weights.as_ref().map(|w| {
+                    (0..n)
+                        .map(|i| luminance_weight([0, 1, 2].map(|c| p[3 * i + c]), [0, 1, 2].map(|c| w[3 * i + c])))
+                        .collect()
+                });
+                write(j, 0, &y, wy.as_deref())?;
             } else if pc == 1 {
-                write(j, 0, &plane.values)?;
-                for c in 1..channels {
-                    write(j, c, &plane.values)?;
+                for c in 0..channels {
+                    write(j, c, &plane.values, weights.as_deref())?;
                 }
             } else {
                 for c in 0..channels {
                     let values: Vec<f32> = (0..n).map(|i| plane.values[i * pc + c]).collect();
-                    write(j, c, &values)?;
+                    let w: Option<Vec<f32>> = weights.as_ref().map(|w| (0..n).map(|i| w[i * pc + c]).collect());
+                    write(j, c, &values, w.as_deref())?;
                 }
             }
             progress(j);
             Ok(())
         };
         let store = if rows_per_band >= height {
-            let pixels =
-                Mutex::new(Pixels { width, height, channels, captures: m, values: vec![0.0; channels * m * n] });
+            let pixels = Mutex::new(Pixels {
+                width,
+                height,
+                channels,
+                captures: m,
+                values: vec![0.0; channels * m * n],
+                weights: weighted.then(|| vec![0.0; channels * m * n]),
+            });
             (0..m).into_par_iter().try_for_each(|j| {
-                place(j, &|j, c, values| {
+                place(j, &|j, c, values, weights| {
                     let mut p = pixels.lock().expect("pixels");
                     let at = (c * m + j) * n;
                     p.values[at..at + n].copy_from_slice(values);
+                    if let (Some(all), Some(w)) = (p.weights.as_mut(), weights) {
+                        all[at..at + n].copy_from_slice(w);
+                    }
                     Ok(())
                 })
             })?;
             Store::Memory(Mutex::new(Some(pixels.into_inner().expect("pixels"))))
         } else {
-            let file = tempfile::tempfile().map_err(|e| Error::io(std::env::temp_dir(), e))?;
+            let scratch = || tempfile::tempfile().map_err(|e| Error::io(std::env::temp_dir(), e));
+            let file = scratch()?;
+            let weight_file = if weighted { Some(scratch()?) } else { None };
             let band_texels = rows_per_band * width;
             (0..m).into_par_iter().try_for_each(|j| {
-                place(j, &|j, c, values| {
+                place(j, &|j, c, values, weights| {
                     for (b, first) in (0..n).step_by(band_texels).enumerate() {
                         let count = band_texels.min(n - first);
-                        let slice = &values[first..first + count];
                         let offset = 4 * (b * channels * m * band_texels + (c * m + j) * count);
-                        file.write_all_at(bytemuck::cast_slice(slice), offset as u64)
-                            .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+                        let pairs = [(Some(&file), Some(values)), (weight_file.as_ref(), weights)];
+                        for (f, v) in pairs.into_iter().filter_map(|(f, v)| f.zip(v)) {
+                            f.write_all_at(bytemuck::cast_slice(&v[first..first + count]), offset as u64)
+                                .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+                        }
                     }
                     Ok(())
                 })
             })?;
-            Store::Scratch(file)
+            Store::Scratch(file, weight_file)
         };
         let decoded_bytes = decoded.into_inner();
         Ok(Bands { width, height, channels, captures: m, rows_per_band, decoded_bytes, store })
@@ -190,12 +263,16 @@ impl Bands {
                 .expect("pixels")
                 .take()
                 .ok_or_else(|| Error::invalid("bands", "the in-memory band was taken already")),
-            Store::Scratch(file) => {
-                let mut raw = vec![0f32; c * m * count];
+            Store::Scratch(file, weight_file) => {
                 let offset = 4 * b * c * m * self.rows_per_band * self.width;
-                file.read_exact_at(bytemuck::cast_slice_mut(&mut raw), offset as u64)
-                    .map_err(|e| Error::io(std::env::temp_dir(), e))?;
-                Ok(Pixels { width: self.width, height: rows, channels: c, captures: m, values: raw })
+                let read = |f: &File| -> Result<Vec<f32>> {
+                    let mut raw = vec![0f32; c * m * count];
+                    f.read_exact_at(bytemuck::cast_slice_mut(&mut raw), offset as u64)
+                        .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+                    Ok(raw)
+                };
+                let weights = weight_file.as_ref().map(read).transpose()?;
+                Ok(Pixels { width: self.width, height: rows, channels: c, captures: m, values: read(file)?, weights })
             }
         }
     }

@@ -1,10 +1,77 @@
-//! Decoding a capture's image into linear radiance with its per-channel mask.
+//! Reading a capture's file as stored: its raw values per channel and what the file itself says
+//! about them (a RAW file's black and white levels and white balance). PNG, TIFF and JPEG through
+//! `image`, OpenEXR through `exr`, camera RAW through `raw` (by extension: `RAW_EXTENSIONS`);
+//! `radiance` turns the values into relative radiance.
 
 use std::path::Path;
 
-use super::rectify::Plane;
-use super::{Encoding, ImageEntry};
+use super::raw;
+use super::Encoding;
 use crate::{Error, Result};
+
+/// What a file records about its own values (camera RAW files); absent fields are the manifest's
+/// or the defaults.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FileLevels {
+    /// Raw value of no light, per channel.
+    pub black: Option<[f64; 3]>,
+    /// Raw value of full scale (the sensor's saturation).
+    pub white: Option<f64>,
+    /// As-shot white balance multipliers, green 1.
+    pub white_balance: Option<[f64; 3]>,
+}
+
+/// Raw values, interleaved by channel.
+#[derive(Clone, Debug)]
+pub enum Values {
+    /// Integers below `levels` (256 or 65536), as 8- and 16-bit formats store them.
+    Int { values: Vec<u16>, levels: usize },
+    /// Floats (OpenEXR, float TIFF, binned RAW); +∞ is a value already known to be saturated.
+    Float(Vec<f32>),
+}
+
+/// A file's pixels as stored.
+#[derive(Clone, Debug)]
+pub struct Stored {
+    pub width: usize,
+    pub height: usize,
+    /// 1 (gray) or 3 (RGB).
+    pub channels: usize,
+    pub values: Values,
+    /// The format's largest value (255, 65535), where it has one: saturated at it.
+    pub format_max: Option<f64>,
+    /// The encoding a file of this kind has unless the manifest says otherwise.
+    pub default_encoding: Encoding,
+    pub file_levels: FileLevels,
+    /// The bytes of raw pixel data the values were read from.
+    pub raw_bytes: u64,
+}
+
+/// The file kinds, as `kind_of` tells them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    /// PNG, TIFF or JPEG: `image` tells them apart by their content.
+    Image,
+    OpenExr,
+    CameraRaw,
+}
+
+/// Extensions of the camera RAW formats read through `rawler` (DNG and the vendors').
+pub const RAW_EXTENSIONS: [&str; 22] = [
+    "dng", "cr2", "cr3", "crw", "nef", "nrw", "arw", "srf", "sr2", "raf", "orf", "rw2", "pef", "srw", "3fr", "iiq",
+    "erf", "mef", "mos", "mrw", "kdc", "dcr",
+];
+
+pub fn kind_of(path: &Path) -> Kind {
+    let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    if ext == "exr" {
+        Kind::OpenExr
+    } else if RAW_EXTENSIONS.contains(&ext.as_str()) {
+        Kind::CameraRaw
+    } else {
+        Kind::Image
+    }
+}
 
 /// A PNG's bit depth and colour type from its header (IHDR), where the file is a PNG.
 fn png_header(path: &Path) -> Result<Option<(u8, u8)>> {
@@ -19,9 +86,9 @@ fn png_header(path: &Path) -> Result<Option<(u8, u8)>> {
     Ok(Some((head[24], head[25])))
 }
 
-/// A reader of a PNG (or any format `image` knows by its content). PNGs must be 8- or 16-bit
-/// gray or RGB: the decoder would expand others (a palette, 1, 2 or 4 bits, alpha) into values
-/// the masks and encodings do not describe.
+/// A reader of a PNG, TIFF or JPEG, by its content. PNGs must be 8- or 16-bit gray or RGB: the
+/// decoder would expand others (a palette, 1, 2 or 4 bits, alpha) into values the masks and
+/// encodings do not describe.
 fn open_image(path: &Path) -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>> {
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
     if let Some((depth, colour)) = png_header(path)? {
@@ -39,30 +106,96 @@ fn open_image(path: &Path) -> Result<image::ImageReader<std::io::BufReader<std::
             )));
         }
     }
-    image::ImageReader::open(path)
+    let reader = image::ImageReader::open(path)
         .map_err(|e| bad(format!("cannot open it: {e}")))?
         .with_guessed_format()
-        .map_err(|e| bad(format!("cannot read it: {e}")))
+        .map_err(|e| bad(format!("cannot read it: {e}")))?;
+    match reader.format() {
+        Some(image::ImageFormat::Png | image::ImageFormat::Tiff | image::ImageFormat::Jpeg) => Ok(reader),
+        Some(other) => Err(bad(format!(
+            "is {other:?}; tson reads PNG, TIFF, JPEG, OpenEXR (.exr) and camera RAW ({})",
+            RAW_EXTENSIONS.map(|e| format!(".{e}")).join(", ")
+        ))),
+        None => Err(bad("is not an image tson reads (PNG, TIFF, JPEG, OpenEXR or camera RAW)".into())),
+    }
 }
 
-/// (width, height, channels) from the file's header, without decoding its pixels.
-pub fn probe(path: &Path) -> Result<(usize, usize, usize)> {
-    let bad = |why: String| Error::invalid(path.display().to_string(), why);
-    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr")) {
-        let meta = exr::meta::MetaData::read_from_file(path, false)
-            .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
-        let header = meta.headers.first().ok_or_else(|| bad("cannot read it as OpenEXR: no layer".into()))?;
-        return Ok((header.layer_size.width(), header.layer_size.height(), 3));
+/// What a pixel format of `image` is: (channels, float), or why it is refused.
+fn pixel_format(colour: image::ColorType) -> std::result::Result<usize, String> {
+    use image::ColorType::*;
+    match colour {
+        L8 | L16 => Ok(1),
+        Rgb8 | Rgb16 | Rgb32F => Ok(3),
+        other => {
+            Err(format!("has pixel format {other:?}; expected gray or RGB of 8 or 16 bits, or RGB float (no alpha)"))
+        }
     }
-    use image::ImageDecoder;
-    let decoder = open_image(path)?.into_decoder().map_err(|e| bad(format!("cannot decode it: {e}")))?;
-    let (w, h) = decoder.dimensions();
-    let channels = match decoder.color_type() {
-        image::ColorType::L8 | image::ColorType::L16 => 1,
-        image::ColorType::Rgb8 | image::ColorType::Rgb16 => 3,
-        other => return Err(bad(format!("has pixel format {other:?}; expected gray or RGB (8 or 16 bits, no alpha)"))),
-    };
-    Ok((w as usize, h as usize, channels))
+}
+
+/// (width, height, channels) from the file's header, without decoding its pixels (a RAW file's
+/// are binned 2×2: half its active area).
+pub fn probe(path: &Path) -> Result<(usize, usize, usize)> {
+    if kind_of(path) == Kind::CameraRaw {
+        return raw::probe(path);
+    }
+    describe(path).map(|d| (d.width, d.height, d.channels))
+}
+
+/// What a PNG, TIFF, JPEG or OpenEXR file's header says.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Description {
+    pub width: usize,
+    pub height: usize,
+    pub channels: usize,
+    /// "8-bit PNG", "16-bit TIFF", "float OpenEXR", …
+    pub format: String,
+    /// The encoding its values have by default.
+    pub encoding: Encoding,
+}
+
+/// The header of a file that is not camera RAW (`raw::metadata` describes those).
+pub fn describe(path: &Path) -> Result<Description> {
+    let bad = |why: String| Error::invalid(path.display().to_string(), why);
+    match kind_of(path) {
+        Kind::OpenExr => {
+            let meta = exr::meta::MetaData::read_from_file(path, false)
+                .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
+            let header = meta.headers.first().ok_or_else(|| bad("cannot read it as OpenEXR: no layer".into()))?;
+            Ok(Description {
+                width: header.layer_size.width(),
+                height: header.layer_size.height(),
+                channels: 3,
+                format: "float OpenEXR".into(),
+                encoding: Encoding::Linear,
+            })
+        }
+        Kind::CameraRaw => Err(bad("is camera RAW".into())),
+        Kind::Image => {
+            use image::ImageDecoder;
+            let reader = open_image(path)?;
+            let name = match reader.format() {
+                Some(image::ImageFormat::Png) => "PNG",
+                Some(image::ImageFormat::Tiff) => "TIFF",
+                _ => "JPEG",
+            };
+            let decoder = reader.into_decoder().map_err(|e| bad(format!("cannot decode it: {e}")))?;
+            let (w, h) = decoder.dimensions();
+            let colour = decoder.color_type();
+            let channels = pixel_format(colour).map_err(bad)?;
+            let (depth, encoding) = match colour {
+                image::ColorType::L8 | image::ColorType::Rgb8 => ("8-bit", Encoding::Srgb),
+                image::ColorType::Rgb32F => ("float", Encoding::Linear),
+                _ => ("16-bit", Encoding::Linear),
+            };
+            Ok(Description {
+                width: w as usize,
+                height: h as usize,
+                channels,
+                format: format!("{depth} {name}"),
+                encoding,
+            })
+        }
+    }
 }
 
 /// sRGB's electro-optical transfer function (IEC 61966-2-1).
@@ -83,78 +216,69 @@ pub fn linear_to_srgb(v: f64) -> f64 {
     }
 }
 
-/// What a raw value means, once per possible raw value of an integer format (a lookup table):
-/// its linear value divided by the exposure, +∞ where saturated, −∞ where black.
-fn raw_to_linear(raw: f64, max: Option<f64>, im: &ImageEntry, encoding: Encoding, exposure: f64) -> f32 {
-    if max.is_some_and(|m| raw >= m) || im.saturation.is_some_and(|s| raw >= s) {
-        return f32::INFINITY;
-    }
-    if im.black.is_some_and(|b| raw <= b) {
-        return f32::NEG_INFINITY;
-    }
-    let normalized = raw / max.unwrap_or(1.0);
-    let linear = match encoding {
-        Encoding::Srgb => srgb_to_linear(normalized),
-        Encoding::Linear => normalized,
-    };
-    let v = (linear / exposure) as f32;
-    if v.is_finite() {
-        v
-    } else {
-        f32::NAN
-    }
-}
-
-/// Decodes an image into interleaved linear values / exposure; a masked value is +∞ (saturated:
-/// at the format's maximum or the image's `saturation`), −∞ (at or below its `black` level) or NaN
-/// (not a number to begin with).
-pub fn decode(path: &Path, im: &ImageEntry) -> Result<Plane> {
+/// Reads a file's values as stored. `saturation(levels)` is the raw value at which a RAW file's
+/// sensels saturate, given what the file records: a binned value is saturated where any of its
+/// sensels is.
+pub fn read(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64) -> Result<Stored> {
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
-    let is_exr = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    let exposure = im.exposure.unwrap_or(1.0);
-    if is_exr {
-        let image = exr::prelude::read_first_rgba_layer_from_file(
-            path,
-            |res, _| (res.width(), vec![[0f32; 3]; res.width() * res.height()]),
-            |(w, px), pos, (r, g, b, _a): (f32, f32, f32, f32)| px[pos.y() * *w + pos.x()] = [r, g, b],
-        )
-        .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
-        let size = image.layer_data.size;
-        let encoding = im.encoding.unwrap_or(Encoding::Linear);
-        let values = image
-            .layer_data
-            .channel_data
-            .pixels
-            .1
-            .iter()
-            .flatten()
-            .map(|&v| raw_to_linear(f64::from(v), None, im, encoding, exposure))
-            .collect();
-        let raw_bytes = (size.width() * size.height() * 3 * 4) as u64;
-        return Ok(Plane { width: size.width(), height: size.height(), channels: 3, values, raw_bytes });
-    }
-    let img = open_image(path)?.decode().map_err(|e| bad(format!("cannot decode it: {e}")))?;
-    let (width, height) = (img.width() as usize, img.height() as usize);
-    // Integer pixels through a table of every raw value's meaning: one lookup per value.
-    let through = |raw: &[u16], levels: usize, channels: usize, default: Encoding| {
-        let raw_bytes = (raw.len() * if levels > 256 { 2 } else { 1 }) as u64;
-        let encoding = im.encoding.unwrap_or(default);
-        let max = (levels - 1) as f64;
-        let table: Vec<f32> = (0..levels).map(|v| raw_to_linear(v as f64, Some(max), im, encoding, exposure)).collect();
-        Plane { width, height, channels, values: raw.iter().map(|&v| table[v as usize]).collect(), raw_bytes }
-    };
-    let widen = |b: &[u8]| b.iter().map(|&v| v as u16).collect::<Vec<u16>>();
-    use image::DynamicImage::*;
-    Ok(match img {
-        ImageLuma8(b) => through(&widen(b.as_raw()), 256, 1, Encoding::Srgb),
-        ImageRgb8(b) => through(&widen(b.as_raw()), 256, 3, Encoding::Srgb),
-        ImageLuma16(b) => through(b.as_raw(), 65536, 1, Encoding::Linear),
-        ImageRgb16(b) => through(b.as_raw(), 65536, 3, Encoding::Linear),
-        other => {
-            return Err(bad(format!(
-                "has pixel format {:?}; expected gray or RGB (8 or 16 bits, no alpha)",
-                other.color()
-            )))
+    match kind_of(path) {
+        Kind::CameraRaw => raw::read(path, saturation),
+        Kind::OpenExr => {
+            let image = exr::prelude::read_first_rgba_layer_from_file(
+                path,
+                |res, _| (res.width(), vec![[0f32; 3]; res.width() * res.height()]),
+                |(w, px), pos, (r, g, b, _a): (f32, f32, f32, f32)| px[pos.y() * *w + pos.x()] = [r, g, b],
+            )
+            .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
+            let size = image.layer_data.size;
+            let values: Vec<f32> = image.layer_data.channel_data.pixels.1.into_iter().flatten().collect();
+            Ok(Stored {
+                width: size.width(),
+                height: size.height(),
+                channels: 3,
+                raw_bytes: (values.len() * 4) as u64,
+                values: Values::Float(values),
+                format_max: None,
+                default_encoding: Encoding::Linear,
+                file_levels: FileLevels::default(),
+            })
         }
-    })
+        Kind::Image => {
+            let img = open_image(path)?.decode().map_err(|e| bad(format!("cannot decode it: {e}")))?;
+            let (width, height) = (img.width() as usize, img.height() as usize);
+            let channels = pixel_format(img.color()).map_err(bad)?;
+            let int = |values: Vec<u16>, levels: usize, bytes: usize| Stored {
+                width,
+                height,
+                channels,
+                raw_bytes: (values.len() * bytes) as u64,
+                values: Values::Int { values, levels },
+                format_max: Some((levels - 1) as f64),
+                default_encoding: if levels == 256 { Encoding::Srgb } else { Encoding::Linear },
+                file_levels: FileLevels::default(),
+            };
+            let widen = |b: &[u8]| b.iter().map(|&v| v as u16).collect::<Vec<u16>>();
+            use image::DynamicImage::*;
+            Ok(match img {
+                ImageLuma8(b) => int(widen(b.as_raw()), 256, 1),
+                ImageRgb8(b) => int(widen(b.as_raw()), 256, 1),
+                ImageLuma16(b) => int(b.into_raw(), 65536, 2),
+                ImageRgb16(b) => int(b.into_raw(), 65536, 2),
+                ImageRgb32F(b) => {
+                    let values = b.into_raw();
+                    Stored {
+                        width,
+                        height,
+                        channels,
+                        raw_bytes: (values.len() * 4) as u64,
+                        values: Values::Float(values),
+                        format_max: None,
+                        default_encoding: Encoding::Linear,
+                        file_levels: FileLevels::default(),
+                    }
+                }
+                other => return Err(bad(pixel_format(other.color()).err().unwrap_or_default())),
+            })
+        }
+    }
 }

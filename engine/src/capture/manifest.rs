@@ -1,9 +1,11 @@
-//! The capture manifest, `captures.json` (format `tson-captures/1`): the sample, and per image
-//! its file, light and view directions and how to read its pixels. One set of types with one
+//! The capture manifest, `captures.json` (format `tson-captures/1`): the sample, the cameras'
+//! calibration frames, and per image its file (or exposure bracket), light and view directions and
+//! how to read its pixels. One set of types with one
 //! reader (`Manifest::read`, which checks every field and names the one at fault) and one writer
 //! (`Manifest::write`, whole or not at all); `tson simulate` and `tson acquire` write it, the fit,
 //! the analyses and the viewer read it. Every field is described in docs/capture-format.md.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -57,6 +59,66 @@ pub struct ImageEntry {
     /// The sample's four corners in an unrectified image, pixels.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub corners: Option<[[f64; 2]; 4]>,
+    /// The camera (a key of `Manifest::cameras`) whose levels and calibration frames apply.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<String>,
+    /// Raw value of no light, subtracted per channel (else the camera's, else the RAW file's, else 0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub black_level: Option<ChannelLevels>,
+    /// Raw value of full scale (else the camera's, else the RAW file's, else the format's maximum).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub white_level: Option<f64>,
+    /// Per-channel multipliers (else the camera's, else a RAW file's as-shot balance, else 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub white_balance: Option<[f64; 3]>,
+    /// Further exposures of the same capture, merged with `file` per pixel (`capture::bracket`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bracket: Vec<BracketFrame>,
+}
+
+/// One more exposure of a capture: its file and exposure (relative, as `ImageEntry::exposure`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BracketFrame {
+    pub file: String,
+    pub exposure: f64,
+}
+
+/// A level given once for every channel or per channel (red, green, blue).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum ChannelLevels {
+    All(f64),
+    PerChannel([f64; 3]),
+}
+
+impl ChannelLevels {
+    pub fn per_channel(self) -> [f64; 3] {
+        match self {
+            ChannelLevels::All(v) => [v; 3],
+            ChannelLevels::PerChannel(v) => v,
+        }
+    }
+}
+
+/// A camera's levels and calibration frames, shared by the images that name it.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Camera {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub black_level: Option<ChannelLevels>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub white_level: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub white_balance: Option<[f64; 3]>,
+    /// An image of a uniform white target through the same lens and lamp: divided out (normalized
+    /// to mean 1 per channel), it removes vignetting and the lamp's non-uniformity.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub flat_field: Option<String>,
+    /// An exposure with no light (lens capped, at the images' exposure time): subtracted pixel by
+    /// pixel from each image in place of its black level.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dark_frame: Option<String>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -64,6 +126,8 @@ pub struct ImageEntry {
 pub struct Manifest {
     pub format: String,
     pub sample: Sample,
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub cameras: BTreeMap<String, Camera>,
     pub images: Vec<ImageEntry>,
 }
 
@@ -80,7 +144,18 @@ impl ImageEntry {
             black: None,
             rectified: None,
             corners: None,
+            camera: None,
+            black_level: None,
+            white_level: None,
+            white_balance: None,
+            bracket: Vec::new(),
         }
+    }
+
+    /// Every file of the capture with its exposure: `file`, then the bracket's.
+    pub fn frames(&self) -> impl Iterator<Item = (&str, f64)> {
+        std::iter::once((self.file.as_str(), self.exposure.unwrap_or(1.0)))
+            .chain(self.bracket.iter().map(|b| (b.file.as_str(), b.exposure)))
     }
 }
 
@@ -94,7 +169,42 @@ fn manifest_error(path: &Path, what: impl std::fmt::Display) -> Error {
 impl Manifest {
     /// A manifest of `images` of `sample`, in this format.
     pub fn new(sample: Sample, images: Vec<ImageEntry>) -> Manifest {
-        Manifest { format: FORMAT.to_string(), sample, images }
+        Manifest { format: FORMAT.to_string(), sample, cameras: BTreeMap::new(), images }
+    }
+
+    /// The camera whose levels and frames apply to image j: the one it names, or the set's only
+    /// camera (`check` refuses an image without one in a set of several).
+    pub fn camera_of(&self, j: usize) -> Option<&Camera> {
+        self.camera_name_of(j).and_then(|name| self.cameras.get(name))
+    }
+
+    /// The name of image j's camera (see `camera_of`).
+    pub fn camera_name_of(&self, j: usize) -> Option<&str> {
+        match &self.images[j].camera {
+            Some(name) => Some(name.as_str()),
+            None if self.cameras.len() == 1 => self.cameras.keys().next().map(String::as_str),
+            None => None,
+        }
+    }
+
+    /// Every file the set names: the images', their brackets', the cameras' frames, each with
+    /// where it is named.
+    pub fn files(&self) -> Vec<(String, &str)> {
+        let mut out = Vec::new();
+        for (j, im) in self.images.iter().enumerate() {
+            out.push((format!("images[{j}]"), im.file.as_str()));
+            for (b, frame) in im.bracket.iter().enumerate() {
+                out.push((format!("images[{j}].bracket[{b}]"), frame.file.as_str()));
+            }
+        }
+        for (name, camera) in &self.cameras {
+            for (field, file) in [("flat_field", &camera.flat_field), ("dark_frame", &camera.dark_frame)] {
+                if let Some(file) = file {
+                    out.push((format!("cameras.{name}.{field}"), file.as_str()));
+                }
+            }
+        }
+        out
     }
 
     /// Reads and checks `DIR/captures.json` (the fields only: `CaptureSet::open` checks the files).
@@ -191,9 +301,6 @@ impl Manifest {
                     ));
                 }
             }
-            if let Some(k) = manifest.images[..j].iter().position(|other| other.file == im.file) {
-                return Err(manifest_error(path, format!("{}: the same file as images[{k}]", at("file"))));
-            }
             if let Some(k) = manifest.images[..j]
                 .iter()
                 .position(|other| other.light.same_direction(&im.light) && other.view.same_direction(&im.view))
@@ -232,13 +339,98 @@ impl Manifest {
                     ),
                 ));
             }
-            if im.file.is_empty() || Path::new(&im.file).is_absolute() || im.file.split(['/', '\\']).any(|p| p == "..")
-            {
-                return Err(manifest_error(path, format!("{} must name a file inside the capture set", at("file"))));
+            check_levels(path, &|field| at(field), im.black_level, im.white_level, im.white_balance)?;
+            if im.encoding == Some(Encoding::Srgb) && im.black_level.is_some_and(|b| b.per_channel() != [0.0; 3]) {
+                return Err(manifest_error(
+                    path,
+                    format!(
+                        "{}: a black level is subtracted from linear values; an sRGB image's black is 0 \
+                         (give \"encoding\": \"linear\" or leave the level out)",
+                        at("black_level")
+                    ),
+                ));
+            }
+            match &im.camera {
+                Some(name) if !manifest.cameras.contains_key(name) => {
+                    return Err(manifest_error(
+                        path,
+                        format!(
+                            "{} = `{name}` is not a key of `cameras` (which has: {})",
+                            at("camera"),
+                            manifest.cameras.keys().cloned().collect::<Vec<_>>().join(", ")
+                        ),
+                    ));
+                }
+                None if manifest.cameras.len() > 1 => {
+                    return Err(manifest_error(
+                        path,
+                        format!("{}: the set has {} cameras; name this image's", at("camera"), manifest.cameras.len()),
+                    ));
+                }
+                _ => {}
+            }
+            for (b, frame) in im.bracket.iter().enumerate() {
+                if !(EXPOSURE_RANGE.0..=EXPOSURE_RANGE.1).contains(&frame.exposure) {
+                    return Err(manifest_error(
+                        path,
+                        format!(
+                            "{} = {} is outside [{:e}, {:e}]",
+                            at(&format!("bracket[{b}].exposure")),
+                            frame.exposure,
+                            EXPOSURE_RANGE.0,
+                            EXPOSURE_RANGE.1
+                        ),
+                    ));
+                }
+            }
+        }
+        for (name, camera) in &manifest.cameras {
+            let at = |field: &str| format!("cameras.{name}: field `{field}`");
+            check_levels(path, &|field| at(field), camera.black_level, camera.white_level, camera.white_balance)?;
+        }
+        let files = manifest.files();
+        for (k, (at, file)) in files.iter().enumerate() {
+            if file.is_empty() || Path::new(file).is_absolute() || file.split(['/', '\\']).any(|p| p == "..") {
+                return Err(manifest_error(path, format!("{at} ({file}): must name a file inside the capture set")));
+            }
+            if let Some((earlier, _)) = files[..k].iter().find(|(_, other)| other == file) {
+                return Err(manifest_error(path, format!("{at} ({file}): the same file as {earlier}")));
             }
         }
         Ok(())
     }
+}
+
+/// Levels in their domains: a black level finite and at least 0, a white level above it, white
+/// balance multipliers positive; `at(field)` names the field.
+fn check_levels(
+    path: &Path,
+    at: &dyn Fn(&str) -> String,
+    black: Option<ChannelLevels>,
+    white: Option<f64>,
+    balance: Option<[f64; 3]>,
+) -> Result<()> {
+    if let Some(b) = black.map(ChannelLevels::per_channel) {
+        if b.iter().any(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(manifest_error(path, format!("{} = {b:?} must be finite and at least 0", at("black_level"))));
+        }
+        if let Some(w) = white.filter(|w| b.iter().any(|v| w <= v)) {
+            return Err(manifest_error(
+                path,
+                format!("{}: {w} is at or below the black level {b:?}: no signal would be left", at("white_level")),
+            ));
+        }
+    }
+    if let Some(w) = white.filter(|w| !(w.is_finite() && *w > 0.0)) {
+        return Err(manifest_error(path, format!("{} = {w} must be a positive number", at("white_level"))));
+    }
+    if let Some(wb) = balance.filter(|wb| wb.iter().any(|v| !(v.is_finite() && *v > 0.0))) {
+        return Err(manifest_error(
+            path,
+            format!("{} = {wb:?}: each multiplier must be positive", at("white_balance")),
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

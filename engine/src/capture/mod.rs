@@ -11,26 +11,39 @@
 //!              "view": {"theta": 0.0, "phi": 0.0}, "exposure": 1.0, "encoding": "linear"}, ...]}
 //! ```
 //!
-//! Images are PNG (8- or 16-bit, gray or RGB) or OpenEXR (RGB), all the same size. A linear pixel
-//! value divided by the image's exposure is the relative radiance of that texel in that capture;
-//! `encoding` is "srgb" (default for 8-bit) or "linear" (default for 16-bit and EXR). Pixels at the
-//! format's maximum or at/above the image's `saturation`, and at/below its `black` level, are masked
-//! out per channel. Input files are only read.
+//! Images are PNG, TIFF or JPEG (8- or 16-bit, gray or RGB), OpenEXR or float TIFF (RGB), or
+//! camera RAW (`raw`: binned 2×2), read as stored (`decode`) and turned into relative radiance
+//! with their black and white levels, white balance and the camera's calibration frames
+//! (`radiance`, `calibration`); an image may be an exposure bracket, merged per pixel with a
+//! weight (`bracket`). Channels saturated or black are masked. `init` writes a manifest for a
+//! folder of photographs. Input files are only read; docs/capture-format.md describes every field.
 //!
 //! Its pixels become observations in `observations` (bands of texel rows, in bounded memory).
 
+pub mod bracket;
+pub mod calibration;
 pub mod decode;
+pub mod dng;
+pub mod init;
 pub mod manifest;
 pub mod near_field;
+pub mod radiance;
+pub mod raw;
 pub mod rectify;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 use glam::DVec3;
 
+use self::calibration::CameraFrames;
 pub use self::decode::srgb_to_linear;
-pub use self::manifest::{Encoding, ImageEntry, Manifest, Sample, FORMAT, MANIFEST};
+pub use self::manifest::{
+    BracketFrame, Camera, ChannelLevels, Encoding, ImageEntry, Manifest, Sample, FORMAT, MANIFEST,
+};
 use self::near_field::NearField;
+use self::radiance::Given;
 use self::rectify::{distant_corners, Plane};
 pub use crate::geometry::Angles;
 use crate::{Error, Result};
@@ -40,6 +53,8 @@ use crate::{Error, Result};
 pub struct CaptureSet {
     pub dir: PathBuf,
     pub manifest: Manifest,
+    /// The cameras' calibration frames, read on first use and shared by every image.
+    frames: Arc<Mutex<Option<Arc<BTreeMap<String, CameraFrames>>>>>,
 }
 
 impl CaptureSet {
@@ -48,12 +63,12 @@ impl CaptureSet {
     pub fn open(dir: &Path) -> Result<CaptureSet> {
         let manifest = Manifest::read(dir)?;
         let root = std::fs::canonicalize(dir).map_err(|e| Error::io(dir, e))?;
-        for (j, im) in manifest.images.iter().enumerate() {
-            let file = dir.join(&im.file);
+        for (at, name) in manifest.files() {
+            let file = dir.join(name);
             if !file.is_file() {
                 return Err(Error::invalid(
                     file.display().to_string(),
-                    format!("named by {MANIFEST} images[{j}], does not exist"),
+                    format!("named by {MANIFEST} {at}, does not exist"),
                 ));
             }
             // The name is inside the set (checked with the manifest); a link may still lead out.
@@ -61,14 +76,64 @@ impl CaptureSet {
             if !resolved.starts_with(&root) {
                 return Err(Error::invalid(
                     file.display().to_string(),
-                    format!(
-                        "named by {MANIFEST} images[{j}], is a link to {}, outside the capture set",
-                        resolved.display()
-                    ),
+                    format!("named by {MANIFEST} {at}, is a link to {}, outside the capture set", resolved.display()),
                 ));
             }
         }
-        Ok(CaptureSet { dir: dir.to_path_buf(), manifest })
+        Ok(CaptureSet { dir: dir.to_path_buf(), manifest, frames: Arc::default() })
+    }
+
+    /// Whether any capture is an exposure bracket: its observations then carry weights.
+    pub fn has_weights(&self) -> bool {
+        self.manifest.images.iter().any(|im| !im.bracket.is_empty())
+    }
+
+    fn frames(&self) -> Result<Arc<BTreeMap<String, CameraFrames>>> {
+        let mut frames = self.frames.lock().expect("frames");
+        if let Some(f) = frames.as_ref() {
+            return Ok(f.clone());
+        }
+        let loaded = Arc::new(calibration::load(&self.dir, &self.manifest)?);
+        *frames = Some(loaded.clone());
+        Ok(loaded)
+    }
+
+    /// Image j's relative radiance as its camera took it (before rectification): its file, or its
+    /// exposure bracket merged, read with its levels and its camera's frames.
+    pub fn capture_plane(&self, j: usize) -> Result<Plane> {
+        let im = &self.manifest.images[j];
+        let frames = self.frames()?;
+        let none = CameraFrames::default();
+        let camera_frames = self.manifest.camera_name_of(j).and_then(|n| frames.get(n)).unwrap_or(&none);
+        let given = Given::of_image(im, self.manifest.camera_of(j));
+        let mut planes: Vec<(Plane, f64)> = Vec::with_capacity(1 + im.bracket.len());
+        for (b, (file, exposure)) in im.frames().enumerate() {
+            let path = self.dir.join(file);
+            let stored = decode::read(&path, &|f| given.saturation(f, None))?;
+            let levels = given.resolve(&stored, exposure);
+            let plane = radiance::to_radiance(&stored, &levels, camera_frames, &path)?;
+            if let Some((first, _)) = planes.first() {
+                if (plane.width, plane.height, plane.channels) != (first.width, first.height, first.channels) {
+                    return Err(Error::invalid(
+                        path.display().to_string(),
+                        format!(
+                            "images[{j}].bracket[{}]: is {}×{} with {} channel(s); the bracket's first file, {}, \
+                             is {}×{} with {}",
+                            b - 1,
+                            plane.width,
+                            plane.height,
+                            plane.channels,
+                            im.file,
+                            first.width,
+                            first.height,
+                            first.channels
+                        ),
+                    ));
+                }
+            }
+            planes.push((plane, exposure));
+        }
+        Ok(if planes.len() == 1 { planes.pop().expect("one").0 } else { bracket::merge(&planes) })
     }
 
     /// (light, view) of each capture, from the sample's centre.
@@ -133,7 +198,7 @@ impl CaptureSet {
     pub(crate) fn rectified_plane(&self, j: usize, grid: (usize, usize)) -> Result<Plane> {
         let im = &self.manifest.images[j];
         let path = self.dir.join(&im.file);
-        let plane = decode::decode(&path, im)?;
+        let plane = self.capture_plane(j)?;
         if Self::is_rectified(im) {
             return Ok(plane);
         }

@@ -112,14 +112,18 @@ pub struct Plane {
     pub height: usize,
     pub channels: usize,
     pub values: Vec<f32>,
+    /// Each value's weight where it has one of its own (a merged exposure bracket, `bracket`),
+    /// in the values' layout; None: 1 wherever the value is finite.
+    pub weights: Option<Vec<f32>>,
     /// The bytes of raw pixel data the values were decoded from.
     pub raw_bytes: u64,
 }
 
 impl Plane {
     /// Bilinear sample at continuous pixel coordinates (x, y) (pixel centres at +0.5), channel
-    /// by channel: None where the footprint leaves the image or touches a masked value.
-    fn bilinear(&self, x: f64, y: f64, out: &mut [f32]) -> bool {
+    /// by channel, of the values and (into `weights`, where the plane has them) their weights:
+    /// false where the footprint leaves the image or touches a masked value.
+    fn bilinear(&self, x: f64, y: f64, out: &mut [f32], weights: &mut [f32]) -> bool {
         let (fx, fy) = (x - 0.5, y - 0.5);
         let (x0, y0) = (fx.floor(), fy.floor());
         if x0 < 0.0 || y0 < 0.0 || x0 + 1.0 > (self.width - 1) as f64 || y0 + 1.0 > (self.height - 1) as f64 {
@@ -141,14 +145,18 @@ impl Plane {
                 (at(x0, y1), (1.0 - tx) * ty),
                 (at(x1, y1), tx * ty),
             ];
-            let mut v = 0.0;
+            let (mut v, mut weight) = (0.0, 0.0);
             for (i, w) in taps {
                 if w > 0.0 {
                     ok &= self.values[i].is_finite();
                     v += w * self.values[i] as f64;
+                    weight += w * self.weights.as_ref().map_or(1.0, |ws| f64::from(ws[i]));
                 }
             }
             *o = v as f32;
+            if let Some(slot) = weights.get_mut(ch) {
+                *slot = weight as f32;
+            }
         }
         ok
     }
@@ -158,15 +166,25 @@ impl Plane {
     pub fn rectify(&self, corners: [[f64; 2]; 4], width: usize, height: usize) -> Option<Plane> {
         let map = Homography::square_to_quad(corners)?;
         let c = self.channels;
-        let mut out =
-            Plane { width, height, channels: c, values: vec![f32::NAN; width * height * c], raw_bytes: self.raw_bytes };
+        let mut out = Plane {
+            width,
+            height,
+            channels: c,
+            values: vec![f32::NAN; width * height * c],
+            weights: self.weights.as_ref().map(|_| vec![0.0; width * height * c]),
+            raw_bytes: self.raw_bytes,
+        };
         let mut px = vec![0f32; c];
+        let mut pw = vec![0f32; if self.weights.is_some() { c } else { 0 }];
         for y in 0..height {
             for x in 0..width {
                 let q = map.apply((x as f64 + 0.5) / width as f64, (y as f64 + 0.5) / height as f64);
-                if self.bilinear(q.x, q.y, &mut px) {
+                if self.bilinear(q.x, q.y, &mut px, &mut pw) {
                     let at = (y * width + x) * c;
                     out.values[at..at + c].copy_from_slice(&px);
+                    if let Some(w) = out.weights.as_mut() {
+                        w[at..at + c].copy_from_slice(&pw);
+                    }
                 }
             }
         }
@@ -217,7 +235,7 @@ mod tests {
         let corners = [[4.0, 3.0], [36.0, 5.0], [35.0, 27.0], [3.0, 25.0]];
         let map = Homography::square_to_quad(corners).unwrap();
         let values: Vec<f32> = (0..w * h).map(|i| (2 * (i % w) + 3 * (i / w)) as f32).collect();
-        let plane = Plane { width: w, height: h, channels: 1, values, raw_bytes: 0 };
+        let plane = Plane { width: w, height: h, channels: 1, values, weights: None, raw_bytes: 0 };
         let out = plane.rectify(corners, 16, 16).unwrap();
         for y in 0..16 {
             for x in 0..16 {

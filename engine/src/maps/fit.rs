@@ -18,19 +18,19 @@ use crate::capture::CaptureSet;
 use crate::files::OutputFolder;
 use crate::fit::rgb::{fit_rgb, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form};
-use crate::gpu::fit::colour::fit_rgb_batch_masked;
-use crate::gpu::fit::{fit_batch_masked, FitDesigns};
+use crate::gpu::fit::colour::{fit_rgb_batch_masked, fit_rgb_batch_with, RgbBatch};
+use crate::gpu::fit::{fit_batch_masked, fit_batch_with, Batch, FitDesigns};
 use crate::observations::{Bands, Channels, Pixels};
 use crate::Result;
 
 /// The `m` values of one fit from an observation-major array (stride `n`, starting at `at`) with
-/// their weights: 0 (and the value 0) where masked.
-fn masked_column(values: &[f32], at: usize, n: usize, m: usize) -> (Vec<f64>, Vec<f64>) {
+/// their weights (as given, else 1): 0 (and the value 0) where masked.
+fn masked_column(values: &[f32], weights: Option<&[f32]>, at: usize, n: usize, m: usize) -> (Vec<f64>, Vec<f64>) {
     (0..m)
         .map(|j| {
             let v = values[at + j * n];
             if v.is_finite() {
-                (f64::from(v), 1.0)
+                (f64::from(v), weights.map_or(1.0, |w| f64::from(w[at + j * n])))
             } else {
                 (0.0, 0.0)
             }
@@ -44,6 +44,7 @@ fn se(v: Option<f64>) -> f32 {
 
 /// Fits every texel of one band; `rgb` fits the three channels (σ and specular shared), else the
 /// luminance. `designs`: each texel's own design (by its index in the band), for near-field sets.
+/// Pixels with weights (exposure brackets) are fitted with them; others weigh 1 where valid.
 pub fn fit_texels(
     design: &Design,
     designs: Option<FitDesigns<'_>>,
@@ -58,11 +59,18 @@ pub fn fit_texels(
     let design_of = |i: usize| designs.map(|d| d(i));
     if rgb && pixels.channels == 3 {
         let results: Vec<RgbFitResult> = match backend {
-            Backend::Gpu(ctx) => fit_rgb_batch_masked(ctx, design, n, &pixels.values, designs, config)?,
+            Backend::Gpu(ctx) => match &pixels.weights {
+                None => fit_rgb_batch_masked(ctx, design, n, &pixels.values, designs, config)?,
+                Some(w) => {
+                    let batch = RgbBatch { n_fits: n, values: &pixels.values, weights: Some(w) };
+                    fit_rgb_batch_with(ctx, design, batch, designs, config)?
+                }
+            },
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {
-                    let column = |c: usize| masked_column(&pixels.values, (c * m) * n + i, n, m);
+                    let weights = pixels.weights.as_deref();
+                    let column = |c: usize| masked_column(&pixels.values, weights, (c * m) * n + i, n, m);
                     let [(y0, w0), (y1, w1), (y2, w2)] = [0, 1, 2].map(column);
                     let (y, w) = ([y0, y1, y2], [w0, w1, w2]);
                     let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
@@ -98,12 +106,18 @@ pub fn fit_texels(
         maps.push("n_valid", results.iter().map(|r| r.n_valid as f32).collect());
     } else {
         let y = pixels.luminance();
+        let wy = pixels.luminance_weights();
         let results: Vec<FitResult> = match backend {
-            Backend::Gpu(ctx) => fit_batch_masked(ctx, design, n, &y, designs, config)?,
+            Backend::Gpu(ctx) => match &wy {
+                None => fit_batch_masked(ctx, design, n, &y, designs, config)?,
+                Some(w) => {
+                    fit_batch_with(ctx, design, Batch { n_fits: n, values: &y, weights: Some(w) }, designs, config)?
+                }
+            },
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {
-                    let (yi, wi) = masked_column(&y, i, n, m);
+                    let (yi, wi) = masked_column(&y, wy.as_deref(), i, n, m);
                     fit::fit(design_of(i).as_ref().unwrap_or(design), Data { values: &yi, weights: Some(&wi) }, config)
                 })
                 .collect(),

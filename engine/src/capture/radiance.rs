@@ -1,0 +1,201 @@
+//! From a file's raw values to relative radiance with its per-channel masks. Per channel c of a
+//! pixel p with raw value r:
+//!
+//! ```text
+//! r ≥ saturation                → saturated (+∞)      saturation: the lowest of `saturation`,
+//! r ≤ black                     → black (−∞)                      the white level, the format's maximum
+//! linear:  x = (r − o) / (white_level − black_level_c),  o = dark_frame(p, c) or black_level_c
+//! srgb:    x = sRGB⁻¹(r / white_level)                    (IEC 61966-2-1; no black level, no dark frame)
+//! value    = x · white_balance_c / flat(p, c) / exposure
+//! ```
+//!
+//! so that value is proportional to the radiance, with one factor for the whole set. Integer
+//! formats go through a table of every raw value's meaning per channel (one lookup per value);
+//! a dark frame or a flat field adds one pass over the pixels.
+
+use std::path::Path;
+
+use super::calibration::{CameraFrames, Frame};
+use super::decode::{srgb_to_linear, FileLevels, Stored, Values};
+use super::manifest::{Camera, ChannelLevels, Encoding, ImageEntry};
+use super::rectify::Plane;
+use crate::{Error, Result};
+
+/// How one file's raw values become radiance, resolved from the image entry, its camera, the file.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Levels {
+    pub black_level: [f64; 3],
+    pub white_level: f64,
+    /// Raw value at or above which a channel is saturated (+∞: none).
+    pub saturation: f64,
+    /// Raw value at or below which a channel is black.
+    pub black: Option<f64>,
+    pub encoding: Encoding,
+    pub white_balance: [f64; 3],
+    pub exposure: f64,
+}
+
+/// The levels a camera's calibration frame or an image entry gives (the image's first).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Given {
+    pub black_level: Option<ChannelLevels>,
+    pub white_level: Option<f64>,
+    pub white_balance: Option<[f64; 3]>,
+    pub saturation: Option<f64>,
+    pub black: Option<f64>,
+    pub encoding: Option<Encoding>,
+}
+
+impl Given {
+    /// An image's levels, each from the entry, else its camera.
+    pub fn of_image(im: &ImageEntry, camera: Option<&Camera>) -> Given {
+        Given {
+            black_level: im.black_level.or(camera.and_then(|c| c.black_level)),
+            white_level: im.white_level.or(camera.and_then(|c| c.white_level)),
+            white_balance: im.white_balance.or(camera.and_then(|c| c.white_balance)),
+            saturation: im.saturation,
+            black: im.black,
+            encoding: im.encoding,
+        }
+    }
+
+    /// A calibration frame's levels: its camera's black and white levels, no white balance.
+    pub fn of_frame(camera: &Camera) -> Given {
+        Given { black_level: camera.black_level, white_level: camera.white_level, ..Given::default() }
+    }
+
+    /// The white level a file's values are read with, where one is known: given, the file's, or
+    /// the format's maximum.
+    fn white(&self, file: &FileLevels, format_max: Option<f64>) -> Option<f64> {
+        self.white_level.or(file.white).or(format_max)
+    }
+
+    /// The saturation a file's values are read with (`decode::read` needs it for RAW files).
+    pub fn saturation(&self, file: &FileLevels, format_max: Option<f64>) -> f64 {
+        let white = self.white(file, format_max).unwrap_or(f64::INFINITY);
+        self.saturation.unwrap_or(f64::INFINITY).min(white).min(format_max.unwrap_or(f64::INFINITY))
+    }
+
+    /// The levels of a stored file, at `exposure`.
+    pub fn resolve(&self, stored: &Stored, exposure: f64) -> Levels {
+        let file = &stored.file_levels;
+        Levels {
+            black_level: self.black_level.map(ChannelLevels::per_channel).or(file.black).unwrap_or([0.0; 3]),
+            white_level: self.white(file, stored.format_max).unwrap_or(1.0),
+            saturation: self.saturation(file, stored.format_max),
+            black: self.black,
+            encoding: self.encoding.unwrap_or(stored.default_encoding),
+            white_balance: self.white_balance.or(file.white_balance).unwrap_or([1.0; 3]),
+            exposure,
+        }
+    }
+}
+
+impl Levels {
+    /// Channel c's value of raw value `raw` less `offset` (the black level, or the dark frame's
+    /// value), before the flat field.
+    fn value(&self, raw: f64, c: usize, offset: f64, channels: usize) -> f32 {
+        if raw.is_nan() {
+            return f32::NAN;
+        }
+        if raw >= self.saturation {
+            return f32::INFINITY;
+        }
+        if self.black.is_some_and(|b| raw <= b) {
+            return f32::NEG_INFINITY;
+        }
+        let x = match self.encoding {
+            Encoding::Linear => (raw - offset) / (self.white_level - self.black_level[c]),
+            Encoding::Srgb => srgb_to_linear(raw / self.white_level),
+        };
+        let balance = if channels == 3 { self.white_balance[c] } else { 1.0 };
+        let v = (x * balance / self.exposure) as f32;
+        if v.is_finite() {
+            v
+        } else {
+            f32::NAN
+        }
+    }
+}
+
+/// Checks that a calibration frame fits an image: its size, and its channels (1 or the image's).
+fn fits(frame: &Frame, stored: &Stored, path: &Path) -> Result<()> {
+    if (frame.width, frame.height) != (stored.width, stored.height)
+        || !(frame.channels == 1 || frame.channels == stored.channels)
+    {
+        return Err(Error::invalid(
+            path.display().to_string(),
+            format!(
+                "is {}×{} with {} channel(s); its camera's {} {} is {}×{} with {}: they must match",
+                stored.width,
+                stored.height,
+                stored.channels,
+                frame.role,
+                frame.file,
+                frame.width,
+                frame.height,
+                frame.channels
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A stored file's relative radiance under `levels`, the camera's frames applied; `path` names
+/// the file in errors.
+pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path: &Path) -> Result<Plane> {
+    let bad = |why: String| Error::invalid(path.display().to_string(), why);
+    if levels.encoding == Encoding::Srgb && (frames.dark.is_some() || levels.black_level != [0.0; 3]) {
+        return Err(bad(
+            "is read as sRGB, which has no black level or dark frame to subtract (give \"encoding\": \"linear\")"
+                .into(),
+        ));
+    }
+    if (0..stored.channels).any(|c| !(levels.white_level > levels.black_level[c])) {
+        return Err(bad(format!(
+            "its white level {} is at or below its black level {:?}: no signal would be left",
+            levels.white_level, levels.black_level
+        )));
+    }
+    for frame in [&frames.dark, &frames.flat].into_iter().flatten() {
+        fits(frame, stored, path)?;
+    }
+    let c = stored.channels;
+    let frame_at = |f: &Frame, i: usize| f.values[if f.channels == 1 { i / c } else { i }];
+    let mut values: Vec<f32> = match (&stored.values, &frames.dark) {
+        (Values::Int { values, levels: n }, None) => {
+            let tables: Vec<Vec<f32>> = (0..c)
+                .map(|ch| (0..*n).map(|r| levels.value(r as f64, ch, levels.black_level[ch], c)).collect())
+                .collect();
+            values.iter().enumerate().map(|(i, &r)| tables[i % c][r as usize]).collect()
+        }
+        (Values::Int { values, .. }, Some(dark)) => values
+            .iter()
+            .enumerate()
+            .map(|(i, &r)| levels.value(f64::from(r), i % c, f64::from(frame_at(dark, i)), c))
+            .collect(),
+        (Values::Float(values), dark) => values
+            .iter()
+            .enumerate()
+            .map(|(i, &r)| {
+                let offset = dark.as_ref().map_or(levels.black_level[i % c], |d| f64::from(frame_at(d, i)));
+                levels.value(f64::from(r), i % c, offset, c)
+            })
+            .collect(),
+    };
+    if let Some(flat) = &frames.flat {
+        for (i, v) in values.iter_mut().enumerate() {
+            let f = frame_at(flat, i);
+            // A masked flat-field pixel (saturated, black, no light) masks the image's.
+            *v = if f.is_finite() && f > 0.0 { *v / f } else { f32::NAN };
+        }
+    }
+    Ok(Plane {
+        width: stored.width,
+        height: stored.height,
+        channels: c,
+        values,
+        weights: None,
+        raw_bytes: stored.raw_bytes,
+    })
+}
