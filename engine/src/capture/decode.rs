@@ -6,46 +6,9 @@
 use std::path::Path;
 
 use super::raw;
+pub use super::stored::{FileLevels, Stored, Values};
 use super::Encoding;
 use crate::{Error, Result};
-
-/// What a file records about its own values (camera RAW files); absent fields are the manifest's
-/// or the defaults.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct FileLevels {
-    /// Raw value of no light, per channel.
-    pub black: Option<[f64; 3]>,
-    /// Raw value of full scale (the sensor's saturation).
-    pub white: Option<f64>,
-    /// As-shot white balance multipliers, green 1.
-    pub white_balance: Option<[f64; 3]>,
-}
-
-/// Raw values, interleaved by channel.
-#[derive(Clone, Debug)]
-pub enum Values {
-    /// Integers below `levels` (256 or 65536), as 8- and 16-bit formats store them.
-    Int { values: Vec<u16>, levels: usize },
-    /// Floats (OpenEXR, float TIFF, binned RAW); +∞ is a value already known to be saturated.
-    Float(Vec<f32>),
-}
-
-/// A file's pixels as stored.
-#[derive(Clone, Debug)]
-pub struct Stored {
-    pub width: usize,
-    pub height: usize,
-    /// 1 (gray) or 3 (RGB).
-    pub channels: usize,
-    pub values: Values,
-    /// The format's largest value (255, 65535), where it has one: saturated at it.
-    pub format_max: Option<f64>,
-    /// The encoding a file of this kind has unless the manifest says otherwise.
-    pub default_encoding: Encoding,
-    pub file_levels: FileLevels,
-    /// The bytes of raw pixel data the values were read from.
-    pub raw_bytes: u64,
-}
 
 /// The file kinds, as `kind_of` tells them.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -280,5 +243,24 @@ pub fn read(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64) -> Result<Stor
                 other => return Err(bad(pixel_format(other.color()).err().unwrap_or_default())),
             })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_jpeg_is_read_as_8_bit_srgb() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.jpg");
+        let pixels: Vec<u8> = (0..4 * 4 * 3).map(|i| (i * 5) as u8).collect();
+        image::RgbImage::from_raw(4, 4, pixels).unwrap().save(&path).unwrap();
+        let stored = read(&path, &|_| f64::INFINITY).unwrap();
+        assert_eq!((stored.width, stored.height, stored.channels), (4, 4, 3));
+        assert_eq!((stored.format_max, stored.default_encoding), (Some(255.0), Encoding::Srgb));
+        assert!(matches!(stored.values, Values::Int { levels: 256, .. }));
+        let d = describe(&path).unwrap();
+        assert_eq!((d.format.as_str(), d.encoding), ("8-bit JPEG", Encoding::Srgb));
     }
 }

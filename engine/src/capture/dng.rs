@@ -240,10 +240,10 @@ mod tests {
         assert_eq!(&v[..3], &[1000.0, 2500.0, 4000.0]);
         assert_eq!(&v[3..5], &[1100.0, 2600.0]);
         assert_eq!(v[5], f32::INFINITY);
-        let (levels, exposure, size) = crate::capture::raw::metadata(&path).unwrap();
-        assert_eq!(levels, stored.file_levels);
-        assert_eq!(exposure, Some(0.125));
-        assert_eq!(size, (2, 1, 3));
+        let meta = crate::capture::raw::metadata(&path).unwrap();
+        assert_eq!(meta.levels, stored.file_levels);
+        assert_eq!(meta.exposure_time, Some(0.125));
+        assert_eq!(meta.size, (2, 1, 3));
     }
 
     #[test]

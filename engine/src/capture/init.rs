@@ -78,7 +78,7 @@ pub fn file_facts(dir: &Path, file: &str) -> Result<FileFacts> {
         return Err(Error::invalid(path.display().to_string(), "does not exist"));
     }
     if decode::kind_of(&path) == Kind::CameraRaw {
-        let (levels, exposure_time, (width, height, channels)) = raw::metadata(&path)?;
+        let raw::RawMetadata { levels, exposure_time, size: (width, height, channels) } = raw::metadata(&path)?;
         return Ok(FileFacts {
             file: file.to_string(),
             width,

@@ -112,7 +112,7 @@ pub struct Camera {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub white_balance: Option<[f64; 3]>,
     /// An image of a uniform white target through the same lens and lamp: divided out (normalized
-    /// to mean 1 per channel), it removes vignetting and the lamp's non-uniformity.
+    /// to 1 at its centre per channel), it removes vignetting and the lamp's non-uniformity.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub flat_field: Option<String>,
     /// An exposure with no light (lens capped, at the images' exposure time): subtracted pixel by

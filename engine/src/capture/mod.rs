@@ -30,6 +30,7 @@ pub mod near_field;
 pub mod radiance;
 pub mod raw;
 pub mod rectify;
+pub mod stored;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -37,12 +38,12 @@ use std::sync::{Arc, Mutex};
 
 use glam::DVec3;
 
-use self::calibration::CameraFrames;
 pub use self::decode::srgb_to_linear;
 pub use self::manifest::{
     BracketFrame, Camera, ChannelLevels, Encoding, ImageEntry, Manifest, Sample, FORMAT, MANIFEST,
 };
 use self::near_field::NearField;
+use self::radiance::CameraFrames;
 use self::radiance::Given;
 use self::rectify::{distant_corners, Plane};
 pub use crate::geometry::Angles;
@@ -54,8 +55,11 @@ pub struct CaptureSet {
     pub dir: PathBuf,
     pub manifest: Manifest,
     /// The cameras' calibration frames, read on first use and shared by every image.
-    frames: Arc<Mutex<Option<Arc<BTreeMap<String, CameraFrames>>>>>,
+    frames: Arc<Mutex<Option<Arc<FramesByCamera>>>>,
 }
+
+/// Each camera's calibration frames, by its name in the manifest.
+type FramesByCamera = BTreeMap<String, CameraFrames>;
 
 impl CaptureSet {
     /// Reads and checks `DIR/captures.json` and that every image it names exists (their pixels
@@ -88,7 +92,7 @@ impl CaptureSet {
         self.manifest.images.iter().any(|im| !im.bracket.is_empty())
     }
 
-    fn frames(&self) -> Result<Arc<BTreeMap<String, CameraFrames>>> {
+    fn frames(&self) -> Result<Arc<FramesByCamera>> {
         let mut frames = self.frames.lock().expect("frames");
         if let Some(f) = frames.as_ref() {
             return Ok(f.clone());

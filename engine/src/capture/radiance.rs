@@ -15,11 +15,31 @@
 
 use std::path::Path;
 
-use super::calibration::{CameraFrames, Frame};
-use super::decode::{srgb_to_linear, FileLevels, Stored, Values};
+use super::decode::srgb_to_linear;
 use super::manifest::{Camera, ChannelLevels, Encoding, ImageEntry};
 use super::rectify::Plane;
+use super::stored::{FileLevels, Stored, Values};
 use crate::{Error, Result};
+
+/// One calibration frame, as `radiance` applies it.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// "flat field" or "dark frame", for messages.
+    pub role: &'static str,
+    /// Its file, as the manifest names it.
+    pub file: String,
+    pub width: usize,
+    pub height: usize,
+    pub channels: usize,
+    /// Interleaved: raw values (dark frame) or the normalized flat field.
+    pub values: Vec<f32>,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct CameraFrames {
+    pub dark: Option<Frame>,
+    pub flat: Option<Frame>,
+}
 
 /// How one file's raw values become radiance, resolved from the image entry, its camera, the file.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -198,4 +218,60 @@ pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path
         weights: None,
         raw_bytes: stored.raw_bytes,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stored(values: Vec<u16>) -> Stored {
+        Stored {
+            width: values.len(),
+            height: 1,
+            channels: 1,
+            values: Values::Int { values, levels: 65536 },
+            format_max: Some(65535.0),
+            default_encoding: Encoding::Linear,
+            file_levels: FileLevels::default(),
+            raw_bytes: 0,
+        }
+    }
+
+    fn levels() -> Levels {
+        Levels {
+            black_level: [1000.0; 3],
+            white_level: 11000.0,
+            saturation: 11000.0,
+            black: None,
+            encoding: Encoding::Linear,
+            white_balance: [1.0; 3],
+            exposure: 0.5,
+        }
+    }
+
+    fn frame(role: &'static str, values: Vec<f32>) -> Frame {
+        Frame { role, file: "f".into(), width: values.len(), height: 1, channels: 1, values }
+    }
+
+    #[test]
+    fn the_black_level_or_the_dark_frame_is_subtracted_and_the_flat_field_divided_out() {
+        let path = Path::new("x.tif");
+        let image = stored(vec![1000, 6000, 3500, 11000]);
+        // Black level: (r − 1000) / (11000 − 1000) / exposure; at the white level, saturated.
+        let plane = to_radiance(&image, &levels(), &CameraFrames::default(), path).unwrap();
+        assert_eq!(&plane.values[..3], &[0.0, 1.0, 0.5]);
+        assert_eq!(plane.values[3], f32::INFINITY);
+        // A dark frame replaces the black level pixel by pixel (a hot pixel at 1); a flat field
+        // divides out its falloff.
+        let frames = CameraFrames {
+            dark: Some(frame("dark frame", vec![1000.0, 2000.0, 1000.0, 1000.0])),
+            flat: Some(frame("flat field", vec![1.0, 0.8, 0.5, 1.0])),
+        };
+        let plane = to_radiance(&image, &levels(), &frames, path).unwrap();
+        assert_eq!(&plane.values[..3], &[0.0, 0.8 / 0.8, 0.5 / 0.5]);
+        // A frame of another size is refused, naming both files.
+        let small = CameraFrames { flat: Some(frame("flat field", vec![1.0; 3])), ..CameraFrames::default() };
+        let e = to_radiance(&image, &levels(), &small, path).unwrap_err().to_string();
+        assert!(e.contains("x.tif") && e.contains("flat field f") && e.contains("must match"), "{e}");
+    }
 }

@@ -17,7 +17,7 @@ use std::path::Path;
 
 use rawler::rawimage::{RawImage, RawImageData, RawPhotometricInterpretation};
 
-use super::decode::{FileLevels, Stored, Values};
+use super::stored::{FileLevels, Stored, Values};
 use super::Encoding;
 use crate::{Error, Result};
 
@@ -124,8 +124,18 @@ pub fn probe(path: &Path) -> Result<(usize, usize, usize)> {
     }
 }
 
-/// The file's levels and exposure time (seconds), for `captures init`.
-pub fn metadata(path: &Path) -> Result<(FileLevels, Option<f64>, (usize, usize, usize))> {
+/// What a RAW file's metadata says, for `captures init`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RawMetadata {
+    pub levels: FileLevels,
+    /// Exposure time, seconds.
+    pub exposure_time: Option<f64>,
+    /// (width, height, channels) of the pixels `read` makes.
+    pub size: (usize, usize, usize),
+}
+
+/// The file's levels, exposure time and size.
+pub fn metadata(path: &Path) -> Result<RawMetadata> {
     let image = open(path, true)?;
     let layout = layout(path, &image)?;
     let levels = file_levels(&image, &layout);
@@ -142,7 +152,7 @@ pub fn metadata(path: &Path) -> Result<(FileLevels, Option<f64>, (usize, usize, 
         Layout::Bayer { .. } => (w / 2, h / 2, 3),
         Layout::Pixels { channels } => (w, h, channels),
     };
-    Ok((levels, exposure, size))
+    Ok(RawMetadata { levels, exposure_time: exposure, size })
 }
 
 /// The file's pixels in raw units (binned 2×2 where it is a Bayer mosaic): a value is +∞ where a

@@ -1,0 +1,42 @@
+//! A capture file's pixels as stored, before they mean radiance: what `decode` and `raw` read
+//! and `radiance` turns into relative radiance.
+
+use super::Encoding;
+
+/// What a file records about its own values (camera RAW files); absent fields are the manifest's
+/// or the defaults.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FileLevels {
+    /// Raw value of no light, per channel.
+    pub black: Option<[f64; 3]>,
+    /// Raw value of full scale (the sensor's saturation).
+    pub white: Option<f64>,
+    /// As-shot white balance multipliers, green 1.
+    pub white_balance: Option<[f64; 3]>,
+}
+
+/// Raw values, interleaved by channel.
+#[derive(Clone, Debug)]
+pub enum Values {
+    /// Integers below `levels` (256 or 65536), as 8- and 16-bit formats store them.
+    Int { values: Vec<u16>, levels: usize },
+    /// Floats (OpenEXR, float TIFF, binned RAW); +∞ is a value already known to be saturated.
+    Float(Vec<f32>),
+}
+
+/// A file's pixels as stored.
+#[derive(Clone, Debug)]
+pub struct Stored {
+    pub width: usize,
+    pub height: usize,
+    /// 1 (gray) or 3 (RGB).
+    pub channels: usize,
+    pub values: Values,
+    /// The format's largest value (255, 65535), where it has one: saturated at it.
+    pub format_max: Option<f64>,
+    /// The encoding a file of this kind has unless the manifest says otherwise.
+    pub default_encoding: Encoding,
+    pub file_levels: FileLevels,
+    /// The bytes of raw pixel data the values were read from.
+    pub raw_bytes: u64,
+}
