@@ -2,20 +2,25 @@
 //! texel around the paper's Fig. 3 values (docs/reference-values.md#fig-3-reference-values), rendered with the TSON model at each
 //! capture's directions (each texel's own for a near-field set), exposed so that the specular
 //! peak saturates, with photon and read noise; optionally as raw oblique views of a distant camera
-//! (`"rectified": false` with the sample's corners), which `tson fit` rectifies.
+//! (`"rectified": false` with the sample's corners), which `tson fit` rectifies; through a camera
+//! (`camera`) that may write TIFF or DNG, exposure brackets, a black level and vignetting with its
+//! flat field.
 
 use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 
-use crate::capture::decode::linear_to_srgb;
 use crate::capture::near_field::NearField;
 use crate::capture::rectify::{distant_corners, distant_projection, projected_extent, Homography, FILL};
-use crate::capture::{Angles, Encoding, ImageEntry, Manifest, Sample};
+use crate::capture::{Angles, BracketFrame, Camera, ChannelLevels, Encoding, ImageEntry, Manifest, Sample};
 use crate::files::{OutputFolder, StagedDir};
 use crate::maps::Maps;
 use crate::model::ObservationGeometry;
 use crate::{Error, Result};
+
+pub mod camera;
+
+pub use self::camera::{CameraModel, FileFormat};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Preset {
@@ -131,6 +136,8 @@ pub struct SimulateOptions {
     pub near_field: NearField,
     /// Expose so that nothing saturates.
     pub unsaturated: bool,
+    /// The files' format, exposure brackets, vignetting and black level.
+    pub camera: CameraModel,
 }
 
 /// The simulated sample's size, mm.
@@ -209,6 +216,7 @@ impl SimulateOptions {
         if self.views.is_empty() {
             return Err(Error::invalid("--views", "no captures"));
         }
+        self.camera.check(self.bits, self.unrectified)?;
         // Every capture's radiance is held at once (three f64 a texel), beside the truth and an
         // image being encoded.
         let texels = (self.size as u64).checked_mul(self.size as u64);
@@ -274,70 +282,55 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
         let mut green: Vec<f64> = radiance.iter().flatten().map(|p| p[1]).collect();
         green.sort_by(f64::total_cmp);
         0.45 / green[(green.len() * 9) / 10].max(1e-12)
-    };
+    } * o.camera.exposure_factor;
     let mut rng = rand::rngs::StdRng::seed_from_u64(o.seed ^ 0x5eed);
     let mut normal = move || {
         let (u1, u2): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
         (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     };
+    let camera = &o.camera;
+    let ext = camera.extension(o.bits);
+    let factors = camera.factors();
     let mut images = Vec::new();
     for (j, ((light, view), rad)) in o.views.iter().zip(&radiance).enumerate() {
-        let file = format!("{j:03}.{}", if o.bits == 32 { "exr" } else { "png" });
-        let path = dir.join(&file);
         let oblique = o.unrectified && view.0 > 0.0;
-        let (image, (width, height), corners): (Vec<Option<[f64; 3]>>, _, _) = if oblique {
+        let (image, dims, corners): (Vec<Option<[f64; 3]>>, _, _) = if oblique {
             let (image, dims, corners) =
                 oblique_view(rad, o.size, crate::geometry::direction(view.0.to_radians(), view.1.to_radians()));
             (image, dims, Some(corners))
         } else {
             (rad.iter().map(|&p| Some(p)).collect(), (o.size, o.size), None)
         };
-        let mut pixels = Vec::with_capacity(image.len() * 3);
-        for p in &image {
-            for c in 0..3 {
-                match p {
-                    None => pixels.push(0.0),
-                    Some(p) => {
-                        let v = p[c] * exposure;
-                        let noisy = v + o.noise * (v.max(0.0).sqrt() * normal() + 0.1 * normal());
-                        // Inside the sample nothing is exactly black (the background's mask).
-                        pixels.push(noisy.clamp(1.0 / 65535.0, 1.0));
-                    }
-                }
-            }
+        let mut frames = Vec::new();
+        for (k, &f) in factors.iter().enumerate() {
+            let file = if factors.len() == 1 { format!("{j:03}.{ext}") } else { format!("{j:03}-{k}.{ext}") };
+            // Exposure times in seconds for the files that record one: the relative exposure in ms.
+            camera.write_frame(
+                &dir.join(&file),
+                o.bits,
+                dims,
+                &image,
+                exposure * f,
+                o.noise,
+                &mut normal,
+                exposure * f / 1000.0,
+            )?;
+            frames.push(BracketFrame { file, exposure: exposure * f });
         }
-        let (width, height) = (width as u32, height as u32);
-        let result = match o.bits {
-            8 => {
-                let bytes: Vec<u8> = pixels.iter().map(|&v| (linear_to_srgb(v) * 255.0).round() as u8).collect();
-                image::RgbImage::from_raw(width, height, bytes).expect("size").save(&path).map_err(|e| e.to_string())
-            }
-            16 => {
-                let words: Vec<u16> = pixels.iter().map(|&v| (v * 65535.0).round() as u16).collect();
-                let image = image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(width, height, words).expect("size");
-                image.save(&path).map_err(|e| e.to_string())
-            }
-            _ => {
-                let at = |x: usize, y: usize| {
-                    let i = 3 * (y * width as usize + x);
-                    (pixels[i] as f32, pixels[i + 1] as f32, pixels[i + 2] as f32)
-                };
-                exr::prelude::write_rgb_file(&path, width as usize, height as usize, at).map_err(|e| e.to_string())
-            }
-        };
-        result.map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
         let angles = |(theta, phi): (f64, f64)| Angles { theta, phi };
+        let first = frames.remove(0);
         let mut entry = ImageEntry {
-            exposure: Some(exposure),
+            exposure: Some(first.exposure),
             encoding: Some(if o.bits == 8 { Encoding::Srgb } else { Encoding::Linear }),
             // A float image has no maximum of its own: full scale is 1, as the PNGs' is.
             saturation: (o.bits == 32).then_some(1.0),
-            ..ImageEntry::new(file, angles(*light), angles(*view))
+            bracket: frames,
+            ..ImageEntry::new(first.file, angles(*light), angles(*view))
         };
         if let Some(corners) = corners {
             entry.rectified = Some(false);
             entry.corners = Some(corners);
-            entry.black = Some(0.0);
+            entry.black = Some(f64::from(camera.black_level));
         }
         images.push(entry);
     }
@@ -348,7 +341,15 @@ pub fn write_capture_set(dir: &Path, o: &SimulateOptions) -> Result<()> {
         camera_distance_mm: o.near_field.camera_mm,
         light_distance_mm: o.near_field.light_mm,
     };
-    Manifest::new(sample, images).write(dir)?;
+    let mut manifest = Manifest::new(sample, images);
+    let flat_field = camera.write_flat_field(dir, o.bits, (o.size, o.size), o.noise, &mut normal)?;
+    // A RAW file records its own black level; other formats' is the camera's in the manifest.
+    let black_level = (camera.black_level > 0 && camera.format != FileFormat::Dng)
+        .then(|| ChannelLevels::All(camera.black_level.into()));
+    if flat_field.is_some() || black_level.is_some() {
+        manifest.cameras.insert("camera".into(), Camera { black_level, flat_field, ..Camera::default() });
+    }
+    manifest.write(dir)?;
 
     let mut maps = Maps::new(o.size, o.size);
     maps.push("sigma", texels.iter().map(|t| t.sigma as f32).collect());

@@ -43,6 +43,7 @@ pub fn run(args: DemoArgs, verbose: bool) -> CliResult {
         unrectified: false,
         near_field: Default::default(),
         unsaturated: false,
+        camera: Default::default(),
     };
     // Everything the demo will write is checked before anything is.
     options.check()?;

@@ -6,7 +6,7 @@ use clap::builder::TypedValueParser;
 use clap::{Args, ValueEnum};
 use tson_engine::capture::near_field::NearField;
 use tson_engine::files::OutputFolder;
-use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
+use tson_engine::simulate::{simulate_into, CameraModel, FileFormat, Preset, SimulateOptions};
 
 use crate::error::CliResult;
 
@@ -17,6 +17,17 @@ pub enum PresetArg {
     SmoothTile,
     RoughTile,
     Mixed,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FormatArg {
+    /// PNG (8 or 16 bits; OpenEXR for --bits 32).
+    Png,
+    /// Uncompressed TIFF (8 or 16 bits), the exposure time in its EXIF.
+    Tiff,
+    /// Camera RAW: a DNG of a 14-bit RGGB Bayer mosaic at twice the resolution, with its black
+    /// and white levels, as-shot white balance and exposure time (--bits 16).
+    Dng,
 }
 
 /// Write a simulated capture set (16-bit linear or 8-bit sRGB PNGs, captures.json) and its ground
@@ -59,6 +70,25 @@ pub struct SimulateArgs {
     /// (the default lets glossy peaks saturate, as a single exposure does).
     #[arg(long)]
     pub unsaturated: bool,
+    /// Multiply the set's exposure by F: above 1, more of the glossy peaks saturate (as when
+    /// exposing for the diffuse reflection); --brackets adds shorter exposures to it.
+    #[arg(long, value_name = "F", default_value_t = 1.0, allow_negative_numbers = true)]
+    pub exposure_factor: f64,
+    /// The files' format.
+    #[arg(long, value_enum, default_value = "png")]
+    pub format: FormatArg,
+    /// Write each capture as an exposure bracket: its exposure factors, comma-separated, each in
+    /// (0, 1] (e.g. 1,0.125,0.015625: the default exposure and two shorter ones).
+    #[arg(long, value_delimiter = ',', allow_negative_numbers = true)]
+    pub brackets: Vec<f64>,
+    /// Lens vignetting: the images fall off as 1 − V·r² from the centre (r = 1 at the corners);
+    /// the set gets a flat field (flat.EXT) that divides it out.
+    #[arg(long, value_name = "V", default_value_t = 0.0, allow_negative_numbers = true)]
+    pub vignetting: f64,
+    /// Raw value of no light added to every sample (--bits 16 or --format dng): in the manifest's
+    /// camera for PNG and TIFF, in the file for DNG.
+    #[arg(long, default_value_t = 0)]
+    pub black_level: u16,
     /// The capture-set folder to write. An existing folder is replaced only if tson wrote it.
     #[arg(long)]
     pub out: PathBuf,
@@ -87,6 +117,17 @@ pub fn run(args: SimulateArgs, _verbose: bool) -> CliResult {
         unrectified: args.unrectified,
         near_field,
         unsaturated: args.unsaturated,
+        camera: CameraModel {
+            format: match args.format {
+                FormatArg::Png => FileFormat::Png,
+                FormatArg::Tiff => FileFormat::Tiff,
+                FormatArg::Dng => FileFormat::Dng,
+            },
+            exposure_factor: args.exposure_factor,
+            brackets: args.brackets,
+            vignetting: args.vignetting,
+            black_level: args.black_level,
+        },
     };
     let plan = std::path::Path::new(&args.views);
     let inputs: Vec<&std::path::Path> = if plan.is_file() { vec![plan] } else { vec![] };

@@ -122,6 +122,7 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
             unrectified: false,
             near_field: Default::default(),
             unsaturated: false,
+            camera: Default::default(),
         };
         simulate_into(OutputFolder { target: &dir, kind: "captures", inputs: &[], force: false }, &options)?;
         input_bytes.push((name.to_string(), folder_bytes(&dir, extension)));
