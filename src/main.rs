@@ -40,6 +40,7 @@ enum Command {
     Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
     Kernel(commands::kernel::KernelArgs),
+    Captures(commands::captures::CapturesArgs),
 }
 
 fn main() {
@@ -77,6 +78,7 @@ fn main() {
         Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
         Command::Kernel(args) => commands::kernel::run(args, cli.verbose),
+        Command::Captures(args) => commands::captures::run(args, cli.verbose),
     };
     if let Err(e) = result {
         eprintln!("tson: error: {e}");

@@ -2,6 +2,9 @@
 
 pub mod acquire;
 pub mod bench;
+pub mod captures;
+pub mod captures_check;
+pub mod captures_init;
 pub mod demo;
 pub mod eval;
 pub mod fit_maps;

@@ -3,6 +3,7 @@
 //! PCA of §6), `spectrum` (the texture's autocorrelation). Text uses the DejaVu Sans compiled into
 //! the binary (assets/), so figures look the same on machines without fonts.
 
+pub mod coverage;
 pub mod hemisphere;
 pub mod histograms;
 pub mod in_plane;
@@ -67,6 +68,25 @@ pub fn save(figure: &impl Figure, dir: &Path, stem: &str) -> CliResult<[String; 
         root.present().map_err(|e| failure("SVG", err(e)))?;
     }
     Ok([png, svg])
+}
+
+/// The PNG file of a figure, in memory (for a caller that writes it whole or not at all).
+pub fn png_bytes(figure: &impl Figure) -> Result<Vec<u8>, String> {
+    register_font();
+    let (w, h) = figure.size();
+    let mut buffer = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        figure.draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    let mut png = std::io::Cursor::new(Vec::new());
+    image::RgbImage::from_raw(w, h, buffer)
+        .expect("buffer size")
+        .write_to(&mut png, image::ImageFormat::Png)
+        .map_err(err)?;
+    Ok(png.into_inner())
 }
 
 /// A gray level 0–1 (clamped) as a colour.

@@ -1,10 +1,11 @@
 //! The opened rig (`Rig`): the positioning devices, the radiometer and the camera that `rig.toml`
 //! names, homing, moves to axis targets with the settle times, measurements, and retries that
 //! reconnect after a transient error. The file's schema is `config`, the mapping between
-//! directions and axis readings `geometry`.
+//! directions and axis readings `geometry`, a table of readings as directions `poses`.
 
 mod config;
 mod geometry;
+pub mod poses;
 
 use std::collections::BTreeMap;
 use std::path::Path;

@@ -22,6 +22,7 @@
 
 pub mod bracket;
 pub mod calibration;
+pub mod check;
 pub mod decode;
 pub mod dng;
 pub mod init;
