@@ -7,6 +7,7 @@ pub mod captures_check;
 pub mod captures_init;
 pub mod demo;
 pub mod eval;
+pub mod fit_many;
 pub mod fit_maps;
 pub mod fit_points;
 pub mod grid;
