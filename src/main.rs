@@ -44,6 +44,7 @@ enum Command {
     Demo(commands::demo::DemoArgs),
     Bench(commands::bench::BenchArgs),
     Kernel(commands::kernel::KernelArgs),
+    Captures(commands::captures::CapturesArgs),
 }
 
 /// The command line, each subcommand's long help ending with its examples.
@@ -92,6 +93,7 @@ fn main() {
         Command::Demo(args) => commands::demo::run(args, cli.verbose),
         Command::Bench(args) => commands::bench::run(args, cli.verbose),
         Command::Kernel(args) => commands::kernel::run(args, cli.verbose),
+        Command::Captures(args) => commands::captures::run(args, cli.verbose),
     };
     if let Err(e) = result {
         eprintln!("tson: error: {e}");

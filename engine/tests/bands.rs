@@ -29,6 +29,7 @@ fn simulated(dir: &Path, near_field: NearField) -> CaptureSet {
         unrectified: false,
         near_field,
         unsaturated: false,
+        camera: Default::default(),
     };
     simulate_into(OutputFolder { target: dir, kind: "captures", inputs: &[], force: false }, &options).unwrap();
     CaptureSet::open(dir).unwrap()

@@ -227,6 +227,7 @@ pub fn simulate(
         unrectified: false,
         near_field: Default::default(),
         unsaturated,
+        camera: Default::default(),
     };
     py.detach(|| simulate_into(OutputFolder { target: &out, kind: "captures", inputs: &[], force }, &options)).or_py()
 }
