@@ -18,6 +18,12 @@ pub const EXAMPLES: &[(&str, &[&str])] = &[
     ("fit", &["tson fit brick --out brick-maps", "tson fit brick --out brick-rgb --rgb --model auto --backend cpu"]),
     ("simulate", &["tson simulate --preset brick --size 32 --out brick", "tson simulate --preset smooth-tile --size 32 --views 40 --noise 0 --out tile"]),
     ("plan", &["tson plan --paper", "tson plan --faces 12 --incident 37.4,180 --json --out plan12.json"]),
+    ("plan next", &["tson plan next brick --count 3 --backend cpu", "tson plan next brick --maps brick-maps --faces 40 --json"]),
+    ("captures", &["tson captures init photos --directions photos.csv --width-mm 50 --height-mm 50", "tson captures check brick"]),
+    ("captures init", &["tson captures init photos --directions photos.csv --width-mm 50 --height-mm 50 --force"]),
+    ("captures check", &["tson captures check photos --plot coverage.png"]),
+    ("export", &["tson export brick-maps --to mitsuba --out brick-mitsuba", "tson export brick-maps --to gltf --out brick-gltf"]),
+    ("fit-many", &["tson fit-many brick tile --out many --local 2", "tson fit-many sets/* --out many --scheduler tcp://head:8786"]),
     ("profile", &["tson profile line.csv", "tson profile --json line.csv"]),
     ("texture", &["tson texture brick --out brick-texture > texture.json"]),
     ("report", &["tson report brick-maps --out brick-report", "tson report brick-maps tile points.csv --out report --backend cpu"]),
@@ -48,6 +54,7 @@ pub const EXAMPLES: &[(&str, &[&str])] = &[
     ("bench grid", &["tson bench grid --values 100000 --repeats 1"]),
     ("bench fit", &["tson bench fit --texels 2000 --cpu-texels 200 --repeats 1 --scipy-texels 0 --noise 0.01"]),
     ("bench job", &["tson bench job --size 32 --repeats 1"]),
+    ("bench plan", &["tson bench plan --size 16 --budget 30 --json plan-bench.json --plot plan-error.png"]),
     ("kernel", &["tson kernel --out paper69.wgsl", "tson kernel --design brick --rgb --weights --out brick-rgb.wgsl"]),
 ];
 

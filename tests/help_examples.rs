@@ -20,6 +20,11 @@ const ORDER: &[&str] = &[
     "grid",
     "fit-points",
     "fit",
+    "captures",
+    "captures init",
+    "captures check",
+    "plan next",
+    "export",
     "profile",
     "texture",
     "report",
@@ -46,8 +51,10 @@ const ORDER: &[&str] = &[
     "bench job",
 ];
 
-/// Only parsed, not run: the whole benchmark.
-const NOT_RUN: &[&str] = &["bench"];
+/// Only parsed, not run: the benchmarks that take minutes (the whole one, and the planning one that
+/// engine/src/bench/plan.rs tests small), and `fit-many`, which runs the Python package
+/// (installed after these tests; python/tests/test_distributed.py runs the command).
+const NOT_RUN: &[&str] = &["bench", "bench plan", "fit-many"];
 
 /// A direct-mode rig (as tests/acquire.rs's): θi on a GRBL axis, θr and φr on two SMC100 axes, and
 /// a Photo Research spectroradiometer.
@@ -179,6 +186,19 @@ fn inputs(dir: &Path) {
     let line: String = (0..400).map(|i| format!("{},{}\n", i as f64 * 0.5, (i as f64 * 0.3).sin() * 2.0)).collect();
     std::fs::write(dir.join("line.csv"), format!("x,z\n{line}")).unwrap();
     std::fs::write(dir.join("rig.toml"), RIG).unwrap();
+    // Photographs without a manifest, and the table of their directions (from an example set).
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/rectified-png");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(example.join("captures.json")).unwrap()).unwrap();
+    std::fs::create_dir(dir.join("photos")).unwrap();
+    let mut table = String::from("file,theta_i,phi_i,theta_r,phi_r\n");
+    for im in manifest["images"].as_array().unwrap() {
+        let file = im["file"].as_str().unwrap();
+        std::fs::copy(example.join(file), dir.join("photos").join(file)).unwrap();
+        let (l, v) = (&im["light"], &im["view"]);
+        table += &format!("{file},{},{},{},{}\n", l["theta"], l["phi"], v["theta"], v["phi"]);
+    }
+    std::fs::write(dir.join("photos.csv"), table).unwrap();
 }
 
 struct Servers(Vec<Child>);

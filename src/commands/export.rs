@@ -31,7 +31,9 @@ pub enum ExportTarget {
 /// texel's fitted material and the per-texel conversion error.
 #[derive(Args, Debug)]
 pub struct ExportArgs {
+    /// The maps: a folder of `tson fit` (or `tson simulate`'s truth.exr, or any maps.exr).
     pub maps: PathBuf,
+    /// The renderer or format to write for (docs/export.md gives each mapping).
     #[arg(long, value_enum)]
     pub to: ExportTarget,
     /// The scene's light direction.
@@ -40,6 +42,7 @@ pub struct ExportArgs {
     /// The scene's view direction (θ below 90°).
     #[arg(long, value_name = "THETA,PHI", allow_hyphen_values = true, default_value = "45,0")]
     pub view: String,
+    /// The folder to write: the textures, the scene or document, and export.json.
     #[arg(long)]
     pub out: PathBuf,
     /// Replace an existing --out folder that tson did not write.

@@ -97,6 +97,8 @@ pub struct NextArgs {
     /// one; the planned one: never shortened, such a pick counts its saturated texels for nothing).
     #[arg(long, allow_negative_numbers = true)]
     pub min_exposure: Option<f64>,
+    /// What each pick maximizes: `a`, the decrease of the mean variance of σ and k; `d`, the
+    /// increase of the log-determinant of the information (D-optimal).
     #[arg(long, value_enum, default_value = "a")]
     pub criterion: CriterionArg,
     /// Backend of the fit where --maps is left out.
