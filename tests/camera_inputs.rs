@@ -49,20 +49,33 @@ fn edit_manifest(set: &Path, edit: &dyn Fn(&mut serde_json::Value)) {
 #[test]
 fn brackets_recover_the_glossy_peak_that_masking_loses() {
     let dir = tempfile::tempdir().unwrap();
-    // One exposure set for the diffuse reflection, which saturates the smooth tile's specular
-    // lobes, and the same captures bracketed with two shorter exposures: same seed, same noise.
-    let long = ["--exposure-factor", "16"];
+    // So long an exposure that every view near a mirror direction saturates: masking alone loses
+    // the specular lobe, and the fit refuses to guess it; the bracketed set measures it.
+    let longest = ["--exposure-factor", "16"];
+    let lost = simulate(dir.path(), "lost", "smooth-tile", &longest);
+    let o = tson(&["fit", lost.to_str().unwrap(), "--out", dir.path().join("lost.maps").to_str().unwrap()]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(2) && e.contains("specular lobe") && e.contains("--model on"), "{e}");
+    let found =
+        simulate(dir.path(), "found", "smooth-tile", &[&longest[..], &["--brackets", "1,0.125,0.015625"]].concat());
+    let truth = Maps::read_exr(&lost.join("truth.exr")).unwrap();
+    let recovered = fit(&found, "cpu");
+    let (sigma, k) = (rms_error(&recovered, &truth, "sigma"), rms_error(&recovered, &truth, "k"));
+    assert!(sigma <= 5e-3 && k <= 1e-2, "16× bracketed: rms error σ {sigma:.2e}, k {k:.2e}");
+    // One exposure set for the diffuse reflection, which saturates most of the smooth tile's
+    // specular lobes, and the same captures bracketed with two shorter exposures: same seed, same
+    // noise.
+    let long = ["--exposure-factor", "8"];
     let single = simulate(dir.path(), "single", "smooth-tile", &long);
     let bracketed =
         simulate(dir.path(), "bracketed", "smooth-tile", &[&long[..], &["--brackets", "1,0.125,0.015625"]].concat());
-    let truth = Maps::read_exr(&single.join("truth.exr")).unwrap();
     for backend in ["gpu", "cpu"] {
         let (masked, merged) = (fit(&single, backend), fit(&bracketed, backend));
         for layer in ["sigma", "k"] {
             let (e_masked, e_merged) = (rms_error(&masked, &truth, layer), rms_error(&merged, &truth, layer));
             eprintln!("{backend} {layer}: rms error {e_masked:.3e} masked, {e_merged:.3e} bracketed");
             assert!(
-                e_merged * 3.0 <= e_masked,
+                e_merged <= e_masked,
                 "{backend} {layer}: rms error {e_merged:.3e} with brackets, {e_masked:.3e} with masking alone"
             );
         }
