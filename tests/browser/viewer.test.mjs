@@ -277,8 +277,8 @@ test('each mode has its legend: scales, the residual diverging, the codes by nam
   await page.close();
 });
 
-test('a colour fit\'s k_stderr, −1 at every texel, reads as undefined', async () => {
-  execFileSync(TSON, ['fit', join(dir, 'set'), '--rgb', '--out', join(dir, 'rgb-maps'), '--backend', 'cpu'], { stdio: ['ignore', 'pipe', 'inherit'] });
+test('a Lambert fit\'s k_stderr, −1 at every texel (k is not fitted), reads as undefined', async () => {
+  execFileSync(TSON, ['fit', join(dir, 'set'), '--model', 'lambert', '--out', join(dir, 'rgb-maps'), '--backend', 'cpu'], { stdio: ['ignore', 'pipe', 'inherit'] });
   const rgb = spawn(TSON, ['view', join(dir, 'rgb-maps'), '--port', '0'], { stdio: ['ignore', 'pipe', 'inherit'] });
   try {
     const rgbUrl = await new Promise((resolve, reject) => {
