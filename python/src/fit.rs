@@ -101,6 +101,16 @@ pub fn pairs_of(directions: &PyReadonlyArray2<'_, f64>) -> PyResult<Vec<(glam::D
     Ok(pairs)
 }
 
+/// Refuses a weight that is negative or not finite, naming it by `field(index)`.
+fn check_weights<T: Copy + Into<f64>>(weights: Option<&[T]>, field: impl Fn(usize) -> String) -> PyResult<()> {
+    let bad =
+        weights.and_then(|w| w.iter().map(|&w| w.into()).enumerate().find(|(_, w)| !(*w >= 0.0 && w.is_finite())));
+    match bad {
+        Some((i, w)) => Err(invalid(&field(i), format!("must be finite and ≥ 0, got {w}"))),
+        None => Ok(()),
+    }
+}
+
 /// One fit; returns the result as JSON (the fields `tson fit-points` prints).
 #[pyfunction]
 pub fn fit_points_json(
@@ -127,9 +137,7 @@ pub fn fit_points_json(
     if values.len() != pairs.len() || weights.is_some_and(|w| w.len() != pairs.len()) {
         return Err(invalid("values", format!("expected {} values (and weights), one per direction", pairs.len())));
     }
-    if let Some((i, w)) = weights.and_then(|w| w.iter().enumerate().find(|(_, w)| !(**w >= 0.0 && w.is_finite()))) {
-        return Err(invalid(&format!("weights[{i}]"), format!("must be finite and ≥ 0, got {w}")));
-    }
+    check_weights(weights, |i| format!("weights[{i}]"))?;
     let design = Design::new(&pairs, s.form, s.config.interreflection);
     let data = Data { values, weights };
     let result = py.detach(|| s.backend.fit_one(&design, data, &s.config)).or_py()?;
@@ -164,18 +172,25 @@ pub fn fit_points_json(
 /// of every fit in row c·m + j.
 fn observation_major(values: &[f32], n_fits: usize, m: usize, channels: usize) -> Vec<f32> {
     let row = m * channels;
-    let column = |r: usize| (r % m) * channels + r / m;
     let mut out = vec![0f32; values.len()];
-    // Sixteen target rows a task: their columns lie side by side in each fit's row, so each cache
-    // line read serves them all.
-    const ROWS: usize = 16;
-    out.par_chunks_mut(ROWS * n_fits.max(1)).enumerate().for_each(|(b, block)| {
-        let first = b * ROWS;
-        let rows: Vec<usize> = (first..(first + ROWS).min(row)).map(column).collect();
-        for i in 0..n_fits {
-            let source = &values[i * row..(i + 1) * row];
-            for (t, &c) in rows.iter().enumerate() {
-                block[t * n_fits + i] = source[c];
+    if n_fits == 0 || row == 0 {
+        return out;
+    }
+    // A task reorders a block of FITS whole fits: it reads them as one contiguous run that stays
+    // in cache and writes one full-cache-line run into each target row, so memory is crossed once.
+    const FITS: usize = 256;
+    let mut blocks: Vec<Vec<&mut [f32]>> = (0..n_fits.div_ceil(FITS)).map(|_| Vec::with_capacity(row)).collect();
+    for target in out.chunks_mut(n_fits) {
+        for (block, piece) in blocks.iter_mut().zip(target.chunks_mut(FITS)) {
+            block.push(piece);
+        }
+    }
+    blocks.into_par_iter().enumerate().for_each(|(b, mut pieces)| {
+        let source = &values[b * FITS * row..((b + 1) * FITS).min(n_fits) * row];
+        for (r, piece) in pieces.iter_mut().enumerate() {
+            let c = (r % m) * channels + r / m;
+            for (t, fit) in piece.iter_mut().zip(source.chunks_exact(row)) {
+                *t = fit[c];
             }
         }
     });
@@ -290,9 +305,7 @@ pub fn fit_batch<'py>(
         if fit_major { (Some(reordered(values)), weights.map(reordered)) } else { (None, None) };
     let values = owned_values.as_deref().unwrap_or(values);
     let weights = owned_weights.as_deref().or(weights);
-    if let Some((i, w)) = weights.and_then(|w| w.iter().enumerate().find(|(_, w)| !(**w >= 0.0 && w.is_finite()))) {
-        return Err(invalid("weights", format!("element {i} must be finite and ≥ 0, got {w}")));
-    }
+    check_weights(weights, |i| format!("weights (element {i} of the observation-major batch)"))?;
     let design = Design::new(&pairs, s.form, s.config.interreflection);
     let config = &s.config;
     // The CPU's column of one fit, in f64: weights as given, or 0 where a value is masked.

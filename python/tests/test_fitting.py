@@ -104,6 +104,20 @@ def test_fit_texels_reads_every_layout_and_dtype_the_same(paper, batch):
         np.testing.assert_array_equal(got["k"], reference["k"])
 
 
+def test_c_ordered_batches_are_reordered_across_blocks(paper, batch):
+    # 600 fits: the engine reorders C-ordered input in blocks of fits, the last one partial.
+    values = batch[0].astype(np.float32)
+    grey = tson.fit_texels(values, paper)
+    in_place = tson.fit_texels(np.asfortranarray(values), paper)
+    for layer in ["sigma", "k", "scale", "status"]:
+        np.testing.assert_array_equal(grey[layer], in_place[layer])
+    colour = np.stack([values, 0.5 * values, 0.25 * values], axis=2)
+    rgb = tson.fit_texels(colour, paper)
+    rgb_in_place = tson.fit_texels(np.asfortranarray(colour), paper)
+    np.testing.assert_array_equal(rgb["sigma"], rgb_in_place["sigma"])
+    np.testing.assert_array_equal(rgb["albedo"], rgb_in_place["albedo"])
+
+
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])
 def test_non_finite_values_are_masked_and_weights_apply(paper, batch, backend):
     values = batch[0][:100].copy()

@@ -9,6 +9,7 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from . import _tson
+from .model import _broadcast_flat
 
 _CODES = _tson.codes()
 #: Status codes of the fits (the ``status`` layer of maps and of :func:`fit_texels`) and their names.
@@ -62,11 +63,8 @@ class FitResult:
 
 
 def _directions(theta_i, phi_i, theta_r, phi_r) -> np.ndarray:
-    try:
-        columns = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (theta_i, phi_i, theta_r, phi_r)))
-    except ValueError as e:
-        raise ValueError(f"directions: do not broadcast together: {e}") from None
-    return np.ascontiguousarray(np.stack([c.reshape(-1) for c in columns], axis=1))
+    _, columns = _broadcast_flat((theta_i, phi_i, theta_r, phi_r), "directions:")
+    return np.ascontiguousarray(np.stack(columns, axis=1))
 
 
 def fit_points(

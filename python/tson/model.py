@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Optional, Tuple, Union
+from typing import List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -10,6 +10,16 @@ from . import _tson
 
 ArrayLike = Union[float, np.ndarray, list]
 Axis = Union[Tuple[float, float, int], np.ndarray, list]
+
+
+def _broadcast_flat(arguments, what: str) -> Tuple[Tuple[int, ...], List[np.ndarray]]:
+    """The arguments as float64, broadcast together as NumPy's ufuncs do: their common shape and
+    each one flattened, C-contiguous. `what` names them in the error."""
+    try:
+        broadcast = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in arguments))
+    except ValueError as e:
+        raise ValueError(f"{what} do not broadcast together: {e}") from None
+    return broadcast[0].shape, [np.ascontiguousarray(a).reshape(-1) for a in broadcast]
 
 
 def eval(
@@ -61,15 +71,8 @@ def eval(
         raise ValueError(f"sigma: required for model={model!r}")
     if uses_k and k is None:
         raise ValueError(f"k: required for model={model!r}")
-    arrays = [np.asarray(a, dtype=np.float64) for a in (theta_i, phi_i, theta_r, phi_r)]
-    arrays.append(np.asarray(sigma if uses_sigma else 0.0, dtype=np.float64))
-    arrays.append(np.asarray(k if uses_k else 0.0, dtype=np.float64))
-    try:
-        broadcast = np.broadcast_arrays(*arrays)
-    except ValueError as e:
-        raise ValueError(f"eval: the arguments do not broadcast together: {e}") from None
-    shape = broadcast[0].shape
-    flat = [np.ascontiguousarray(a).reshape(-1) for a in broadcast]
+    arguments = (theta_i, phi_i, theta_r, phi_r, sigma if uses_sigma else 0.0, k if uses_k else 0.0)
+    shape, flat = _broadcast_flat(arguments, "eval: the arguments")
     values = _tson.eval_rows(*flat, model, brdf, normalized, interreflection, backend)
     values = values.reshape(shape)
     return values[()] if shape == () else values
