@@ -4,10 +4,28 @@
 //! rotated about the normal to put the light at φ = 180° (where a direct-mode rig's lamp arm
 //! swings) is kept in that rotated form: the same capture for a far-field sample.
 
+use std::path::Path;
+
 use tson_engine::geometry::Angles;
 use tson_engine::plan::Capture;
 
+use crate::error::{DriverError, Result};
 use crate::rig::RigConfig;
+
+/// The captures of `candidates` that the rig of the file `rig` (rig.toml) reaches (`reachable`),
+/// refused where it reaches none.
+pub fn reachable_by_rig_file(rig: &Path, candidates: &[Capture], isotropic: bool) -> Result<Vec<Capture>> {
+    let config = RigConfig::read(rig)?;
+    let kept = reachable(&config, candidates, isotropic);
+    if kept.is_empty() {
+        return Err(DriverError::Config(format!(
+            "{}: the rig reaches none of the {} candidates",
+            rig.display(),
+            candidates.len()
+        )));
+    }
+    Ok(kept)
+}
 
 /// Whether `rig` reaches capture `c` as it is.
 pub fn reaches(rig: &RigConfig, c: &Capture) -> bool {

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
+use tson_drivers::reach::reachable_by_rig_file;
 use tson_engine::capture::CaptureSet;
 use tson_engine::plan::Plan;
 use tson_engine::planning::{self, candidates, Criterion, NextOptions};
@@ -13,10 +14,11 @@ use crate::errors::{invalid, OrPy};
 
 /// The next `count` captures of the set in `dir` (its fit read from `maps`, else fitted on
 /// `backend`), among every pair of `faces` equal-area faces or the captures of the plan file
-/// `candidates`: (the choice as JSON, the picks as a plan file's JSON).
+/// `candidates`, kept to those the rig of the file `rig` reaches: (the choice as JSON, the picks as
+/// a plan file's JSON).
 #[pyfunction]
 #[pyo3(signature = (dir, maps=None, faces=60, candidates=None, count=1, representatives=16, exposure=None,
-                    min_exposure=None, criterion="a", backend="gpu"))]
+                    min_exposure=None, criterion="a", backend="gpu", rig=None))]
 pub fn plan_next(
     py: Python<'_>,
     dir: PathBuf,
@@ -29,6 +31,7 @@ pub fn plan_next(
     min_exposure: Option<f64>,
     criterion: &str,
     backend: &str,
+    rig: Option<PathBuf>,
 ) -> PyResult<(String, String)> {
     let criterion = match criterion {
         "a" => Criterion::A,
@@ -40,10 +43,14 @@ pub fn plan_next(
     py.detach(|| {
         options.check()?;
         let set = CaptureSet::open(&dir)?;
-        let pool = match &candidates {
+        let mut pool = match &candidates {
             Some(path) => candidates::of_plan(&Plan::read(path)?),
             None => candidates::face_pairs(faces)?,
         };
+        if let Some(rig) = &rig {
+            pool = reachable_by_rig_file(rig, &pool, set.near_field().is_far())
+                .map_err(|e| tson_engine::Error::invalid("rig", e.to_string()))?;
+        }
         let fit = match (&maps, backend) {
             (Some(m), _) => planning::read_fit(&set, m)?,
             (None, Some(b)) => planning::fit_set(&set, b)?,

@@ -26,6 +26,50 @@ def test_next_picks_what_tson_plan_next_picks(tmp_path, capture_set):
     assert d.candidates == 144 and len(d.picks) == 2
 
 
+# A direct-mode rig whose lamp reaches θi ≤ 45° at φi = 180° only (docs/drivers.md).
+RIG_45 = """
+[kinematics]
+mode = "direct"
+fixed = { light_phi = 180.0 }
+[devices.lamp]
+kind = "grbl"
+port = "unused"
+[devices.stage]
+kind = "smc100"
+port = "unused"
+[axes.light_theta]
+device = "lamp"
+axis = "X"
+min = 0.0
+max = 45.0
+[axes.view_theta]
+device = "stage"
+address = 1
+min = 0.0
+max = 90.0
+[axes.view_phi]
+device = "stage"
+address = 2
+"""
+
+
+def test_next_keeps_to_what_the_rig_reaches_as_tson_plan_next_does(tmp_path, capture_set):
+    maps = tmp_path / "maps"
+    run_cli("fit", capture_set, "--out", maps, "--backend", "cpu")
+    rig = tmp_path / "rig.toml"
+    rig.write_text(RIG_45)
+    cli = json.loads(run_cli("plan", "next", capture_set, "--maps", maps, "--count", "3", "--rig", rig, "--json").stdout)
+    chosen = tson.plan.next(capture_set, maps=maps, count=3, rig=rig)
+    assert chosen.candidates == cli["candidates"] < 3600
+    assert [(p.light, p.view) for p in chosen.picks] == [
+        ((c["capture"]["light"]["theta"], c["capture"]["light"]["phi"]), (c["capture"]["view"]["theta"], c["capture"]["view"]["phi"]))
+        for c in cli["picks"]
+    ]
+    assert all(p.light[0] <= 45.0 and p.light[1] == pytest.approx(180.0) for p in chosen.picks)
+    with pytest.raises(ValueError, match="nowhere.toml"):
+        tson.plan.next(capture_set, maps=maps, rig=tmp_path / "nowhere.toml")
+
+
 def test_next_refuses_bad_input_naming_the_argument(capture_set):
     with pytest.raises(ValueError, match="--count"):
         tson.plan.next(capture_set, count=0, backend="cpu")

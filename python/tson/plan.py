@@ -102,6 +102,7 @@ def next(
     min_exposure: Optional[float] = None,
     criterion: str = "a",
     backend: str = "gpu",
+    rig: "Optional[os.PathLike[str] | str]" = None,
 ) -> NextCaptures:
     """The next `count` captures of a capture set, chosen from its fit's own uncertainty as
     ``tson plan next`` chooses them (docs/planning.md).
@@ -109,8 +110,9 @@ def next(
     `captures` is a capture-set folder or a :class:`tson.CaptureSet`; `maps` its fit (a maps
     folder of the set as it is now), fitted on `backend` where left out. Candidates are every
     (light, view) pair of an equal-area sampling of `faces` faces, or the captures of the plan
-    file `candidates`. `criterion` is "a" (the relative decrease of the mean variances of σ and
-    k) or "d" (D-optimal: the increase of log det of each texel's information).
+    file `candidates`, kept to those the rig of the file `rig` (rig.toml) reaches. `criterion` is
+    "a" (the relative decrease of the mean variances of σ and k) or "d" (D-optimal: the increase of
+    log det of each texel's information).
     """
     path = getattr(captures, "path", captures)
     chosen, plan_json = _tson.plan_next(
@@ -124,6 +126,7 @@ def next(
         None if min_exposure is None else float(min_exposure),
         criterion,
         backend,
+        None if rig is None else os.fspath(rig),
     )
     d = json.loads(chosen)
     a = lambda x: (float(x["theta"]), float(x["phi"]))  # noqa: E731

@@ -6,7 +6,6 @@
 use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
-use tson_drivers::rig::RigConfig;
 use tson_engine::capture::CaptureSet;
 use tson_engine::plan::{EqualArea, Plan, PAPER_INCIDENT};
 use tson_engine::planning::{self, candidates, Criterion, NextOptions};
@@ -130,12 +129,7 @@ fn next(args: NextArgs, verbose: bool) -> CliResult {
         (None, faces) => candidates::face_pairs(faces.unwrap_or(DEFAULT_FACES))?,
     };
     if let Some(rig) = &args.rig {
-        let config = RigConfig::read(rig).map_err(CliError::from)?;
-        let all = candidates.len();
-        candidates = tson_drivers::reach::reachable(&config, &candidates, set.near_field().is_far());
-        if candidates.is_empty() {
-            return Err(CliError::input(format!("{}: the rig reaches none of the {all} candidates", rig.display())));
-        }
+        candidates = tson_drivers::reach::reachable_by_rig_file(rig, &candidates, set.near_field().is_far())?;
     }
     let maps = match &args.maps {
         Some(dir) => planning::read_fit(&set, dir)?,
