@@ -6,7 +6,8 @@ its own device):
 - per set: the task's seconds and the bytes it reads, fitting SETS simulated sets of SIZE² texels
   under the paper's 69 captures (16-bit PNG) with `fit_many`, on 1 worker and on 2;
 - per band: `fit_large` of one set in BANDS bands, each band's seconds and bytes decoded, against
-  one `tson.fit` of the whole set (what re-decoding the PNGs per band costs);
+  one `tson.fit` of the whole set (what re-decoding the PNGs per band costs), and the same after
+  the set is converted once to OpenEXR (`CaptureSet.convert`), whose bands read only their rows;
 - the scheduler's overhead per task (no-op tasks, submitted and gathered);
 
 and from them projects the throughput on N workers with a given storage bandwidth: N workers fit
@@ -100,6 +101,18 @@ def measure(args) -> dict:
                     "band_s": [b["seconds"] for b in banded["band_tasks"]],
                     "set_bytes": folder_bytes(large),
                 }
+                # The same set converted once to OpenEXR: each band reads only its rows.
+                started = time.perf_counter()
+                converted = tson.CaptureSet.open(large).convert(work / "large-exr")
+                convert_s = time.perf_counter() - started
+                started = time.perf_counter()
+                banded_exr = td.fit_large(converted.path, work / "large-exr-banded", client, band_rows=rows)
+                result["bands"].update({
+                    "convert_s": convert_s,
+                    "converted_bytes": folder_bytes(converted.path),
+                    "exr_banded_wall_s": time.perf_counter() - started,
+                    "exr_band_load_s_sum": banded_exr["timings_s"]["load"],
+                })
     result["machine"] = f"{platform.node()}: {os.cpu_count()} cores, {platform.platform()}"
     return result
 
@@ -141,6 +154,12 @@ def markdown(r: dict) -> str:
         f"{b['band_load_s_sum']:.2f} s in all against {b['whole_load_s']:.2f} s once, since each band decodes "
         f"every PNG whole ({b['set_bytes'] / 1e6:.1f} MB read per band). Bands pay where a set does not fit "
         "one machine's memory or time, not on sets that do.",
+        "",
+        f"The same set converted once to OpenEXR (`tson captures convert`: {b['convert_s']:.2f} s, "
+        f"{b['converted_bytes'] / 1e6:.1f} MB written), whose bands read only their rows: the {b['bands']} bands "
+        f"decoded {b['exr_band_load_s_sum']:.2f} s in all (against {b['band_load_s_sum']:.2f} s from PNG), "
+        f"{b['exr_banded_wall_s']:.2f} s on 1 worker. The conversion pays once the decoding it saves, "
+        f"{b['band_load_s_sum'] - b['exr_band_load_s_sum']:.2f} s here, exceeds its own time.",
         "",
         "**Projection** (not measured): N workers, each as fast as this machine's one, fit "
         "N / (t_set + overhead) sets per second until the storage limits them to bandwidth / bytes per set:",

@@ -22,6 +22,7 @@ pub const EXAMPLES: &[(&str, &[&str])] = &[
     ("captures", &["tson captures init photos --directions photos.csv --width-mm 50 --height-mm 50", "tson captures check brick"]),
     ("captures init", &["tson captures init photos --directions photos.csv --width-mm 50 --height-mm 50 --force"]),
     ("captures check", &["tson captures check photos --plot coverage.png"]),
+    ("captures convert", &["tson captures convert brick --out brick-exr"]),
     ("export", &["tson export brick-maps --to mitsuba --out brick-mitsuba", "tson export brick-maps --to gltf --out brick-gltf"]),
     ("fit-many", &["tson fit-many brick tile --out many --local 2", "tson fit-many sets/* --out many --scheduler tcp://head:8786"]),
     ("profile", &["tson profile line.csv", "tson profile --json line.csv"]),

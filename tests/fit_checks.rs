@@ -214,7 +214,8 @@ fn doubtful_fits_warn_and_strict_exits_3_with_the_maps_written() {
     assert!(stderr(&o).contains("40 of 69 captures have more than half their texels saturated or dark"));
 }
 
-/// SHA-256 over the `sha256sum` lines of captures.json and the images, in manifest order.
+/// SHA-256 over the `sha256sum` lines of captures.json and the images, in manifest order (a
+/// simulated set names no other files).
 fn captures_digest(set: &Path) -> String {
     let hex = |b: &[u8]| b.iter().map(|x| format!("{x:02x}")).collect::<String>();
     let m = read_json(&set.join("captures.json"));

@@ -23,6 +23,7 @@ const ORDER: &[&str] = &[
     "captures",
     "captures init",
     "captures check",
+    "captures convert",
     "plan next",
     "export",
     "profile",

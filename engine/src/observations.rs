@@ -121,8 +121,7 @@ pub struct Bands {
     pub rows_per_band: usize,
     /// The bytes of raw pixel data decoded.
     pub decoded_bytes: u64,
-    /// Each capture's texels by mask, counted as it was decoded (over the whole capture, whatever
-    /// rows are loaded).
+    /// Each capture's texels by mask, counted over the rows loaded.
     pub masks: Vec<CaptureMasks>,
     store: Store,
 }
@@ -178,7 +177,6 @@ impl Bands {
             ));
         }
         let height = rows.len();
-        let skip = rows.start * width;
         let channels = if keep == Channels::Luminance { 1 } else { stored };
         let m = set.manifest.images.len();
         let weighted = set.has_weights();
@@ -192,18 +190,14 @@ impl Bands {
         let decoded = std::sync::atomic::AtomicU64::new(0);
         let masks = Mutex::new(vec![CaptureMasks::default(); m]);
         let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
-            let plane = set.rectified_plane(j, (width, set_height))?;
+            let plane = set.rectified_rows(j, (width, set_height), rows.clone())?;
             decoded.fetch_add(plane.raw_bytes, std::sync::atomic::Ordering::Relaxed);
             masks.lock().expect("masks")[j] = CaptureMasks::of(&plane.values, plane.channels);
             let pc = plane.channels;
-            let rows_values = &plane.values[skip * pc..(skip + n) * pc];
+            let rows_values = &plane.values[..];
             // In a set with weights every image has them: 1 where an image's own value is valid.
             let weights: Option<Vec<f32>> = weighted.then(|| match &plane.weights {
-                Some(w) => rows_values
-                    .iter()
-                    .zip(&w[skip * pc..(skip + n) * pc])
-                    .map(|(v, w)| if v.is_finite() { *w } else { 0.0 })
-                    .collect(),
+                Some(w) => rows_values.iter().zip(w).map(|(v, w)| if v.is_finite() { *w } else { 0.0 }).collect(),
                 None => rows_values.iter().map(|v| if v.is_finite() { 1.0 } else { 0.0 }).collect(),
             });
             if keep == Channels::Luminance && pc == 3 {

@@ -12,20 +12,26 @@ use tson_engine::fit::{FitConfig, FitModel, ModelChoice, Refine};
 use tson_engine::gpu::GpuContext;
 use tson_engine::maps::band::{assemble, fit_band, BandFit};
 use tson_engine::maps::fit::{fit_to_folder, load_for_fit, FolderFit};
+use tson_engine::maps::warnings::WarningKind;
 use tson_engine::maps::{Maps, MAPS_FILE};
 use tson_engine::plan;
 use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
 
 const SIZE: usize = 20;
 
-fn simulated(dir: &Path, near_field: NearField) -> CaptureSet {
+fn tson_model() -> ModelChoice {
+    ModelChoice::Fixed(FitModel::Tson)
+}
+
+/// A simulated set of `size`² texels, as 16-bit PNG (`bits` 16) or float OpenEXR (32).
+fn simulated_as(dir: &Path, near_field: NearField, size: usize, bits: u8) -> CaptureSet {
     let options = SimulateOptions {
         preset: Preset::Mixed,
-        size: SIZE,
+        size,
         views: plan::paper69_degrees(),
         noise: 0.01,
         seed: 3,
-        bits: 16,
+        bits,
         unrectified: false,
         near_field,
         unsaturated: false,
@@ -33,6 +39,10 @@ fn simulated(dir: &Path, near_field: NearField) -> CaptureSet {
     };
     simulate_into(OutputFolder { target: dir, kind: "captures", inputs: &[], force: false }, &options).unwrap();
     CaptureSet::open(dir).unwrap()
+}
+
+fn simulated(dir: &Path, near_field: NearField) -> CaptureSet {
+    simulated_as(dir, near_field, SIZE, 16)
 }
 
 fn request(backend: Backend<'_>, rgb: bool) -> FolderFit {
@@ -85,21 +95,31 @@ fn assert_same(a: &Maps, b: &Maps, tolerance: f32, what: &str) {
 }
 
 fn check(backend: Backend<'_>, rgb: bool, near: NearField, tolerance: f32) {
+    check_set(backend, rgb, tolerance, &|dir| simulated(dir, near), &format!("near={near:?}"));
+}
+
+/// Bands of the set `make` writes into a folder, fitted alone and assembled, against its fit whole.
+fn check_set(backend: Backend<'_>, rgb: bool, tolerance: f32, make: &dyn Fn(&Path) -> CaptureSet, what: &str) {
     let dir = tempfile::tempdir().unwrap();
-    let set = simulated(&dir.path().join("cs"), near);
+    let set = make(&dir.path().join("cs"));
     let expected = whole(&set, backend, rgb, &dir.path().join("whole"));
     let rows = [0..3, 3..11, 11..12, 12..SIZE];
     let mut fits = banded(&set, backend, rgb, &rows, dir.path());
     fits.reverse();
     let out = dir.path().join("assembled");
     let inputs = [set.dir.as_path()];
-    let summary =
-        assemble(&set, &fits, "tson", true, OutputFolder { target: &out, kind: "maps", inputs: &inputs, force: false })
-            .unwrap();
+    let summary = assemble(
+        &set,
+        &fits,
+        tson_model(),
+        true,
+        OutputFolder { target: &out, kind: "maps", inputs: &inputs, force: false },
+    )
+    .unwrap();
     assert_eq!((summary.width, summary.height, summary.bands), (SIZE, SIZE, rows.len()));
     assert!(summary.timings_s.fit > 0.0 && summary.throughput.texels_per_s > 0.0);
     let assembled = Maps::read_exr(&out.join(MAPS_FILE)).unwrap();
-    assert_same(&expected, &assembled, tolerance, &format!("{} rgb={rgb} near={near:?}", backend.describe()));
+    assert_same(&expected, &assembled, tolerance, &format!("{} rgb={rgb} {what}", backend.describe()));
     let whole_summary = tson_engine::maps::summary::Summary::read(&dir.path().join("whole")).unwrap();
     assert_eq!(summary.stats, whole_summary.stats, "the statistics of the same maps");
     assert_eq!(summary.warnings, whole_summary.warnings);
@@ -123,6 +143,57 @@ fn bands_fitted_alone_assemble_into_the_whole_sets_maps_on_the_gpu() {
     check(Backend::Gpu(&ctx), false, NearField::default(), 1e-6);
     check(Backend::Gpu(&ctx), true, NearField::default(), 1e-6);
     check(Backend::Gpu(&ctx), false, NearField { camera_mm: Some(300.0), light_mm: None }, 1e-6);
+    let exr = |dir: &Path| simulated_as(dir, NearField::default(), SIZE, 32);
+    check_set(Backend::Gpu(&ctx), true, 1e-6, &exr, "OpenEXR");
+}
+
+#[test]
+fn openexr_bands_read_their_rows_and_equal_the_whole_set() {
+    let exr = |dir: &Path| simulated_as(dir, NearField::default(), SIZE, 32);
+    check_set(Backend::Cpu, false, 0.0, &exr, "OpenEXR");
+    check_set(Backend::Cpu, true, 0.0, &exr, "OpenEXR");
+    // A quarter of a taller set's rows: only the OpenEXR chunks that hold them are decoded.
+    let dir = tempfile::tempdir().unwrap();
+    let (size, rows) = (64, 48..64);
+    for (bits, most) in [(32, 0.5), (16, 1.0)] {
+        let set = simulated_as(&dir.path().join(format!("cs{bits}")), NearField::default(), size, bits);
+        let request = request(Backend::Cpu, false);
+        let all = load_for_fit(&set, Backend::Cpu, &request, usize::MAX, &|_| {}).unwrap().decoded_bytes;
+        let file = dir.path().join(format!("band{bits}.exr"));
+        let band = fit_band(&set, rows.clone(), Backend::Cpu, &request, usize::MAX, &file).unwrap();
+        let share = band.decoded_bytes as f64 / all as f64;
+        assert!(share <= most && share >= 0.25, "{bits}-bit: the band of rows {rows:?} decoded {share} of the set");
+    }
+}
+
+#[test]
+fn the_assembly_judges_the_masks_of_the_whole_set_as_tson_fit_does() {
+    // 40 of the 69 captures black throughout: `tson fit` warns; so must the bands assembled, whose
+    // tasks each saw a part of every capture.
+    let dark = |dir: &Path| {
+        let set = simulated(dir, NearField::default());
+        let manifest = dir.join("captures.json");
+        let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&manifest).unwrap()).unwrap();
+        for im in m["images"].as_array_mut().unwrap().iter_mut().take(40) {
+            im["black"] = 65534.0.into();
+        }
+        std::fs::write(&manifest, m.to_string()).unwrap();
+        drop(set);
+        CaptureSet::open(dir).unwrap()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let set = dark(&dir.path().join("cs"));
+    let expected = whole(&set, Backend::Cpu, false, &dir.path().join("whole"));
+    let fits = banded(&set, Backend::Cpu, false, &[0..7, 7..SIZE], dir.path());
+    assert!(fits.iter().all(|f| f.masks.len() == 69 && f.masks[0].dark == f.masks[0].texels));
+    let out = dir.path().join("assembled");
+    let inputs = [set.dir.as_path()];
+    let folder = OutputFolder { target: &out, kind: "maps", inputs: &inputs, force: false };
+    let summary = assemble(&set, &fits, tson_model(), false, folder).unwrap();
+    let whole_summary = tson_engine::maps::summary::Summary::read(&dir.path().join("whole")).unwrap();
+    assert!(summary.warnings.iter().any(|w| w.kind == WarningKind::SaturatedOrDark), "{:?}", summary.warnings);
+    assert_eq!(summary.warnings, whole_summary.warnings);
+    assert_same(&expected, &Maps::read_exr(&out.join(MAPS_FILE)).unwrap(), 0.0, "dark captures");
 }
 
 #[test]
@@ -133,9 +204,15 @@ fn bands_that_miss_or_repeat_rows_or_hold_other_texels_are_refused_by_name() {
     let inputs = [set.dir.as_path()];
     let out = dir.path().join("maps");
     let try_assemble = |fits: &[BandFit]| {
-        assemble(&set, fits, "tson", false, OutputFolder { target: &out, kind: "maps", inputs: &inputs, force: false })
-            .unwrap_err()
-            .to_string()
+        assemble(
+            &set,
+            fits,
+            tson_model(),
+            false,
+            OutputFolder { target: &out, kind: "maps", inputs: &inputs, force: false },
+        )
+        .unwrap_err()
+        .to_string()
     };
     let e = try_assemble(&fits[1..]);
     assert!(e.contains("band-8.exr") && e.contains("gap") && e.contains("row 0"), "{e}");

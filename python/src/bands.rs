@@ -63,7 +63,7 @@ pub fn assemble_rows(
             let set = open_for_fit(&dir, rgb)?;
             let inputs = [dir.as_path()];
             let out = OutputFolder { target: &out, kind: "maps", inputs: &inputs, force };
-            assemble(&set, &fits, model.name(), true, out)
+            assemble(&set, &fits, model, true, out)
         })
         .or_py()?;
     Ok(serde_json::to_string(&summary).expect("a summary serializes"))

@@ -19,6 +19,7 @@ use pyo3::prelude::*;
 #[pymodule]
 fn _tson(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("DIGEST_RULE", tson_engine::maps::provenance::DIGEST_RULE)?;
     m.add_function(wrap_pyfunction!(device::describe_backend, m)?)?;
     m.add_function(wrap_pyfunction!(eval::eval_rows, m)?)?;
     m.add_function(wrap_pyfunction!(eval::grid_values, m)?)?;
@@ -26,6 +27,8 @@ fn _tson(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(fit::fit_batch, m)?)?;
     m.add_function(wrap_pyfunction!(fit::codes, m)?)?;
     m.add_function(wrap_pyfunction!(sets::capture_set_manifest, m)?)?;
+    m.add_function(wrap_pyfunction!(sets::capture_set_digest, m)?)?;
+    m.add_function(wrap_pyfunction!(sets::capture_set_convert, m)?)?;
     m.add_function(wrap_pyfunction!(sets::capture_set_grid, m)?)?;
     m.add_function(wrap_pyfunction!(sets::capture_set_observations, m)?)?;
     m.add_function(wrap_pyfunction!(sets::fit_capture_set, m)?)?;

@@ -10,14 +10,15 @@ use numpy::{IntoPyArray, PyArray1, PyArray3, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyList;
 use tson_engine::backend::Backend;
-use tson_engine::capture::CaptureSet;
+use tson_engine::capture::convert::convert_to_openexr;
+use tson_engine::capture::{CaptureSet, Manifest};
 use tson_engine::files::OutputFolder;
 use tson_engine::fit::{FitConfig, ModelChoice, Refine};
 use tson_engine::geometry::Angles;
 use tson_engine::gpu::render::{render, Output, Scene};
 use tson_engine::maps::fit::{fit_in_memory, load_for_fit, FittedSet, FolderFit};
 use tson_engine::maps::summary::Summary;
-use tson_engine::maps::{Maps, MAPS_FILE};
+use tson_engine::maps::{provenance, Maps, MAPS_FILE};
 use tson_engine::observations::{Bands, Channels};
 use tson_engine::plan::Plan;
 use tson_engine::simulate::{simulate_into, Preset, SimulateOptions};
@@ -30,6 +31,25 @@ use crate::errors::{invalid, OrPy};
 pub fn capture_set_manifest(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
     let set = py.detach(|| CaptureSet::open(&dir)).or_py()?;
     Ok(serde_json::to_string(&set.manifest).expect("a manifest serializes"))
+}
+
+/// The digest of the capture set in `dir` (`DIGEST_RULE`), from its manifest and the files it
+/// names, without opening the images.
+#[pyfunction]
+pub fn capture_set_digest(py: Python<'_>, dir: PathBuf) -> PyResult<String> {
+    py.detach(|| provenance::manifest_sha256(&dir, &Manifest::read(&dir)?)).or_py()
+}
+
+/// The set in `dir` written as OpenEXR into `out` (`capture::convert`); returns the files written.
+#[pyfunction]
+pub fn capture_set_convert(py: Python<'_>, dir: PathBuf, out: PathBuf, force: bool) -> PyResult<usize> {
+    py.detach(|| {
+        let set = CaptureSet::open(&dir)?;
+        let inputs = [dir.as_path()];
+        convert_to_openexr(&set, OutputFolder { target: &out, kind: "captures", inputs: &inputs, force })
+    })
+    .map(|done| done.files)
+    .or_py()
 }
 
 /// (width, height, channels) of the set's images, each image's header read and checked.

@@ -85,6 +85,9 @@ def test_many_sets_on_cpu_workers_equal_their_single_machine_fits_and_a_rerun_sk
     assert row["texels"] == 144 and sum(row["status_counts"].values()) == 144 and row["texels_per_s"] > 0
     assert row["backend"].startswith("cpu"), "no GPU workers: the CPU backend"
     assert "144" in report.table() and "6 fitted" in report.table()
+    # The digest a rerun compares is the one the maps record (one rule, the engine's).
+    provenance = json.loads((out / six_sets[0].name / "summary.json").read_text())["provenance"]
+    assert row["digest"] == provenance["captures_sha256"] and summary["digest_rule"] == provenance["captures_digest_rule"]
 
     again = td.fit_many(six_sets, out, cpu_client)
     assert [s["status"] for s in again.sets] == ["skipped"] * 6

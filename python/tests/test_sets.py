@@ -63,6 +63,21 @@ def test_fit_gives_the_maps_of_tson_fit(tmp_path, capture_set, backend, rgb):
     assert maps.summary["stats"] == summary["stats"]
 
 
+def test_convert_writes_what_tson_captures_convert_writes_and_fits_alike(tmp_path, capture_set):
+    run_cli("captures", "convert", capture_set, "--out", tmp_path / "cli")
+    converted = tson.CaptureSet.open(capture_set).convert(tmp_path / "py")
+    assert all(im["file"].endswith(".exr") for im in converted.manifest["images"])
+    assert converted.manifest == json.loads((tmp_path / "cli" / "captures.json").read_text())
+    for im in converted.manifest["images"]:
+        assert (tmp_path / "py" / im["file"]).read_bytes() == (tmp_path / "cli" / im["file"]).read_bytes()
+    original = tson.fit(capture_set, backend="cpu")
+    again = tson.fit(converted, backend="cpu")
+    for name, layer in original.layers.items():
+        np.testing.assert_array_equal(again[name], layer, err_msg=name)
+    with pytest.raises(ValueError, match="an output never replaces or writes into an input"):
+        converted.convert(tmp_path / "py")
+
+
 def test_maps_saved_from_python_are_a_maps_folder_the_command_line_reads(tmp_path, capture_set):
     maps = tson.fit(capture_set, backend="gpu")
     maps.layers["sigma"] = maps["sigma"] * 1.0  # an edited layer goes out as it is

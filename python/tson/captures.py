@@ -83,6 +83,13 @@ class CaptureSet:
         shape = (width * height, captures) if channels == 1 else (width * height, captures, channels)
         return Observations(flat.reshape(shape, order="F"), self.directions(), width, height)
 
+    def convert(self, out: PathLike, force: bool = False) -> "CaptureSet":
+        """Writes the set again as float OpenEXR into `out` (``tson captures convert``): the same
+        values and levels, read by rows thereafter (a band of :func:`tson.distributed.fit_large`
+        decodes only its rows), and the same maps. Returns the converted set."""
+        _tson.capture_set_convert(os.fspath(self.path), os.fspath(out), force)
+        return CaptureSet.open(out)
+
 
 def simulate(
     out: PathLike,

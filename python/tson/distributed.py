@@ -26,7 +26,6 @@ Also a command line: ``python -m tson.distributed DIRS... --out OUT --scheduler 
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -45,8 +44,9 @@ PathLike = Union[str, "os.PathLike[str]"]
 GPU = "GPU"
 #: The format of ``OUT/summary.json``.
 SUMMARY_FORMAT = "tson-fit-many/1"
-#: How a set's inputs are digested, as the summary records it.
-DIGEST_RULE = "sha256 of the sha256sum lines of every file in the set's folder, sorted by path"
+#: How a set's inputs are digested, as the summary records it: the engine's rule, the one that
+#: maps record as their provenance.
+DIGEST_RULE = _tson.DIGEST_RULE
 
 try:
     from distributed import WorkerPlugin as _WorkerPlugin
@@ -107,16 +107,9 @@ def _backend_here(asked: Optional[str]) -> str:
 
 
 def inputs_digest(captures: PathLike) -> str:
-    """The digest of a capture set's inputs (:data:`DIGEST_RULE`): equal digests, equal inputs."""
-    root = Path(os.fspath(captures))
-    lines = []
-    for path in sorted(p for p in root.rglob("*") if p.is_file()):
-        h = hashlib.sha256()
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-        lines.append(f"{h.hexdigest()}  {path.relative_to(root).as_posix()}\n")
-    return hashlib.sha256("".join(lines).encode()).hexdigest()
+    """The digest of a capture set's inputs (:data:`DIGEST_RULE`): equal digests, equal inputs.
+    It is the ``captures_sha256`` that the set's maps record in their provenance."""
+    return _tson.capture_set_digest(os.fspath(captures))
 
 
 def _fit_set_task(
@@ -162,10 +155,14 @@ def _fit_band_task(
     return fit
 
 
+#: What a band task adds to the engine's band fit (`_fit_band_task`).
+_BAND_TASK_KEYS = ("seconds", "host")
+
+
 def _assemble_task(captures: str, bands: List[Dict[str, Any]], out: str, rgb: bool, model: str, force: bool,
                    bands_dir: str) -> Dict[str, Any]:
-    fits = [{k: b[k] for k in ("rows", "file", "layers", "backend", "solver", "load_s", "fit_s", "decoded_bytes")}
-            for b in bands]
+    # The engine's band fits, less what the band tasks added beside them.
+    fits = [{k: v for k, v in b.items() if k not in _BAND_TASK_KEYS} for b in bands]
     summary = json.loads(_tson.assemble_rows(captures, json.dumps(fits), out, rgb, model, force))
     shutil.rmtree(bands_dir, ignore_errors=True)
     return summary

@@ -4,6 +4,7 @@ pub mod acquire;
 pub mod bench;
 pub mod captures;
 pub mod captures_check;
+pub mod captures_convert;
 pub mod captures_init;
 pub mod demo;
 pub mod eval;

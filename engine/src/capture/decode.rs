@@ -5,9 +5,9 @@
 
 use std::path::Path;
 
-use super::raw;
 pub use super::stored::{FileLevels, Stored, Values};
 use super::Encoding;
+use super::{openexr, raw};
 use crate::{Error, Result};
 
 /// The file kinds, as `kind_of` tells them.
@@ -127,7 +127,7 @@ pub fn describe(path: &Path) -> Result<Description> {
             Ok(Description {
                 width: header.layer_size.width(),
                 height: header.layer_size.height(),
-                channels: 3,
+                channels: openexr::channel_names(header, path)?.len(),
                 format: "float OpenEXR".into(),
                 encoding: Encoding::Linear,
             })
@@ -179,6 +179,27 @@ pub fn linear_to_srgb(v: f64) -> f64 {
     }
 }
 
+/// Reads the rows `rows` of a file as stored (a band of texel rows fitted on its own). Only an
+/// OpenEXR file is read by rows: the chunks (scanline blocks or tiles) that hold them are read and
+/// decompressed, no others. PNG, TIFF, JPEG and RAW files are decoded whole and cropped.
+pub fn read_rows(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64, rows: std::ops::Range<usize>) -> Result<Stored> {
+    match kind_of(path) {
+        Kind::OpenExr => openexr::read(path, Some(rows)),
+        _ => read(path, saturation)?.rows(rows, path),
+    }
+}
+
+/// Refuses rows that are not a range of an image `height` rows high.
+pub(crate) fn check_rows(rows: &std::ops::Range<usize>, height: usize, path: &Path) -> Result<()> {
+    if rows.start < rows.end && rows.end <= height {
+        return Ok(());
+    }
+    Err(Error::invalid(
+        path.display().to_string(),
+        format!("has {height} rows; rows {}..{} were asked for", rows.start, rows.end),
+    ))
+}
+
 /// Reads a file's values as stored. `saturation(levels)` is the raw value at which a RAW file's
 /// sensels saturate, given what the file records: a binned value is saturated where any of its
 /// sensels is.
@@ -186,26 +207,7 @@ pub fn read(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64) -> Result<Stor
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
     match kind_of(path) {
         Kind::CameraRaw => raw::read(path, saturation),
-        Kind::OpenExr => {
-            let image = exr::prelude::read_first_rgba_layer_from_file(
-                path,
-                |res, _| (res.width(), vec![[0f32; 3]; res.width() * res.height()]),
-                |(w, px), pos, (r, g, b, _a): (f32, f32, f32, f32)| px[pos.y() * *w + pos.x()] = [r, g, b],
-            )
-            .map_err(|e| bad(format!("cannot read it as OpenEXR: {e}")))?;
-            let size = image.layer_data.size;
-            let values: Vec<f32> = image.layer_data.channel_data.pixels.1.into_iter().flatten().collect();
-            Ok(Stored {
-                width: size.width(),
-                height: size.height(),
-                channels: 3,
-                raw_bytes: (values.len() * 4) as u64,
-                values: Values::Float(values),
-                format_max: None,
-                default_encoding: Encoding::Linear,
-                file_levels: FileLevels::default(),
-            })
-        }
+        Kind::OpenExr => openexr::read(path, None),
         Kind::Image => {
             let img = open_image(path)?.decode().map_err(|e| bad(format!("cannot decode it: {e}")))?;
             let (width, height) = (img.width() as usize, img.height() as usize);
@@ -213,6 +215,8 @@ pub fn read(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64) -> Result<Stor
             let int = |values: Vec<u16>, levels: usize, bytes: usize| Stored {
                 width,
                 height,
+                first_row: 0,
+                file_height: height,
                 channels,
                 raw_bytes: (values.len() * bytes) as u64,
                 values: Values::Int { values, levels },
@@ -232,6 +236,8 @@ pub fn read(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64) -> Result<Stor
                     Stored {
                         width,
                         height,
+                        first_row: 0,
+                        file_height: height,
                         channels,
                         raw_bytes: (values.len() * 4) as u64,
                         values: Values::Float(values),

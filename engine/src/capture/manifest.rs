@@ -74,6 +74,10 @@ pub struct ImageEntry {
     /// Further exposures of the same capture, merged with `file` per pixel (`capture::bracket`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub bracket: Vec<BracketFrame>,
+    /// In a bracket, the signal (fraction of full scale) below which an exposure is left out where
+    /// another measured the pixel above it (else the camera's, else `bracket::NOISE_FLOOR`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_floor: Option<f64>,
 }
 
 /// One more exposure of a capture: its file and exposure (relative, as `ImageEntry::exposure`).
@@ -119,6 +123,9 @@ pub struct Camera {
     /// pixel from each image in place of its black level.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dark_frame: Option<String>,
+    /// The noise floor of its images' brackets (`ImageEntry::noise_floor`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_floor: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -149,6 +156,7 @@ impl ImageEntry {
             white_level: None,
             white_balance: None,
             bracket: Vec::new(),
+            noise_floor: None,
         }
     }
 
@@ -285,6 +293,7 @@ impl Manifest {
                     ));
                 }
             }
+            check_noise_floor(path, &at("noise_floor"), im.noise_floor)?;
             for (field, v) in [("saturation", im.saturation), ("black", im.black)] {
                 if v.is_some_and(|v| !v.is_finite()) {
                     return Err(manifest_error(path, format!("{} must be finite", at(field))));
@@ -387,6 +396,7 @@ impl Manifest {
         for (name, camera) in &manifest.cameras {
             let at = |field: &str| format!("cameras.{name}: field `{field}`");
             check_levels(path, &|field| at(field), camera.black_level, camera.white_level, camera.white_balance)?;
+            check_noise_floor(path, &at("noise_floor"), camera.noise_floor)?;
         }
         let files = manifest.files();
         for (k, (at, file)) in files.iter().enumerate() {
@@ -398,6 +408,16 @@ impl Manifest {
             }
         }
         Ok(())
+    }
+}
+
+/// A noise floor in [0, 1): a fraction of full scale; `at` names the field.
+fn check_noise_floor(path: &Path, at: &str, floor: Option<f64>) -> Result<()> {
+    match floor {
+        Some(f) if !(0.0..1.0).contains(&f) => {
+            Err(manifest_error(path, format!("{at} = {f} is outside [0, 1) (a fraction of full scale)")))
+        }
+        _ => Ok(()),
     }
 }
 

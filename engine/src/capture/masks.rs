@@ -34,6 +34,16 @@ impl CaptureMasks {
         m
     }
 
+    /// The counts of two disjoint parts of a capture (bands of its rows) together.
+    pub fn plus(self, other: CaptureMasks) -> CaptureMasks {
+        CaptureMasks {
+            texels: self.texels + other.texels,
+            saturated: self.saturated + other.saturated,
+            dark: self.dark + other.dark,
+            missing: self.missing + other.missing,
+        }
+    }
+
     /// Texels with every channel valid.
     pub fn valid(&self) -> u64 {
         self.texels - self.saturated - self.dark - self.missing

@@ -24,6 +24,7 @@
 pub mod bracket;
 pub mod calibration;
 pub mod check;
+pub mod convert;
 pub mod decode;
 pub mod design;
 pub mod dng;
@@ -31,6 +32,7 @@ pub mod init;
 pub mod manifest;
 pub mod masks;
 pub mod near_field;
+pub mod openexr;
 pub mod radiance;
 pub mod raw;
 pub mod rectify;
@@ -50,6 +52,7 @@ use self::near_field::NearField;
 use self::radiance::CameraFrames;
 use self::radiance::Given;
 use self::rectify::{distant_corners, Plane};
+use self::stored::FileLevels;
 pub use crate::geometry::Angles;
 use crate::{Error, Result};
 
@@ -109,39 +112,55 @@ impl CaptureSet {
     /// Image j's relative radiance as its camera took it (before rectification): its file, or its
     /// exposure bracket merged, read with its levels and its camera's frames.
     pub fn capture_plane(&self, j: usize) -> Result<Plane> {
+        self.capture_plane_rows(j, None)
+    }
+
+    /// `capture_plane` of the rows `rows` only (None: all): an OpenEXR file is read by rows
+    /// (`decode::read_rows`), the others whole.
+    fn capture_plane_rows(&self, j: usize, rows: Option<std::ops::Range<usize>>) -> Result<Plane> {
         let im = &self.manifest.images[j];
         let frames = self.frames()?;
         let none = CameraFrames::default();
         let camera_frames = self.manifest.camera_name_of(j).and_then(|n| frames.get(n)).unwrap_or(&none);
         let given = Given::of_image(im, self.manifest.camera_of(j));
         let mut planes: Vec<(Plane, f64)> = Vec::with_capacity(1 + im.bracket.len());
+        // The first file's size as stored (all its rows): the bracket's others must have it.
+        let mut first_size = None;
         for (b, (file, exposure)) in im.frames().enumerate() {
             let path = self.dir.join(file);
-            let stored = decode::read(&path, &|f| given.saturation(f, None))?;
+            let saturation = |f: &FileLevels| given.saturation(f, None);
+            let stored = match &rows {
+                None => decode::read(&path, &saturation)?,
+                Some(rows) => decode::read_rows(&path, &saturation, rows.clone())?,
+            };
+            let file_size = (stored.width, stored.file_height, stored.channels);
             let levels = given.resolve(&stored, exposure);
             let plane = radiance::to_radiance(&stored, &levels, camera_frames, &path)?;
-            if let Some((first, _)) = planes.first() {
-                if (plane.width, plane.height, plane.channels) != (first.width, first.height, first.channels) {
+            if let Some(first) = first_size {
+                if file_size != first {
                     return Err(Error::invalid(
                         path.display().to_string(),
                         format!(
                             "images[{j}].bracket[{}]: is {}×{} with {} channel(s); the bracket's first file, {}, \
                              is {}×{} with {}",
                             b - 1,
-                            plane.width,
-                            plane.height,
-                            plane.channels,
+                            file_size.0,
+                            file_size.1,
+                            file_size.2,
                             im.file,
-                            first.width,
-                            first.height,
-                            first.channels
+                            first.0,
+                            first.1,
+                            first.2
                         ),
                     ));
                 }
             }
+            first_size.get_or_insert(file_size);
             planes.push((plane, exposure));
         }
-        Ok(if planes.len() == 1 { planes.pop().expect("one").0 } else { bracket::merge(&planes) })
+        let floor =
+            im.noise_floor.or(self.manifest.camera_of(j).and_then(|c| c.noise_floor)).unwrap_or(bracket::NOISE_FLOOR);
+        Ok(if planes.len() == 1 { planes.pop().expect("one").0 } else { bracket::merge(&planes, floor) })
     }
 
     /// (light, view) of each capture, from the sample's centre.
@@ -204,12 +223,25 @@ impl CaptureSet {
 
     /// Image j decoded and, if raw, rectified onto the texel grid.
     pub(crate) fn rectified_plane(&self, j: usize, grid: (usize, usize)) -> Result<Plane> {
+        self.rectified_rows(j, grid, 0..grid.1)
+    }
+
+    /// The texel rows `rows` of `rectified_plane`: a rectified image read by rows (only an
+    /// OpenEXR file's chunks that hold them are decoded), a raw view rectified whole and cropped.
+    pub(crate) fn rectified_rows(&self, j: usize, grid: (usize, usize), rows: std::ops::Range<usize>) -> Result<Plane> {
         let im = &self.manifest.images[j];
         let path = self.dir.join(&im.file);
-        let plane = self.capture_plane(j)?;
         if Self::is_rectified(im) {
-            return Ok(plane);
+            let whole = rows == (0..grid.1);
+            return self.capture_plane_rows(j, (!whole).then_some(rows));
         }
+        let plane = self.rectified_whole(j, grid, &path)?;
+        Ok(if rows == (0..grid.1) { plane } else { plane.rows(rows) })
+    }
+
+    fn rectified_whole(&self, j: usize, grid: (usize, usize), path: &Path) -> Result<Plane> {
+        let im = &self.manifest.images[j];
+        let plane = self.capture_plane(j)?;
         let s = &self.manifest.sample;
         let corners = im.corners.unwrap_or_else(|| {
             distant_corners(im.view.direction(), s.width_mm, s.height_mm, (plane.width, plane.height))

@@ -90,6 +90,11 @@ impl Given {
         self.white_level.or(file.white).or(format_max)
     }
 
+    /// The white level a stored file is read with, where one is known (`white`).
+    pub fn white_of(&self, stored: &Stored) -> Option<f64> {
+        self.white(&stored.file_levels, stored.format_max)
+    }
+
     /// The saturation a file's values are read with (`decode::read` needs it for RAW files).
     pub fn saturation(&self, file: &FileLevels, format_max: Option<f64>) -> f64 {
         let white = self.white(file, format_max).unwrap_or(f64::INFINITY);
@@ -140,7 +145,7 @@ impl Levels {
 
 /// Checks that a calibration frame fits an image: its size, and its channels (1 or the image's).
 fn fits(frame: &Frame, stored: &Stored, path: &Path) -> Result<()> {
-    if (frame.width, frame.height) != (stored.width, stored.height)
+    if (frame.width, frame.height) != (stored.width, stored.file_height)
         || !(frame.channels == 1 || frame.channels == stored.channels)
     {
         return Err(Error::invalid(
@@ -148,7 +153,7 @@ fn fits(frame: &Frame, stored: &Stored, path: &Path) -> Result<()> {
             format!(
                 "is {}×{} with {} channel(s); its camera's {} {} is {}×{} with {}: they must match",
                 stored.width,
-                stored.height,
+                stored.file_height,
                 stored.channels,
                 frame.role,
                 frame.file,
@@ -181,7 +186,9 @@ pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path
         fits(frame, stored, path)?;
     }
     let c = stored.channels;
-    let frame_at = |f: &Frame, i: usize| f.values[if f.channels == 1 { i / c } else { i }];
+    // Value i of the rows held is value i + skip of the whole file, where the frames are.
+    let skip = stored.first_row * stored.width * c;
+    let frame_at = |f: &Frame, i: usize| f.values[if f.channels == 1 { (i + skip) / c } else { i + skip }];
     let mut values: Vec<f32> = match (&stored.values, &frames.dark) {
         (Values::Int { values, levels: n }, None) => {
             let tables: Vec<Vec<f32>> = (0..c)
@@ -228,6 +235,8 @@ mod tests {
         Stored {
             width: values.len(),
             height: 1,
+            first_row: 0,
+            file_height: 1,
             channels: 1,
             values: Values::Int { values, levels: 65536 },
             format_max: Some(65535.0),

@@ -221,6 +221,8 @@ pub fn read(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64) -> Result<Stor
     Ok(Stored {
         width,
         height,
+        first_row: 0,
+        file_height: height,
         channels,
         values: Values::Float(values),
         format_max: None,

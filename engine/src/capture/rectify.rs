@@ -120,6 +120,18 @@ pub struct Plane {
 }
 
 impl Plane {
+    /// Its rows `rows` alone (in range: the caller's grid); `raw_bytes` stays what was decoded.
+    pub fn rows(self, rows: std::ops::Range<usize>) -> Plane {
+        let row = self.width * self.channels;
+        let span = rows.start * row..rows.end * row;
+        Plane {
+            height: rows.len(),
+            values: self.values[span.clone()].to_vec(),
+            weights: self.weights.map(|w| w[span].to_vec()),
+            ..self
+        }
+    }
+
     /// Bilinear sample at continuous pixel coordinates (x, y) (pixel centres at +0.5), channel
     /// by channel, of the values and (into `weights`, where the plane has them) their weights:
     /// false where the footprint leaves the image or touches a masked value.

@@ -28,7 +28,11 @@ pub enum Values {
 #[derive(Clone, Debug)]
 pub struct Stored {
     pub width: usize,
+    /// The rows held: `height` rows from `first_row` of the file's `file_height` (a band read
+    /// alone; else all of them).
     pub height: usize,
+    pub first_row: usize,
+    pub file_height: usize,
     /// 1 (gray) or 3 (RGB).
     pub channels: usize,
     pub values: Values,
@@ -39,4 +43,19 @@ pub struct Stored {
     pub file_levels: FileLevels,
     /// The bytes of raw pixel data the values were read from.
     pub raw_bytes: u64,
+}
+
+impl Stored {
+    /// Its rows `rows` alone (`path` names the file if they are not its rows); `raw_bytes` stays
+    /// what was decoded.
+    pub fn rows(self, rows: std::ops::Range<usize>, path: &std::path::Path) -> crate::Result<Stored> {
+        super::decode::check_rows(&rows, self.height, path)?;
+        let row = self.width * self.channels;
+        let span = rows.start * row..rows.end * row;
+        let values = match self.values {
+            Values::Int { values, levels } => Values::Int { values: values[span].to_vec(), levels },
+            Values::Float(values) => Values::Float(values[span].to_vec()),
+        };
+        Ok(Stored { height: rows.len(), first_row: self.first_row + rows.start, values, ..self })
+    }
 }

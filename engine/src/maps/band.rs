@@ -8,8 +8,11 @@
 //! retry could mistake for its result) and returns a `BandFit` that says what the file holds;
 //! `assemble` checks that the bands cover the set's rows exactly once and writes the maps folder.
 //!
-//! A band task decodes every image of the set and keeps its rows: for PNG, whose rows can only be
-//! reached by decoding those above them, each band re-decodes the whole set.
+//! A band task reads only its rows of an OpenEXR image (the chunks that hold them); PNG, TIFF,
+//! JPEG and RAW images, whose rows can only be reached by decoding those above them, it decodes
+//! whole, so each band re-decodes the whole set (`tson captures convert` writes a set as OpenEXR
+//! once). Each band counts its captures' masks over its rows; the assembly sums them, and judges
+//! the design and the saturated-or-dark warning on the whole set as `tson fit` does.
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -21,10 +24,10 @@ use super::provenance::Provenance;
 use super::summary::{Summary, Throughput};
 use super::Maps;
 use crate::backend::Backend;
-use crate::capture::design::DesignCheck;
+use crate::capture::masks::CaptureMasks;
 use crate::capture::CaptureSet;
 use crate::files::OutputFolder;
-use crate::fit::Solver;
+use crate::fit::{ModelChoice, Solver};
 use crate::{Error, Result};
 
 /// What one band task wrote: the set's texel rows `rows` in the OpenEXR `file`, with the layers
@@ -38,13 +41,16 @@ pub struct BandFit {
     pub solver: Solver,
     pub load_s: f64,
     pub fit_s: f64,
-    /// The image bytes the task decoded (the whole of every image, whatever its rows).
+    /// The image bytes the task decoded (an OpenEXR image's chunks that hold its rows; the whole
+    /// of any other image).
     pub decoded_bytes: u64,
+    /// Each capture's texels by mask, over the band's rows.
+    pub masks: Vec<CaptureMasks>,
 }
 
 /// Fits the texel rows `rows` of `set` and writes their maps to `file` (whole or not at all); a
-/// model the set's design cannot determine is refused as `tson fit` refuses it (the masks count
-/// whole captures, so every band of a set judges alike).
+/// model the set's directions cannot determine is refused as `tson fit` refuses it (the masks,
+/// which count the band's rows only, are judged for the whole set by `assemble`).
 pub fn fit_band(
     set: &CaptureSet,
     rows: Range<usize>,
@@ -54,10 +60,10 @@ pub fn fit_band(
     file: &Path,
 ) -> Result<BandFit> {
     crate::files::check_file_target(file)?;
+    require_design(set, &[], request.config.model)?;
     let started = std::time::Instant::now();
     let bands = load_rows_for_fit(set, Some(rows.clone()), backend, request, max_band_bytes, &|_| {})?;
     let load_s = started.elapsed().as_secs_f64();
-    require_design(set, &bands.masks, request.config.model)?;
     let started = std::time::Instant::now();
     let maps = fit_capture_set(set, &bands, backend, &request.config, request.rgb, &|_| {})?;
     let fit_s = started.elapsed().as_secs_f64();
@@ -71,6 +77,7 @@ pub fn fit_band(
         load_s,
         fit_s,
         decoded_bytes: bands.decoded_bytes,
+        masks: bands.masks.clone(),
     })
 }
 
@@ -119,14 +126,14 @@ pub fn stack(fits: &[BandFit], width: usize, height: usize) -> Result<Maps> {
 }
 
 /// Stacks the bands of `set` (`stack`) and writes the maps folder `out` as `FittedSet::write`
-/// does (the model named `model`, with `previews`), its backend and solver the bands', its
-/// timings the sums of the bands' (the work done, not the wall time). The warnings are those of
-/// the maps (`warnings::after_fit`; the captures' masks stay with the band tasks, so the one on
-/// saturated or dark captures is not judged), the provenance that of this process's command.
+/// does (the model `model`, with `previews`), its backend and solver the bands', its
+/// timings the sums of the bands' (the work done, not the wall time). The bands' masks summed are
+/// the whole set's: a model its design cannot determine is refused as `tson fit` refuses it, and
+/// the warnings are `tson fit`'s (`warnings::after_fit`); the provenance is this process's command.
 pub fn assemble(
     set: &CaptureSet,
     fits: &[BandFit],
-    model: &str,
+    model: ModelChoice,
     previews: bool,
     out: OutputFolder<'_>,
 ) -> Result<Summary> {
@@ -147,12 +154,21 @@ pub fn assemble(
         ));
     }
     let mut maps = crate::stages::time("assemble: read bands", || stack(fits, width, height))?;
+    let captures = set.manifest.images.len();
+    if let Some(other) = fits.iter().find(|f| f.masks.len() != captures) {
+        return Err(Error::invalid(
+            other.file.display().to_string(),
+            format!("counts the masks of {} captures; the set has {captures}", other.masks.len()),
+        ));
+    }
+    let masks: Vec<CaptureMasks> =
+        (0..captures).map(|j| fits.iter().fold(CaptureMasks::default(), |sum, f| sum.plus(f.masks[j]))).collect();
+    let design = require_design(set, &masks, model)?;
     let command_line: Vec<String> = std::env::args().collect();
     let provenance = Provenance::of_fit(set, &maps, &command_line)?;
-    maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, model));
-    let mut summary = Summary::for_fit(set, fits.len(), &maps, first.backend.clone(), model, first.solver)?;
-    let design = DesignCheck::of(&set.manifest, &[]);
-    summary.warnings = super::warnings::after_fit(&summary.stats, &[], &set.manifest, &design);
+    maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, model.name()));
+    let mut summary = Summary::for_fit(set, fits.len(), &maps, first.backend.clone(), model.name(), first.solver)?;
+    summary.warnings = super::warnings::after_fit(&summary.stats, &masks, &set.manifest, &design);
     summary.provenance = provenance;
     let (load_s, fit_s) = fits.iter().fold((0.0, 0.0), |(l, f), b| (l + b.load_s, f + b.fit_s));
     let decoded: u64 = fits.iter().map(|b| b.decoded_bytes).sum();

@@ -5,9 +5,11 @@
 //! what it holds.
 //!
 //! The capture-set digest is SHA-256 over the text `sha256sum` prints for `captures.json` and then
-//! every image in the manifest's order ("HEX  NAME\n" per file, HEX the file's own SHA-256):
-//! `(cd SET && sha256sum captures.json IMAGES…) | sha256sum` gives the same, and a set whose
-//! manifest or any image byte changed gives another.
+//! every file the manifest names, in its order (each image, then its bracket's frames; then each
+//! camera's flat field and dark frame; "HEX  NAME\n" per file, HEX the file's own SHA-256):
+//! `(cd SET && sha256sum captures.json FILES…) | sha256sum` gives the same, and a set whose
+//! manifest or any byte of an input changed gives another. Files the manifest does not name are
+//! not inputs, and do not count.
 
 use std::collections::BTreeMap;
 
@@ -16,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::Maps;
-use crate::capture::{CaptureSet, MANIFEST};
+use crate::capture::{CaptureSet, Manifest, MANIFEST};
 use crate::fit::{FitModel, Status};
 use crate::{Error, Result};
 
@@ -24,7 +26,9 @@ use crate::{Error, Result};
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// The digest's algorithm and what it covers, as summary.json states it.
-pub const DIGEST_RULE: &str = "sha256 of the sha256sum lines of captures.json and the images, in manifest order";
+pub const DIGEST_RULE: &str =
+    "sha256 of the sha256sum lines of captures.json and every file it names (images, bracket frames, \
+     flat fields, dark frames), in manifest order";
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -81,9 +85,15 @@ fn hex(bytes: &[u8]) -> String {
 
 /// The capture set's digest (`DIGEST_RULE`).
 pub fn captures_sha256(set: &CaptureSet) -> Result<String> {
-    let mut files = vec![MANIFEST];
-    files.extend(set.manifest.images.iter().map(|im| im.file.as_str()));
-    let lines = sha256sum_lines(&set.dir, &files)?;
+    manifest_sha256(&set.dir, &set.manifest)
+}
+
+/// The digest (`DIGEST_RULE`) of the set in `dir` whose manifest is `manifest`: what a caller
+/// that has not opened the set (a scheduler deciding whether to refit) compares.
+pub fn manifest_sha256(dir: &std::path::Path, manifest: &Manifest) -> Result<String> {
+    let named = manifest.files();
+    let files: Vec<&str> = std::iter::once(MANIFEST).chain(named.iter().map(|(_, file)| *file)).collect();
+    let lines = sha256sum_lines(dir, &files)?;
     Ok(hex(&Sha256::digest(lines.as_bytes())))
 }
 
@@ -135,5 +145,34 @@ mod tests {
         std::fs::write(dir.path().join("a"), "abc").unwrap();
         let lines = sha256sum_lines(dir.path(), &["a"]).unwrap();
         assert_eq!(lines, "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad  a\n");
+    }
+
+    #[test]
+    fn the_digest_covers_every_file_the_manifest_names_and_no_other() {
+        // The repository's bracket example names images, bracket frames and a flat field.
+        let example = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/brackets");
+        let dir = tempfile::tempdir().unwrap();
+        for entry in std::fs::read_dir(&example).unwrap() {
+            let entry = entry.unwrap();
+            std::fs::copy(entry.path(), dir.path().join(entry.file_name())).unwrap();
+        }
+        let manifest = Manifest::read(dir.path()).unwrap();
+        let digest = || manifest_sha256(dir.path(), &manifest).unwrap();
+        let first = digest();
+        std::fs::write(dir.path().join("notes.txt"), "not an input").unwrap();
+        assert_eq!(digest(), first, "a file the manifest does not name");
+        let frame = manifest.images[0].bracket[0].file.clone();
+        let flat = manifest.cameras.values().find_map(|c| c.flat_field.clone()).expect("the example's flat field");
+        let mut seen = vec![first];
+        for name in [frame, flat] {
+            let path = dir.path().join(&name);
+            let mut bytes = std::fs::read(&path).unwrap();
+            let last = bytes.len() - 1;
+            bytes[last] ^= 1;
+            std::fs::write(&path, bytes).unwrap();
+            let now = digest();
+            assert!(!seen.contains(&now), "one byte of {name} changed, the digest did not");
+            seen.push(now);
+        }
     }
 }

@@ -227,11 +227,8 @@ impl CameraModel {
                 }
             }
             _ => {
-                let at = |x: usize, y: usize| {
-                    let i = 3 * (y * width + x);
-                    (signal[i] as f32, signal[i + 1] as f32, signal[i + 2] as f32)
-                };
-                exr::prelude::write_rgb_file(path, width, height, at).map_err(|e| io(e.to_string()))
+                let values: Vec<f32> = signal.iter().map(|&v| v as f32).collect();
+                crate::capture::openexr::write(path, width, height, 3, &values)
             }
         }
     }
