@@ -201,55 +201,104 @@ fn nan_stderr(v: Option<f64>) -> f64 {
     v.unwrap_or(f64::NAN)
 }
 
+/// A layer of results being gathered: one value a fit, pushed in one pass over the results (each
+/// result is a few hundred bytes, so a pass per layer would read them all a dozen times).
+struct Layer<T>(&'static str, Vec<T>);
+
+impl<T: numpy::Element> Layer<T> {
+    fn new(name: &'static str, n: usize) -> Layer<T> {
+        Layer(name, Vec::with_capacity(n))
+    }
+    fn put(self, py: Python<'_>, out: &Bound<'_, PyDict>) -> PyResult<()> {
+        out.set_item(self.0, self.1.into_pyarray(py))
+    }
+    /// As an `n × width` array (the values pushed row by row).
+    fn put_rows(self, py: Python<'_>, out: &Bound<'_, PyDict>, width: usize) -> PyResult<()> {
+        let n = self.1.len() / width;
+        out.set_item(self.0, Array2::from_shape_vec((n, width), self.1).expect("n × width").into_pyarray(py))
+    }
+}
+
 /// The layers of grey results, as NumPy arrays in a dict.
 fn grey_layers<'py>(py: Python<'py>, results: Vec<FitResult>) -> PyResult<Bound<'py, PyDict>> {
     let n = results.len();
+    let f = |name| Layer::<f64>::new(name, n);
+    let [mut sigma, mut k, mut scale, mut albedo, mut cost, mut rms, mut bic, mut sigma_se, mut k_se, mut scale_se] =
+        ["sigma", "k", "scale", "albedo", "cost", "rms", "bic", "sigma_stderr", "k_stderr", "scale_stderr"].map(f);
+    let (mut status, mut model) = (Layer::<u8>::new("status", n), Layer::<u8>::new("model", n));
+    let (mut iterations, mut n_valid) = (Layer::<u32>::new("iterations", n), Layer::<u32>::new("n_valid", n));
+    let mut covariance = Layer::<f64>::new("covariance", 9 * n);
+    for r in &results {
+        sigma.1.push(r.sigma);
+        k.1.push(r.k);
+        scale.1.push(r.scale);
+        albedo.1.push(r.scale * (1.0 - r.k));
+        cost.1.push(r.cost);
+        rms.1.push(r.rms);
+        bic.1.push(r.bic);
+        sigma_se.1.push(nan_stderr(r.stderr.sigma));
+        k_se.1.push(nan_stderr(r.stderr.k));
+        scale_se.1.push(nan_stderr(r.stderr.scale));
+        status.1.push(r.status.code() as u8);
+        model.1.push(r.model.code() as u8);
+        iterations.1.push(r.iterations);
+        n_valid.1.push(r.n_valid as u32);
+        covariance.1.extend(r.covariance.unwrap_or([[f64::NAN; 3]; 3]).into_iter().flatten());
+    }
+    drop(results);
     let out = PyDict::new(py);
-    let column = |f: &dyn Fn(&FitResult) -> f64| results.iter().map(f).collect::<Vec<f64>>();
-    out.set_item("sigma", column(&|r| r.sigma).into_pyarray(py))?;
-    out.set_item("k", column(&|r| r.k).into_pyarray(py))?;
-    out.set_item("scale", column(&|r| r.scale).into_pyarray(py))?;
-    out.set_item("albedo", column(&|r| r.scale * (1.0 - r.k)).into_pyarray(py))?;
-    out.set_item("cost", column(&|r| r.cost).into_pyarray(py))?;
-    out.set_item("rms", column(&|r| r.rms).into_pyarray(py))?;
-    out.set_item("bic", column(&|r| r.bic).into_pyarray(py))?;
-    out.set_item("sigma_stderr", column(&|r| nan_stderr(r.stderr.sigma)).into_pyarray(py))?;
-    out.set_item("k_stderr", column(&|r| nan_stderr(r.stderr.k)).into_pyarray(py))?;
-    out.set_item("scale_stderr", column(&|r| nan_stderr(r.stderr.scale)).into_pyarray(py))?;
-    let codes = |f: &dyn Fn(&FitResult) -> u32| results.iter().map(|r| f(r) as u8).collect::<Vec<u8>>();
-    out.set_item("status", codes(&|r| r.status.code()).into_pyarray(py))?;
-    out.set_item("model", codes(&|r| r.model.code()).into_pyarray(py))?;
-    out.set_item("iterations", results.iter().map(|r| r.iterations).collect::<Vec<u32>>().into_pyarray(py))?;
-    out.set_item("n_valid", results.iter().map(|r| r.n_valid as u32).collect::<Vec<u32>>().into_pyarray(py))?;
-    let covariance: Vec<f64> =
-        results.iter().flat_map(|r| r.covariance.unwrap_or([[f64::NAN; 3]; 3]).into_iter().flatten()).collect();
-    out.set_item("covariance", Array3::from_shape_vec((n, 3, 3), covariance).expect("n × 3 × 3").into_pyarray(py))?;
+    for layer in [sigma, k, scale, albedo, cost, rms, bic, sigma_se, k_se, scale_se] {
+        layer.put(py, &out)?;
+    }
+    status.put(py, &out)?;
+    model.put(py, &out)?;
+    iterations.put(py, &out)?;
+    n_valid.put(py, &out)?;
+    let covariance = Array3::from_shape_vec((n, 3, 3), covariance.1).expect("n × 3 × 3");
+    out.set_item("covariance", covariance.into_pyarray(py))?;
     Ok(out)
 }
 
 /// The layers of colour results, as NumPy arrays in a dict.
 fn colour_layers<'py>(py: Python<'py>, results: Vec<RgbFitResult>) -> PyResult<Bound<'py, PyDict>> {
     let n = results.len();
+    let f = |name| Layer::<f64>::new(name, n);
+    let [mut sigma, mut specular, mut cost, mut rms, mut bic, mut sigma_se, mut specular_se] =
+        ["sigma", "specular", "cost", "rms", "bic", "sigma_stderr", "specular_stderr"].map(f);
+    let g = |name| Layer::<f64>::new(name, 3 * n);
+    let [mut albedo, mut k, mut albedo_se] = ["albedo", "k", "albedo_stderr"].map(g);
+    let (mut status, mut model) = (Layer::<u8>::new("status", n), Layer::<u8>::new("model", n));
+    let (mut iterations, mut n_valid) = (Layer::<u32>::new("iterations", n), Layer::<u32>::new("n_valid", n));
+    for r in &results {
+        sigma.1.push(r.sigma);
+        specular.1.push(r.specular);
+        cost.1.push(r.cost);
+        rms.1.push(r.rms);
+        bic.1.push(r.bic);
+        sigma_se.1.push(nan_stderr(r.stderr.sigma));
+        specular_se.1.push(nan_stderr(r.stderr.specular));
+        albedo.1.extend(r.albedo);
+        k.1.extend(r.k);
+        albedo_se.1.extend(r.stderr.albedo.map(nan_stderr));
+        status.1.push(r.status.code() as u8);
+        model.1.push(r.model.code() as u8);
+        iterations.1.push(r.iterations);
+        n_valid.1.push(r.n_valid as u32);
+    }
+    drop(results);
     let out = PyDict::new(py);
-    let column = |f: &dyn Fn(&RgbFitResult) -> f64| results.iter().map(f).collect::<Vec<f64>>();
-    let per_channel = |f: &dyn Fn(&RgbFitResult) -> [f64; 3]| {
-        Array2::from_shape_vec((n, 3), results.iter().flat_map(f).collect()).expect("n × 3")
-    };
-    out.set_item("sigma", column(&|r| r.sigma).into_pyarray(py))?;
-    out.set_item("specular", column(&|r| r.specular).into_pyarray(py))?;
-    out.set_item("albedo", per_channel(&|r| r.albedo).into_pyarray(py))?;
-    out.set_item("k", per_channel(&|r| r.k).into_pyarray(py))?;
-    out.set_item("cost", column(&|r| r.cost).into_pyarray(py))?;
-    out.set_item("rms", column(&|r| r.rms).into_pyarray(py))?;
-    out.set_item("bic", column(&|r| r.bic).into_pyarray(py))?;
-    out.set_item("sigma_stderr", column(&|r| nan_stderr(r.stderr.sigma)).into_pyarray(py))?;
-    out.set_item("specular_stderr", column(&|r| nan_stderr(r.stderr.specular)).into_pyarray(py))?;
-    out.set_item("albedo_stderr", per_channel(&|r| r.stderr.albedo.map(nan_stderr)).into_pyarray(py))?;
-    let codes = |f: &dyn Fn(&RgbFitResult) -> u32| results.iter().map(|r| f(r) as u8).collect::<Vec<u8>>();
-    out.set_item("status", codes(&|r| r.status.code()).into_pyarray(py))?;
-    out.set_item("model", codes(&|r| r.model.code()).into_pyarray(py))?;
-    out.set_item("iterations", results.iter().map(|r| r.iterations).collect::<Vec<u32>>().into_pyarray(py))?;
-    out.set_item("n_valid", results.iter().map(|r| r.n_valid as u32).collect::<Vec<u32>>().into_pyarray(py))?;
+    sigma.put(py, &out)?;
+    specular.put(py, &out)?;
+    albedo.put_rows(py, &out, 3)?;
+    k.put_rows(py, &out, 3)?;
+    for layer in [cost, rms, bic, sigma_se, specular_se] {
+        layer.put(py, &out)?;
+    }
+    albedo_se.put_rows(py, &out, 3)?;
+    status.put(py, &out)?;
+    model.put(py, &out)?;
+    iterations.put(py, &out)?;
+    n_valid.put(py, &out)?;
     Ok(out)
 }
 
