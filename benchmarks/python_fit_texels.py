@@ -4,7 +4,7 @@ Both fit TSON to texels drawn as the bench draws them (σ ∈ [0.08, 0.58], k �
 scale ∈ [0.2, 1.0], uniform multiplicative noise of the given relative standard deviation) at
 the paper's 69 captures, on the GPU with its default solver, warm (one untimed run first), and
 report the median of the timed runs with [min, max]. The package is timed with a Fortran-ordered
-float32 array (read in place) and with a C-ordered one (reordered by the engine).
+float32 array and with a C-ordered one (both read in place by the engine's uploads).
 
     .venv/bin/python benchmarks/python_fit_texels.py [--texels 1000000] [--repeats 3]
 """

@@ -4,7 +4,7 @@
 use rand::{Rng, SeedableRng};
 use tson_engine::curet;
 use tson_engine::fit::{self, Data, Design, FitConfig, FitModel, Form, ModelChoice, Refine, Solver, Status};
-use tson_engine::gpu::fit::{observation_major, Batch};
+use tson_engine::gpu::fit::{observation_major, Batch, Order};
 use tson_engine::gpu::{fit as gpu_fit, GpuContext};
 
 fn gpu() -> GpuContext {
@@ -559,8 +559,23 @@ fn masked_values_fit_as_zero_weights_do() {
             assert!(d_sigma <= 1e-4 && d_k <= 1e-4, "{channels} channels, texel {i}: {masked:?} {weighted:?}");
             over += usize::from(d_sigma.max(d_k) > 1e-5);
         };
+        // The same batch fit-major (as a C-ordered NumPy array lies), read where it lies.
+        let rows = channels * m;
+        let mut fit_major = vec![0f32; values.len()];
+        for i in 0..n {
+            for c in 0..channels {
+                for j in 0..m {
+                    fit_major[i * rows + j * channels + c] = values[(c * m + j) * n + i];
+                }
+            }
+        }
+        let in_place = Order::FitMajor { rows, channels };
         if channels == 1 {
-            let masked = gpu_fit::fit_batch_masked(&ctx, &design, n, &values, None, &config).unwrap();
+            let masked =
+                gpu_fit::fit_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
+            let read_in_place =
+                gpu_fit::fit_batch_masked(&ctx, &design, n, &fit_major, in_place, None, &config).unwrap();
+            assert_eq!(read_in_place, masked, "fit-major, read in place");
             let batch = Batch { n_fits: n, values: &zeroed, weights: Some(&weights) };
             let weighted = gpu_fit::fit_batch(&ctx, &design, batch, &config).unwrap();
             for (i, (a, b)) in masked.iter().zip(&weighted).enumerate() {
@@ -570,7 +585,10 @@ fn masked_values_fit_as_zero_weights_do() {
             assert_eq!(masked.iter().filter(|r| r.n_valid < m).count(), 2 * n / 5);
             assert!(masked.iter().zip(&weighted).filter(|(a, _)| a.n_valid < m).all(|(a, b)| a.sigma == b.sigma));
         } else {
-            let masked = fit_rgb_batch_masked(&ctx, &design, n, &values, None, &config).unwrap();
+            let masked =
+                fit_rgb_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
+            let read_in_place = fit_rgb_batch_masked(&ctx, &design, n, &fit_major, in_place, None, &config).unwrap();
+            assert_eq!(read_in_place, masked, "fit-major, read in place");
             let batch = RgbBatch { n_fits: n, values: &zeroed, weights: Some(&weights) };
             let weighted = fit_rgb_batch(&ctx, &design, batch, &config).unwrap();
             for (i, (a, b)) in masked.iter().zip(&weighted).enumerate() {

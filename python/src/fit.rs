@@ -13,7 +13,7 @@ use tson_engine::fit::{
 };
 use tson_engine::geometry::direction;
 use tson_engine::gpu::fit::colour::{fit_rgb_batch, fit_rgb_batch_masked, RgbBatch};
-use tson_engine::gpu::fit::{self as gpu_fit, Batch};
+use tson_engine::gpu::fit::{self as gpu_fit, Batch, Order};
 
 use crate::device;
 use crate::errors::{invalid, OrPy};
@@ -304,9 +304,9 @@ fn colour_layers<'py>(py: Python<'py>, results: Vec<RgbFitResult>) -> PyResult<B
 
 /// A batch of fits. `values` is float32, observation-major (`channels` blocks, 1 or 3 for colour, of
 /// `n_obs` rows of `n_fits` values: how a Fortran-ordered (n_fits, n_obs[, 3]) array lies, read in
-/// place) or, with `fit_major`, as a C-ordered (n_fits, n_obs[, 3]) array lies (reordered here on
-/// every core); `weights` the same layout or None (then a value that is not finite is a masked
-/// observation). `directions` (n_obs, 4) in degrees.
+/// place) or, with `fit_major`, as a C-ordered (n_fits, n_obs[, 3]) array lies (read in place too;
+/// reordered here on every core where there are weights); `weights` the same layout or None (then
+/// a value that is not finite is a masked observation). `directions` (n_obs, 4) in degrees.
 #[pyfunction]
 pub fn fit_batch<'py>(
     py: Python<'py>,
@@ -349,11 +349,16 @@ pub fn fit_batch<'py>(
     if m == 0 || values.len() != expected || weights.is_some_and(|w| w.len() != expected) {
         return Err(invalid("values", format!("expected {n_fits} fits × {m} observations × {channels} channels")));
     }
+    // Without weights the uploads read a C-ordered array where it lies; the weighted kernels
+    // read observation-major arrays only, so values and weights are reordered for them.
+    let reorder = fit_major && weights.is_some();
     let reordered = |v: &[f32]| py.detach(|| observation_major(v, n_fits, m, channels));
     let (owned_values, owned_weights) =
-        if fit_major { (Some(reordered(values)), weights.map(reordered)) } else { (None, None) };
+        if reorder { (Some(reordered(values)), weights.map(reordered)) } else { (None, None) };
     let values = owned_values.as_deref().unwrap_or(values);
     let weights = owned_weights.as_deref().or(weights);
+    let order =
+        if fit_major && !reorder { Order::FitMajor { rows: channels * m, channels } } else { Order::ObservationMajor };
     check_weights(weights, |i| format!("weights (element {i} of the observation-major batch)"))?;
     let design = Design::new(&pairs, s.form, s.config.interreflection);
     let config = &s.config;
@@ -361,7 +366,7 @@ pub fn fit_batch<'py>(
     let column = |c: usize, i: usize| -> (Vec<f64>, Vec<f64>) {
         (0..m)
             .map(|j| {
-                let at = (c * m + j) * n_fits + i;
+                let at = order.at(c * m + j, i, n_fits);
                 let v = values[at];
                 let w = weights.map_or(if v.is_finite() { 1.0 } else { 0.0 }, |w| w[at] as f64);
                 (if w > 0.0 || v.is_finite() { v as f64 } else { 0.0 }, w)
@@ -372,7 +377,7 @@ pub fn fit_batch<'py>(
         let results: Vec<FitResult> = py
             .detach(|| match s.backend {
                 Backend::Gpu(ctx) => match weights {
-                    None => gpu_fit::fit_batch_masked(ctx, &design, n_fits, values, None, config),
+                    None => gpu_fit::fit_batch_masked(ctx, &design, n_fits, values, order, None, config),
                     Some(_) => gpu_fit::fit_batch(ctx, &design, Batch { n_fits, values, weights }, config),
                 },
                 Backend::Cpu => Ok((0..n_fits)
@@ -389,7 +394,7 @@ pub fn fit_batch<'py>(
         let results: Vec<RgbFitResult> = py
             .detach(|| match s.backend {
                 Backend::Gpu(ctx) => match weights {
-                    None => fit_rgb_batch_masked(ctx, &design, n_fits, values, None, config),
+                    None => fit_rgb_batch_masked(ctx, &design, n_fits, values, order, None, config),
                     Some(_) => fit_rgb_batch(ctx, &design, RgbBatch { n_fits, values, weights }, config),
                 },
                 Backend::Cpu => Ok((0..n_fits)

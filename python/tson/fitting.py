@@ -145,8 +145,9 @@ def fit_points(
 
 def _batch_layout(a: np.ndarray, name: str, channels: int):
     """`a` as the float32 buffer the batch reads, read in place where its layout allows: a
-    Fortran-ordered float32 array is already observation-major; anything else is made C-ordered
-    float32 (converting dtype or byte order) and reordered by the engine."""
+    Fortran-ordered float32 array is observation-major, a C-ordered one fit-major (the engine
+    reads both where they lie); anything else is made C-ordered float32 (converting dtype,
+    byte order or strides)."""
     if a.dtype == np.float32 and a.dtype.isnative and a.flags.f_contiguous:
         return a.reshape(-1, order="F"), False
     c = np.ascontiguousarray(a, dtype=np.float32)
@@ -173,9 +174,9 @@ def fit_texels(
     ----------
     values : array_like, shape (n_texels, n_obs) or (n_texels, n_obs, 3)
         Relative radiance (BRDF with ``brdf=True``) per texel and observation; a third axis of 3
-        fits colour (σ and the specular weight shared, the albedo per channel). A Fortran-ordered
-        float32 array is read in place; other layouts and dtypes are converted (big-endian
-        included). Without ``weights``, a value that is not finite (NaN, ±inf: a saturated,
+        fits colour (σ and the specular weight shared, the albedo per channel). A C- or
+        Fortran-ordered float32 array is read in place (with ``weights``, a C-ordered one is
+        reordered); other layouts and dtypes are converted (big-endian included). Without ``weights``, a value that is not finite (NaN, ±inf: a saturated,
         black or missing sample) is a masked observation.
     directions : array_like, shape (n_obs, 4)
         θi, φi, θr, φr of each observation in degrees.

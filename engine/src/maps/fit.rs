@@ -27,7 +27,7 @@ use crate::files::OutputFolder;
 use crate::fit::rgb::{fit_rgb, luminance_k, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form, ModelChoice};
 use crate::gpu::fit::colour::{fit_rgb_batch_masked, fit_rgb_batch_with, RgbBatch};
-use crate::gpu::fit::{fit_batch_masked, fit_batch_with, Batch, FitDesigns};
+use crate::gpu::fit::{fit_batch_masked, fit_batch_with, Batch, FitDesigns, Order};
 use crate::observations::{Bands, Channels, Pixels};
 use crate::Result;
 
@@ -68,7 +68,7 @@ pub fn fit_texels(
     if rgb && pixels.channels == 3 {
         let results: Vec<RgbFitResult> = match backend {
             Backend::Gpu(ctx) => match &pixels.weights {
-                None => fit_rgb_batch_masked(ctx, design, n, &pixels.values, designs, config)?,
+                None => fit_rgb_batch_masked(ctx, design, n, &pixels.values, Order::ObservationMajor, designs, config)?,
                 Some(w) => {
                     let batch = RgbBatch { n_fits: n, values: &pixels.values, weights: Some(w) };
                     fit_rgb_batch_with(ctx, design, batch, designs, config)?
@@ -103,7 +103,7 @@ pub fn fit_texels(
         let wy = pixels.luminance_weights();
         let results: Vec<FitResult> = match backend {
             Backend::Gpu(ctx) => match &wy {
-                None => fit_batch_masked(ctx, design, n, &y, designs, config)?,
+                None => fit_batch_masked(ctx, design, n, &y, Order::ObservationMajor, designs, config)?,
                 Some(w) => {
                     fit_batch_with(ctx, design, Batch { n_fits: n, values: &y, weights: Some(w) }, designs, config)?
                 }

@@ -15,7 +15,7 @@ use super::codegen::{
 };
 use super::gpu_config;
 use super::grey::partition_by_masks;
-use super::layout::{upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Source};
+use super::layout::{upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Order, Source};
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
 use crate::gpu::{shaders, GpuContext};
@@ -177,7 +177,6 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
 /// valid, or None if a value or weight is invalid or a channel has no valid observation (as
 /// `fit::rgb::fit_rgb_model`).
 fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<(usize, usize)>> {
-    let n = source.n;
     (0..source.fits())
         .into_par_iter()
         .map(|k| {
@@ -186,7 +185,7 @@ fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<(usize, usize)>> {
             for c in 0..CHANNELS {
                 let mut valid = 0;
                 for j in 0..m {
-                    let idx = (c * m + j) * n + i;
+                    let idx = source.at(c * m + j, i);
                     let w = source.weight(idx);
                     let y = source.values[idx];
                     if !w.is_finite() || w < 0.0 || (w > 0.0 && !y.is_finite()) {
@@ -199,7 +198,8 @@ fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<(usize, usize)>> {
                 }
                 total += valid;
             }
-            let captures = (0..m).filter(|&j| (0..CHANNELS).all(|c| source.weight((c * m + j) * n + i) > 0.0)).count();
+            let captures =
+                (0..m).filter(|&j| (0..CHANNELS).all(|c| source.weight(source.at(c * m + j, i)) > 0.0)).count();
             Some((total, captures))
         })
         .collect()
@@ -234,7 +234,14 @@ pub fn fit_rgb_batch_with(
             format!("expected 3 channels × {m} observations × n_fits values (and weights)"),
         ));
     }
-    let source = Source { values: batch.values, weights: batch.weights, n, subset: None, masked_nonfinite: false };
+    let source = Source {
+        values: batch.values,
+        weights: batch.weights,
+        n,
+        order: Order::ObservationMajor,
+        subset: None,
+        masked_nonfinite: false,
+    };
     fit_rgb_source(ctx, design, &source, designs, config)
 }
 
@@ -269,6 +276,7 @@ pub fn fit_rgb_batch_masked(
     design: &Design,
     n_fits: usize,
     values: &[f32],
+    order: Order,
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
 ) -> Result<Vec<RgbFitResult>> {
@@ -277,8 +285,8 @@ pub fn fit_rgb_batch_masked(
         return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values")));
     }
     let (whole, masked) =
-        crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, CHANNELS * m));
-    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, subset: None, masked_nonfinite };
+        crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, CHANNELS * m, order));
+    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, order, subset: None, masked_nonfinite };
     if whole.is_empty() || masked.is_empty() {
         return fit_rgb_source(ctx, design, &all(!masked.is_empty()), designs, config);
     }

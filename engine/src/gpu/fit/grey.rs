@@ -18,7 +18,7 @@ use super::codegen::{
     Stmt,
 };
 use super::layout::{
-    check_fits, fit_scales, upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Source,
+    check_fits, fit_scales, upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Order, Source,
 };
 use super::{gpu_config, Batch};
 use crate::fit::stats::{self, smallest_unit_pivot, F32_PIVOT_MIN};
@@ -577,6 +577,7 @@ pub fn fit_batch_masked(
     design: &Design,
     n_fits: usize,
     values: &[f32],
+    order: Order,
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
 ) -> Result<Vec<FitResult>> {
@@ -584,8 +585,9 @@ pub fn fit_batch_masked(
     if m == 0 || values.len() != n_fits * m {
         return Err(Error::invalid("values", format!("expected n_fits × {m} values")));
     }
-    let (whole, masked) = crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, m));
-    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, subset: None, masked_nonfinite };
+    let (whole, masked) =
+        crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, m, order));
+    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, order, subset: None, masked_nonfinite };
     if whole.is_empty() || masked.is_empty() {
         return fit_source(ctx, design, &all(!masked.is_empty()), designs, config);
     }
@@ -601,16 +603,25 @@ pub fn fit_batch_masked(
     Ok(results.into_iter().map(|r| r.expect("every fit is in one subset")).collect())
 }
 
-/// The fits of an observation-major array (`rows` rows of `n`) with every value finite, and the
-/// others.
-pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize) -> (Vec<u32>, Vec<u32>) {
+/// The fits of an array (`rows` rows of `n`, in `order`) with every value finite, and the others.
+pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize, order: Order) -> (Vec<u32>, Vec<u32>) {
     let mut whole = vec![true; n];
     whole.par_chunks_mut(1 << 14).enumerate().for_each(|(c, chunk)| {
         let first = c << 14;
-        for r in 0..rows {
-            let row = &values[r * n + first..r * n + first + chunk.len()];
-            for (w, v) in chunk.iter_mut().zip(row) {
-                *w &= v.is_finite();
+        match order {
+            Order::ObservationMajor => {
+                for r in 0..rows {
+                    let row = &values[r * n + first..r * n + first + chunk.len()];
+                    for (w, v) in chunk.iter_mut().zip(row) {
+                        *w &= v.is_finite();
+                    }
+                }
+            }
+            Order::FitMajor { .. } => {
+                for (k, w) in chunk.iter_mut().enumerate() {
+                    let fit = first + k;
+                    *w = values[fit * rows..(fit + 1) * rows].iter().all(|v| v.is_finite());
+                }
             }
         }
     });
@@ -687,7 +698,7 @@ fn fit_source(
                     let fit = first + i;
                     let col = source.column(fit);
                     let own = designs.map(|d| d(fit));
-                    let at = |j: usize| j * source.n + col;
+                    let at = |j: usize| source.at(j, col);
                     let values: Vec<f64> = (0..m)
                         .map(|j| if source.weight(at(j)) > 0.0 { f64::from(source.values[at(j)]) } else { 0.0 })
                         .collect();

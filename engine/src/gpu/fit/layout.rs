@@ -22,8 +22,39 @@ pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
     out
 }
 
-/// Where a batch's data come from: an observation-major array of rows of `n` values (a row an
-/// observation, or a channel's observation), the batch's fits a subset of its columns or all of
+/// How a batch's array lies: `rows` rows (observations, or channel c's observation j as row
+/// c·m + j) of `n` fits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Order {
+    /// Row r of every fit together: fit i's row r at r·n + i (a Fortran-ordered NumPy array).
+    ObservationMajor,
+    /// Each fit's rows together, observation-major within them and the channels interleaved:
+    /// fit i's observation j of channel c at i·rows + j·channels + c (a C-ordered NumPy array
+    /// of shape (n, m) or (n, m, channels)), read where it lies by the uploads.
+    FitMajor { rows: usize, channels: usize },
+}
+
+impl Order {
+    /// Where row r of fit `col` lies in an array of `n` fits in this order.
+    pub fn at(self, r: usize, col: usize, n: usize) -> usize {
+        let (base, stride) = self.row(r, n);
+        base + col * stride
+    }
+
+    /// Row r of an array of `n` fits: fit `col`'s value at base + col · stride.
+    fn row(self, r: usize, n: usize) -> (usize, usize) {
+        match self {
+            Order::ObservationMajor => (r * n, 1),
+            Order::FitMajor { rows, channels } => {
+                let m = rows / channels;
+                ((r % m) * channels + r / m, rows)
+            }
+        }
+    }
+}
+
+/// Where a batch's data come from: an array of rows of `n` values (a row an observation, or a
+/// channel's observation) laid out in `order`, the batch's fits a subset of its columns or all of
 /// them, and what makes an observation masked.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Source<'a> {
@@ -31,6 +62,7 @@ pub(crate) struct Source<'a> {
     pub weights: Option<&'a [f32]>,
     /// Values per row.
     pub n: usize,
+    pub order: Order,
     /// The fits as columns of the array, in order; None: every column.
     pub subset: Option<&'a [u32]>,
     /// A value that is not finite is a masked observation (a capture set's saturated, black or
@@ -41,7 +73,19 @@ pub(crate) struct Source<'a> {
 impl<'a> Source<'a> {
     /// A batch as it is: every fit, weights as given.
     pub fn of(batch: &Batch<'a>) -> Source<'a> {
-        Source { values: batch.values, weights: batch.weights, n: batch.n_fits, subset: None, masked_nonfinite: false }
+        Source {
+            values: batch.values,
+            weights: batch.weights,
+            n: batch.n_fits,
+            order: Order::ObservationMajor,
+            subset: None,
+            masked_nonfinite: false,
+        }
+    }
+
+    /// Where row r of column `col` lies in the array.
+    pub fn at(&self, r: usize, col: usize) -> usize {
+        self.order.at(r, col, self.n)
     }
 
     /// The fits of the batch.
@@ -72,10 +116,10 @@ impl<'a> Source<'a> {
         out: &mut [f32],
         map: impl Fn(usize, f32) -> f32,
     ) {
-        let row = &self.values[r * self.n..(r + 1) * self.n];
+        let (base, stride) = self.order.row(r, self.n);
         for (o, k) in out.iter_mut().zip(first + fits.start..first + fits.end) {
-            let col = self.column(k);
-            *o = map(r * self.n + col, row[col]);
+            let idx = base + self.column(k) * stride;
+            *o = map(idx, self.values[idx]);
         }
     }
 }
@@ -88,7 +132,7 @@ pub(crate) fn check_fits(source: &Source<'_>, m: usize, first: usize, count: usi
         let first = first + c * 4096;
         for j in 0..m {
             for (o, check) in chunk.iter_mut().enumerate() {
-                let idx = j * source.n + source.column(first + o);
+                let idx = source.at(j, source.column(first + o));
                 let w = source.weight(idx);
                 let y = source.values[idx];
                 *check = match *check {
@@ -110,7 +154,7 @@ pub(crate) fn fit_scales(source: &Source<'_>, m: usize, first: usize, count: usi
         let first = first + c * 4096;
         for j in 0..m {
             for (o, l) in chunk.iter_mut().enumerate() {
-                let idx = j * source.n + source.column(first + o);
+                let idx = source.at(j, source.column(first + o));
                 let (y, w) = (source.values[idx], source.weight(idx));
                 if w > 0.0 && y.is_finite() {
                     *l = l.max(y.abs() as f64);
@@ -190,9 +234,10 @@ pub(crate) fn unit_weights(ctx: &GpuContext) -> wgpu::Buffer {
 /// Fits per piece of a quad that one thread interleaves (4 rows of it fit in L1).
 const PIECE: usize = 1024;
 
-/// Fills a tile's mapped buffer (`count` fits, `rows` rows) in quads on all cores, a piece of a
-/// quad at a time: `row(r, fits, out)` writes row r's values of the tile's fits `fits` to `out`
-/// and returns a T; the T are combined by `fold`, from `identity`.
+/// Fills a tile's mapped buffer (`count` fits, `rows` rows) in quads on all cores, a piece of
+/// fits at a time through every quad (so that a piece's values, read row by row, stay in cache
+/// whichever way the source lies): `row(r, fits, out)` writes row r's values of the tile's fits
+/// `fits` to `out` and returns a T; the T are combined by `fold`, from `identity`.
 fn write_quads<T: Send>(
     view: &mut wgpu::BufferViewMut,
     count: usize,
@@ -201,29 +246,33 @@ fn write_quads<T: Send>(
     identity: impl Fn() -> T + Sync + Send,
     fold: impl Fn(T, T) -> T + Sync + Send,
 ) -> T {
-    let mut pieces = Vec::new();
-    for (q, MappedRow(mut rest)) in write_rows(view, count * 16, quads(rows)).into_iter().enumerate() {
-        for start in (0..count).step_by(PIECE) {
+    let starts: Vec<usize> = (0..count).step_by(PIECE).collect();
+    let mut pieces: Vec<Vec<MappedRow>> = starts.iter().map(|_| Vec::with_capacity(quads(rows))).collect();
+    for MappedRow(mut rest) in write_rows(view, count * 16, quads(rows)) {
+        for (p, &start) in starts.iter().enumerate() {
             let len = PIECE.min(count - start);
             let (piece, tail) = rest.split_at(len * 16);
-            pieces.push((q, start, MappedRow(piece)));
+            pieces[p].push(MappedRow(piece));
             rest = tail;
         }
     }
-    pieces
+    starts
         .into_par_iter()
-        .map(|(q, start, MappedRow(mut out))| {
-            let len = out.len() / 16;
-            let mut four = [[0f32; PIECE]; 4];
+        .zip(pieces)
+        .map(|(start, quad_rows)| {
             let mut acc = identity();
-            for (r, values) in four.iter_mut().enumerate().filter(|(r, _)| 4 * q + r < rows) {
-                acc = fold(acc, row(4 * q + r, start..start + len, &mut values[..len]));
+            for (q, MappedRow(mut out)) in quad_rows.into_iter().enumerate() {
+                let len = out.len() / 16;
+                let mut four = [[0f32; PIECE]; 4];
+                for (r, values) in four.iter_mut().enumerate().filter(|(r, _)| 4 * q + r < rows) {
+                    acc = fold(acc, row(4 * q + r, start..start + len, &mut values[..len]));
+                }
+                let mut quad = [[0f32; 4]; PIECE];
+                for (i, v) in quad[..len].iter_mut().enumerate() {
+                    *v = [four[0][i], four[1][i], four[2][i], four[3][i]];
+                }
+                out.copy_from_slice(bytemuck::cast_slice(&quad[..len]));
             }
-            let mut quad = [[0f32; 4]; PIECE];
-            for (i, v) in quad[..len].iter_mut().enumerate() {
-                *v = [four[0][i], four[1][i], four[2][i], four[3][i]];
-            }
-            out.copy_from_slice(bytemuck::cast_slice(&quad[..len]));
             acc
         })
         .reduce(&identity, &fold)
@@ -248,9 +297,11 @@ pub(crate) fn upload_plain(
             count,
             rows,
             |r, fits, out| {
-                match source.subset {
-                    None => out.copy_from_slice(&source.values[r * n + first + fits.start..r * n + first + fits.end]),
-                    Some(_) => source.gather(r, first, fits, out, |_, v| v),
+                match (source.subset, source.order) {
+                    (None, Order::ObservationMajor) => {
+                        out.copy_from_slice(&source.values[r * n + first + fits.start..r * n + first + fits.end])
+                    }
+                    _ => source.gather(r, first, fits, out, |_, v| v),
                 }
                 magnitudes(out)
             },
