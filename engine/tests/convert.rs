@@ -159,7 +159,7 @@ fn a_converted_sets_band_reads_only_its_rows() {
         fit_band(set, 16..32, Backend::Cpu, &request, usize::MAX, &dir.path().join(name)).unwrap()
     };
     let (from_png, from_exr) = (band(&png, "png.exr"), band(&exr, "exr.exr"));
-    // Sixteen rows of 64 are one ZIP block of each image: a quarter of its samples.
+    // Sixteen rows of 64, one chunk a row: a quarter of each image's samples.
     let all = |set: &CaptureSet| load_for_fit(set, Backend::Cpu, &request, usize::MAX, &|_| {}).unwrap().decoded_bytes;
     assert_eq!(from_exr.decoded_bytes * 4, all(&exr), "the band's blocks alone");
     assert_eq!(from_png.decoded_bytes, all(&png), "a PNG is decoded whole");

@@ -144,6 +144,11 @@ def test_a_large_set_in_bands_equals_tson_fit_of_the_whole(cpu_client, tmp_path)
     written = json.loads((out / "summary.json").read_text())
     assert written["stats"] == json.loads((whole / "summary.json").read_text())["stats"]
     assert not (tmp_path / "banded.bands").exists(), "the bands' files are removed once assembled"
+    # Converted once to OpenEXR, each band decodes only its rows: the same maps.
+    converted = tson.CaptureSet.open(captures).convert(tmp_path / "large-exr")
+    from_exr = td.fit_large(converted.path, tmp_path / "banded-exr", cpu_client, band_rows=60)
+    _assert_maps_equal(whole / "maps.exr", tmp_path / "banded-exr" / "maps.exr")
+    assert from_exr["stats"] == written["stats"]
     assert not _no_partials(tmp_path)
 
 

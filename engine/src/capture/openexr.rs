@@ -1,7 +1,8 @@
 //! Capture images as OpenEXR: read by rows (a band of texel rows decodes only the chunks that
-//! hold it) and written in the layout that makes that cheap — scanline blocks of 16 rows, ZIP
-//! compressed, f32 — by the simulator and by `tson captures convert`. A colour image has the
-//! channels R, G and B; a grey one Y.
+//! hold it) and written in the layout that makes that cheap — uncompressed f32 scanlines, one
+//! row a chunk, so that a band reads exactly its rows and reading is copying (noisy floats
+//! compress little, and ZIP would cost more to write and read than it saves) — by the simulator
+//! and by `tson captures convert`. A colour image has the channels R, G and B; a grey one Y.
 
 use std::ops::Range;
 use std::path::Path;
@@ -108,9 +109,9 @@ pub fn write(path: &Path, width: usize, height: usize, channels: usize, values: 
             AnyChannel::new(*name, FlatSamples::F32(plane))
         })
         .collect();
-    // Scanline blocks (16 rows under ZIP) in increasing order: a band of rows is a run of blocks.
+    // Scanlines in increasing order: a band of rows is a run of chunks.
     let encoding = exr::prelude::Encoding {
-        compression: Compression::ZIP16,
+        compression: Compression::Uncompressed,
         blocks: Blocks::ScanLines,
         line_order: LineOrder::Increasing,
     };
