@@ -189,17 +189,6 @@ pub fn read_rows(path: &Path, saturation: &dyn Fn(&FileLevels) -> f64, rows: std
     }
 }
 
-/// Refuses rows that are not a range of an image `height` rows high.
-pub(crate) fn check_rows(rows: &std::ops::Range<usize>, height: usize, path: &Path) -> Result<()> {
-    if rows.start < rows.end && rows.end <= height {
-        return Ok(());
-    }
-    Err(Error::invalid(
-        path.display().to_string(),
-        format!("has {height} rows; rows {}..{} were asked for", rows.start, rows.end),
-    ))
-}
-
 /// Reads a file's values as stored. `saturation(levels)` is the raw value at which a RAW file's
 /// sensels saturate, given what the file records: a binned value is saturated where any of its
 /// sensels is.

@@ -24,7 +24,7 @@ pub fn read(path: &Path, rows: Option<Range<usize>>) -> Result<Stored> {
     let header = reader.headers().first().ok_or_else(|| bad("cannot read it as OpenEXR: no layer".into()))?;
     let (width, height) = (header.layer_size.width(), header.layer_size.height());
     let rows = rows.unwrap_or(0..height);
-    super::decode::check_rows(&rows, height, path)?;
+    super::stored::check_rows(&rows, height, path)?;
     let names = channel_names(header, path)?;
     let channels = names.len();
     let channel_of: Vec<Option<usize>> =

@@ -49,7 +49,7 @@ impl Stored {
     /// Its rows `rows` alone (`path` names the file if they are not its rows); `raw_bytes` stays
     /// what was decoded.
     pub fn rows(self, rows: std::ops::Range<usize>, path: &std::path::Path) -> crate::Result<Stored> {
-        super::decode::check_rows(&rows, self.height, path)?;
+        check_rows(&rows, self.height, path)?;
         let row = self.width * self.channels;
         let span = rows.start * row..rows.end * row;
         let values = match self.values {
@@ -58,4 +58,15 @@ impl Stored {
         };
         Ok(Stored { height: rows.len(), first_row: self.first_row + rows.start, values, ..self })
     }
+}
+
+/// Refuses rows that are not a range of an image `height` rows high.
+pub(crate) fn check_rows(rows: &std::ops::Range<usize>, height: usize, path: &std::path::Path) -> crate::Result<()> {
+    if rows.start < rows.end && rows.end <= height {
+        return Ok(());
+    }
+    Err(crate::Error::invalid(
+        path.display().to_string(),
+        format!("has {height} rows; rows {}..{} were asked for", rows.start, rows.end),
+    ))
 }
