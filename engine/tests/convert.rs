@@ -191,3 +191,34 @@ fn a_bracket_whose_files_are_read_with_other_levels_is_refused_by_name() {
     assert!(e.contains(&renamed) && e.contains("images[0].bracket[0]") && e.contains("other levels"), "{e}");
     assert!(!out.exists(), "nothing is left under the output's name");
 }
+
+#[test]
+fn a_band_of_a_converted_set_with_calibration_frames_is_the_rows_of_the_whole_fit() {
+    // Rows 4..9 of the bracket example (a flat field) and of a set with a grey dark frame: the
+    // band's reads start inside the frames, which are whole images.
+    let dir = tempfile::tempdir().unwrap();
+    let dark = dir.path().join("dark");
+    copy_set(&example("rectified-png"), &dark);
+    let size = image::open(dark.join("000.png")).unwrap().width();
+    let frame =
+        image::ImageBuffer::from_fn(size, size, |x, y| image::Luma([if (x, y) == (3, 6) { 900u16 } else { 40 }]));
+    frame.save(dark.join("dark.png")).unwrap();
+    edit_manifest(&dark, |m| m["cameras"] = serde_json::json!({"lab": {"dark_frame": "dark.png"}}));
+    for (name, original) in [("brackets", example("brackets")), ("dark", dark)] {
+        let set = CaptureSet::open(&original).unwrap();
+        let out = dir.path().join(format!("{name}-exr"));
+        let inputs = [original.as_path()];
+        convert_to_openexr(&set, OutputFolder { target: &out, kind: "captures", inputs: &inputs, force: false })
+            .unwrap();
+        let converted = CaptureSet::open(&out).unwrap();
+        let whole = fit(&converted, FitModel::Tson, &dir.path().join(format!("{name}-whole")));
+        let file = dir.path().join(format!("{name}-band.exr"));
+        let band = fit_band(&converted, 4..9, Backend::Cpu, &request(FitModel::Tson), usize::MAX, &file).unwrap();
+        let rows = Maps::read_exr(&band.file).unwrap();
+        for (layer, values) in &rows.layers {
+            let expected = &whole.get(layer).unwrap()[4 * whole.width..9 * whole.width];
+            let same = values.iter().zip(expected).all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{name}: layer {layer} of rows 4..9 differs from the whole fit's");
+        }
+    }
+}

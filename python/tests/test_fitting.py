@@ -116,6 +116,12 @@ def test_c_ordered_batches_are_reordered_across_blocks(paper, batch):
     rgb_in_place = tson.fit_texels(np.asfortranarray(colour), paper)
     np.testing.assert_array_equal(rgb["sigma"], rgb_in_place["sigma"])
     np.testing.assert_array_equal(rgb["albedo"], rgb_in_place["albedo"])
+    # With weights a C-ordered batch is reordered by the engine, block by block.
+    for v in [values, colour]:
+        w = np.linspace(0.5, 1.5, v.size, dtype=np.float32).reshape(v.shape)
+        c_ordered = tson.fit_texels(v, paper, weights=w)
+        f_ordered = tson.fit_texels(np.asfortranarray(v), paper, weights=np.asfortranarray(w))
+        np.testing.assert_array_equal(c_ordered["sigma"], f_ordered["sigma"])
 
 
 @pytest.mark.parametrize("backend", ["cpu", "gpu"])

@@ -86,7 +86,8 @@ class CaptureSet:
     def convert(self, out: PathLike, force: bool = False) -> "CaptureSet":
         """Writes the set again as float OpenEXR into `out` (``tson captures convert``): the same
         values and levels, read by rows thereafter (a band of :func:`tson.distributed.fit_large`
-        decodes only its rows), and the same maps. Returns the converted set."""
+        decodes only its rows of each rectified image), and the same maps. Returns the converted
+        set."""
         _tson.capture_set_convert(os.fspath(self.path), os.fspath(out), force)
         return CaptureSet.open(out)
 

@@ -163,9 +163,11 @@ def _assemble_task(captures: str, bands: List[Dict[str, Any]], out: str, rgb: bo
                    bands_dir: str) -> Dict[str, Any]:
     # The engine's band fits, less what the band tasks added beside them.
     fits = [{k: v for k, v in b.items() if k not in _BAND_TASK_KEYS} for b in bands]
-    summary = json.loads(_tson.assemble_rows(captures, json.dumps(fits), out, rgb, model, force))
-    shutil.rmtree(bands_dir, ignore_errors=True)
-    return summary
+    try:
+        return json.loads(_tson.assemble_rows(captures, json.dumps(fits), out, rgb, model, force))
+    finally:
+        # Assembled, or refused for good (an input error judged on the whole set): no retry needs them.
+        shutil.rmtree(bands_dir, ignore_errors=True)
 
 
 # ---- the client side ---------------------------------------------------------------------------
@@ -336,9 +338,10 @@ def fit_large(
     The bands' files are written to ``<out>.bands/`` and removed once assembled. Returns the
     maps' summary (``summary.json``), with ``band_tasks``: each band's rows, host and seconds.
 
-    Each band task decodes every image of the set (PNG rows can only be reached by decoding those
-    above them): the images are read once per band, so `band_rows` should be as large as one
-    worker's memory allows (docs/scale-out.md gives the figures).
+    A band task reads only its rows of a rectified OpenEXR image; other images (PNG, TIFF, JPEG,
+    RAW, and views still to be rectified) it decodes whole, once per band, so `band_rows` should
+    be as large as one worker's memory allows, or the set converted once
+    (:meth:`tson.CaptureSet.convert`; docs/scale-out.md gives the figures).
     """
     distributed = _distributed()
     captures = Path(os.fspath(capture_dir)).resolve()

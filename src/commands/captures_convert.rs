@@ -11,8 +11,8 @@ use crate::error::CliResult;
 
 /// Write a capture set as float OpenEXR (uncompressed scanlines), the same values and levels: a band of
 /// texel rows of the converted set is read alone (a distributed fit's band task decodes only its
-/// rows, where a PNG, TIFF, JPEG or RAW image must be decoded whole by every band). Its maps are
-/// those of the original set.
+/// rows of each rectified image, where a PNG, TIFF, JPEG or RAW image must be decoded whole by every
+/// band). Its maps are those of the original set.
 #[derive(Args, Debug)]
 pub struct ConvertArgs {
     /// Capture-set folder (captures.json and its files); only read.

@@ -38,7 +38,7 @@ pub fn merge(planes: &[(Plane, f64)], floor: f64) -> Plane {
     values.par_iter_mut().zip(weights.par_iter_mut()).enumerate().for_each(|(i, (v, w))| {
         let (mut num, mut den) = (0.0f64, 0.0f64);
         let (mut saturated, mut black) = (false, false);
-        let above = |x: f32, t: f64| x.is_finite() && f64::from(x) * t >= floor;
+        let above = |x: f32, t: f64| x.is_finite() && (floor <= 0.0 || f64::from(x) * t >= floor);
         let any_above = planes.iter().any(|(plane, t)| above(plane.values[i], *t));
         for (plane, t) in planes {
             let x = plane.values[i];

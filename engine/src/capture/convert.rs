@@ -1,7 +1,8 @@
 //! A capture set rewritten once as OpenEXR, so that a band of its texel rows can be read alone
 //! (`openexr::read` decodes only the chunks that hold the rows). PNG, TIFF, JPEG and camera RAW
 //! compress an image as one stream whose rows can only be reached by decoding those above them:
-//! a distributed fit in N bands decodes each such image N times, the converted set once in all.
+//! a distributed fit in N bands decodes each such image N times, the converted set once in all
+//! (its rectified images; a raw oblique view is rectified whole, in any format).
 //!
 //! Every file the manifest names (images, bracket frames, flat fields, dark frames) becomes a
 //! float OpenEXR of the values it stores — raw values, exactly (every 16-bit integer is an f32),
@@ -52,6 +53,22 @@ struct Stated {
 }
 
 impl Stated {
+    /// The fields where `self` differs from `other`, named with both values.
+    fn differences(&self, other: &Stated) -> String {
+        let mut out = Vec::new();
+        let mut field = |name: &str, a: String, b: String| {
+            if a != b {
+                out.push(format!("{name} {a} here, {b} there"));
+            }
+        };
+        field("black_level", format!("{:?}", self.black_level), format!("{:?}", other.black_level));
+        field("white_level", format!("{:?}", self.white_level), format!("{:?}", other.white_level));
+        field("saturation", format!("{}", self.saturation), format!("{}", other.saturation));
+        field("encoding", format!("{:?}", self.encoding), format!("{:?}", other.encoding));
+        field("white_balance", format!("{:?}", self.white_balance), format!("{:?}", other.white_balance));
+        out.join(", ")
+    }
+
     fn of(levels: &Levels, given: &Given, stored: &Stored) -> Stated {
         Stated {
             black_level: levels.black_level,
@@ -126,9 +143,11 @@ pub fn convert_to_openexr(set: &CaptureSet, out: OutputFolder<'_>) -> Result<Con
                     return Err(Error::invalid(
                         path.display().to_string(),
                         format!(
-                            "images[{j}].bracket[{}]: is read with other levels than the bracket's first file \
-                             ({stated:?}, not {f:?}); one entry cannot state both: give the entry its levels",
-                            b - 1
+                            "images[{j}].bracket[{}]: is read with other levels than the bracket's first file, {} \
+                             ({}); one entry cannot state both: give the entry its levels",
+                            b - 1,
+                            frames[0].0,
+                            stated.differences(&f)
                         ),
                     ))
                 }

@@ -504,5 +504,15 @@ mod tests {
         let e = bad.write(dir.path()).unwrap_err().to_string();
         assert!(e.contains("images[0]") && e.contains("inside the capture set"), "{e}");
         assert!(!dir.path().join(MANIFEST).exists());
+        // A noise floor is a fraction of full scale, on an image or a camera.
+        let image =
+            ImageEntry { noise_floor: Some(1.5), ..ImageEntry::new("a.png", angles(10.0, 0.0), angles(0.0, 0.0)) };
+        let e = Manifest::new(bad.sample.clone(), vec![image]).write(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("images[0] (a.png): field `noise_floor` = 1.5 is outside [0, 1)"), "{e}");
+        let mut camera =
+            Manifest::new(bad.sample.clone(), vec![ImageEntry::new("a.png", angles(10.0, 0.0), angles(0.0, 0.0))]);
+        camera.cameras.insert("lab".into(), Camera { noise_floor: Some(-0.1), ..Camera::default() });
+        let e = camera.write(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("cameras.lab: field `noise_floor` = -0.1"), "{e}");
     }
 }

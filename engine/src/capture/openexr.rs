@@ -41,7 +41,8 @@ pub fn read(path: &Path, rows: Option<Range<usize>>) -> Result<Stored> {
                 && wanted(block.pixel_position.y(), block.pixel_size.height())
         })
         .map_err(exr_error)?
-        .decompress_parallel(false, |meta, block| {
+        // One image at a time: the caller reads the images in parallel.
+        .decompress_sequential(false, |meta, block| {
             for line in block.lines(&meta.headers[0].channels) {
                 let at = line.location;
                 let Some(c) = channel_of[at.channel] else { continue };
@@ -86,6 +87,14 @@ pub fn read(path: &Path, rows: Option<Range<usize>>) -> Result<Stored> {
 /// captures convert` writes one).
 pub fn channel_names(header: &exr::meta::header::Header, path: &Path) -> Result<&'static [&'static str]> {
     let has = |name: &str| header.channels.list.iter().any(|c| c.name.eq(name));
+    let refuse =
+        |why: &str| Err(Error::invalid(path.display().to_string(), format!("cannot read it as OpenEXR: {why}")));
+    if let Some(c) = header.channels.list.iter().find(|c| c.sampling != exr::math::Vec2(1, 1)) {
+        return refuse(&format!("its channel {} is subsampled; tson reads full-resolution channels", c.name));
+    }
+    if has("RY") || has("BY") {
+        return refuse("it is a luminance-chroma image (Y, RY, BY); write it as R, G, B");
+    }
     if ["R", "G", "B"].iter().all(|n| has(n)) {
         Ok(&["R", "G", "B"])
     } else if has("Y") {

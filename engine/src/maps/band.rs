@@ -44,7 +44,9 @@ pub struct BandFit {
     /// The image bytes the task decoded (an OpenEXR image's chunks that hold its rows; the whole
     /// of any other image).
     pub decoded_bytes: u64,
-    /// Each capture's texels by mask, over the band's rows.
+    /// Each capture's texels by mask, over the band's rows (none from a band fitted by a tson
+    /// that did not count them: the assembly refuses it by name).
+    #[serde(default)]
     pub masks: Vec<CaptureMasks>,
 }
 

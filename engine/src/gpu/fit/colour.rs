@@ -284,6 +284,7 @@ pub fn fit_rgb_batch_masked(
     if m == 0 || values.len() != CHANNELS * m * n_fits {
         return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values")));
     }
+    order.check(m, CHANNELS)?;
     let (whole, masked) =
         crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, CHANNELS * m, order));
     let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, order, subset: None, masked_nonfinite };

@@ -568,7 +568,7 @@ pub fn fit_batch_with(
     fit_source(ctx, design, &Source::of(&batch), designs, config)
 }
 
-/// Fits `n_fits` fits of observation-major `values` in which a value that is not finite is a
+/// Fits `n_fits` fits of `values` (laid out in `order`) in which a value that is not finite is a
 /// masked observation (a capture set's saturated, black or missing pixel): the fits with every
 /// observation valid run in the kernel without weights (its start scan and passes the cheap,
 /// literal ones), the others in the kernel with 0/1 weights, and the results come back in order.
@@ -585,6 +585,7 @@ pub fn fit_batch_masked(
     if m == 0 || values.len() != n_fits * m {
         return Err(Error::invalid("values", format!("expected n_fits × {m} values")));
     }
+    order.check(m, 1)?;
     let (whole, masked) =
         crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, m, order));
     let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, order, subset: None, masked_nonfinite };

@@ -41,6 +41,17 @@ impl Order {
         base + col * stride
     }
 
+    /// Refuses an order that is not of fits of `m` observations of `channels` channels.
+    pub fn check(self, m: usize, channels: usize) -> crate::Result<()> {
+        match self {
+            Order::FitMajor { rows, channels: c } if (rows, c) != (m * channels, channels) => Err(crate::Error::invalid(
+                "order",
+                format!("fit-major rows of {rows} values in {c} channel(s); the batch has {m} observations × {channels}"),
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// Row r of an array of `n` fits: fit `col`'s value at base + col · stride.
     fn row(self, r: usize, n: usize) -> (usize, usize) {
         match self {
