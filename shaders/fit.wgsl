@@ -28,7 +28,9 @@ const RESULT_STRIDE: u32 = 16u;
 
 // This invocation's values and weights, copied once from the storage buffers: every pass reads
 // them again, and a private array is read with one plain load per observation where a storage
-// buffer costs a gather on lavapipe.
+// buffer costs a gather on lavapipe. With weights, WS holds each root weight √w and YS each √w·y
+// (the generated `load_fit`), so that the passes scale S and D once per observation and sum
+// plain products.
 var<private> YS: array<f32, N_OBS>;
 var<private> WS: array<f32, N_OBS>;
 

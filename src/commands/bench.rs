@@ -298,6 +298,7 @@ fn fit(ctx: &GpuContext, args: FitBenchArgs) -> CliResult {
         }
         Err(why) => println!("scipy: not timed ({why})"),
     }
+    println!("gpu plain, {}: {:.2}×", b.masked.describe(), b.masked.ratio());
     for a in &b.auto {
         println!(
             "gpu {:<16} ({} texels, {}): {:.3} s [{:.3}, {:.3}]; chosen lambert {} on {} tson {}",

@@ -61,3 +61,17 @@ pub fn doubled(d: &Design) -> Design {
         ..d.clone()
     }
 }
+
+/// Fit-major values with each texel's `count` brightest observations masked (+∞, as a capture
+/// set marks a saturated pixel), and the share of observations masked.
+pub fn mask_brightest(values: &[f32], m: usize, count: usize) -> (Vec<f32>, f64) {
+    let mut out = values.to_vec();
+    for row in out.chunks_mut(m.max(1)) {
+        let mut order: Vec<usize> = (0..row.len()).collect();
+        order.sort_by(|&a, &b| row[b].total_cmp(&row[a]));
+        for &j in order.iter().take(count) {
+            row[j] = f32::INFINITY;
+        }
+    }
+    (out, count.min(m) as f64 / m.max(1) as f64)
+}

@@ -8,6 +8,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::data::{texels, Texels};
+use super::suite::{masked_run, MaskedRow};
 use super::{scipy, time_runs, Spread};
 use crate::fit::{self, Design, FitConfig, FitModel, FitResult, Form, ModelChoice, Refine, Solver};
 use crate::gpu::fit::{self as gpu_fit, Batch};
@@ -103,13 +104,22 @@ pub struct FitBench {
     pub solvers: Vec<SolverRun>,
     /// SciPy's run, or why it was not run.
     pub scipy: std::result::Result<ScipyRun, String>,
+    /// The GPU plain fit with each texel's brightest observations masked, against the unmasked one.
+    pub masked: MaskedRow,
     pub auto: Vec<AutoRun>,
 }
 
 /// Runs `tson bench fit`.
 pub fn run(ctx: &GpuContext, o: &FitBenchOptions) -> Result<FitBench> {
-    let Texels { design, truth, values } =
-        texels(Design::new(&plan::paper69(), Form::Scaled, false), o.texels, 7, o.noise);
+    let data = texels(Design::new(&plan::paper69(), Form::Scaled, false), o.texels, 7, o.noise);
+    let plain = FitConfig {
+        solver: Solver::Plain,
+        refine: Refine::BestStart,
+        max_iterations: o.max_iterations,
+        ..Default::default()
+    };
+    let masked = masked_run(ctx, &data, o.texels, &plain, o.repeats)?;
+    let Texels { design, truth, values } = data;
     let m = design.len();
     let cpu_n = o.cpu_texels.min(o.texels);
     let cpu_values: Vec<f64> = values[..cpu_n * m].iter().map(|&v| v as f64).collect();
@@ -218,6 +228,7 @@ pub fn run(ctx: &GpuContext, o: &FitBenchOptions) -> Result<FitBench> {
         observations: m,
         solvers,
         scipy,
+        masked,
         auto,
     })
 }

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use super::data::{doubled, random_design, texels, Texels};
+use super::data::{doubled, mask_brightest, random_design, texels, Texels};
 use super::grid::{self, GridRatio};
 use super::job::{self, JobBench, JobOptions};
 use super::{peak_rss, scipy, time_runs, Spread};
@@ -120,6 +120,46 @@ pub struct PeakShare {
     pub added_work_share: f64,
 }
 
+/// The same texels with their brightest observations masked, fitted as `tson fit` fits a
+/// capture set (the masked texels in the kernel with weights), timed in alternation with the
+/// unmasked fit of the same texels.
+#[derive(Clone, Debug, Serialize)]
+pub struct MaskedRow {
+    pub fits: usize,
+    /// Observations masked per texel, and their share.
+    pub masked_per_fit: usize,
+    pub masked_share: f64,
+    pub masked: Spread,
+    pub unmasked: Spread,
+    /// |Δσ| + |Δk| of the masked fits against the truth.
+    pub error_median: f64,
+    pub error_p95: f64,
+}
+
+impl MaskedRow {
+    /// The masked fit's time over the unmasked fit's.
+    pub fn ratio(&self) -> f64 {
+        self.masked.median / self.unmasked.median
+    }
+
+    /// What was masked and both times.
+    pub fn describe(&self) -> String {
+        let (a, b) = (&self.masked, &self.unmasked);
+        format!(
+            "the {} brightest of each texel's captures masked ({:.1} % of the observations, as a capture set masks \
+             saturated pixels): {:.3} s [{:.3}, {:.3}] against {:.3} s [{:.3}, {:.3}] unmasked, timed in alternation",
+            self.masked_per_fit,
+            100.0 * self.masked_share,
+            a.median,
+            a.min,
+            a.max,
+            b.median,
+            b.min,
+            b.max
+        )
+    }
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct HardCaseRow {
     pub case: &'static str,
@@ -144,6 +184,7 @@ pub struct Suite {
     pub paths: Vec<PathRow>,
     /// SciPy's run, or why there was none.
     pub scipy: std::result::Result<ScipyRow, String>,
+    pub masked: MaskedRow,
     pub compile_s: f64,
     pub curet: CuretRow,
     pub scaling: Vec<ScalingRow>,
@@ -203,6 +244,39 @@ fn gpu_run(
         Ok(())
     })?;
     Ok(PathResult { name: name.into(), spread, n, results })
+}
+
+/// The masked fit against the unmasked one on the same `n` texels, in alternation.
+pub fn masked_run(ctx: &GpuContext, d: &Texels, n: usize, config: &FitConfig, repeats: usize) -> Result<MaskedRow> {
+    let m = d.design.len();
+    let masked_per_fit = 3;
+    let (masked_values, masked_share) = mask_brightest(&d.values[..n * m], m, masked_per_fit);
+    let masked_obs = gpu_fit::observation_major(&masked_values, m);
+    let obs = gpu_fit::observation_major(&d.values[..n * m], m);
+    let batch = Batch { n_fits: n, values: &obs, weights: None };
+    let masked_fit =
+        || gpu_fit::fit_batch_masked(ctx, &d.design, n, &masked_obs, gpu_fit::Order::ObservationMajor, None, config);
+    let mut results = masked_fit()?;
+    gpu_fit::fit_batch(ctx, &d.design, batch, config)?;
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    for _ in 0..repeats.max(1) {
+        let t = Instant::now();
+        gpu_fit::fit_batch(ctx, &d.design, batch, config)?;
+        without.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        results = masked_fit()?;
+        with.push(t.elapsed().as_secs_f64());
+    }
+    let (e50, e95) = error_vs(&results, &d.truth);
+    Ok(MaskedRow {
+        fits: n,
+        masked_per_fit,
+        masked_share,
+        masked: Spread::of(with),
+        unmasked: Spread::of(without),
+        error_median: e50,
+        error_p95: e95,
+    })
 }
 
 fn cpu_run(d: &Texels, n: usize, config: &FitConfig, repeats: usize, name: &str) -> Result<PathResult> {
@@ -316,6 +390,7 @@ pub fn run(ctx: &GpuContext, o: &SuiteOptions, progress: &dyn Fn(&str)) -> Resul
         let (e50, e95) = error_vs(&as_results, &data.truth);
         ScipyRow { fits: n_scipy, fits_per_s: rate, error_median: e50, error_p95: e95 }
     });
+    let masked = masked_run(ctx, &data, n_gpu, &gpu_default, repeats)?;
     progress("the same fits on every path");
 
     // The real CUReT samples: GPU against CPU on all 61, one fit per kernel call.
@@ -538,6 +613,7 @@ pub fn run(ctx: &GpuContext, o: &SuiteOptions, progress: &dyn Fn(&str)) -> Resul
         n_cpu,
         paths: rows,
         scipy,
+        masked,
         compile_s,
         curet,
         scaling,
@@ -626,6 +702,15 @@ impl Suite {
             self.gpu_over_scipy().map_or(String::new(), |r| format!("; GPU plain / SciPy per fit: **{r:.0}×**")),
             self.one_million_s(),
             if self.quick { format!(" (extrapolated from {} texels)", self.n_gpu) } else { String::new() }
+        );
+        let mk = &self.masked;
+        let _ = writeln!(
+            md,
+            "Masked observations: {}, fitted as `tson fit` fits a capture set: **{:.2}×**; error vs truth {:.1e} / {:.1e}.\n",
+            mk.describe(),
+            mk.ratio(),
+            mk.error_median,
+            mk.error_p95
         );
         let c = &self.curet;
         let _ = writeln!(
@@ -748,6 +833,7 @@ impl Suite {
              | fit kernel ≥ 80 % of its arithmetic/exp bound | {:.0} % of what it executes, {:.0} % counting useful work only; the work that doubling the observations adds at {:.0} % | {} |\n\
              | GPU ≥ 5× CPU f64 on all cores, same algorithm | {:.1}× (plain) | {} |\n\
              | GPU ≥ 10 000× SciPy per fit | {} | {} |\n\
+             | masked fit ≤ 1.3× the unmasked fit of the same texels | {:.2}× | {} |\n\
              | grid evaluation ≥ 3× the CPU | {:.2}× | {} |",
             self.one_million_s(),
             if self.quick { " (extrapolated)" } else { "" },
@@ -760,6 +846,8 @@ impl Suite {
             met(p[0].fits_per_s / p[2].fits_per_s >= 5.0),
             scipy.map_or("not timed".to_string(), |r| format!("{r:.0}×")),
             scipy.map_or("—", |r| met(r >= 10_000.0)),
+            self.masked.ratio(),
+            met(self.masked.ratio() <= 1.3),
             g.gpu_over_cpu.median,
             met(g.gpu_over_cpu.median >= 3.0)
         );

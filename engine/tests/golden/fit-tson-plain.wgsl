@@ -74,7 +74,7 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
     var sy5 = 0.0;
     {
         let wy = YS[0u];
-        yy += wy * YS[0u];
+        yy += YS[0u] * YS[0u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += -2.0884303e-2 * wy;
         if (specular) { sy0 += 4.1229756e-5 * wy; }
@@ -86,7 +86,7 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
     }
     {
         let wy = YS[1u];
-        yy += wy * YS[1u];
+        yy += YS[1u] * YS[1u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += 8.1732655e-3 * wy;
         if (specular) { sy0 += 4.475469e-15 * wy; }
@@ -98,7 +98,7 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
     }
     {
         let wy = YS[2u];
-        yy += wy * YS[2u];
+        yy += YS[2u] * YS[2u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += 2.6161458e-2 * wy;
         if (specular) { sy0 += 1.6409901e-20 * wy; }
@@ -110,7 +110,7 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
     }
     {
         let wy = YS[3u];
-        yy += wy * YS[3u];
+        yy += YS[3u] * YS[3u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += -3.3734743e-2 * wy;
         if (specular) { sy0 += 3.0778482e-30 * wy; }
@@ -363,10 +363,11 @@ fn normal_lambert(base: u32, a: f32) -> Normal {
         let o1 = observation(j, 1u);
         let ts = TsTerms(o0.x, o0.y);
         let on = OnTerms(o0.z, o0.w, o1.x);
-        let pred = a * on.c;
+        let c = on.c;
+        let pred = a * c;
         let j0 = 0e0;
         let j1 = 0e0;
-        let j2 = on.c;
+        let j2 = c;
         let r = pred - y;
         t.cost += r * r;
         t.j00 += j0 * j0;

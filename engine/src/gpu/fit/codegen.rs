@@ -586,14 +586,24 @@ pub(crate) type RowWgsl<'a> = &'a dyn Fn(usize) -> String;
 /// the WGSL of row r, for kernels whose entries gather several rows (a colour's channels).
 /// Unrolled up to `UNROLL_MAX` observations; beyond, a loop of scalar reads over j, in which
 /// `element` is called for entry 0 and its row r stands for row r + j.
+///
+/// With `root_weights` (the single-channel kernel), each weight w becomes √w and its value √w·y
+/// as they are loaded, with Σw and the count of w > 0 kept in FIT_WSUM and FIT_N: a weighted
+/// sum Σw·a·b is then the plain sum of the scaled rows' products (√w·a)(√w·b), so that a pass
+/// scales S and D once per observation instead of weighting every product it sums.
 pub(crate) fn quad_loads(
     out: &mut String,
     name: &str,
     m: usize,
     rows: usize,
     has_weights: bool,
+    root_weights: bool,
     element: &dyn Fn(RowWgsl<'_>, usize) -> String,
 ) {
+    let root_weights = has_weights && root_weights;
+    if root_weights {
+        out.push_str("var<private> FIT_WSUM: f32;\nvar<private> FIT_N: f32;\n\n");
+    }
     let _ = writeln!(out, "const N_QUADS: u32 = {}u;\n\nfn {name}(i: u32) {{\n    let n = params.n_fits;", quads(rows));
     let arrays: &[(&str, &str)] =
         if has_weights { &[("values", "YS"), ("weights", "WS")] } else { &[("values", "YS")] };
@@ -616,6 +626,23 @@ pub(crate) fn quad_loads(
                 element(&row, 0)
             );
         }
+    }
+    if root_weights {
+        let root = |j: &str| {
+            format!(
+                "let w = WS[{j}];\n        wsum += w;\n        n_valid += select(0.0, 1.0, w > 0.0);\n        \
+                 WS[{j}] = sqrt(w);\n        YS[{j}] = WS[{j}] * YS[{j}];"
+            )
+        };
+        out.push_str("    var wsum = 0.0;\n    var n_valid = 0.0;\n");
+        if m <= UNROLL_MAX {
+            for j in 0..m {
+                let _ = writeln!(out, "    {{\n        {}\n    }}", root(&format!("{j}u")));
+            }
+        } else {
+            let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {}\n    }}", root("j"));
+        }
+        out.push_str("    FIT_WSUM = wsum;\n    FIT_N = n_valid;\n");
     }
     out.push_str("}\n\n");
 }

@@ -162,7 +162,7 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
         if config.model == ModelChoice::Auto { "rgb_fit_auto()" } else { "rgb_fit_model(FIT_MODEL)" }
     );
     let m = design.len();
-    quad_loads(&mut out, "load_texel", m, 3 * m, has_weights, &|row, j| {
+    quad_loads(&mut out, "load_texel", m, 3 * m, has_weights, false, &|row, j| {
         format!("vec3<f32>({}, {}, {})", row(j), row(m + j), row(2 * m + j))
     });
     let code = |used: bool| if used { unroll } else { ObservationCode::Buffer };

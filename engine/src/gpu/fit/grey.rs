@@ -18,7 +18,8 @@ use super::codegen::{
     Stmt,
 };
 use super::layout::{
-    check_fits, fit_scales, upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Order, Source,
+    check_fits, fit_scales, upload_designs, upload_masked, upload_plain, upload_tile, upload_weights, FitDesigns,
+    Order, Source,
 };
 use super::{gpu_config, Batch};
 use crate::fit::stats::{self, smallest_unit_pivot, F32_PIVOT_MIN};
@@ -70,31 +71,33 @@ fn on() -> Expr {
     v("on")
 }
 
+/// The observation's root weight √w (the kernel loads √w and √w·y, `codegen::quad_loads`): the
+/// passes scale S and D by it, once per observation, and every sum of products of scaled rows is
+/// then the weighted sum. 1, and left out, in a batch without weights.
 fn w() -> Expr {
     Expr::Weight(1)
 }
 
-/// The accumulation of a normal-equation pass at one observation: the residual, ½Σw·r² (halved
-/// after the pass), Σw and the count (with weights; without, both N_OBS, set after the pass), and
-/// JᵀJ, Jᵀr over (σ, k, a) from the prediction `pred` and the columns j0, j1, j2.
+/// The accumulation of a normal-equation pass at one observation, its rows scaled by the root
+/// weight (`w`): the residual, ½Σw·r² (halved after the pass), and JᵀJ, Jᵀr over (σ, k, a) from
+/// the prediction `pred` and the columns j0, j1, j2.
 fn normal_accumulate() -> Vec<Stmt> {
-    let mut s = vec![let_("r", v("pred") - v("y")), acc("cost", w() * v("r") * v("r"))];
-    s.push(Stmt::Weighted(vec![
-        acc("wsum", w()),
-        acc("n", call("select", vec![lit_expr(0.0), lit_expr(1.0), w().greater(lit_expr(0.0))], Ops::default(), 1)),
-    ]));
+    let mut s = vec![let_("r", v("pred") - v("y")), acc("cost", v("r") * v("r"))];
     for (a, b) in [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)] {
-        s.push(acc(&format!("j{a}{b}"), w() * v(&format!("j{a}")) * v(&format!("j{b}"))));
+        s.push(acc(&format!("j{a}{b}"), v(&format!("j{a}")) * v(&format!("j{b}"))));
     }
     for a in 0..3 {
-        s.push(acc(&format!("g{a}"), w() * v(&format!("j{a}")) * v("r")));
+        s.push(acc(&format!("g{a}"), v(&format!("j{a}")) * v("r")));
     }
     s
 }
 
+/// Halves the cost; Σw and the count of valid observations: taken at the load with weights,
+/// both N_OBS without.
 fn normal_finish() -> Vec<Stmt> {
     vec![
         Stmt::Assign("t.cost".into(), lit_expr(0.5) * v("t.cost")),
+        Stmt::Weighted(vec![Stmt::Assign("t.wsum".into(), v("FIT_WSUM")), Stmt::Assign("t.n".into(), v("FIT_N"))]),
         Stmt::Unweighted(vec![
             Stmt::Assign("t.wsum".into(), v("f32(N_OBS)")),
             Stmt::Assign("t.n".into(), v("f32(N_OBS)")),
@@ -120,14 +123,16 @@ pub(crate) fn normal_pass(model: FitModel, interreflection: bool) -> Pass {
                 let_("d_factors", oren_nayar_factors(v("sigma"), ir)),
             ],
             vec![
-                let_("s", torrance_sparrow_of(ts(), v("ts_scale"))),
-                let_("d", oren_nayar_of(on(), v("d_factors"), ir)),
+                let_("s", w() * torrance_sparrow_of(ts(), v("ts_scale"))),
+                let_("d", w() * oren_nayar_of(on(), v("d_factors"), ir)),
                 let_("l", v("k") * v("s") + v("m") * v("d")),
                 let_("pred", v("a") * v("l")),
-                // ∂pred/∂σ = a·k·S′ + a·(1−k)·D′, each from its σ-only factor scaled once per pass.
+                // ∂pred/∂σ = a·k·S′ + a·(1−k)·D′, each from its σ-only factor scaled once per pass
+                // (S′ from the scaled S is scaled already).
                 let_(
                     "j0",
-                    torrance_sparrow_dsigma_of(v("s"), ts(), v("ak_per_sigma3")) + oren_nayar_of(on(), v("am_dd"), ir),
+                    torrance_sparrow_dsigma_of(v("s"), ts(), v("ak_per_sigma3"))
+                        + w() * oren_nayar_of(on(), v("am_dd"), ir),
                 ),
                 let_("j1", v("a") * (v("s") - v("d"))),
                 let_("j2", v("l")),
@@ -140,9 +145,9 @@ pub(crate) fn normal_pass(model: FitModel, interreflection: bool) -> Pass {
                 let_("d_factors", oren_nayar_factors(v("sigma"), ir)),
             ],
             vec![
-                let_("d", oren_nayar_of(on(), v("d_factors"), ir)),
+                let_("d", w() * oren_nayar_of(on(), v("d_factors"), ir)),
                 let_("pred", v("a") * v("d")),
-                let_("j0", oren_nayar_of(on(), v("a_dd"), ir)),
+                let_("j0", w() * oren_nayar_of(on(), v("a_dd"), ir)),
                 let_("j1", neg(v("pred"))),
                 let_("j2", v("d")),
             ],
@@ -151,10 +156,11 @@ pub(crate) fn normal_pass(model: FitModel, interreflection: bool) -> Pass {
             "normal_lambert(base: u32, a: f32)",
             vec![],
             vec![
-                let_("pred", v("a") * v("on.c")),
+                let_("c", w() * v("on.c")),
+                let_("pred", v("a") * v("c")),
                 let_("j0", lit_expr(0.0)),
                 let_("j1", lit_expr(0.0)),
-                let_("j2", v("on.c")),
+                let_("j2", v("c")),
             ],
         ),
     };
@@ -167,16 +173,16 @@ pub(crate) fn normal_pass(model: FitModel, interreflection: bool) -> Pass {
     }
 }
 
-/// The six value sums of S and D at one observation.
+/// The six value sums of S and D at one observation (S, D and y scaled by the root weight).
 fn value_sums() -> Vec<Stmt> {
     let (s, d, y) = (|| v("s"), || v("d"), || v("y"));
     vec![
-        acc("ss", w() * s() * s()),
-        acc("sd", w() * s() * d()),
-        acc("dd", w() * d() * d()),
-        acc("sy", w() * s() * y()),
-        acc("dy", w() * d() * y()),
-        acc("yy", w() * y() * y()),
+        acc("ss", s() * s()),
+        acc("sd", s() * d()),
+        acc("dd", d() * d()),
+        acc("sy", s() * y()),
+        acc("dy", d() * y()),
+        acc("yy", y() * y()),
     ]
 }
 
@@ -187,9 +193,9 @@ fn sums_pass(model: ModelChoice, interreflection: bool) -> Pass {
     let s = match model {
         ModelChoice::Auto => vec![
             Stmt::Var("s".into(), lit_expr(0.0)),
-            Stmt::If("specular", vec![Stmt::Assign("s".into(), torrance_sparrow_of(ts(), v("ts_scale")))]),
+            Stmt::If("specular", vec![Stmt::Assign("s".into(), w() * torrance_sparrow_of(ts(), v("ts_scale")))]),
         ],
-        ModelChoice::Fixed(FitModel::Tson) => vec![let_("s", torrance_sparrow_of(ts(), v("ts_scale")))],
+        ModelChoice::Fixed(FitModel::Tson) => vec![let_("s", w() * torrance_sparrow_of(ts(), v("ts_scale")))],
         ModelChoice::Fixed(_) => vec![let_("s", lit_expr(0.0))],
     };
     Pass {
@@ -199,7 +205,7 @@ fn sums_pass(model: ModelChoice, interreflection: bool) -> Pass {
             let_("ts_scale", torrance_sparrow_exponent_scale(v("sigma_s"))),
             let_("d_factors", oren_nayar_factors(v("sigma_d"), interreflection)),
         ],
-        body: [s, vec![let_("d", oren_nayar_of(on(), v("d_factors"), interreflection))], value_sums()].concat(),
+        body: [s, vec![let_("d", w() * oren_nayar_of(on(), v("d_factors"), interreflection))], value_sums()].concat(),
         finish: vec![],
     }
 }
@@ -211,15 +217,15 @@ pub(crate) fn sums_full_pass(tson: bool, interreflection: bool) -> Pass {
     let ir = interreflection;
     let s = if tson {
         vec![
-            let_("s", torrance_sparrow_of(ts(), v("ts_scale"))),
+            let_("s", w() * torrance_sparrow_of(ts(), v("ts_scale"))),
             let_("s1", torrance_sparrow_dsigma_of(v("s"), ts(), v("inv_sigma3"))),
         ]
     } else {
         vec![let_("s", lit_expr(0.0)), let_("s1", lit_expr(0.0))]
     };
     let terms = vec![
-        let_("d", oren_nayar_of(on(), v("d_factors"), ir)),
-        let_("d1", oren_nayar_of(on(), v("dd_factors"), ir)),
+        let_("d", w() * oren_nayar_of(on(), v("d_factors"), ir)),
+        let_("d1", w() * oren_nayar_of(on(), v("dd_factors"), ir)),
         let_("r", v("xhat.x") * v("s") + v("xhat.y") * v("d") - v("y")),
     ];
     let mut sums = value_sums();
@@ -237,7 +243,7 @@ pub(crate) fn sums_full_pass(tson: bool, interreflection: bool) -> Pass {
         ("s1r", "s1", "r"),
         ("d1r", "d1", "r"),
     ] {
-        sums.push(acc(name, w() * v(a) * v(b)));
+        sums.push(acc(name, v(a) * v(b)));
     }
     Pass {
         signature: format!(
@@ -280,7 +286,7 @@ pub fn kernel_source_with(
         "fn solve(base: u32) -> Chosen {{\n    return {}(base);\n}}\n\n",
         if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" }
     );
-    quad_loads(&mut out, "load_fit", design.len(), design.len(), has_weights, &|row, j| row(j));
+    quad_loads(&mut out, "load_fit", design.len(), design.len(), has_weights, true, &|row, j| row(j));
     out.push_str(&start_sigma(config));
     sums_pass(config.model, ir).write(&mut out, design, ObservationCode::Buffer, has_weights);
     start_passes(&mut out, design, config, has_weights, hot, used.probe_sums);
@@ -380,8 +386,14 @@ fn start_passes(
     };
     // Per start, the sums that are literals without weights (or variables with them).
     let fixed_sum = |f: &dyn Fn(usize) -> f64| lit_expr((0..m).map(f).sum::<f64>());
-    let weight_of =
-        |j: usize| Stmt::Weighted(vec![let_("w", call("weight", vec![v(&format!("{j}u"))], Ops::default(), 1))]);
+    // The root weight w and the weight w2 = w·w; the values are loaded scaled by w.
+    let weight_of = |j: usize| {
+        Stmt::Weighted(vec![
+            let_("w", call("weight", vec![v(&format!("{j}u"))], Ops::default(), 1)),
+            let_("w2", v("w") * v("w")),
+        ])
+    };
+    let w2 = || v("w2");
     let value_of = |j: usize| v(&format!("YS[{j}u]"));
 
     // start_sums: S and D at each start. D is linear in an observation's terms: D_ij = Σ_k t_k(j)
@@ -415,7 +427,7 @@ fn start_passes(
         let _ = writeln!(out, "    var {name} = 0.0;");
     }
     for j in 0..m {
-        let mut body = vec![weight_of(j), let_("wy", w() * value_of(j)), add_to("yy", v("wy") * value_of(j))];
+        let mut body = vec![weight_of(j), let_("wy", w() * value_of(j)), add_to("yy", value_of(j) * value_of(j))];
         for k in (0..n_terms).filter(|&k| t_at(k, j) != 0.0) {
             body.push(add_to(&format!("ty{k}"), lit_expr(t_at(k, j)) * v("wy")));
         }
@@ -423,7 +435,7 @@ fn start_passes(
             pairs
                 .iter()
                 .filter(|&&(k, l)| t_at(k, j) * t_at(l, j) != 0.0)
-                .map(|&(k, l)| add_to(&format!("tt{k}{l}"), lit_expr(t_at(k, j) * t_at(l, j)) * w()))
+                .map(|&(k, l)| add_to(&format!("tt{k}{l}"), lit_expr(t_at(k, j) * t_at(l, j)) * w2()))
                 .collect(),
         ));
         for i in (0..n).filter(|&i| s_at(i, j) != 0.0) {
@@ -432,8 +444,8 @@ fn start_passes(
             body.push(Stmt::Weighted(vec![Stmt::If(
                 "specular",
                 vec![
-                    add_to(&format!("ss{i}"), lit_expr(sv * sv) * w()),
-                    add_to(&format!("sd{i}"), lit_expr(sv * dv) * w()),
+                    add_to(&format!("ss{i}"), lit_expr(sv * sv) * w2()),
+                    add_to(&format!("sd{i}"), lit_expr(sv * dv) * w2()),
                 ],
             )]));
         }
@@ -489,18 +501,19 @@ fn start_passes(
         let mut body = vec![
             weight_of(j),
             let_("y", value_of(j)),
-            let_("d", oren_nayar_of(terms, v("d_factors"), design.interreflection)),
+            // D scaled by the root weight, as y is; wy and wd are w2·y and w2·D.
+            let_("d", w() * oren_nayar_of(terms, v("d_factors"), design.interreflection)),
             let_("wd", w() * v("d")),
             let_("wy", w() * v("y")),
-            add_to("yy", v("wy") * v("y")),
-            add_to("dd", v("wd") * v("d")),
-            add_to("dy", v("wd") * v("y")),
+            add_to("yy", v("y") * v("y")),
+            add_to("dd", v("d") * v("d")),
+            add_to("dy", v("d") * v("y")),
         ];
         for i in (0..n).filter(|&i| s_at(i, j) != 0.0) {
             let sv = s_at(i, j);
             body.push(add_to(&format!("sy{i}"), lit_expr(sv) * v("wy")));
             body.push(add_to(&format!("sd{i}"), lit_expr(sv) * v("wd")));
-            body.push(Stmt::Weighted(vec![add_to(&format!("ss{i}"), lit_expr(sv * sv) * w())]));
+            body.push(Stmt::Weighted(vec![add_to(&format!("ss{i}"), lit_expr(sv * sv) * w2())]));
         }
         out.push_str("    {\n");
         write_all(out, &body, "        ", has_weights, "w");
@@ -662,23 +675,32 @@ fn fit_source(
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
         // The tile's own block in quads, written straight into the mapped upload buffer.
-        // Without weights, copied as it is and checked on the way (one pass over the data); where
-        // that finds a value not finite or far from unit magnitude, or with weights, each fit is
-        // checked and the tile uploaded again: invalid fits as zeros (reported as invalid), masked
-        // values as 0, fits far from unit magnitude divided by their power of two.
+        // Without weights, copied as it is and checked on the way (one pass over the data); masked
+        // by its values that are not finite, the values and their 0/1 weights written and checked
+        // in one pass. Where that finds a value far from unit magnitude (or not finite, without
+        // masks), or with weights given, each fit is checked and the tile uploaded again: invalid
+        // fits as zeros (reported as invalid), masked values as 0, fits far from unit magnitude
+        // divided by their power of two.
         let upload_started = std::time::Instant::now();
-        let plain = if !has_weights { upload_plain(ctx, "fit values", source, m, first, count) } else { None };
-        let (values, tile_checks, tile_scales) = match plain {
-            Some(values) => (values, vec![Some(m); count], None),
+        let fused = if !has_weights {
+            upload_plain(ctx, "fit values", source, m, first, count).map(|values| (values, None, vec![Some(m); count]))
+        } else if source.weights.is_none() {
+            upload_masked(ctx, source, m, first, count).map(|(values, weights, checks)| (values, Some(weights), checks))
+        } else {
+            None
+        };
+        let (values, weights, tile_checks, tile_scales) = match fused {
+            Some((values, weights, checks)) => (values, weights, checks, None),
             None => {
                 let checks = check_fits(source, m, first, count);
                 let scales = fit_scales(source, m, first, count);
                 let scales = scales.iter().any(|&s| s != 1.0).then_some(scales);
-                (upload_tile(ctx, "fit values", source, m, first, &checks, scales.as_deref()), checks, scales)
+                let values = upload_tile(ctx, "fit values", source, m, first, &checks, scales.as_deref());
+                let weights = has_weights.then(|| upload_weights(ctx, source, m, first, &checks));
+                (values, weights, checks, scales)
             }
         };
         let tile_scales = tile_scales.as_deref();
-        let weights = has_weights.then(|| upload_weights(ctx, source, m, first, &tile_checks));
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
         let kernel_started = std::time::Instant::now();

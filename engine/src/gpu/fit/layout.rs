@@ -186,6 +186,11 @@ fn magnitudes(values: &[f32]) -> (u32, u32) {
     })
 }
 
+/// The magnitudes of two sets of values together.
+fn combined(a: (u32, u32), b: (u32, u32)) -> (u32, u32) {
+    (a.0.max(b.0), a.1.min(b.1))
+}
+
 /// Whether values of these `magnitudes` can be fitted as they are: every one finite, and zero or
 /// within [2⁻²⁰, 2²⁰] (`fit::data_scale` leaves them unscaled).
 fn plain_magnitudes((largest, smallest): (u32, u32)) -> bool {
@@ -245,48 +250,61 @@ pub(crate) fn unit_weights(ctx: &GpuContext) -> wgpu::Buffer {
 /// Fits per piece of a quad that one thread interleaves (4 rows of it fit in L1).
 const PIECE: usize = 1024;
 
-/// Fills a tile's mapped buffer (`count` fits, `rows` rows) in quads on all cores, a piece of
-/// fits at a time through every quad (so that a piece's values, read row by row, stay in cache
-/// whichever way the source lies): `row(r, fits, out)` writes row r's values of the tile's fits
-/// `fits` to `out` and returns a T; the T are combined by `fold`, from `identity`.
-fn write_quads<T: Send>(
-    view: &mut wgpu::BufferViewMut,
+/// Fills a tile's K mapped buffers (`count` fits, `rows` rows each) in quads on all cores, a piece
+/// of fits at a time through every quad (so that a piece's values, read row by row, stay in cache
+/// whichever way the source lies): `row(r, fits, outs, acc)` writes row r's K arrays of the
+/// tile's fits `fits` (values, and weights where K = 2) and notes what it finds in the piece's
+/// `acc`, made by `piece(len)`. Returns each piece's `acc`, in order (a piece is `PIECE` fits).
+fn write_quads<T: Send, const K: usize>(
+    views: [&mut wgpu::BufferViewMut; K],
     count: usize,
     rows: usize,
-    row: impl Fn(usize, std::ops::Range<usize>, &mut [f32]) -> T + Sync,
-    identity: impl Fn() -> T + Sync + Send,
-    fold: impl Fn(T, T) -> T + Sync + Send,
-) -> T {
+    row: impl Fn(usize, std::ops::Range<usize>, [&mut [f32]; K], &mut T) + Sync,
+    piece: impl Fn(usize) -> T + Sync + Send,
+) -> Vec<T> {
     let starts: Vec<usize> = (0..count).step_by(PIECE).collect();
-    let mut pieces: Vec<Vec<MappedRow>> = starts.iter().map(|_| Vec::with_capacity(quads(rows))).collect();
-    for MappedRow(mut rest) in write_rows(view, count * 16, quads(rows)) {
-        for (p, &start) in starts.iter().enumerate() {
-            let len = PIECE.min(count - start);
-            let (piece, tail) = rest.split_at(len * 16);
-            pieces[p].push(MappedRow(piece));
-            rest = tail;
+    // Per piece, per buffer, its slice of every quad row.
+    let mut pieces: Vec<[Vec<MappedRow>; K]> =
+        starts.iter().map(|_| std::array::from_fn(|_| Vec::with_capacity(quads(rows)))).collect();
+    for (b, view) in views.into_iter().enumerate() {
+        for MappedRow(mut rest) in write_rows(view, count * 16, quads(rows)) {
+            for (p, &start) in starts.iter().enumerate() {
+                let len = PIECE.min(count - start);
+                let (piece, tail) = rest.split_at(len * 16);
+                pieces[p][b].push(MappedRow(piece));
+                rest = tail;
+            }
         }
     }
     starts
         .into_par_iter()
         .zip(pieces)
-        .map(|(start, quad_rows)| {
-            let mut acc = identity();
-            for (q, MappedRow(mut out)) in quad_rows.into_iter().enumerate() {
-                let len = out.len() / 16;
-                let mut four = [[0f32; PIECE]; 4];
-                for (r, values) in four.iter_mut().enumerate().filter(|(r, _)| 4 * q + r < rows) {
-                    acc = fold(acc, row(4 * q + r, start..start + len, &mut values[..len]));
+        .map(|(start, buffers)| {
+            let len = PIECE.min(count - start);
+            let mut acc = piece(len);
+            let mut outs: [std::vec::IntoIter<MappedRow>; K] = buffers.map(Vec::into_iter);
+            for q in 0..quads(rows) {
+                let mut four = [[[0f32; PIECE]; 4]; K];
+                for r in (0..4).filter(|r| 4 * q + r < rows) {
+                    let arrays: [&mut [f32]; K] = {
+                        let mut it = four.iter_mut().map(|f| &mut f[r][..len]);
+                        std::array::from_fn(|_| it.next().expect("K arrays"))
+                    };
+                    row(4 * q + r, start..start + len, arrays, &mut acc);
                 }
-                let mut quad = [[0f32; 4]; PIECE];
-                for (i, v) in quad[..len].iter_mut().enumerate() {
-                    *v = [four[0][i], four[1][i], four[2][i], four[3][i]];
+                for (b, out) in outs.iter_mut().enumerate() {
+                    let MappedRow(mut out) = out.next().expect("a row per quad");
+                    let f = &four[b];
+                    let mut quad = [[0f32; 4]; PIECE];
+                    for (i, v) in quad[..len].iter_mut().enumerate() {
+                        *v = [f[0][i], f[1][i], f[2][i], f[3][i]];
+                    }
+                    out.copy_from_slice(bytemuck::cast_slice(&quad[..len]));
                 }
-                out.copy_from_slice(bytemuck::cast_slice(&quad[..len]));
             }
             acc
         })
-        .reduce(&identity, &fold)
+        .collect()
 }
 
 /// The fits `first .. first + count` of `source` (`rows` rows), uploaded as they are (in quads)
@@ -304,23 +322,65 @@ pub(crate) fn upload_plain(
     let n = source.n;
     let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         range = write_quads(
-            view,
+            [view],
             count,
             rows,
-            |r, fits, out| {
+            |r, fits, [out], range| {
                 match (source.subset, source.order) {
                     (None, Order::ObservationMajor) => {
                         out.copy_from_slice(&source.values[r * n + first + fits.start..r * n + first + fits.end])
                     }
                     _ => source.gather(r, first, fits, out, |_, v| v),
                 }
-                magnitudes(out)
+                *range = combined(*range, magnitudes(out));
             },
-            || (0u32, u32::MAX),
-            |a, b| (a.0.max(b.0), a.1.min(b.1)),
-        );
+            |_| (0u32, u32::MAX),
+        )
+        .into_iter()
+        .fold((0u32, u32::MAX), combined);
     });
     plain_magnitudes(range).then_some(buffer)
+}
+
+/// The fits `first .. first + count` of a source whose masked observations are its values that
+/// are not finite (a capture set's), with no weights given: the values (masked ones as 0) and
+/// their 0/1 weights written in one pass on all cores, each fit's valid observations counted and
+/// the magnitudes checked on the way. The two buffers and each fit's count if every value is plain
+/// (`plain_magnitudes`), else None.
+pub(crate) fn upload_masked(
+    ctx: &GpuContext,
+    source: &Source<'_>,
+    rows: usize,
+    first: usize,
+    count: usize,
+) -> Option<(wgpu::Buffer, wgpu::Buffer, Vec<Option<usize>>)> {
+    debug_assert!(source.masked_nonfinite && source.weights.is_none());
+    let size = (count * quads(rows) * 16) as u64;
+    let mut pieces = Vec::new();
+    let mut weights = None;
+    let values = ctx.buffer_filled("fit values", size, wgpu::BufferUsages::STORAGE, |values| {
+        weights = Some(ctx.buffer_filled("fit weights", size, wgpu::BufferUsages::STORAGE, |weights| {
+            pieces = write_quads(
+                [values, weights],
+                count,
+                rows,
+                |r, fits, [out, weight], (range, valid): &mut ((u32, u32), Vec<u32>)| {
+                    source.gather(r, first, fits, out, |_, v| v);
+                    for ((o, w), n) in out.iter_mut().zip(weight.iter_mut()).zip(valid.iter_mut()) {
+                        let finite = o.is_finite();
+                        *w = f32::from(u8::from(finite));
+                        *o = if finite { *o } else { 0.0 };
+                        *n += u32::from(finite);
+                    }
+                    *range = combined(*range, magnitudes(out));
+                },
+                |len| ((0u32, u32::MAX), vec![0u32; len]),
+            );
+        }));
+    });
+    let range = pieces.iter().fold((0u32, u32::MAX), |a, (b, _)| combined(a, *b));
+    let checks = pieces.into_iter().flat_map(|(_, valid)| valid).map(|n| Some(n as usize)).collect();
+    plain_magnitudes(range).then(|| (values, weights.expect("filled"), checks))
 }
 
 /// Uploads the values of fits `first .. first + checks.len()` of `source` (`rows` rows:
@@ -340,10 +400,10 @@ pub(crate) fn upload_tile(
     let count = checks.len();
     ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         write_quads(
-            view,
+            [view],
             count,
             rows,
-            |r, fits, out| {
+            |r, fits, [out], _| {
                 let tile = fits.start;
                 source.gather(r, first, fits, out, |_, v| v);
                 for (k, o) in out.iter_mut().enumerate() {
@@ -355,8 +415,7 @@ pub(crate) fn upload_tile(
                     };
                 }
             },
-            || (),
-            |(), ()| (),
+            |_| (),
         );
     })
 }
@@ -373,10 +432,10 @@ pub(crate) fn upload_weights(
     let count = checks.len();
     ctx.buffer_filled("fit weights", (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         write_quads(
-            view,
+            [view],
             count,
             rows,
-            |r, fits, out| {
+            |r, fits, [out], _| {
                 let tile = fits.start;
                 source.gather(r, first, fits, out, |idx, _| source.weight(idx));
                 for (k, o) in out.iter_mut().enumerate() {
@@ -385,15 +444,14 @@ pub(crate) fn upload_weights(
                     }
                 }
             },
-            || (),
-            |(), ()| (),
+            |_| (),
         );
     })
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{magnitudes, plain_magnitudes};
+    use super::{combined, magnitudes, plain_magnitudes};
 
     fn plain(values: &[f32]) -> bool {
         plain_magnitudes(magnitudes(values))
@@ -420,7 +478,7 @@ mod tests {
         }
         // Pieces combine as the whole does.
         let (a, b) = (magnitudes(&[0.5, 2.0]), magnitudes(&[1e-25, 0.0]));
-        assert!(!plain_magnitudes((a.0.max(b.0), a.1.min(b.1))));
+        assert!(!plain_magnitudes(combined(a, b)));
         assert!(plain(&[]));
         assert!(plain(&[0.0; 9]));
     }
