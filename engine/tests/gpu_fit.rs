@@ -638,3 +638,38 @@ fn the_colour_k_stderr_on_the_gpu_matches_the_cpu() {
     eprintln!("GPU/CPU k_stderr: median ratio {median:.4}, worst deviation {worst:.3}");
     assert!((median - 1.0).abs() < 0.01 && worst < 0.02, "median {median}, worst {worst}");
 }
+
+#[test]
+fn fit_major_values_without_masks_fit_as_observation_major_ones() {
+    // A C-ordered (n, m) array is copied to the device a quad of each fit's row at a time; more
+    // fits than one upload piece, 69 observations (the last quad partly padding), and one batch
+    // with a fit far from unit magnitude (checked and scaled on the general path).
+    let ctx = gpu();
+    let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
+    let m = design.len();
+    let n = 2500;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(23);
+    let mut fit_major = vec![0f32; n * m];
+    for i in 0..n {
+        let (sigma, k, scale) = (rng.random_range(0.1..0.9), rng.random_range(0.02..0.4), rng.random_range(0.2..1.0));
+        for j in 0..m {
+            let noise = 1.0 + 0.01 * rng.random_range(-1.0..1.0);
+            fit_major[i * m + j] = (design.predict(j, FitModel::Tson, sigma, k, scale) * noise) as f32;
+        }
+    }
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    let in_place = Order::FitMajor { rows: m, channels: 1 };
+    for far in [false, true] {
+        let mut values = fit_major.clone();
+        if far {
+            values[1234 * m..1235 * m].iter_mut().for_each(|v| *v *= 1e7);
+        }
+        let by_observation = observation_major(&values, m);
+        let expected =
+            gpu_fit::fit_batch_masked(&ctx, &design, n, &by_observation, Order::ObservationMajor, None, &config)
+                .unwrap();
+        let read_in_place = gpu_fit::fit_batch_masked(&ctx, &design, n, &values, in_place, None, &config).unwrap();
+        assert_eq!(read_in_place, expected, "far from unit magnitude: {far}");
+        assert!(expected.iter().all(|r| r.status == Status::Converged && r.n_valid == m));
+    }
+}

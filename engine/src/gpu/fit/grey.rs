@@ -634,7 +634,8 @@ pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize, order: O
             Order::FitMajor { .. } => {
                 for (k, w) in chunk.iter_mut().enumerate() {
                     let fit = first + k;
-                    *w = values[fit * rows..(fit + 1) * rows].iter().all(|v| v.is_finite());
+                    // A fold, not `all`: it vectorizes.
+                    *w = values[fit * rows..(fit + 1) * rows].iter().fold(true, |a, v| a & v.is_finite());
                 }
             }
         }

@@ -262,20 +262,7 @@ fn write_quads<T: Send, const K: usize>(
     row: impl Fn(usize, std::ops::Range<usize>, [&mut [f32]; K], &mut T) + Sync,
     piece: impl Fn(usize) -> T + Sync + Send,
 ) -> Vec<T> {
-    let starts: Vec<usize> = (0..count).step_by(PIECE).collect();
-    // Per piece, per buffer, its slice of every quad row.
-    let mut pieces: Vec<[Vec<MappedRow>; K]> =
-        starts.iter().map(|_| std::array::from_fn(|_| Vec::with_capacity(quads(rows)))).collect();
-    for (b, view) in views.into_iter().enumerate() {
-        for MappedRow(mut rest) in write_rows(view, count * 16, quads(rows)) {
-            for (p, &start) in starts.iter().enumerate() {
-                let len = PIECE.min(count - start);
-                let (piece, tail) = rest.split_at(len * 16);
-                pieces[p][b].push(MappedRow(piece));
-                rest = tail;
-            }
-        }
-    }
+    let (starts, pieces) = pieces_of(views, count, rows);
     starts
         .into_par_iter()
         .zip(pieces)
@@ -307,6 +294,66 @@ fn write_quads<T: Send, const K: usize>(
         .collect()
 }
 
+/// The first fit of each piece of a tile of `count` fits, and per piece, per buffer, its slice of
+/// every quad row (`rows` rows).
+#[allow(clippy::type_complexity)]
+fn pieces_of<'v, const K: usize>(
+    views: [&'v mut wgpu::BufferViewMut; K],
+    count: usize,
+    rows: usize,
+) -> (Vec<usize>, Vec<[Vec<MappedRow<'v>>; K]>) {
+    let starts: Vec<usize> = (0..count).step_by(PIECE).collect();
+    let mut pieces: Vec<[Vec<MappedRow>; K]> =
+        starts.iter().map(|_| std::array::from_fn(|_| Vec::with_capacity(quads(rows)))).collect();
+    for (b, view) in views.into_iter().enumerate() {
+        for MappedRow(mut rest) in write_rows(view, count * 16, quads(rows)) {
+            for (p, &start) in starts.iter().enumerate() {
+                let len = PIECE.min(count - start);
+                let (piece, tail) = rest.split_at(len * 16);
+                pieces[p][b].push(MappedRow(piece));
+                rest = tail;
+            }
+        }
+    }
+    (starts, pieces)
+}
+
+/// `write_quads` of the values as they are, for fits `first .. first + count` that lie
+/// fit-major in one channel (a C-ordered (n, m) array): a fit's quad q is four contiguous values
+/// of its row, copied as one, where the general path gathers them value by value. Returns the
+/// values' magnitudes.
+fn write_fit_major_quads(
+    view: &mut wgpu::BufferViewMut,
+    values: &[f32],
+    rows: usize,
+    first: usize,
+    count: usize,
+) -> (u32, u32) {
+    let (starts, pieces) = pieces_of([view], count, rows);
+    starts
+        .into_par_iter()
+        .zip(pieces)
+        .map(|(start, [quad_rows])| {
+            let len = PIECE.min(count - start);
+            // Each fit's row read once, in order, into the piece's quads.
+            let n_quads = quads(rows);
+            let mut piece = vec![[0f32; 4]; n_quads * len];
+            for k in 0..len {
+                let row = &values[(first + start + k) * rows..][..rows];
+                for (q, four) in row.chunks(4).enumerate() {
+                    piece[q * len + k][..four.len()].copy_from_slice(four);
+                }
+            }
+            let written: &[f32] = bytemuck::cast_slice(&piece);
+            let range = magnitudes(written);
+            for (q, MappedRow(mut out)) in quad_rows.into_iter().enumerate() {
+                out.copy_from_slice(bytemuck::cast_slice(&piece[q * len..(q + 1) * len]));
+            }
+            range
+        })
+        .reduce(|| (0u32, u32::MAX), combined)
+}
+
 /// The fits `first .. first + count` of `source` (`rows` rows), uploaded as they are (in quads)
 /// on all cores, each piece checked as it is copied: the buffer if every value is plain
 /// (`plain_magnitudes`), else None.
@@ -321,6 +368,10 @@ pub(crate) fn upload_plain(
     let mut range = (0u32, u32::MAX);
     let n = source.n;
     let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
+        if source.subset.is_none() && source.order == (Order::FitMajor { rows, channels: 1 }) {
+            range = write_fit_major_quads(view, source.values, rows, first, count);
+            return;
+        }
         range = write_quads(
             [view],
             count,
