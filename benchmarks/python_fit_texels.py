@@ -4,7 +4,8 @@ Both fit TSON to texels drawn as the bench draws them (σ ∈ [0.08, 0.58], k �
 scale ∈ [0.2, 1.0], uniform multiplicative noise of the given relative standard deviation) at
 the paper's 69 captures, on the GPU with its default solver, warm (one untimed run first), and
 report the median of the timed runs with [min, max]. The package is timed with a Fortran-ordered
-float32 array and with a C-ordered one (both read in place by the engine's uploads).
+float32 array and with a C-ordered one (both read in place by the engine's uploads), in
+alternation.
 
     .venv/bin/python benchmarks/python_fit_texels.py [--texels 1000000] [--repeats 3]
 """
@@ -47,14 +48,18 @@ def texels(n, noise, seed=7):
     return d, values, sigma
 
 
-def time_fits(values, directions, repeats):
-    tson.fit_texels(values, directions)
-    seconds = []
+def time_fits(arrays, directions, repeats):
+    """Each array's fit timed `repeats` times, the arrays in alternation (so that the machine's
+    drift falls on both), after one untimed fit of each."""
+    for values in arrays:
+        tson.fit_texels(values, directions)
+    seconds = [[] for _ in arrays]
     for _ in range(repeats):
-        t = time.perf_counter()
-        result = tson.fit_texels(values, directions)
-        seconds.append(time.perf_counter() - t)
-    return spread(seconds), result
+        for i, values in enumerate(arrays):
+            t = time.perf_counter()
+            result = tson.fit_texels(values, directions)
+            seconds[i].append(time.perf_counter() - t)
+    return [spread(s) for s in seconds], result
 
 
 def main():
@@ -68,8 +73,7 @@ def main():
     print(f"adapter: {tson.describe_backend('gpu')}")
     d, values, sigma = texels(a.texels, a.noise)
     fortran = np.asfortranarray(values)
-    (f_med, f_min, f_max), result = time_fits(fortran, d, a.repeats)
-    (c_med, c_min, c_max), _ = time_fits(values, d, a.repeats)
+    [(f_med, f_min, f_max), (c_med, c_min, c_max)], result = time_fits([fortran, values], d, a.repeats)
     with tempfile.TemporaryDirectory() as tmp:
         report = Path(tmp) / "bench.json"
         subprocess.run(

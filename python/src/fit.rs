@@ -167,36 +167,6 @@ pub fn fit_points_json(
     Ok(out.to_string())
 }
 
-/// A fit-major array (fit i's `channels × m` values in a row, observation-major within it:
-/// (j, c) at j·channels + c) in the batches' observation-major layout: channel c's observation j
-/// of every fit in row c·m + j.
-fn observation_major(values: &[f32], n_fits: usize, m: usize, channels: usize) -> Vec<f32> {
-    let row = m * channels;
-    let mut out = vec![0f32; values.len()];
-    if n_fits == 0 || row == 0 {
-        return out;
-    }
-    // A task reorders a block of FITS whole fits: it reads them as one contiguous run that stays
-    // in cache and writes one full-cache-line run into each target row, so memory is crossed once.
-    const FITS: usize = 256;
-    let mut blocks: Vec<Vec<&mut [f32]>> = (0..n_fits.div_ceil(FITS)).map(|_| Vec::with_capacity(row)).collect();
-    for target in out.chunks_mut(n_fits) {
-        for (block, piece) in blocks.iter_mut().zip(target.chunks_mut(FITS)) {
-            block.push(piece);
-        }
-    }
-    blocks.into_par_iter().enumerate().for_each(|(b, mut pieces)| {
-        let source = &values[b * FITS * row..((b + 1) * FITS).min(n_fits) * row];
-        for (r, piece) in pieces.iter_mut().enumerate() {
-            let c = (r % m) * channels + r / m;
-            for (t, fit) in piece.iter_mut().zip(source.chunks_exact(row)) {
-                *t = fit[c];
-            }
-        }
-    });
-    out
-}
-
 fn nan_stderr(v: Option<f64>) -> f64 {
     v.unwrap_or(f64::NAN)
 }
@@ -352,7 +322,7 @@ pub fn fit_batch<'py>(
     // Without weights the uploads read a C-ordered array where it lies; the weighted kernels
     // read observation-major arrays only, so values and weights are reordered for them.
     let reorder = fit_major && weights.is_some();
-    let reordered = |v: &[f32]| py.detach(|| observation_major(v, n_fits, m, channels));
+    let reordered = |v: &[f32]| py.detach(|| gpu_fit::observation_major_channels(v, m, channels));
     let (owned_values, owned_weights) =
         if reorder { (Some(reordered(values)), weights.map(reordered)) } else { (None, None) };
     let values = owned_values.as_deref().unwrap_or(values);

@@ -10,13 +10,38 @@ use super::Batch;
 use crate::fit::Design;
 use crate::gpu::{write_rows, GpuContext, MappedRow};
 
-/// Fit-major values (fit i at `[i·m, (i+1)·m)`) in observation-major order.
+/// Fit-major values of one channel (fit i at `[i·m, (i+1)·m)`) in observation-major order.
 pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
-    let n = values.len() / m.max(1);
+    observation_major_channels(values, m, 1)
+}
+
+/// A fit-major array (`Order::FitMajor`: fit i's `channels × m` values in a row, observation-major
+/// within it) in the batches' observation-major layout: channel c's observation j of every fit in
+/// row c·m + j.
+pub fn observation_major_channels(values: &[f32], m: usize, channels: usize) -> Vec<f32> {
+    let rows = m * channels;
     let mut out = vec![0f32; values.len()];
-    out.par_chunks_mut(n.max(1)).enumerate().for_each(|(j, row)| {
-        for (i, v) in row.iter_mut().enumerate() {
-            *v = values[i * m + j];
+    if rows == 0 || values.is_empty() {
+        return out;
+    }
+    let n = values.len() / rows;
+    let order = Order::FitMajor { rows, channels };
+    // A task reorders a block of FITS whole fits: it reads them as one contiguous run that stays
+    // in cache and writes one full-cache-line run into each target row, so memory is crossed once.
+    const FITS: usize = 256;
+    let mut blocks: Vec<Vec<&mut [f32]>> = (0..n.div_ceil(FITS)).map(|_| Vec::with_capacity(rows)).collect();
+    for target in out.chunks_mut(n) {
+        for (block, piece) in blocks.iter_mut().zip(target.chunks_mut(FITS)) {
+            block.push(piece);
+        }
+    }
+    blocks.into_par_iter().enumerate().for_each(|(b, mut pieces)| {
+        let source = &values[b * FITS * rows..((b + 1) * FITS).min(n) * rows];
+        for (r, piece) in pieces.iter_mut().enumerate() {
+            let within = order.at(r, 0, n);
+            for (t, fit) in piece.iter_mut().zip(source.chunks_exact(rows)) {
+                *t = fit[within];
+            }
         }
     });
     out

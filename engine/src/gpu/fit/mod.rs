@@ -27,7 +27,7 @@ pub use self::codegen::{ObservationCode, Ops, PassOps, UNROLL_MAX};
 pub use self::grey::{
     fit_batch, fit_batch_masked, fit_batch_with, kernel_ops, kernel_source, kernel_source_with, prepare, KernelOps,
 };
-pub use self::layout::{observation_major, FitDesigns, Order};
+pub use self::layout::{observation_major, observation_major_channels, FitDesigns, Order};
 pub use self::timing::{time_kernel, KernelTiming};
 
 use crate::fit::{FitConfig, Solver};
