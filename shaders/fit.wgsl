@@ -472,7 +472,7 @@ fn fit_batch(@builtin(global_invocation_id) id: vec3<u32>) {
     // The last workgroup runs past the last fit; those invocations must not write.
     if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > 4u * arrayLength(&results)
         || N_QUADS * params.n_fits > arrayLength(&values)
-        || (HAS_WEIGHTS && N_QUADS * params.n_fits > arrayLength(&weights))) {
+        || (WEIGHTS_BOUND && N_QUADS * params.n_fits > arrayLength(&weights))) {
         return;
     }
     FIT_INDEX = i;

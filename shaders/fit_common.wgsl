@@ -17,7 +17,8 @@ struct FitParams {
 // a storage buffer lane by lane: a read of four costs little more than one). Written by
 // engine/src/gpu/fit.rs `upload_tile`, read by the generated `load_fit` / `load_texel`.
 @group(0) @binding(1) var<storage, read> values: array<vec4<f32>>;
-// Weights in the same layout (one quad, never read, when HAS_WEIGHTS is false).
+// Weights in the same layout (one quad, never read, where a batch has none or its values carry
+// its masks).
 @group(0) @binding(2) var<storage, read> weights: array<vec4<f32>>;
 // Observation constants for passes generated as loops (bound, but not read, where a pass is unrolled):
 // per observation [f·ts.gain, ts.theta_a2, f·on.c, f·on.e] and [f·on.ir, 0, 0, 0], the design's

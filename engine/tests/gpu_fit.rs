@@ -549,9 +549,11 @@ fn masked_values_fit_as_zero_weights_do() {
         }
         let weights: Vec<f32> = values.iter().map(|v| if v.is_finite() { 1.0 } else { 0.0 }).collect();
         let zeroed: Vec<f32> = values.iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
-        // Texels without a masked value run in another kernel (literal sums, no weights): the
-        // same fit in f32 arithmetic, stopped by the same tolerances (`gpu_config`), so σ and k
-        // along a flat valley of the cost may stop a few 1e-5 away.
+        // Texels without a masked value run in another kernel (literal sums, no weights), those
+        // with one in the kernel that reads the masks from the values: the same fit in f32
+        // arithmetic as with 0/1 weights given, which the shader compiler may order otherwise,
+        // stopped by the same tolerances (`gpu_config`), so σ and k along a flat valley of the
+        // cost may stop a few 1e-5 away.
         let mut over = 0;
         let mut compare = |i: usize, masked: (f64, f64, usize), weighted: (f64, f64, usize)| {
             assert_eq!(masked.2, weighted.2, "{channels} channels, texel {i}: n_valid");
@@ -583,7 +585,6 @@ fn masked_values_fit_as_zero_weights_do() {
                 compare(i, (a.sigma, a.k, a.n_valid), (b.sigma, b.k, b.n_valid));
             }
             assert_eq!(masked.iter().filter(|r| r.n_valid < m).count(), 2 * n / 5);
-            assert!(masked.iter().zip(&weighted).filter(|(a, _)| a.n_valid < m).all(|(a, b)| a.sigma == b.sigma));
         } else {
             let masked =
                 fit_rgb_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
@@ -648,15 +649,7 @@ fn fit_major_values_without_masks_fit_as_observation_major_ones() {
     let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
     let m = design.len();
     let n = 2500;
-    let mut rng = rand::rngs::StdRng::seed_from_u64(23);
-    let mut fit_major = vec![0f32; n * m];
-    for i in 0..n {
-        let (sigma, k, scale) = (rng.random_range(0.1..0.9), rng.random_range(0.02..0.4), rng.random_range(0.2..1.0));
-        for j in 0..m {
-            let noise = 1.0 + 0.01 * rng.random_range(-1.0..1.0);
-            fit_major[i * m + j] = (design.predict(j, FitModel::Tson, sigma, k, scale) * noise) as f32;
-        }
-    }
+    let fit_major = noisy_texels(&design, n, 23);
     let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
     let in_place = Order::FitMajor { rows: m, channels: 1 };
     for far in [false, true] {
@@ -672,4 +665,45 @@ fn fit_major_values_without_masks_fit_as_observation_major_ones() {
         assert_eq!(read_in_place, expected, "far from unit magnitude: {far}");
         assert!(expected.iter().all(|r| r.status == Status::Converged && r.n_valid == m));
     }
+}
+
+#[test]
+fn masked_values_far_from_unit_magnitude_fall_back_to_weights() {
+    // Masks ride in the values only where the upload leaves them unscaled; a tile with a fit far
+    // from unit magnitude is uploaded with its 0/1 weights instead, and fits as they do.
+    let ctx = gpu();
+    let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
+    let m = design.len();
+    let n = 300;
+    let mut fit_major = noisy_texels(&design, n, 29);
+    fit_major[7 * m..8 * m].iter_mut().for_each(|v| *v *= 1e7);
+    let mut values = observation_major(&fit_major, m);
+    for i in 0..n {
+        values[((i * 11) % m) * n + i] = f32::INFINITY;
+    }
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    let masked = gpu_fit::fit_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
+    let weights: Vec<f32> = values.iter().map(|v| f32::from(u8::from(v.is_finite()))).collect();
+    let zeroed: Vec<f32> = values.iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
+    let weighted =
+        gpu_fit::fit_batch(&ctx, &design, Batch { n_fits: n, values: &zeroed, weights: Some(&weights) }, &config)
+            .unwrap();
+    assert_eq!(masked, weighted, "the same kernel and upload");
+    assert!(masked.iter().all(|r| r.status == Status::Converged && r.n_valid == m - 1));
+    assert!(masked[7].scale > 1e6, "{:?}", masked[7]);
+}
+
+/// `n` texels of TSON with random parameters and 1 % noise at `design`'s observations, fit-major.
+fn noisy_texels(design: &Design, n: usize, seed: u64) -> Vec<f32> {
+    let m = design.len();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut values = vec![0f32; n * m];
+    for i in 0..n {
+        let (sigma, k, scale) = (rng.random_range(0.1..0.9), rng.random_range(0.02..0.4), rng.random_range(0.2..1.0));
+        for j in 0..m {
+            let noise = 1.0 + 0.01 * rng.random_range(-1.0..1.0);
+            values[i * m + j] = (design.predict(j, FitModel::Tson, sigma, k, scale) * noise) as f32;
+        }
+    }
+    values
 }

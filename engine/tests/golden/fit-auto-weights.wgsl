@@ -15,6 +15,8 @@ const FIT_MODEL: u32 = 3u;
 const SOLVER_PLAIN: bool = true;
 const LOBE_PROBE: bool = true;
 
+const WEIGHTS_BOUND: bool = true;
+
 fn solve(base: u32) -> Chosen {
     return fit_auto(base);
 }

@@ -587,26 +587,45 @@ pub(crate) type RowWgsl<'a> = &'a dyn Fn(usize) -> String;
 /// Unrolled up to `UNROLL_MAX` observations; beyond, a loop of scalar reads over j, in which
 /// `element` is called for entry 0 and its row r stands for row r + j.
 ///
-/// With `root_weights` (the single-channel kernel), each weight w becomes √w and its value √w·y
-/// as they are loaded, with Σw and the count of w > 0 kept in FIT_WSUM and FIT_N: a weighted
-/// sum Σw·a·b is then the plain sum of the scaled rows' products (√w·a)(√w·b), so that a pass
-/// scales S and D once per observation instead of weighting every product it sums.
+/// What `quad_loads` loads besides the values.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Loads {
+    /// No weights.
+    Values,
+    /// The weights' buffer, as given (the colour kernel).
+    Weights,
+    /// The single-channel kernel's root weights: each weight w becomes √w and its value √w·y as
+    /// they are loaded, with Σw and the count of w > 0 kept in FIT_WSUM and FIT_N. A weighted sum
+    /// Σw·a·b is then the plain sum of the scaled rows' products (√w·a)(√w·b), so that a pass
+    /// scales S and D once per observation instead of weighting every product it sums.
+    RootWeights,
+    /// As `RootWeights` for 0/1 weights that the values carry: a masked value is uploaded as
+    /// `MASKED` (weight 0, value 0), any other has weight 1; no weights' buffer is read.
+    MaskedValues,
+}
+
+/// What a masked observation's value is uploaded as, where the values carry the masks
+/// (`Loads::MaskedValues`): f32's lowest, which no fitted value reaches (uploads leave values
+/// within 2²⁰ of unit magnitude unscaled, and scale the others).
+pub(crate) const MASKED: f32 = f32::MIN;
+
 pub(crate) fn quad_loads(
     out: &mut String,
     name: &str,
     m: usize,
     rows: usize,
-    has_weights: bool,
-    root_weights: bool,
+    loads: Loads,
     element: &dyn Fn(RowWgsl<'_>, usize) -> String,
 ) {
-    let root_weights = has_weights && root_weights;
+    let root_weights = matches!(loads, Loads::RootWeights | Loads::MaskedValues);
     if root_weights {
         out.push_str("var<private> FIT_WSUM: f32;\nvar<private> FIT_N: f32;\n\n");
     }
     let _ = writeln!(out, "const N_QUADS: u32 = {}u;\n\nfn {name}(i: u32) {{\n    let n = params.n_fits;", quads(rows));
-    let arrays: &[(&str, &str)] =
-        if has_weights { &[("values", "YS"), ("weights", "WS")] } else { &[("values", "YS")] };
+    let arrays: &[(&str, &str)] = match loads {
+        Loads::Weights | Loads::RootWeights => &[("values", "YS"), ("weights", "WS")],
+        Loads::Values | Loads::MaskedValues => &[("values", "YS")],
+    };
     for &(buffer, array) in arrays {
         if m <= UNROLL_MAX {
             let prefix = &buffer[..1];
@@ -628,11 +647,16 @@ pub(crate) fn quad_loads(
         }
     }
     if root_weights {
-        let root = |j: &str| {
-            format!(
+        let root = |j: &str| match loads {
+            Loads::MaskedValues => format!(
+                "let masked = YS[{j}] == {};\n        WS[{j}] = select(1.0, 0.0, masked);\n        \
+                 YS[{j}] = select(YS[{j}], 0.0, masked);\n        wsum += WS[{j}];\n        n_valid += WS[{j}];",
+                lit(MASKED as f64)
+            ),
+            _ => format!(
                 "let w = WS[{j}];\n        wsum += w;\n        n_valid += select(0.0, 1.0, w > 0.0);\n        \
                  WS[{j}] = sqrt(w);\n        YS[{j}] = WS[{j}] * YS[{j}];"
-            )
+            ),
         };
         out.push_str("    var wsum = 0.0;\n    var n_valid = 0.0;\n");
         if m <= UNROLL_MAX {

@@ -11,7 +11,7 @@ use super::batch::{fits_per_tile, CompiledFit, KernelOf};
 use super::codegen::{
     acc, acc3, batch_constants, call, dot3, hot_code, lane_sum, let_, lit_expr, oren_nayar_dsigma_factors,
     oren_nayar_factors, oren_nayar_of, quad_loads, quads, torrance_sparrow_dsigma_of, torrance_sparrow_exponent_scale,
-    torrance_sparrow_of, v, v3, Expr, ObservationCode, Ops, Pass, Stmt,
+    torrance_sparrow_of, v, v3, Expr, Loads, ObservationCode, Ops, Pass, Stmt,
 };
 use super::gpu_config;
 use super::grey::partition_by_masks;
@@ -162,7 +162,8 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
         if config.model == ModelChoice::Auto { "rgb_fit_auto()" } else { "rgb_fit_model(FIT_MODEL)" }
     );
     let m = design.len();
-    quad_loads(&mut out, "load_texel", m, 3 * m, has_weights, false, &|row, j| {
+    let loads = if has_weights { Loads::Weights } else { Loads::Values };
+    quad_loads(&mut out, "load_texel", m, 3 * m, loads, &|row, j| {
         format!("vec3<f32>({}, {}, {})", row(j), row(m + j), row(2 * m + j))
     });
     let code = |used: bool| if used { unroll } else { ObservationCode::Buffer };

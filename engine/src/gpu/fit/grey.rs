@@ -14,8 +14,8 @@ use super::batch::{fits_per_tile, CompiledFit, KernelOf};
 use super::codegen::{
     acc, add_to, batch_constants, call, hot_code, let_, lit, lit_expr, neg, oren_nayar_dsigma_factors,
     oren_nayar_factors, oren_nayar_of, oren_nayar_scaled, quad_loads, quads, torrance_sparrow_dsigma_of,
-    torrance_sparrow_exponent_scale, torrance_sparrow_of, v, write_all, Expr, ObservationCode, Ops, Pass, PassOps,
-    Stmt,
+    torrance_sparrow_exponent_scale, torrance_sparrow_of, v, write_all, Expr, Loads, ObservationCode, Ops, Pass,
+    PassOps, Stmt,
 };
 use super::layout::{
     check_fits, fit_scales, upload_designs, upload_masked, upload_plain, upload_tile, upload_weights, FitDesigns,
@@ -262,31 +262,63 @@ pub(crate) fn sums_full_pass(tson: bool, interreflection: bool) -> Pass {
     }
 }
 
-/// The complete WGSL module of a batch: the model, the generated prelude and passes, fit.wgsl.
-/// `per_fit`: each fit reads its own observation constants (near-field geometry).
-pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per_fit: bool) -> String {
-    kernel_source_with(design, config, has_weights, per_fit, hot_code(design, per_fit))
+/// How a batch's kernel gets its weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Weighting {
+    /// None: every observation counts alike (the literal sums of the design).
+    Unweighted,
+    /// From the weights' buffer.
+    Given,
+    /// 0/1, from the values: a masked value is uploaded as `codegen::MASKED` (a capture set's
+    /// saturated, black or missing pixel), with no weights' buffer. The same arithmetic as
+    /// `Given` with those weights.
+    Masked,
 }
 
-/// `kernel_source` with the observation code of the passes the batch calls (`hot`); the others
-/// are loops over the buffer.
+impl Weighting {
+    /// Given weights, or none.
+    pub(crate) fn of(has_weights: bool) -> Weighting {
+        if has_weights {
+            Weighting::Given
+        } else {
+            Weighting::Unweighted
+        }
+    }
+}
+
+/// The complete WGSL module of a batch (with its weights given where `has_weights`): the model,
+/// the generated prelude and passes, fit.wgsl. `per_fit`: each fit reads its own observation
+/// constants (near-field geometry).
+pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per_fit: bool) -> String {
+    kernel_source_with(design, config, Weighting::of(has_weights), per_fit, hot_code(design, per_fit))
+}
+
+/// `kernel_source` with its weighting, and the observation code of the passes the batch calls
+/// (`hot`); the others are loops over the buffer.
 pub fn kernel_source_with(
     design: &Design,
     config: &FitConfig,
-    has_weights: bool,
+    weighting: Weighting,
     per_fit: bool,
     hot: ObservationCode,
 ) -> String {
     let used = PassUse::of(config);
     let code = |used: bool| if used { hot } else { ObservationCode::Buffer };
     let ir = design.interreflection;
+    let has_weights = weighting != Weighting::Unweighted;
     let mut out = batch_constants(design, config, has_weights, per_fit);
+    let _ = writeln!(out, "const WEIGHTS_BOUND: bool = {};\n", weighting == Weighting::Given);
     let _ = write!(
         out,
         "fn solve(base: u32) -> Chosen {{\n    return {}(base);\n}}\n\n",
         if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" }
     );
-    quad_loads(&mut out, "load_fit", design.len(), design.len(), has_weights, true, &|row, j| row(j));
+    let loads = match weighting {
+        Weighting::Unweighted => Loads::Values,
+        Weighting::Given => Loads::RootWeights,
+        Weighting::Masked => Loads::MaskedValues,
+    };
+    quad_loads(&mut out, "load_fit", design.len(), design.len(), loads, &|row, j| row(j));
     out.push_str(&start_sigma(config));
     sums_pass(config.model, ir).write(&mut out, design, ObservationCode::Buffer, has_weights);
     start_passes(&mut out, design, config, has_weights, hot, used.probe_sums);
@@ -539,19 +571,22 @@ pub(crate) fn compile(
     ctx: &GpuContext,
     design: &Design,
     config: &FitConfig,
-    has_weights: bool,
+    weighting: Weighting,
     per_fit: bool,
 ) -> Result<CompiledFit> {
     let of = KernelOf {
-        name: "fit",
+        name: match weighting {
+            Weighting::Unweighted | Weighting::Given => "fit",
+            Weighting::Masked => "fit-masked",
+        },
         entry_point: "fit_batch",
         result_stride: RESULT_STRIDE,
         design,
         config,
-        has_weights,
+        has_weights: weighting != Weighting::Unweighted,
         per_fit,
     };
-    CompiledFit::new(ctx, &of, || kernel_source(design, config, has_weights, per_fit))
+    CompiledFit::new(ctx, &of, || kernel_source_with(design, config, weighting, per_fit, hot_code(design, per_fit)))
 }
 
 /// Compiles the kernels that `fit_batch_masked` runs for this design (each fit with its own
@@ -560,8 +595,8 @@ pub(crate) fn compile(
 /// it still loads the data.
 pub fn prepare(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool) -> Result<()> {
     let config = gpu_config(config);
-    compile(ctx, design, &config, false, per_fit)?;
-    compile(ctx, design, &config, true, per_fit).map(drop)
+    compile(ctx, design, &config, Weighting::Unweighted, per_fit)?;
+    compile(ctx, design, &config, Weighting::Masked, per_fit).map(drop)
 }
 
 /// `fit_batch`, each fit with its own design where `designs` is given (`design` then only gives
@@ -667,7 +702,15 @@ fn fit_source(
     let config = gpu_config(config);
     let per_fit = designs.is_some();
     let has_weights = source.weights.is_some() || source.masked_nonfinite;
-    let kernel = crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, has_weights, per_fit))?;
+    // Masks carried by the values, where the upload finds them plain; else the weights' buffer.
+    let weighting = match (source.weights, source.masked_nonfinite) {
+        (None, false) => Weighting::Unweighted,
+        (None, true) => Weighting::Masked,
+        (Some(_), _) => Weighting::Given,
+    };
+    let kernel_of =
+        |weighting| crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, weighting, per_fit));
+    let kernel = kernel_of(weighting)?;
 
     // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits
     // within one 2-D dispatch.
@@ -683,24 +726,27 @@ fn fit_source(
         // fits as zeros (reported as invalid), masked values as 0, fits far from unit magnitude
         // divided by their power of two.
         let upload_started = std::time::Instant::now();
-        let fused = if !has_weights {
-            upload_plain(ctx, "fit values", source, m, first, count).map(|values| (values, None, vec![Some(m); count]))
-        } else if source.weights.is_none() {
-            upload_masked(ctx, source, m, first, count).map(|(values, weights, checks)| (values, Some(weights), checks))
-        } else {
-            None
+        let fused = match weighting {
+            Weighting::Unweighted => {
+                upload_plain(ctx, "fit values", source, m, first, count).map(|values| (values, vec![Some(m); count]))
+            }
+            Weighting::Masked => upload_masked(ctx, source, m, first, count),
+            Weighting::Given => None,
         };
-        let (values, weights, tile_checks, tile_scales) = match fused {
-            Some((values, weights, checks)) => (values, weights, checks, None),
+        let (values, weights, tile_checks, tile_scales, general) = match fused {
+            Some((values, checks)) => (values, None, checks, None, None),
             None => {
                 let checks = check_fits(source, m, first, count);
                 let scales = fit_scales(source, m, first, count);
                 let scales = scales.iter().any(|&s| s != 1.0).then_some(scales);
                 let values = upload_tile(ctx, "fit values", source, m, first, &checks, scales.as_deref());
                 let weights = has_weights.then(|| upload_weights(ctx, source, m, first, &checks));
-                (values, weights, checks, scales)
+                // Masks that the values could not carry go in the weights' buffer.
+                let general = (weighting == Weighting::Masked).then(|| kernel_of(Weighting::Given)).transpose()?;
+                (values, weights, checks, scales, general)
             }
         };
+        let kernel = general.as_ref().unwrap_or(&kernel);
         let tile_scales = tile_scales.as_deref();
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());

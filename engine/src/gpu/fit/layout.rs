@@ -5,7 +5,7 @@
 
 use rayon::prelude::*;
 
-use super::codegen::quads;
+use super::codegen::{quads, MASKED};
 use super::Batch;
 use crate::fit::Design;
 use crate::gpu::{write_rows, GpuContext, MappedRow};
@@ -419,9 +419,10 @@ pub(crate) fn upload_plain(
 }
 
 /// The fits `first .. first + count` of a source whose masked observations are its values that
-/// are not finite (a capture set's), with no weights given: the values (masked ones as 0) and
-/// their 0/1 weights written in one pass on all cores, each fit's valid observations counted and
-/// the magnitudes checked on the way. The two buffers and each fit's count if every value is plain
+/// are not finite (a capture set's), with no weights given, as the kernel that reads the masks
+/// from the values takes them (`Weighting::Masked`): in one pass on all cores, masked values
+/// written as `codegen::MASKED`, each fit's valid observations counted and the other values'
+/// magnitudes checked on the way. The buffer and each fit's count if every valid value is plain
 /// (`plain_magnitudes`), else None.
 pub(crate) fn upload_masked(
     ctx: &GpuContext,
@@ -429,34 +430,34 @@ pub(crate) fn upload_masked(
     rows: usize,
     first: usize,
     count: usize,
-) -> Option<(wgpu::Buffer, wgpu::Buffer, Vec<Option<usize>>)> {
+) -> Option<(wgpu::Buffer, Vec<Option<usize>>)> {
     debug_assert!(source.masked_nonfinite && source.weights.is_none());
-    let size = (count * quads(rows) * 16) as u64;
     let mut pieces = Vec::new();
-    let mut weights = None;
-    let values = ctx.buffer_filled("fit values", size, wgpu::BufferUsages::STORAGE, |values| {
-        weights = Some(ctx.buffer_filled("fit weights", size, wgpu::BufferUsages::STORAGE, |weights| {
-            pieces = write_quads(
-                [values, weights],
-                count,
-                rows,
-                |r, fits, [out, weight], (range, valid): &mut ((u32, u32), Vec<u32>)| {
-                    source.gather(r, first, fits, out, |_, v| v);
-                    for ((o, w), n) in out.iter_mut().zip(weight.iter_mut()).zip(valid.iter_mut()) {
-                        let finite = o.is_finite();
-                        *w = f32::from(u8::from(finite));
-                        *o = if finite { *o } else { 0.0 };
-                        *n += u32::from(finite);
-                    }
-                    *range = combined(*range, magnitudes(out));
-                },
-                |len| ((0u32, u32::MAX), vec![0u32; len]),
-            );
-        }));
+    let size = (count * quads(rows) * 16) as u64;
+    let values = ctx.buffer_filled("fit values", size, wgpu::BufferUsages::STORAGE, |view| {
+        pieces = write_quads(
+            [view],
+            count,
+            rows,
+            |r, fits, [out], (range, valid): &mut ((u32, u32), Vec<u32>)| {
+                source.gather(r, first, fits, out, |_, v| v);
+                // The magnitudes of the valid values (a masked one counts as 0, which they skip).
+                let (mut largest, mut smallest) = *range;
+                for (o, n) in out.iter_mut().zip(valid.iter_mut()) {
+                    let finite = o.is_finite();
+                    let bits = if finite { o.to_bits() & 0x7fff_ffff } else { 0 };
+                    (largest, smallest) = (largest.max(bits), smallest.min(bits.wrapping_sub(1)));
+                    *n += u32::from(finite);
+                    *o = if finite { *o } else { MASKED };
+                }
+                *range = (largest, smallest);
+            },
+            |len| ((0u32, u32::MAX), vec![0u32; len]),
+        );
     });
     let range = pieces.iter().fold((0u32, u32::MAX), |a, (b, _)| combined(a, *b));
     let checks = pieces.into_iter().flat_map(|(_, valid)| valid).map(|n| Some(n as usize)).collect();
-    plain_magnitudes(range).then(|| (values, weights.expect("filled"), checks))
+    plain_magnitudes(range).then_some((values, checks))
 }
 
 /// Uploads the values of fits `first .. first + checks.len()` of `source` (`rows` rows:

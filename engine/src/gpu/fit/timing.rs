@@ -1,7 +1,7 @@
 //! The fit kernel alone, timed on one tile of a batch with its data already on the device and
 //! nothing read back between runs: what the kernel-level figures of `tson bench` are measured on.
 
-use super::grey::{compile, RESULT_STRIDE};
+use super::grey::{compile, Weighting, RESULT_STRIDE};
 use super::layout::{upload_tile, Source};
 use super::{gpu_config, Batch};
 use crate::fit::{Design, FitConfig};
@@ -30,7 +30,7 @@ pub fn time_kernel(
 ) -> Result<KernelTiming> {
     let m = design.len();
     let config = gpu_config(config);
-    let kernel = compile(ctx, design, &config, batch.weights.is_some(), false)?;
+    let kernel = compile(ctx, design, &config, Weighting::of(batch.weights.is_some()), false)?;
     let count = fits_per_tile(ctx, 16 * quads(m)).min(batch.n_fits);
     let checks = vec![Some(m); count];
     let values = upload_tile(ctx, "fit values", &Source::of(&batch), m, 0, &checks, None);
