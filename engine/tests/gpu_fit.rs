@@ -595,7 +595,9 @@ fn masked_values_fit_as_zero_weights_do() {
             for (i, (a, b)) in masked.iter().zip(&weighted).enumerate() {
                 assert_eq!(a.status, Status::Converged, "texel {i}: {a:?}");
                 compare(i, (a.sigma, a.specular, a.n_valid), (b.sigma, b.specular, b.n_valid));
+                assert_eq!(a.n_valid_captures, b.n_valid_captures, "texel {i}: captures with every channel");
             }
+            assert_eq!(masked.iter().filter(|r| r.n_valid_captures < m).count(), 2 * n / 5);
         }
         assert!(over <= n / 100, "{channels} channels: {over} of {n} texels with |Δσ| or |Δk| > 1e-5");
     }
@@ -691,6 +693,15 @@ fn masked_values_far_from_unit_magnitude_fall_back_to_weights() {
     assert_eq!(masked, weighted, "the same kernel and upload");
     assert!(masked.iter().all(|r| r.status == Status::Converged && r.n_valid == m - 1));
     assert!(masked[7].scale > 1e6, "{:?}", masked[7]);
+    // The colour kernel likewise: three channels of the same values, each observation-major block.
+    use tson_engine::gpu::fit::colour::{fit_rgb_batch, fit_rgb_batch_masked, RgbBatch};
+    let (values, weights, zeroed) = (values.repeat(3), weights.repeat(3), zeroed.repeat(3));
+    let masked = fit_rgb_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
+    let weighted =
+        fit_rgb_batch(&ctx, &design, RgbBatch { n_fits: n, values: &zeroed, weights: Some(&weights) }, &config)
+            .unwrap();
+    assert_eq!(masked, weighted, "colour: the same kernel and upload");
+    assert!(masked.iter().all(|r| r.n_valid == 3 * (m - 1) && r.n_valid_captures == m - 1));
 }
 
 /// `n` texels of TSON with random parameters and 1 % noise at `design`'s observations, fit-major.

@@ -15,7 +15,9 @@ use super::codegen::{
 };
 use super::gpu_config;
 use super::grey::partition_by_masks;
-use super::layout::{upload_designs, upload_plain, upload_tile, upload_weights, FitDesigns, Order, Source};
+use super::layout::{
+    upload_designs, upload_masks_as_weights, upload_plain, upload_tile, upload_weights, FitDesigns, Order, Source,
+};
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
 use crate::gpu::{shaders, GpuContext};
@@ -176,9 +178,9 @@ pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per
 
 /// Per texel: the valid (observation, channel) pairs and the captures with all three channels
 /// valid, or None if a value or weight is invalid or a channel has no valid observation (as
-/// `fit::rgb::fit_rgb_model`).
-fn check_texels(source: &Source<'_>, m: usize) -> Vec<Option<(usize, usize)>> {
-    (0..source.fits())
+/// `fit::rgb::fit_rgb_model`), for the texels `first .. first + count`.
+fn check_texels(source: &Source<'_>, m: usize, first: usize, count: usize) -> Vec<Option<(usize, usize)>> {
+    (first..first + count)
         .into_par_iter()
         .map(|k| {
             let i = source.column(k);
@@ -317,9 +319,6 @@ fn fit_rgb_source(
     let m = design.len();
     let n = source.fits();
     let config = gpu_config(config);
-    let checks = crate::stages::time("fit: check and upload", || check_texels(source, m));
-    // The uploads need only which texels are valid.
-    let valid: Vec<Option<usize>> = checks.iter().map(|c| c.map(|(pairs, _)| pairs)).collect();
     let (has_weights, per_fit) = (source.weights.is_some() || source.masked_nonfinite, designs.is_some());
     let of = kernel_of(design, &config, has_weights, per_fit);
     let kernel = crate::stages::time("fit: compile kernel", || {
@@ -330,29 +329,45 @@ fn fit_rgb_source(
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
         let count = per_tile.min(n - first);
-        let tile_checks = &valid[first..first + count];
         let upload_started = std::time::Instant::now();
-        let plain = if has_weights || tile_checks.iter().any(Option::is_none) {
-            None
-        } else {
-            upload_plain(ctx, "fit values", source, rows, first, count)
+        // Without weights, copied as it is and checked on the way (every texel then has every
+        // value valid); masked by its values that are not finite, the values and their 0/1
+        // weights written and counted in one pass. Where that finds a value far from unit
+        // magnitude (or not finite, without masks), or with weights given, each texel is checked
+        // and the tile uploaded again, invalid texels as zeros.
+        let fused = match (source.weights, source.masked_nonfinite) {
+            (None, false) => upload_plain(ctx, "fit values", source, rows, first, count)
+                .map(|values| (values, None, vec![Some((rows, m)); count])),
+            (None, true) => upload_masks_as_weights(ctx, source, m, CHANNELS, first, count).map(|(v, w, counts)| {
+                let checks = counts.iter().map(|n| {
+                    n.per_channel
+                        .iter()
+                        .all(|&c| c > 0)
+                        .then(|| (n.per_channel.iter().map(|&c| c as usize).sum(), n.complete as usize))
+                });
+                (v, Some(w), checks.collect())
+            }),
+            (Some(_), _) => None,
         };
-        let values = match plain {
-            Some(values) => values,
-            None => upload_tile(ctx, "fit values", source, rows, first, tile_checks, None),
+        let (values, weights, checks) = match fused {
+            Some(uploaded) => uploaded,
+            None => {
+                let checks = check_texels(source, m, first, count);
+                // The uploads need only which texels are valid.
+                let valid: Vec<Option<usize>> = checks.iter().map(|c| c.map(|(pairs, _)| pairs)).collect();
+                let values = upload_tile(ctx, "fit values", source, rows, first, &valid, None);
+                let weights = has_weights.then(|| upload_weights(ctx, source, rows, first, &valid));
+                (values, weights, checks)
+            }
         };
-        let weights = has_weights.then(|| upload_weights(ctx, source, rows, first, tile_checks));
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
         let kernel_started = std::time::Instant::now();
         let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
             let results_started = std::time::Instant::now();
-            results.par_extend(
-                raw.par_chunks(RESULT_STRIDE)
-                    .zip(&checks[first..first + count])
-                    .map(|(r, check)| to_result(r, *check, &config)),
-            );
+            results
+                .par_extend(raw.par_chunks(RESULT_STRIDE).zip(&checks).map(|(r, check)| to_result(r, *check, &config)));
             results_s = results_started.elapsed().as_secs_f64();
         })?;
         crate::stages::add("fit: kernel and readback", kernel_started.elapsed().as_secs_f64() - results_s);

@@ -460,6 +460,79 @@ pub(crate) fn upload_masked(
     plain_magnitudes(range).then_some((values, checks))
 }
 
+/// Per fit, what `upload_masks_as_weights` counted: the valid values of each channel, and the
+/// observations with every channel valid.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct MaskCounts {
+    pub per_channel: [u32; 3],
+    pub complete: u32,
+}
+
+/// The fits `first .. first + count` of a source of `channels` (≤ 3) × `m` rows whose masked
+/// observations are its values that are not finite, with no weights given, as a kernel with a
+/// weights' buffer takes them: the values (masked ones as 0) and their 0/1 weights written into
+/// both buffers in one pass on all cores, each fit's valid values counted and the magnitudes
+/// checked on the way. The buffers and the counts if every value is plain (`plain_magnitudes`),
+/// else None.
+pub(crate) fn upload_masks_as_weights(
+    ctx: &GpuContext,
+    source: &Source<'_>,
+    m: usize,
+    channels: usize,
+    first: usize,
+    count: usize,
+) -> Option<(wgpu::Buffer, wgpu::Buffer, Vec<MaskCounts>)> {
+    debug_assert!(source.masked_nonfinite && source.weights.is_none() && channels <= 3);
+    struct Piece {
+        range: (u32, u32),
+        counts: Vec<MaskCounts>,
+        /// Fit k's observation j masked in some channel, at k·m + j.
+        incomplete: Vec<bool>,
+    }
+    let rows = channels * m;
+    let size = (count * quads(rows) * 16) as u64;
+    let mut pieces = Vec::new();
+    let mut weights = None;
+    let values = ctx.buffer_filled("fit values", size, wgpu::BufferUsages::STORAGE, |values| {
+        weights = Some(ctx.buffer_filled("fit weights", size, wgpu::BufferUsages::STORAGE, |weights| {
+            pieces = write_quads(
+                [values, weights],
+                count,
+                rows,
+                |r, fits, [out, weight], piece: &mut Piece| {
+                    let (c, j) = (r / m, r % m);
+                    source.gather(r, first, fits, out, |_, v| v);
+                    for (k, (o, w)) in out.iter_mut().zip(weight.iter_mut()).enumerate() {
+                        let finite = o.is_finite();
+                        *w = f32::from(u8::from(finite));
+                        *o = if finite { *o } else { 0.0 };
+                        piece.counts[k].per_channel[c] += u32::from(finite);
+                        piece.incomplete[k * m + j] |= !finite;
+                    }
+                    piece.range = combined(piece.range, magnitudes(out));
+                },
+                |len| Piece {
+                    range: (0u32, u32::MAX),
+                    counts: vec![MaskCounts::default(); len],
+                    incomplete: vec![false; len * m],
+                },
+            );
+        }));
+    });
+    let range = pieces.iter().fold((0u32, u32::MAX), |a, p| combined(a, p.range));
+    let counts = pieces
+        .into_iter()
+        .flat_map(|p| {
+            let Piece { mut counts, incomplete, .. } = p;
+            for (k, n) in counts.iter_mut().enumerate() {
+                n.complete = incomplete[k * m..(k + 1) * m].iter().filter(|&&i| !i).count() as u32;
+            }
+            counts
+        })
+        .collect();
+    plain_magnitudes(range).then(|| (values, weights.expect("filled"), counts))
+}
+
 /// Uploads the values of fits `first .. first + checks.len()` of `source` (`rows` rows:
 /// observations, or channels × observations) as the tile's own block in quads, written straight
 /// into the mapped buffer, each fit divided by its `scales` entry where given. Invalid fits
