@@ -12,47 +12,7 @@ use std::time::{Duration, Instant};
 const TSON: &str = env!("CARGO_BIN_EXE_tson");
 
 /// A direct-mode rig: θi on a GRBL axis (φi fixed at 180°), θr and φr on two SMC100 axes.
-const RIG: &str = r#"
-[kinematics]
-mode = "direct"
-fixed = { light_phi = 180.0 }
-
-[devices.lamp]
-kind = "grbl"
-port = "unused"
-timeout_ms = 300
-retries = 8
-[devices.stage]
-kind = "smc100"
-port = "unused"
-timeout_ms = 300
-retries = 8
-[devices.spectro]
-kind = "pr"
-port = "unused"
-timeout_ms = 300
-measure_timeout_ms = 2000
-retries = 8
-
-[axes.light_theta]
-device = "lamp"
-axis = "X"
-min = 0.0
-max = 90.0
-[axes.view_theta]
-device = "stage"
-address = 1
-min = 0.0
-max = 90.0
-[axes.view_phi]
-device = "stage"
-address = 2
-
-[sample]
-sigma = 0.3524
-k = 0.0268
-albedo = 0.4
-"#;
+const RIG: &str = include_str!("data/rig-direct.toml");
 
 struct Sim {
     child: Child,

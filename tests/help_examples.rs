@@ -57,42 +57,9 @@ const ORDER: &[&str] = &[
 /// (installed after these tests; python/tests/test_distributed.py runs the command).
 const NOT_RUN: &[&str] = &["bench", "bench plan", "fit-many"];
 
-/// A direct-mode rig (as tests/acquire.rs's): θi on a GRBL axis, θr and φr on two SMC100 axes, and
-/// a Photo Research spectroradiometer.
-const RIG: &str = r#"
-[kinematics]
-mode = "direct"
-fixed = { light_phi = 180.0 }
-
-[devices.lamp]
-kind = "grbl"
-port = "unused"
-[devices.stage]
-kind = "smc100"
-port = "unused"
-[devices.spectro]
-kind = "pr"
-port = "unused"
-
-[axes.light_theta]
-device = "lamp"
-axis = "X"
-min = 0.0
-max = 90.0
-[axes.view_theta]
-device = "stage"
-address = 1
-min = 0.0
-max = 90.0
-[axes.view_phi]
-device = "stage"
-address = 2
-
-[sample]
-sigma = 0.3524
-k = 0.0268
-albedo = 0.4
-"#;
+/// The tests' direct-mode rig: θi on a GRBL axis, θr and φr on two SMC100 axes, and a Photo
+/// Research spectroradiometer.
+const RIG: &str = include_str!("data/rig-direct.toml");
 
 /// Lines of `tson PATH --help` after "Examples:", without their `$ `.
 fn examples(path: &str) -> Vec<String> {

@@ -6,7 +6,7 @@ import json
 import pytest
 
 import tson
-from conftest import run_cli
+from conftest import ROOT, run_cli
 
 
 def test_next_picks_what_tson_plan_next_picks(tmp_path, capture_set):
@@ -26,31 +26,10 @@ def test_next_picks_what_tson_plan_next_picks(tmp_path, capture_set):
     assert d.candidates == 144 and len(d.picks) == 2
 
 
-# A direct-mode rig whose lamp reaches θi ≤ 45° at φi = 180° only (docs/drivers.md).
-RIG_45 = """
-[kinematics]
-mode = "direct"
-fixed = { light_phi = 180.0 }
-[devices.lamp]
-kind = "grbl"
-port = "unused"
-[devices.stage]
-kind = "smc100"
-port = "unused"
-[axes.light_theta]
-device = "lamp"
-axis = "X"
-min = 0.0
-max = 45.0
-[axes.view_theta]
-device = "stage"
-address = 1
-min = 0.0
-max = 90.0
-[axes.view_phi]
-device = "stage"
-address = 2
-"""
+# The tests' direct-mode rig (tests/data/rig-direct.toml), its lamp stopped at θi ≤ 45° (the first
+# `max` is the lamp's), at φi = 180° only (docs/drivers.md).
+RIG_45 = (ROOT / "tests" / "data" / "rig-direct.toml").read_text().replace("max = 90.0", "max = 45.0", 1)
+assert "max = 45.0" in RIG_45
 
 
 def test_next_keeps_to_what_the_rig_reaches_as_tson_plan_next_does(tmp_path, capture_set):
