@@ -121,8 +121,8 @@ pub struct PeakShare {
 }
 
 /// The same texels with their brightest observations masked, fitted as `tson fit` fits a
-/// capture set (the masked texels in the kernel with weights), timed in alternation with the
-/// unmasked fit of the same texels.
+/// capture set (the masked texels in the kernel that reads the masks from the values), timed in
+/// alternation with the unmasked fit of the same texels.
 #[derive(Clone, Debug, Serialize)]
 pub struct MaskedRow {
     pub fits: usize,

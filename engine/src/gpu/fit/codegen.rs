@@ -93,7 +93,9 @@ pub(crate) enum Expr {
     /// A name bound earlier: a variable, a parameter, a field (`xhat.x`).
     Name(String, usize),
     Lit(f64),
-    /// The observation's weight (of `width` lanes): 1, and left out, in a batch without weights.
+    /// The observation's weight as the kernel loaded it (of `width` lanes): the root weight √w in
+    /// the single-channel kernel, w in the colour kernel; 1, and left out, in a batch without
+    /// weights.
     Weight(usize),
     /// The sum of a colour weight's lanes, w.x + w.y + w.z: 3 without weights.
     WeightSum,
@@ -581,12 +583,6 @@ pub(crate) fn quads(rows: usize) -> usize {
 /// The WGSL of a fit's row r.
 pub(crate) type RowWgsl<'a> = &'a dyn Fn(usize) -> String;
 
-/// The generated `fn {name}(i: u32)` that copies fit i's values (and weights) from their quads
-/// into the private arrays YS (and WS): `element(row, j)` is the WGSL of entry j's value, `row(r)`
-/// the WGSL of row r, for kernels whose entries gather several rows (a colour's channels).
-/// Unrolled up to `UNROLL_MAX` observations; beyond, a loop of scalar reads over j, in which
-/// `element` is called for entry 0 and its row r stands for row r + j.
-///
 /// What `quad_loads` loads besides the values.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Loads {
@@ -605,10 +601,16 @@ pub(crate) enum Loads {
 }
 
 /// What a masked observation's value is uploaded as, where the values carry the masks
-/// (`Loads::MaskedValues`): f32's lowest, which no fitted value reaches (uploads leave values
-/// within 2²⁰ of unit magnitude unscaled, and scale the others).
-pub(crate) const MASKED: f32 = f32::MIN;
+/// (`Loads::MaskedValues`): −2¹²⁶, which no fitted value reaches (uploads leave values within
+/// 2²⁰ of unit magnitude unscaled, and scale the others), and which its shortest decimal, the
+/// kernel's literal, names exactly.
+pub(crate) const MASKED: f32 = -8.507059e37;
 
+/// The generated `fn {name}(i: u32)` that copies fit i's values (and weights) from their quads
+/// into the private arrays YS (and WS), as `loads` says: `element(row, j)` is the WGSL of entry
+/// j's value, `row(r)` the WGSL of row r, for kernels whose entries gather several rows (a
+/// colour's channels). Unrolled up to `UNROLL_MAX` observations; beyond, a loop of scalar reads
+/// over j, in which `element` is called for entry 0 and its row r stands for row r + j.
 pub(crate) fn quad_loads(
     out: &mut String,
     name: &str,

@@ -14,9 +14,9 @@ use super::codegen::{
     torrance_sparrow_of, v, v3, Expr, Loads, ObservationCode, Ops, Pass, Stmt,
 };
 use super::gpu_config;
-use super::grey::partition_by_masks;
 use super::layout::{
-    upload_designs, upload_masks_as_weights, upload_plain, upload_tile, upload_weights, FitDesigns, Order, Source,
+    fit_in_mask_pieces, upload_designs, upload_masks_as_weights, upload_plain, upload_tile, upload_weights, FitDesigns,
+    Order, Source,
 };
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
@@ -288,22 +288,9 @@ pub fn fit_rgb_batch_masked(
         return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values")));
     }
     order.check(m, CHANNELS)?;
-    let (whole, masked) =
-        crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, CHANNELS * m, order));
-    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, order, subset: None, masked_nonfinite };
-    if whole.is_empty() || masked.is_empty() {
-        return fit_rgb_source(ctx, design, &all(!masked.is_empty()), designs, config);
-    }
-    let mut results = vec![None; n_fits];
-    for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
-        let source = Source { subset: Some(subset), ..all(masked_nonfinite) };
-        let own = |k: usize| designs.expect("given")(source.column(k));
-        let fitted = fit_rgb_source(ctx, design, &source, designs.map(|_| &own as FitDesigns<'_>), config)?;
-        for (&i, r) in subset.iter().zip(fitted) {
-            results[i as usize] = Some(r);
-        }
-    }
-    Ok(results.into_iter().map(|r| r.expect("every texel is in one subset")).collect())
+    fit_in_mask_pieces(values, n_fits, CHANNELS * m, order, designs, |source, designs| {
+        fit_rgb_source(ctx, design, source, designs, config)
+    })
 }
 
 fn fit_rgb_source(
@@ -332,21 +319,22 @@ fn fit_rgb_source(
         let upload_started = std::time::Instant::now();
         // Without weights, copied as it is and checked on the way (every texel then has every
         // value valid); masked by its values that are not finite, the values and their 0/1
-        // weights written and counted in one pass. Where that finds a value far from unit
-        // magnitude (or not finite, without masks), or with weights given, each texel is checked
-        // and the tile uploaded again, invalid texels as zeros.
+        // weights written and counted in one pass. Where the copy finds a value not finite or far
+        // from unit magnitude, or with weights given, each texel is checked and the tile uploaded
+        // again, invalid texels as zeros.
         let fused = match (source.weights, source.masked_nonfinite) {
             (None, false) => upload_plain(ctx, "fit values", source, rows, first, count)
                 .map(|values| (values, None, vec![Some((rows, m)); count])),
-            (None, true) => upload_masks_as_weights(ctx, source, m, CHANNELS, first, count).map(|(v, w, counts)| {
+            (None, true) => {
+                let (v, w, counts) = upload_masks_as_weights(ctx, source, m, CHANNELS, first, count);
                 let checks = counts.iter().map(|n| {
                     n.per_channel
                         .iter()
                         .all(|&c| c > 0)
                         .then(|| (n.per_channel.iter().map(|&c| c as usize).sum(), n.complete as usize))
                 });
-                (v, Some(w), checks.collect())
-            }),
+                Some((v, Some(w), checks.collect()))
+            }
             (Some(_), _) => None,
         };
         let (values, weights, checks) = match fused {

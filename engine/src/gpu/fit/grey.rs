@@ -18,8 +18,8 @@ use super::codegen::{
     PassOps, Stmt,
 };
 use super::layout::{
-    check_fits, fit_scales, upload_designs, upload_masked, upload_plain, upload_tile, upload_weights, FitDesigns,
-    Order, Source,
+    check_fits, fit_in_mask_pieces, fit_scales, upload_designs, upload_masked, upload_plain, upload_tile,
+    upload_weights, FitDesigns, Order, Source,
 };
 use super::{gpu_config, Batch};
 use crate::fit::stats::{self, smallest_unit_pivot, F32_PIVOT_MIN};
@@ -619,7 +619,8 @@ pub fn fit_batch_with(
 /// Fits `n_fits` fits of `values` (laid out in `order`) in which a value that is not finite is a
 /// masked observation (a capture set's saturated, black or missing pixel): the fits with every
 /// observation valid run in the kernel without weights (its start scan and passes the cheap,
-/// literal ones), the others in the kernel with 0/1 weights, and the results come back in order.
+/// literal ones), the others in the kernel with 0/1 weights carried by the values
+/// (`Weighting::Masked`), and the results come back in order.
 pub fn fit_batch_masked(
     ctx: &GpuContext,
     design: &Design,
@@ -634,56 +635,9 @@ pub fn fit_batch_masked(
         return Err(Error::invalid("values", format!("expected n_fits × {m} values")));
     }
     order.check(m, 1)?;
-    let (whole, masked) =
-        crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, m, order));
-    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, order, subset: None, masked_nonfinite };
-    if whole.is_empty() || masked.is_empty() {
-        return fit_source(ctx, design, &all(!masked.is_empty()), designs, config);
-    }
-    let mut results = vec![None; n_fits];
-    for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
-        let source = Source { subset: Some(subset), ..all(masked_nonfinite) };
-        let own = |k: usize| designs.expect("given")(source.column(k));
-        let fitted = fit_source(ctx, design, &source, designs.map(|_| &own as FitDesigns<'_>), config)?;
-        for (&i, r) in subset.iter().zip(fitted) {
-            results[i as usize] = Some(r);
-        }
-    }
-    Ok(results.into_iter().map(|r| r.expect("every fit is in one subset")).collect())
-}
-
-/// The fits of an array (`rows` rows of `n`, in `order`) with every value finite, and the others.
-pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize, order: Order) -> (Vec<u32>, Vec<u32>) {
-    let mut whole = vec![true; n];
-    whole.par_chunks_mut(1 << 14).enumerate().for_each(|(c, chunk)| {
-        let first = c << 14;
-        match order {
-            Order::ObservationMajor => {
-                for r in 0..rows {
-                    let row = &values[r * n + first..r * n + first + chunk.len()];
-                    for (w, v) in chunk.iter_mut().zip(row) {
-                        *w &= v.is_finite();
-                    }
-                }
-            }
-            Order::FitMajor { .. } => {
-                for (k, w) in chunk.iter_mut().enumerate() {
-                    let fit = first + k;
-                    // A fold, not `all`: it vectorizes.
-                    *w = values[fit * rows..(fit + 1) * rows].iter().fold(true, |a, v| a & v.is_finite());
-                }
-            }
-        }
-    });
-    let (mut a, mut b) = (Vec::new(), Vec::new());
-    for (i, &w) in whole.iter().enumerate() {
-        if w {
-            a.push(i as u32)
-        } else {
-            b.push(i as u32)
-        }
-    }
-    (a, b)
+    fit_in_mask_pieces(values, n_fits, m, order, designs, |source, designs| {
+        fit_source(ctx, design, source, designs, config)
+    })
 }
 
 /// The batch run: the fits of `source`, tile by tile.
@@ -711,6 +665,7 @@ fn fit_source(
     let kernel_of =
         |weighting| crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, weighting, per_fit));
     let kernel = kernel_of(weighting)?;
+    let mut given = None;
 
     // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits
     // within one 2-D dispatch.
@@ -720,8 +675,8 @@ fn fit_source(
         let count = per_tile.min(n - first);
         // The tile's own block in quads, written straight into the mapped upload buffer.
         // Without weights, copied as it is and checked on the way (one pass over the data); masked
-        // by its values that are not finite, the values and their 0/1 weights written and checked
-        // in one pass. Where that finds a value far from unit magnitude (or not finite, without
+        // by its values that are not finite, likewise, masked values written as `codegen::MASKED`
+        // (no weights' buffer). Where that finds a value far from unit magnitude (or not finite, without
         // masks), or with weights given, each fit is checked and the tile uploaded again: invalid
         // fits as zeros (reported as invalid), masked values as 0, fits far from unit magnitude
         // divided by their power of two.
@@ -733,23 +688,26 @@ fn fit_source(
             Weighting::Masked => upload_masked(ctx, source, m, first, count),
             Weighting::Given => None,
         };
-        let (values, weights, tile_checks, tile_scales, general) = match fused {
-            Some((values, checks)) => (values, None, checks, None, None),
+        let (values, weights, tile_checks, tile_scales) = match fused {
+            Some((values, checks)) => (values, None, checks, None),
             None => {
                 let checks = check_fits(source, m, first, count);
                 let scales = fit_scales(source, m, first, count);
                 let scales = scales.iter().any(|&s| s != 1.0).then_some(scales);
                 let values = upload_tile(ctx, "fit values", source, m, first, &checks, scales.as_deref());
                 let weights = has_weights.then(|| upload_weights(ctx, source, m, first, &checks));
-                // Masks that the values could not carry go in the weights' buffer.
-                let general = (weighting == Weighting::Masked).then(|| kernel_of(Weighting::Given)).transpose()?;
-                (values, weights, checks, scales, general)
+                (values, weights, checks, scales)
             }
         };
-        let kernel = general.as_ref().unwrap_or(&kernel);
         let tile_scales = tile_scales.as_deref();
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
+        // Masks that the values could not carry went in the weights' buffer: the kernel that
+        // reads it, compiled once.
+        if weighting == Weighting::Masked && weights.is_some() && given.is_none() {
+            given = Some(kernel_of(Weighting::Given)?);
+        }
+        let kernel = if weights.is_some() { given.as_ref().unwrap_or(&kernel) } else { &kernel };
         let kernel_started = std::time::Instant::now();
         let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {

@@ -24,7 +24,11 @@ pub fn observation_major_channels(values: &[f32], m: usize, channels: usize) -> 
     if rows == 0 || values.is_empty() {
         return out;
     }
+    debug_assert_eq!(values.len() % rows, 0, "whole fits of {rows} values");
     let n = values.len() / rows;
+    if n == 0 {
+        return out;
+    }
     let order = Order::FitMajor { rows, channels };
     // A task reorders a block of FITS whole fits: it reads them as one contiguous run that stays
     // in cache and writes one full-cache-line run into each target row, so memory is crossed once.
@@ -158,6 +162,71 @@ impl<'a> Source<'a> {
             *o = map(idx, self.values[idx]);
         }
     }
+}
+
+/// The fits of an array (`rows` rows of `n`, in `order`) with every value finite, and the others.
+pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize, order: Order) -> (Vec<u32>, Vec<u32>) {
+    let mut whole = vec![true; n];
+    whole.par_chunks_mut(1 << 14).enumerate().for_each(|(c, chunk)| {
+        let first = c << 14;
+        match order {
+            Order::ObservationMajor => {
+                for r in 0..rows {
+                    let row = &values[r * n + first..r * n + first + chunk.len()];
+                    for (w, v) in chunk.iter_mut().zip(row) {
+                        *w &= v.is_finite();
+                    }
+                }
+            }
+            Order::FitMajor { .. } => {
+                for (k, w) in chunk.iter_mut().enumerate() {
+                    let fit = first + k;
+                    // A fold, not `all`: it vectorizes.
+                    *w = values[fit * rows..(fit + 1) * rows].iter().fold(true, |a, v| a & v.is_finite());
+                }
+            }
+        }
+    });
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for (i, &w) in whole.iter().enumerate() {
+        if w {
+            a.push(i as u32)
+        } else {
+            b.push(i as u32)
+        }
+    }
+    (a, b)
+}
+
+/// Fits an array (`rows` rows of `n_fits`, in `order`) in which a value that is not finite is a
+/// masked observation, in two pieces that `fit` runs (each fit with its own design where
+/// `designs` is given): the fits with every value valid, as an array without masks (the kernel
+/// without weights, its literal sums), then the others; the results come back in order. An
+/// array with no masked fit, or with every fit masked, runs in one piece without the gather.
+pub(crate) fn fit_in_mask_pieces<R: Clone>(
+    values: &[f32],
+    n_fits: usize,
+    rows: usize,
+    order: Order,
+    designs: Option<FitDesigns<'_>>,
+    fit: impl Fn(&Source<'_>, Option<FitDesigns<'_>>) -> crate::Result<Vec<R>>,
+) -> crate::Result<Vec<R>> {
+    let (whole, masked) =
+        crate::stages::time("fit: partition by masks", || partition_by_masks(values, n_fits, rows, order));
+    let all = |masked_nonfinite| Source { values, weights: None, n: n_fits, order, subset: None, masked_nonfinite };
+    if whole.is_empty() || masked.is_empty() {
+        return fit(&all(!masked.is_empty()), designs);
+    }
+    let mut results = vec![None; n_fits];
+    for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
+        let source = Source { subset: Some(subset), ..all(masked_nonfinite) };
+        let own = |k: usize| designs.expect("given")(source.column(k));
+        let fitted = fit(&source, designs.map(|_| &own as FitDesigns<'_>))?;
+        for (&i, r) in subset.iter().zip(fitted) {
+            results[i as usize] = Some(r);
+        }
+    }
+    Ok(results.into_iter().map(|r| r.expect("every fit is in one piece")).collect())
 }
 
 /// Per fit of `first .. first + count`: the number of valid observations, or None if a value or
@@ -470,10 +539,9 @@ pub(crate) struct MaskCounts {
 
 /// The fits `first .. first + count` of a source of `channels` (≤ 3) × `m` rows whose masked
 /// observations are its values that are not finite, with no weights given, as a kernel with a
-/// weights' buffer takes them: the values (masked ones as 0) and their 0/1 weights written into
-/// both buffers in one pass on all cores, each fit's valid values counted and the magnitudes
-/// checked on the way. The buffers and the counts if every value is plain (`plain_magnitudes`),
-/// else None.
+/// weights' buffer takes them (the colour kernel, which fits values as they are): the values
+/// (masked ones as 0) and their 0/1 weights written into both buffers in one pass on all cores,
+/// each fit's valid values counted on the way.
 pub(crate) fn upload_masks_as_weights(
     ctx: &GpuContext,
     source: &Source<'_>,
@@ -481,10 +549,9 @@ pub(crate) fn upload_masks_as_weights(
     channels: usize,
     first: usize,
     count: usize,
-) -> Option<(wgpu::Buffer, wgpu::Buffer, Vec<MaskCounts>)> {
+) -> (wgpu::Buffer, wgpu::Buffer, Vec<MaskCounts>) {
     debug_assert!(source.masked_nonfinite && source.weights.is_none() && channels <= 3);
     struct Piece {
-        range: (u32, u32),
         counts: Vec<MaskCounts>,
         /// Fit k's observation j masked in some channel, at k·m + j.
         incomplete: Vec<bool>,
@@ -509,17 +576,11 @@ pub(crate) fn upload_masks_as_weights(
                         piece.counts[k].per_channel[c] += u32::from(finite);
                         piece.incomplete[k * m + j] |= !finite;
                     }
-                    piece.range = combined(piece.range, magnitudes(out));
                 },
-                |len| Piece {
-                    range: (0u32, u32::MAX),
-                    counts: vec![MaskCounts::default(); len],
-                    incomplete: vec![false; len * m],
-                },
+                |len| Piece { counts: vec![MaskCounts::default(); len], incomplete: vec![false; len * m] },
             );
         }));
     });
-    let range = pieces.iter().fold((0u32, u32::MAX), |a, p| combined(a, p.range));
     let counts = pieces
         .into_iter()
         .flat_map(|p| {
@@ -530,7 +591,7 @@ pub(crate) fn upload_masks_as_weights(
             counts
         })
         .collect();
-    plain_magnitudes(range).then(|| (values, weights.expect("filled"), counts))
+    (values, weights.expect("filled"), counts)
 }
 
 /// Uploads the values of fits `first .. first + checks.len()` of `source` (`rows` rows:
