@@ -719,3 +719,22 @@ fn noisy_texels(design: &Design, n: usize, seed: u64) -> Vec<f32> {
     }
     values
 }
+
+#[test]
+fn the_kernel_timing_runs_batches_with_weights() {
+    // Each fit reports the normal-equation passes it ran: with its weights bound, every one of a
+    // weighted batch runs (an unbound weights' buffer would make every invocation stop early).
+    let ctx = gpu();
+    let design = Design::new(&tson_engine::plan::paper69(), Form::Scaled, false);
+    let n = 200;
+    let values = observation_major(&noisy_texels(&design, n, 31), design.len());
+    let weights = vec![1f32; values.len()];
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    for weights in [None, Some(weights.as_slice())] {
+        let batch = Batch { n_fits: n, values: &values, weights };
+        let timing = gpu_fit::time_kernel(&ctx, &design, batch, &config, 1).unwrap();
+        assert_eq!(timing.normal_passes.len(), n);
+        assert!(timing.normal_passes.iter().all(|&p| p > 0), "weights: {}", weights.is_some());
+        assert!(timing.seconds > 0.0);
+    }
+}

@@ -2,7 +2,7 @@
 //! nothing read back between runs: what the kernel-level figures of `tson bench` are measured on.
 
 use super::grey::{compile, Weighting, RESULT_STRIDE};
-use super::layout::{upload_tile, Source};
+use super::layout::{upload_tile, upload_weights, Source};
 use super::{gpu_config, Batch};
 use crate::fit::{Design, FitConfig};
 use crate::gpu::fit::batch::fits_per_tile;
@@ -33,12 +33,14 @@ pub fn time_kernel(
     let kernel = compile(ctx, design, &config, Weighting::of(batch.weights.is_some()), false)?;
     let count = fits_per_tile(ctx, 16 * quads(m)).min(batch.n_fits);
     let checks = vec![Some(m); count];
-    let values = upload_tile(ctx, "fit values", &Source::of(&batch), m, 0, &checks, None);
+    let source = Source::of(&batch);
+    let values = upload_tile(ctx, "fit values", &source, m, 0, &checks, None);
+    let weights = batch.weights.map(|_| upload_weights(ctx, &source, m, 0, &checks));
     let (results, size) = kernel.results_buffer(ctx, count);
     let mut best = f64::INFINITY;
     for r in 0..=repeats {
         let started = std::time::Instant::now();
-        let encoder = kernel.dispatch(ctx, &values, None, None, &results, count);
+        let encoder = kernel.dispatch(ctx, &values, weights.as_ref(), None, &results, count);
         ctx.queue.submit([encoder.finish()]);
         ctx.device
             .poll(wgpu::PollType::wait_indefinitely())
@@ -47,7 +49,7 @@ pub fn time_kernel(
             best = best.min(started.elapsed().as_secs_f64());
         }
     }
-    let encoder = kernel.dispatch(ctx, &values, None, None, &results, count);
+    let encoder = kernel.dispatch(ctx, &values, weights.as_ref(), None, &results, count);
     let normal_passes = ctx.read_output(encoder, &results, size, |bytes| {
         bytemuck::cast_slice::<u8, f32>(bytes).chunks(RESULT_STRIDE).map(|r| r[15] as u32).collect()
     })?;
