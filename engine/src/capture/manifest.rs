@@ -186,6 +186,14 @@ impl Manifest {
         self.camera_name_of(j).and_then(|name| self.cameras.get(name))
     }
 
+    /// The noise floor of image j's bracket: its own, else its camera's, else `bracket::NOISE_FLOOR`.
+    pub fn noise_floor_of(&self, j: usize) -> f64 {
+        self.images[j]
+            .noise_floor
+            .or(self.camera_of(j).and_then(|c| c.noise_floor))
+            .unwrap_or(super::bracket::NOISE_FLOOR)
+    }
+
     /// The name of image j's camera (see `camera_of`).
     pub fn camera_name_of(&self, j: usize) -> Option<&str> {
         match &self.images[j].camera {
@@ -493,14 +501,8 @@ mod tests {
     #[test]
     fn the_writer_refuses_what_the_reader_would() {
         let dir = tempfile::tempdir().unwrap();
-        let sample = Sample {
-            name: "x".into(),
-            width_mm: 50.0,
-            height_mm: 50.0,
-            camera_distance_mm: None,
-            light_distance_mm: None,
-        };
-        let bad = Manifest::new(sample, vec![ImageEntry::new("../outside.png", angles(10.0, 0.0), angles(0.0, 0.0))]);
+        let bad =
+            Manifest::new(small_sample(), vec![ImageEntry::new("../outside.png", angles(10.0, 0.0), angles(0.0, 0.0))]);
         let e = bad.write(dir.path()).unwrap_err().to_string();
         assert!(e.contains("images[0]") && e.contains("inside the capture set"), "{e}");
         assert!(!dir.path().join(MANIFEST).exists());
@@ -514,5 +516,36 @@ mod tests {
         camera.cameras.insert("lab".into(), Camera { noise_floor: Some(-0.1), ..Camera::default() });
         let e = camera.write(dir.path()).unwrap_err().to_string();
         assert!(e.contains("cameras.lab: field `noise_floor` = -0.1"), "{e}");
+    }
+
+    /// A 50 mm square sample.
+    fn small_sample() -> Sample {
+        Sample { name: "x".into(), width_mm: 50.0, height_mm: 50.0, camera_distance_mm: None, light_distance_mm: None }
+    }
+
+    #[test]
+    fn a_noise_floor_is_the_image_s_else_its_camera_s_else_the_default() {
+        let image = |file: &str, floor: Option<f64>, camera: Option<&str>| ImageEntry {
+            noise_floor: floor,
+            camera: camera.map(String::from),
+            ..ImageEntry::new(file, angles(10.0, 0.0), angles(0.0, 0.0))
+        };
+        let mut m = Manifest::new(
+            small_sample(),
+            vec![
+                image("own.png", Some(0.01), Some("lab")),
+                image("camera.png", None, Some("lab")),
+                image("none.png", None, Some("field")),
+                image("off.png", Some(0.0), Some("lab")),
+            ],
+        );
+        m.cameras.insert("lab".into(), Camera { noise_floor: Some(0.002), ..Camera::default() });
+        m.cameras.insert("field".into(), Camera::default());
+        let floors: Vec<f64> = (0..4).map(|j| m.noise_floor_of(j)).collect();
+        assert_eq!(floors, [0.01, 0.002, super::super::bracket::NOISE_FLOOR, 0.0]);
+        // One camera is every image's without naming it.
+        m.cameras.remove("field");
+        m.images[2].camera = None;
+        assert_eq!(m.noise_floor_of(2), 0.002);
     }
 }

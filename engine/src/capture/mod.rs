@@ -158,8 +158,7 @@ impl CaptureSet {
             first_size.get_or_insert(file_size);
             planes.push((plane, exposure));
         }
-        let floor =
-            im.noise_floor.or(self.manifest.camera_of(j).and_then(|c| c.noise_floor)).unwrap_or(bracket::NOISE_FLOOR);
+        let floor = self.manifest.noise_floor_of(j);
         Ok(if planes.len() == 1 { planes.pop().expect("one").0 } else { bracket::merge(&planes, floor) })
     }
 
