@@ -655,7 +655,6 @@ fn fit_source(
     let n = source.fits();
     let config = gpu_config(config);
     let per_fit = designs.is_some();
-    let has_weights = source.weights.is_some() || source.masked_nonfinite;
     // Masks carried by the values, where the upload finds them plain; else the weights' buffer.
     let weighting = match (source.weights, source.masked_nonfinite) {
         (None, false) => Weighting::Unweighted,
@@ -665,6 +664,7 @@ fn fit_source(
     let kernel_of =
         |weighting| crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, weighting, per_fit));
     let kernel = kernel_of(weighting)?;
+    let has_weights = weighting != Weighting::Unweighted;
     let mut given = None;
 
     // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits

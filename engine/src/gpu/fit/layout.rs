@@ -270,11 +270,14 @@ pub(crate) fn fit_scales(source: &Source<'_>, m: usize, first: usize, count: usi
     largest.into_iter().map(crate::fit::scale_for).collect()
 }
 
+/// The magnitudes of no values: the identity of `combined`.
+const NO_VALUES: (u32, u32) = (0, u32::MAX);
+
 /// The magnitudes of `values` as two integers, on the bits of |v| (which order as the values
 /// do): the largest, and the smallest nonzero one less one (zero wraps to u32::MAX, out of the
 /// minimum's way). Two reductions the compiler vectorizes, where a test per value does not.
 fn magnitudes(values: &[f32]) -> (u32, u32) {
-    values.iter().fold((0u32, u32::MAX), |(largest, smallest), v| {
+    values.iter().fold(NO_VALUES, |(largest, smallest), v| {
         let bits = v.to_bits() & 0x7fff_ffff;
         (largest.max(bits), smallest.min(bits.wrapping_sub(1)))
     })
@@ -445,7 +448,7 @@ fn write_fit_major_quads(
             }
             range
         })
-        .reduce(|| (0u32, u32::MAX), combined)
+        .reduce(|| NO_VALUES, combined)
 }
 
 /// The fits `first .. first + count` of `source` (`rows` rows), uploaded as they are (in quads)
@@ -459,7 +462,7 @@ pub(crate) fn upload_plain(
     first: usize,
     count: usize,
 ) -> Option<wgpu::Buffer> {
-    let mut range = (0u32, u32::MAX);
+    let mut range = NO_VALUES;
     let n = source.n;
     let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         if source.subset.is_none() && source.order == (Order::FitMajor { rows, channels: 1 }) {
@@ -479,10 +482,10 @@ pub(crate) fn upload_plain(
                 }
                 *range = combined(*range, magnitudes(out));
             },
-            |_| (0u32, u32::MAX),
+            |_| NO_VALUES,
         )
         .into_iter()
-        .fold((0u32, u32::MAX), combined);
+        .fold(NO_VALUES, combined);
     });
     plain_magnitudes(range).then_some(buffer)
 }
@@ -521,10 +524,10 @@ pub(crate) fn upload_masked(
                 }
                 *range = (largest, smallest);
             },
-            |len| ((0u32, u32::MAX), vec![0u32; len]),
+            |len| (NO_VALUES, vec![0u32; len]),
         );
     });
-    let range = pieces.iter().fold((0u32, u32::MAX), |a, (b, _)| combined(a, *b));
+    let range = pieces.iter().fold(NO_VALUES, |a, (b, _)| combined(a, *b));
     let checks = pieces.into_iter().flat_map(|(_, valid)| valid).map(|n| Some(n as usize)).collect();
     plain_magnitudes(range).then_some((values, checks))
 }
