@@ -3,7 +3,8 @@
 //! texels × the paper's 69 captures written once to a temporary folder as 16-bit PNG and as
 //! float OpenEXR, grey and `--rgb`, timed in rounds beside the batched GPU fit of as many
 //! simulated texels in this process (`tson bench fit`'s plain LM at 1 % noise), so that every
-//! ratio comes from one run on one machine.
+//! ratio comes from one run on one machine; and `tson export --to gltf` of the maps in the same
+//! rounds, its fitted conversion against `tson fit` on as many texels.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -13,6 +14,7 @@ use serde::Serialize;
 
 use super::data::texels;
 use super::{Ratio, Spread};
+use crate::export::summary::ExportSummary;
 use crate::files::OutputFolder;
 use crate::fit::{Design, FitConfig, Form, Refine};
 use crate::gpu::fit::{self as gpu_fit, Batch};
@@ -50,6 +52,21 @@ pub struct JobRow {
     pub peak_rss_bytes: u64,
 }
 
+/// `tson export MAPS --to gltf` of the maps of one of the runs, timed in the same rounds: the
+/// fitted conversion of every texel (docs/export.md#the-fitted-targets) against `tson fit` on
+/// the same texels.
+#[derive(Clone, Debug, Serialize)]
+pub struct ExportRow {
+    /// Wall time of the process.
+    pub wall: Spread,
+    /// The conversion's own time (export.json's `fit_s`).
+    pub conversion: Spread,
+    /// `conversion` over the wall time of `tson fit` (grey, 16-bit PNG) in the same rounds.
+    pub conversion_over_fit: Ratio,
+    /// Bytes the export wrote.
+    pub bytes: u64,
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct JobBench {
     pub size: usize,
@@ -61,6 +78,7 @@ pub struct JobBench {
     /// The batched GPU fit of `size²` simulated texels (plain LM, 1 % noise, warm).
     pub kernel: Spread,
     pub rows: Vec<JobRow>,
+    pub export: ExportRow,
 }
 
 /// A temporary folder removed when dropped.
@@ -90,12 +108,13 @@ fn timed_process(exe: &Path, args: &[&str]) -> Result<f64> {
     Ok(wall)
 }
 
-fn folder_bytes(dir: &Path, extension: &str) -> u64 {
+/// Bytes of the files in `dir` whose extension is `extension` (any, for None).
+fn folder_bytes(dir: &Path, extension: Option<&str>) -> u64 {
     std::fs::read_dir(dir)
         .map(|entries| {
             entries
                 .flatten()
-                .filter(|e| e.path().extension().is_some_and(|x| x == extension))
+                .filter(|e| extension.is_none_or(|want| e.path().extension().is_some_and(|x| x == want)))
                 .filter_map(|e| e.metadata().ok())
                 .map(|m| m.len())
                 .sum()
@@ -125,7 +144,7 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
             camera: Default::default(),
         };
         simulate_into(OutputFolder { target: &dir, kind: "captures", inputs: &[], force: false }, &options)?;
-        input_bytes.push((name.to_string(), folder_bytes(&dir, extension)));
+        input_bytes.push((name.to_string(), folder_bytes(&dir, Some(extension))));
     }
     progress("the capture sets written");
 
@@ -154,11 +173,20 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
         let _ = std::fs::remove_dir_all(&out);
         timed_process(&o.exe, &args)
     };
+    let exported = scratch.0.join("export");
+    let run_export = || -> Result<(f64, f64)> {
+        let _ = std::fs::remove_dir_all(&exported);
+        let args = ["export", out.to_str().expect("a temporary path"), "--to", "gltf", "--out"];
+        let wall = timed_process(&o.exe, &[&args[..], &[exported.to_str().expect("same")]].concat())?;
+        Ok((wall, ExportSummary::read(&exported)?.fit_s))
+    };
     // One untimed round, then the rounds, each command once a round beside the kernel.
     kernel_once()?;
     for &(_, ext, rgb) in &commands {
         run_fit(ext, rgb)?;
     }
+    run_export()?;
+    let (mut export_walls, mut conversions) = (Vec::new(), Vec::new());
     let mut kernel = Vec::new();
     let mut walls = vec![Vec::new(); commands.len()];
     let mut summaries: Vec<Vec<Summary>> = vec![Vec::new(); commands.len()];
@@ -177,6 +205,10 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
                 masked_share = n_valid.iter().filter(|&&v| (v as usize) < m).count() as f64 / n as f64;
             }
         }
+        // The maps of the round's last command, converted.
+        let (wall, conversion) = run_export()?;
+        export_walls.push(wall);
+        conversions.push(conversion);
         progress(&format!("round {} of {}", round + 1, o.repeats.max(1)));
     }
     let kernel = Spread::of(kernel);
@@ -202,8 +234,15 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
                 peak_rss_bytes: peaks[c],
             }
         })
-        .collect();
-    Ok(JobBench { size: o.size, captures: m, masked_share, input_bytes, kernel, rows })
+        .collect::<Vec<JobRow>>();
+    let conversion = Spread::of(conversions);
+    let export = ExportRow {
+        wall: Spread::of(export_walls),
+        conversion_over_fit: rows[0].wall.ratio_of(&conversion),
+        conversion,
+        bytes: folder_bytes(&exported, None),
+    };
+    Ok(JobBench { size: o.size, captures: m, masked_share, input_bytes, kernel, rows, export })
 }
 
 impl JobBench {
@@ -249,6 +288,26 @@ impl JobBench {
                 r.peak_rss_bytes as f64 / 1e9
             );
         }
+        let e = &self.export;
+        let _ = writeln!(
+            md,
+            "\n`tson export MAPS --to gltf` of the {0}×{0} maps of the last command, in the same rounds: {1:.2} s \
+             [{2:.2}, {3:.2}] wall, of which the fitted conversion of every texel {4:.2} s [{5:.2}, {6:.2}]: **{7:.2}×** \
+             [{8:.2}, {9:.2}] `{10}`'s wall time on the {11}; {12:.1} MB written.",
+            self.size,
+            e.wall.median,
+            e.wall.min,
+            e.wall.max,
+            e.conversion.median,
+            e.conversion.min,
+            e.conversion.max,
+            e.conversion_over_fit.median,
+            e.conversion_over_fit.min,
+            e.conversion_over_fit.max,
+            self.rows[0].command,
+            self.rows[0].input,
+            e.bytes as f64 / 1e6
+        );
         md
     }
 }

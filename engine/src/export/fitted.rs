@@ -11,16 +11,21 @@
 //!
 //!   Σ_j c_j (f_glTF(l_j, v_j) − f_TSON(l_j, v_j))²,   f_TSON = (a_s S + a_c D) / cos θi
 //!
-//! over roughness r ∈ [0.02, 1] (a grid, then a golden-section search), with ρ_e ≥ 0 and w ≥ 0
-//! solved exactly at each r (they enter linearly: non-negative least squares in two columns); ρ_e
-//! per channel is then solved at the grey fit's (r, w). The conversion error is the relative RMS over the design,
-//! √(Σ_c Σ_j w_j (f_glTF − f_TSON)² / Σ_c Σ_j w_j f_TSON²). CPU, f64, one texel per task.
+//! over roughness r ∈ [0.02, 1] (the nodes of a grid in ln r, then a golden-section search), with
+//! ρ_e ≥ 0 and w ≥ 0 solved exactly at each r (they enter linearly: non-negative least squares in
+//! two columns); ρ_e per channel is then solved at the grey fit's (r, w). The conversion error is
+//! the relative RMS over the design, √(Σ_c Σ_j c_j (f_glTF − f_TSON)² / Σ_c Σ_j c_j f_TSON²).
+//!
+//! Every quantity of that fit is a sum over the design's pairs of products of columns that
+//! depend on σ alone (S, and D through two direction-only parts) or on r alone (GGX): `Tables`
+//! holds them on grids in ln σ and ln r, so that a texel costs a scan of the roughness nodes, not
+//! passes over the pairs. CPU, f64, one texel per task.
 
 use rayon::prelude::*;
 
 use super::ggx::GgxTerms;
 use super::textures::MaterialWeights;
-use crate::fit::nnls::nnls2;
+use crate::fit::nnls::{nnls2, Nnls2};
 use crate::geometry::direction;
 use crate::model::oren_nayar::OnTerms;
 use crate::model::torrance_sparrow::TsTerms;
@@ -30,8 +35,16 @@ pub const HALF_RINGS: usize = 32;
 pub const AZIMUTHS: usize = 13;
 /// The roughness range of the fit: below 0.02 (α = 4·10⁻⁴) GGX is a mirror to every renderer.
 pub const ROUGHNESS_MIN: f64 = 0.02;
-const ROUGHNESS_STEPS: usize = 50;
-const GOLDEN_STEPS: usize = 16;
+/// Roughness nodes of the tables, uniform in ln r over [ROUGHNESS_MIN, 1]; the search scans
+/// every `SCAN_STRIDE`th, then refines between the best one's scanned neighbours on all of them.
+const ROUGHNESS_NODES: usize = 4 * 127 + 1;
+const SCAN_STRIDE: usize = 4;
+const GOLDEN_STEPS: usize = 24;
+/// The σ range of the tables, uniform in ln σ (relighting takes σ ≥ 10⁻³; the fit's bound is
+/// 1.5 rad): a σ outside it is taken at its end.
+const SIGMA_LO: f64 = 1e-3;
+const SIGMA_HI: f64 = 2.0;
+const SIGMA_NODES: usize = 512;
 
 /// One pair of the design.
 #[derive(Clone, Copy, Debug)]
@@ -109,79 +122,303 @@ pub struct GgxFit {
     pub error: f64,
 }
 
-/// The TSON BRDF's two parts per pair, S/cos θi and D/cos θi, at σ.
-fn tson_parts(design: &Design, sigma: f64) -> Vec<(f64, f64)> {
-    design.pairs.iter().map(|p| (p.ts.value(sigma) / p.cos_i, p.on.value(sigma, false) / p.cos_i)).collect()
+/// The sums no texel parameter enters, with a = 1/π the diffuse column and the Oren–Nayar part
+/// per pair D/cos θi = C1(σ)·dc + g(σ)·de (`OnTerms`: both factors direction-only).
+#[derive(Clone, Copy, Debug, Default)]
+struct Constant {
+    /// Σ c a².
+    p: f64,
+    /// Σ c a·dc, Σ c a·de.
+    mc: f64,
+    me: f64,
+    /// Σ c dc², Σ c dc·de, Σ c de².
+    scc: f64,
+    sce: f64,
+    see: f64,
 }
 
-/// At roughness r, the best non-negative diffuse ρ_e and specular weight w for targets y, and the
-/// weighted misfit's objective (½ xᵀAx − bᵀx of the normal equations; lower is better).
-fn solve_at(design: &Design, y: &[f64], roughness: f64) -> (f64, f64, f64) {
-    let alpha = roughness * roughness;
-    let a = 1.0 / std::f64::consts::PI;
-    let (mut aa, mut ab, mut bb, mut ay, mut by) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (p, &yj) in design.pairs.iter().zip(y) {
-        let b = p.ggx.specular(alpha);
-        aa += p.weight * a * a;
-        ab += p.weight * a * b;
-        bb += p.weight * b * b;
-        ay += p.weight * a * yj;
-        by += p.weight * b * yj;
+/// The sums at one σ, with s = S/cos θi the specular part per pair, and σ's Oren–Nayar factors.
+#[derive(Clone, Copy, Debug, Default)]
+struct AtSigma {
+    c1: f64,
+    g: f64,
+    /// Σ c a·s, Σ c s², Σ c s·dc, Σ c s·de.
+    ms: f64,
+    sss: f64,
+    ssc: f64,
+    sse: f64,
+}
+
+/// The sums at one roughness r, with b = D·V at α = r² per pair, for one texel's σ.
+#[derive(Clone, Copy, Debug, Default)]
+struct AtRoughness {
+    /// Σ c a·b, Σ c b².
+    q: f64,
+    rr: f64,
+    /// Σ c b·dc, Σ c b·de.
+    bc: f64,
+    be: f64,
+    /// Σ c b·s.
+    bs: f64,
+}
+
+/// C1(σ) and g(σ), the σ-only factors of D (`OnTerms::value` with unit angular parts).
+fn oren_nayar_factors(sigma: f64) -> (f64, f64) {
+    let unit = |c: f64, e: f64| OnTerms { c, e, ir: 0.0 }.value(sigma, false);
+    (unit(1.0, 0.0), unit(0.0, 1.0))
+}
+
+/// A texel's target y = a_s·s + ρ·d against the design's columns a and b: its sums Σ c a·y,
+/// Σ c b·y and Σ c y², from the sums above.
+#[derive(Clone, Copy, Debug)]
+struct Target {
+    specular: f64,
+    albedo: f64,
+}
+
+impl Target {
+    fn ay(&self, k: &Constant, s: &AtSigma) -> f64 {
+        self.specular * s.ms + self.albedo * (s.c1 * k.mc + s.g * k.me)
     }
-    let n = nnls2([aa, ab, bb], [ay, by]);
-    (n.x[0], n.x[1], n.objective)
+    fn by(&self, s: &AtSigma, r: &AtRoughness) -> f64 {
+        self.specular * r.bs + self.albedo * (s.c1 * r.bc + s.g * r.be)
+    }
+    fn yy(&self, k: &Constant, s: &AtSigma) -> f64 {
+        let (a_s, rho) = (self.specular, self.albedo);
+        let dd = s.c1 * s.c1 * k.scc + 2.0 * s.c1 * s.g * k.sce + s.g * s.g * k.see;
+        a_s * a_s * s.sss + 2.0 * a_s * rho * (s.c1 * s.ssc + s.g * s.sse) + rho * rho * dd
+    }
+    /// The best non-negative (ρ_e, w) at roughness r and the misfit's objective (½ xᵀAx − bᵀx of
+    /// the normal equations; lower is better).
+    fn solve(&self, k: &Constant, s: &AtSigma, r: &AtRoughness) -> Nnls2 {
+        nnls2([k.p, r.q, r.rr], [self.ay(k, s), self.by(s, r)])
+    }
 }
 
-/// Fits one texel of weights (σ, a_s, a_c per channel): r on a grid of `ROUGHNESS_STEPS`, then a
-/// golden-section search between the best point's neighbours; ρ_e per channel at the grey fit's
-/// (r, w); then the bounds of glTF's parameters (w ≤ 1, ρ_e ≤ 1 − w).
-pub fn fit_texel(design: &Design, sigma: f64, specular: f64, albedo: [f64; 3]) -> GgxFit {
-    let parts = tson_parts(design, sigma);
-    let grey = (albedo[0] + albedo[1] + albedo[2]) / 3.0;
-    let target = |a: f64| parts.iter().map(|&(s, d)| specular * s + a * d).collect::<Vec<f64>>();
-    let y = target(grey);
-    let r_at = |i: usize| ROUGHNESS_MIN + (1.0 - ROUGHNESS_MIN) * i as f64 / (ROUGHNESS_STEPS - 1) as f64;
-    let costs: Vec<f64> = (0..ROUGHNESS_STEPS).map(|i| solve_at(design, &y, r_at(i)).2).collect();
-    let best = (0..ROUGHNESS_STEPS).min_by(|&a, &b| costs[a].total_cmp(&costs[b])).unwrap_or(0);
-    let (mut lo, mut hi) = (r_at(best.saturating_sub(1)), r_at((best + 1).min(ROUGHNESS_STEPS - 1)));
-    let golden = 0.5 * (5f64.sqrt() - 1.0);
-    for _ in 0..GOLDEN_STEPS {
-        let (a, b) = (hi - golden * (hi - lo), lo + golden * (hi - lo));
-        if solve_at(design, &y, a).2 <= solve_at(design, &y, b).2 {
-            hi = b;
-        } else {
-            lo = a;
+/// Where the fit takes its sums: at the roughness nodes and between them, for a texel's σ.
+trait Sums {
+    /// What a texel's σ makes of the sums.
+    type Texel;
+    fn constant(&self) -> &Constant;
+    fn texel(&self, sigma: f64) -> (Self::Texel, AtSigma);
+    fn at_node(&self, texel: &Self::Texel, node: usize) -> AtRoughness;
+    /// The sums as a function of ln r from node `lo` to node `hi`.
+    fn between(&self, texel: &Self::Texel, lo: usize, hi: usize) -> impl Fn(f64) -> AtRoughness;
+}
+
+/// Nodes uniform in ln x over [lo, hi], and 4-point Lagrange (cubic) interpolation between them.
+#[derive(Clone, Copy, Debug)]
+struct Nodes {
+    ln_lo: f64,
+    step: f64,
+    n: usize,
+}
+
+impl Nodes {
+    fn new(lo: f64, hi: f64, n: usize) -> Nodes {
+        Nodes { ln_lo: lo.ln(), step: (hi / lo).ln() / (n - 1) as f64, n }
+    }
+    fn ln_at(&self, i: usize) -> f64 {
+        self.ln_lo + self.step * i as f64
+    }
+    /// The first of the four nodes around ln x and their weights (x outside the range is
+    /// clamped to it).
+    fn locate(&self, ln_x: f64) -> (usize, [f64; 4]) {
+        let u = ((ln_x - self.ln_lo) / self.step).clamp(0.0, (self.n - 1) as f64);
+        let i = (u.floor() as usize).clamp(1, self.n - 3);
+        let t = u - i as f64;
+        let w = [
+            -t * (t - 1.0) * (t - 2.0) / 6.0,
+            (t + 1.0) * (t - 1.0) * (t - 2.0) / 2.0,
+            -(t + 1.0) * t * (t - 2.0) / 2.0,
+            (t + 1.0) * t * (t - 1.0) / 6.0,
+        ];
+        (i - 1, w)
+    }
+}
+
+/// The roughness nodes every texel's search starts from.
+fn roughness_nodes() -> Nodes {
+    Nodes::new(ROUGHNESS_MIN, 1.0, ROUGHNESS_NODES)
+}
+
+/// The design's sums tabulated over σ (uniform in ln σ) and r (uniform in ln r): a texel's fit
+/// then costs a pass over the roughness nodes, not over the design's pairs. Only the specular
+/// part's sums depend on σ other than through C1(σ) and g(σ), so only they are interpolated in σ.
+pub struct Tables {
+    constant: Constant,
+    sigma: Nodes,
+    roughness: Nodes,
+    /// Per σ node: Σ c a·s, Σ c s², Σ c s·dc, Σ c s·de.
+    at_sigma: Vec<[f64; 4]>,
+    /// Per roughness node: its sums, with `bs` unset.
+    at_roughness: Vec<AtRoughness>,
+    /// Σ c b·s, σ node-major: [i·ROUGHNESS_NODES + k].
+    bs: Vec<f64>,
+}
+
+impl Tables {
+    pub fn new(design: &Design) -> Tables {
+        let inv_pi = 1.0 / std::f64::consts::PI;
+        let c: Vec<f64> = design.pairs.iter().map(|p| p.weight).collect();
+        // Σ c x·y over the pairs.
+        let weighted = |x: &[f64], y: &[f64]| -> f64 { c.iter().zip(x).zip(y).map(|((c, x), y)| c * x * y).sum() };
+        let a = vec![inv_pi; c.len()];
+        let dc: Vec<f64> = design.pairs.iter().map(|p| p.on.c / p.cos_i).collect();
+        let de: Vec<f64> = design.pairs.iter().map(|p| p.on.e / p.cos_i).collect();
+        let constant = Constant {
+            p: weighted(&a, &a),
+            mc: weighted(&a, &dc),
+            me: weighted(&a, &de),
+            scc: weighted(&dc, &dc),
+            sce: weighted(&dc, &de),
+            see: weighted(&de, &de),
+        };
+        let roughness = roughness_nodes();
+        let b: Vec<Vec<f64>> = (0..ROUGHNESS_NODES)
+            .map(|k| {
+                let alpha = roughness.ln_at(k).exp().powi(2);
+                design.pairs.iter().map(|p| p.ggx.specular(alpha)).collect()
+            })
+            .collect();
+        let at_roughness = b
+            .iter()
+            .map(|b| AtRoughness {
+                q: weighted(&a, b),
+                rr: weighted(b, b),
+                bc: weighted(b, &dc),
+                be: weighted(b, &de),
+                bs: 0.0,
+            })
+            .collect();
+        let sigma = Nodes::new(SIGMA_LO, SIGMA_HI, SIGMA_NODES);
+        let rows: Vec<([f64; 4], Vec<f64>)> = (0..SIGMA_NODES)
+            .into_par_iter()
+            .map(|i| {
+                let at = sigma.ln_at(i).exp();
+                let s: Vec<f64> = design.pairs.iter().map(|p| p.ts.value(at) / p.cos_i).collect();
+                let sums = [weighted(&a, &s), weighted(&s, &s), weighted(&s, &dc), weighted(&s, &de)];
+                (sums, b.iter().map(|b| weighted(b, &s)).collect())
+            })
+            .collect();
+        let (at_sigma, bs): (Vec<[f64; 4]>, Vec<Vec<f64>>) = rows.into_iter().unzip();
+        Tables { constant, sigma, roughness, at_sigma, at_roughness, bs: bs.concat() }
+    }
+}
+
+impl Sums for Tables {
+    type Texel = (usize, [f64; 4]);
+
+    fn constant(&self) -> &Constant {
+        &self.constant
+    }
+
+    fn texel(&self, sigma: f64) -> (Self::Texel, AtSigma) {
+        let (i, w) = self.sigma.locate(sigma.ln());
+        let mut v = [0.0; 4];
+        for m in 0..4 {
+            for (x, y) in v.iter_mut().zip(self.at_sigma[i + m]) {
+                *x += w[m] * y;
+            }
+        }
+        let (c1, g) = oren_nayar_factors(sigma.clamp(SIGMA_LO, SIGMA_HI));
+        ((i, w), AtSigma { c1, g, ms: v[0], sss: v[1], ssc: v[2], sse: v[3] })
+    }
+
+    fn at_node(&self, &(i, w): &Self::Texel, node: usize) -> AtRoughness {
+        let bs = (0..4).map(|m| w[m] * self.bs[(i + m) * ROUGHNESS_NODES + node]).sum();
+        AtRoughness { bs, ..self.at_roughness[node] }
+    }
+
+    /// Interpolated in ln r from the nodes around, each sum's logarithm but that of Σc b·de (of
+    /// either sign): over the range the sums of b follow powers of r, which a cubic in ln r of
+    /// their logarithms follows closely.
+    fn between(&self, texel: &Self::Texel, lo: usize, hi: usize) -> impl Fn(f64) -> AtRoughness {
+        // Every node a cubic between lo and hi reaches.
+        let from = lo.saturating_sub(1).min(ROUGHNESS_NODES - 4);
+        let logs: Vec<[f64; 5]> = (from..(hi + 3).min(ROUGHNESS_NODES))
+            .map(|node| {
+                let at = self.at_node(texel, node);
+                let ln = |x: f64| x.max(f64::MIN_POSITIVE).ln();
+                [ln(at.q), ln(at.rr), ln(at.bc), ln(at.bs), at.be]
+            })
+            .collect();
+        let roughness = self.roughness;
+        move |ln_r| {
+            let (k, w) = roughness.locate(ln_r);
+            let mut v = [0.0; 5];
+            for (n, w) in w.iter().enumerate() {
+                for (x, y) in v.iter_mut().zip(logs[k + n - from]) {
+                    *x += w * y;
+                }
+            }
+            AtRoughness { q: v[0].exp(), rr: v[1].exp(), bc: v[2].exp(), bs: v[3].exp(), be: v[4] }
         }
     }
-    let mut roughness = 0.5 * (lo + hi);
-    if costs[best] < solve_at(design, &y, roughness).2 {
-        roughness = r_at(best);
+}
+
+/// Fits one texel of weights (σ, a_s, a_c per channel) from `sums`: the grey texel's objective
+/// at every `SCAN_STRIDE`th roughness node, then a golden-section search in ln r between the best
+/// one's scanned neighbours; ρ_e per channel at the grey fit's (r, w); then the bounds of glTF's parameters
+/// (w ≤ 1, ρ_e ≤ 1 − w).
+fn fit_with<S: Sums>(sums: &S, sigma: f64, specular: f64, albedo: [f64; 3]) -> GgxFit {
+    let k = sums.constant();
+    let (texel, s) = sums.texel(sigma);
+    let grey = Target { specular, albedo: (albedo[0] + albedo[1] + albedo[2]) / 3.0 };
+    let cost_at = |r: &AtRoughness| grey.solve(k, &s, r).objective;
+    let nodes = roughness_nodes();
+    let best = (0..ROUGHNESS_NODES)
+        .step_by(SCAN_STRIDE)
+        .map(|n| (n, cost_at(&sums.at_node(&texel, n))))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .unwrap_or((0, 0.0));
+    let (first, last) = (best.0.saturating_sub(SCAN_STRIDE), (best.0 + SCAN_STRIDE).min(ROUGHNESS_NODES - 1));
+    let between = sums.between(&texel, first, last);
+    let cost_between = |ln_r: f64| cost_at(&between(ln_r));
+    // Golden-section search, each step reusing one of the last step's two points.
+    let golden = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut lo, mut hi) = (nodes.ln_at(first), nodes.ln_at(last));
+    let (mut a, mut b) = (hi - golden * (hi - lo), lo + golden * (hi - lo));
+    let (mut fa, mut fb) = (cost_between(a), cost_between(b));
+    for _ in 0..GOLDEN_STEPS {
+        if fa <= fb {
+            (hi, b, fb) = (b, a, fa);
+            a = hi - golden * (hi - lo);
+            fa = cost_between(a);
+        } else {
+            (lo, a, fa) = (a, b, fb);
+            b = lo + golden * (hi - lo);
+            fb = cost_between(b);
+        }
     }
-    let alpha = roughness * roughness;
-    let weight = solve_at(design, &y, roughness).1.min(1.0);
-    let inv_pi = 1.0 / std::f64::consts::PI;
+    let (mut ln_r, mut at) = (0.5 * (lo + hi), between(0.5 * (lo + hi)));
+    if best.1 < cost_at(&at) {
+        (ln_r, at) = (nodes.ln_at(best.0), sums.at_node(&texel, best.0));
+    }
+    let weight = grey.solve(k, &s, &at).x[1].min(1.0);
     let (mut num, mut den) = (0.0, 0.0);
     let mut rho = [0.0; 3];
     for c in 0..3 {
-        let yc = target(albedo[c]);
-        let (mut saa, mut sab) = (0.0, 0.0);
-        for (p, &yj) in design.pairs.iter().zip(&yc) {
-            saa += p.weight * inv_pi * inv_pi;
-            sab += p.weight * inv_pi * (yj - weight * p.ggx.specular(alpha));
-        }
-        rho[c] = (sab / saa).clamp(0.0, 1.0 - weight);
-        for (p, &yj) in design.pairs.iter().zip(&yc) {
-            let f = rho[c] * inv_pi + weight * p.ggx.specular(alpha);
-            num += p.weight * (f - yj).powi(2);
-            den += p.weight * yj * yj;
-        }
+        let y = Target { specular, albedo: albedo[c] };
+        let (ay, by, yy) = (y.ay(k, &s), y.by(&s, &at), y.yy(k, &s));
+        rho[c] = ((ay - weight * at.q) / k.p).clamp(0.0, 1.0 - weight);
+        // Σ c (ρ a + w b − y)², expanded in the sums.
+        num += rho[c] * rho[c] * k.p + weight * weight * at.rr + yy + 2.0 * rho[c] * weight * at.q
+            - 2.0 * rho[c] * ay
+            - 2.0 * weight * by;
+        den += yy;
     }
-    let error = if den > 0.0 { (num / den).sqrt() } else { 0.0 };
-    GgxFit { roughness, specular: weight, albedo: rho, error }
+    let error = if den > 0.0 { (num.max(0.0) / den).sqrt() } else { 0.0 };
+    GgxFit { roughness: ln_r.exp(), specular: weight, albedo: rho, error }
+}
+
+/// Fits one texel of weights (σ, a_s, a_c per channel) from the design's tables.
+pub fn fit_texel(tables: &Tables, sigma: f64, specular: f64, albedo: [f64; 3]) -> GgxFit {
+    fit_with(tables, sigma, specular, albedo)
 }
 
 /// Fits every texel (in parallel); a black texel (a failed fit) gets ρ = 0, F0 = 0, r = 1, error 0.
-pub fn fit_all(design: &Design, weights: &MaterialWeights) -> Vec<GgxFit> {
+pub fn fit_all(tables: &Tables, weights: &MaterialWeights) -> Vec<GgxFit> {
     (0..weights.sigma.len())
         .into_par_iter()
         .map(|i| {
@@ -190,7 +427,7 @@ pub fn fit_all(design: &Design, weights: &MaterialWeights) -> Vec<GgxFit> {
             if s == 0.0 && a == [0.0; 3] {
                 return GgxFit { roughness: 1.0, ..GgxFit::default() };
             }
-            fit_texel(design, f64::from(weights.sigma[i]), s, a)
+            fit_texel(tables, f64::from(weights.sigma[i]), s, a)
         })
         .collect()
 }
@@ -199,13 +436,145 @@ pub fn fit_all(design: &Design, weights: &MaterialWeights) -> Vec<GgxFit> {
 mod tests {
     use super::*;
 
+    /// The sums straight from the design's pairs, with nothing tabulated: the reference the
+    /// tables are checked against.
+    struct Direct<'a> {
+        design: &'a Design,
+        constant: Constant,
+    }
+
+    impl Direct<'_> {
+        fn new(design: &Design) -> Direct<'_> {
+            let inv_pi = 1.0 / std::f64::consts::PI;
+            let mut k = Constant::default();
+            for p in &design.pairs {
+                let (dc, de) = (p.on.c / p.cos_i, p.on.e / p.cos_i);
+                k.p += p.weight * inv_pi * inv_pi;
+                k.mc += p.weight * inv_pi * dc;
+                k.me += p.weight * inv_pi * de;
+                k.scc += p.weight * dc * dc;
+                k.sce += p.weight * dc * de;
+                k.see += p.weight * de * de;
+            }
+            Direct { design, constant: k }
+        }
+    }
+
+    impl Sums for Direct<'_> {
+        type Texel = f64;
+
+        fn constant(&self) -> &Constant {
+            &self.constant
+        }
+
+        fn texel(&self, sigma: f64) -> (f64, AtSigma) {
+            let (c1, g) = oren_nayar_factors(sigma);
+            let mut at = AtSigma { c1, g, ..AtSigma::default() };
+            for p in &self.design.pairs {
+                let s = p.ts.value(sigma) / p.cos_i;
+                at.ms += p.weight * s / std::f64::consts::PI;
+                at.sss += p.weight * s * s;
+                at.ssc += p.weight * s * p.on.c / p.cos_i;
+                at.sse += p.weight * s * p.on.e / p.cos_i;
+            }
+            (sigma, at)
+        }
+
+        fn at_node(&self, sigma: &f64, node: usize) -> AtRoughness {
+            self.at(*sigma, roughness_nodes().ln_at(node))
+        }
+
+        fn between(&self, sigma: &f64, _lo: usize, _hi: usize) -> impl Fn(f64) -> AtRoughness {
+            move |ln_r| self.at(*sigma, ln_r)
+        }
+    }
+
+    impl Direct<'_> {
+        fn at(&self, sigma: f64, ln_roughness: f64) -> AtRoughness {
+            let alpha = ln_roughness.exp().powi(2);
+            let mut at = AtRoughness::default();
+            for p in &self.design.pairs {
+                let (b, s) = (p.ggx.specular(alpha), p.ts.value(sigma) / p.cos_i);
+                at.q += p.weight * b / std::f64::consts::PI;
+                at.rr += p.weight * b * b;
+                at.bc += p.weight * b * p.on.c / p.cos_i;
+                at.be += p.weight * b * p.on.e / p.cos_i;
+                at.bs += p.weight * b * s;
+            }
+            at
+        }
+    }
+
+    fn uniform(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Between the nodes, in σ and in r, the tabulated sums are the design's own to 10⁻⁶ of their
+    /// scale (each sum against √(Σc x²·Σc y²) of its two columns).
+    #[test]
+    fn the_tables_interpolate_the_designs_sums() {
+        let design = Design::new();
+        let (tables, direct) = (Tables::new(&design), Direct::new(&design));
+        let mut seed = 7;
+        let mut worst = (0.0f64, String::new());
+        for _ in 0..60 {
+            let sigma = (SIGMA_LO.ln() + uniform(&mut seed) * (1.5f64 / SIGMA_LO).ln()).exp();
+            let ln_r = ROUGHNESS_MIN.ln() + uniform(&mut seed) * (1.0 / ROUGHNESS_MIN).ln();
+            let ((t, s), (d, sd)) = (tables.texel(sigma), direct.texel(sigma));
+            let lo = (((ln_r - ROUGHNESS_MIN.ln()) / roughness_nodes().step).floor() as usize).min(ROUGHNESS_NODES - 2);
+            let (r, rd) = (tables.between(&t, lo, lo + 1)(ln_r), direct.at(d, ln_r));
+            let k = &direct.constant;
+            for (name, got, want, scale) in [
+                ("Σc a·s", s.ms, sd.ms, (k.p * sd.sss).sqrt()),
+                ("Σc s²", s.sss, sd.sss, sd.sss),
+                ("Σc s·dc", s.ssc, sd.ssc, (k.scc * sd.sss).sqrt()),
+                ("Σc s·de", s.sse, sd.sse, (k.see * sd.sss).sqrt()),
+                ("Σc a·b", r.q, rd.q, (k.p * rd.rr).sqrt()),
+                ("Σc b²", r.rr, rd.rr, rd.rr),
+                ("Σc b·dc", r.bc, rd.bc, (k.scc * rd.rr).sqrt()),
+                ("Σc b·de", r.be, rd.be, (k.see * rd.rr).sqrt()),
+                ("Σc b·s", r.bs, rd.bs, (sd.sss * rd.rr).sqrt()),
+            ] {
+                let e = (got - want).abs() / scale;
+                if e > worst.0 {
+                    worst = (e, format!("{name} at σ {sigma}, r {}: {got} against {want}", ln_r.exp()));
+                }
+            }
+        }
+        assert!(worst.0 < 1e-6, "{worst:?}");
+    }
+
+    /// Texels across the range fit from the tables as from the design's own sums: the roughness to
+    /// 2·10⁻⁵ of itself, the weights and the conversion error to 5·10⁻⁵.
+    #[test]
+    fn texels_fit_from_the_tables_as_from_the_design() {
+        let design = Design::new();
+        let (tables, direct) = (Tables::new(&design), Direct::new(&design));
+        let mut seed = 11;
+        let mut bad = Vec::new();
+        for _ in 0..40 {
+            let sigma = (SIGMA_LO.ln() + uniform(&mut seed) * (1.5f64 / SIGMA_LO).ln()).exp();
+            let k = uniform(&mut seed);
+            let albedo = [uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)].map(|a| (1.0 - k) * a);
+            let (got, want) = (fit_with(&tables, sigma, k, albedo), fit_with(&direct, sigma, k, albedo));
+            let close = |a: f64, b: f64| (a - b).abs() <= 5e-5;
+            let same = (got.roughness - want.roughness).abs() <= 2e-5 * want.roughness
+                && close(got.specular, want.specular)
+                && (0..3).all(|c| close(got.albedo[c], want.albedo[c]))
+                && close(got.error, want.error);
+            bad.extend((!same).then(|| format!("σ {sigma}, k {k}: {got:?} against {want:?}")));
+        }
+        assert!(bad.is_empty(), "{bad:#?}");
+    }
+
     /// A Lambertian texel (σ → 0: Oren–Nayar is Lambert's law, a_s = 0) is glTF's diffuse lobe
     /// alone: the fit finds no specular, the albedo per channel, and an error of the size of
     /// C1's 1 − 0.5 σ²/(σ² + 0.33) departure from 1.
     #[test]
     fn a_lambertian_texel_fits_with_no_specular() {
-        let design = Design::new();
-        let fit = fit_texel(&design, 1e-3, 0.0, [0.2, 0.5, 0.8]);
+        let tables = Tables::new(&Design::new());
+        let fit = fit_texel(&tables, 1e-3, 0.0, [0.2, 0.5, 0.8]);
         assert!(fit.specular < 1e-4, "{fit:?}");
         for (c, want) in [0.2, 0.5, 0.8].into_iter().enumerate() {
             assert!((fit.albedo[c] - want).abs() < 1e-5 * want, "{fit:?}");
@@ -218,8 +587,8 @@ mod tests {
     /// error below 10 % (docs/export.md's bound).
     #[test]
     fn a_sharp_tson_lobe_fits_ggx_within_the_stated_bound() {
-        let design = Design::new();
-        let fit = fit_texel(&design, 0.1, 0.05, [0.5; 3]);
+        let tables = Tables::new(&Design::new());
+        let fit = fit_texel(&tables, 0.1, 0.05, [0.5; 3]);
         let alpha = fit.roughness * fit.roughness;
         let small_angle = 2f64.sqrt() * 0.1;
         assert!((0.7 * small_angle..1.1 * small_angle).contains(&alpha), "{fit:?}: α = {alpha}");
@@ -232,7 +601,7 @@ mod tests {
     /// 0.005 of the figure there.
     #[test]
     fn the_papers_four_samples_convert_with_the_documented_errors() {
-        let design = Design::new();
+        let tables = Tables::new(&Design::new());
         let mut bad = Vec::new();
         for (name, sigma, k, documented) in [
             ("brick", 0.3524, 0.0268, 0.1317),
@@ -240,7 +609,7 @@ mod tests {
             ("smooth tile", 0.1064, 0.3140, 0.2190),
             ("rough tile", 0.3819, 0.0808, 0.2083),
         ] {
-            let fit = fit_texel(&design, sigma, 0.5 * k, [0.5 * (1.0 - k); 3]);
+            let fit = fit_texel(&tables, sigma, 0.5 * k, [0.5 * (1.0 - k); 3]);
             eprintln!("{name}: σ {sigma}, k {k}: {fit:?}");
             bad.extend(((fit.error - documented).abs() >= 0.005).then(|| format!("{name}: {fit:?}")));
         }

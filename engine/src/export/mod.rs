@@ -87,7 +87,7 @@ pub fn export_fitted(
     let staged = StagedDir::new(out)?;
     let started = std::time::Instant::now();
     let design = fitted::Design::new();
-    let fits = fitted::fit_all(&design, &weights);
+    let fits = fitted::fit_all(&fitted::Tables::new(&design), &weights);
     let fit_s = started.elapsed().as_secs_f64();
     let summary = match target {
         Fitted::Gltf => gltf::write(staged.path(), (maps.width, maps.height), size_mm, &fits, design.len(), fit_s)?,
