@@ -124,3 +124,48 @@ fn gltf_export_writes_fitted_textures_the_error_map_and_its_summary() {
         serde_json::from_str(&std::fs::read_to_string(out.join("sample.gltf")).unwrap()).unwrap();
     assert_eq!(gltf["materials"][0]["pbrMetallicRoughness"]["metallicFactor"], 0.0);
 }
+
+/// OpenPBR's and Blender's diffuse roughness is the EON fit to each texel's diffuse part, not σ:
+/// at the mixed sample's texels the fitted roughness follows σ (a rank correlation), differs
+/// from it, and the diffuse error map and its summary are written; standard_surface keeps σ.
+#[test]
+fn materialx_and_blender_exports_fit_the_eon_diffuse() {
+    use tson_engine::export::summary::ExportSummary;
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    ok(&["simulate", "--preset", "mixed", "--size", "8", "--out", &d("set")]);
+    ok(&["fit", &d("set"), "--backend", "cpu", "--out", &d("maps")]);
+    ok(&["export", &d("maps"), "--to", "materialx", "--out", &d("mtlx")]);
+    ok(&["export", &d("maps"), "--to", "blender", "--out", &d("blender")]);
+    let mtlx = dir.path().join("mtlx");
+    let sigma = &exr_channels(&mtlx.join("diffuse_roughness.exr"))[0].1;
+    let eon = &exr_channels(&mtlx.join("open_pbr_diffuse_roughness.exr"))[0].1;
+    assert!(sigma.iter().zip(eon).any(|(s, e)| (s - e).abs() > 0.01), "EON's roughness is fitted, not σ");
+    let (mut agree, mut pairs) = (0, 0);
+    for i in 0..64 {
+        for j in 0..64 {
+            if (sigma[i] - sigma[j]).abs() > 0.05 {
+                pairs += 1;
+                agree += usize::from((sigma[i] > sigma[j]) == (eon[i] > eon[j]));
+            }
+        }
+    }
+    assert!(pairs > 0 && agree as f64 >= 0.95 * pairs as f64, "{agree} of {pairs} pairs in σ's order");
+    let open_pbr = std::fs::read_to_string(mtlx.join("open_pbr_surface.mtlx")).unwrap();
+    let standard = std::fs::read_to_string(mtlx.join("standard_surface.mtlx")).unwrap();
+    assert!(
+        open_pbr.contains("\"open_pbr_diffuse_roughness.exr\"") && open_pbr.contains("\"open_pbr_base_color.exr\"")
+    );
+    assert!(standard.contains("\"diffuse_roughness.exr\"") && standard.contains("\"base_color.exr\""));
+    for out in [&mtlx, &dir.path().join("blender")] {
+        let summary = ExportSummary::read(out).unwrap();
+        let e = summary.diffuse_conversion_error.expect("the EON fit's statistics");
+        assert!(e.texels == 64 && e.median > 0.0 && e.max < 0.1, "{e:?}");
+        let map = &exr_channels(&out.join(summary.diffuse_error_map.unwrap()))[0].1;
+        assert!((f64::from(map.iter().copied().fold(0.0f32, f32::max)) - e.max).abs() < 1e-6 * e.max);
+    }
+    let blender = image::open(dir.path().join("blender/diffuse_roughness.png")).unwrap().to_luma8();
+    for (i, p) in blender.pixels().enumerate() {
+        assert!((f32::from(p[0]) / 255.0 - eon[i]).abs() <= 0.5 / 255.0 + 1e-6, "texel {i}");
+    }
+}

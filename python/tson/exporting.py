@@ -24,7 +24,8 @@ def export(
 
     `to` is "mitsuba" (the exact TSON BSDF, :mod:`tson.mitsuba3`, in a scene lit from `light` and
     seen from `view`, (θ, φ) in degrees), "gltf", "materialx" or "blender" (each texel's GGX
-    dielectric fitted to its TSON BRDF, with the conversion error). An existing `out` is replaced
+    dielectric fitted to its TSON BRDF, with the conversion error; for "materialx"'s OpenPBR
+    document and for "blender", the EON diffuse fitted to its TSON diffuse part too). An existing `out` is replaced
     only if tson wrote it, or with `force`. Returns ``{"files": [...], "summary": ...}``, the
     summary being ``export.json`` (None for "mitsuba")."""
     files, summary = _tson.export_maps(

@@ -18,10 +18,11 @@ pub enum ExportTarget {
     Mitsuba,
     /// glTF 2.0: a textured quad with each texel's fitted GGX dielectric (KHR_materials_specular).
     Gltf,
-    /// MaterialX: standard_surface and open_pbr_surface documents with the same fit, σ as the
-    /// diffuse roughness.
+    /// MaterialX: standard_surface (σ as the Oren–Nayar diffuse roughness) and open_pbr_surface
+    /// (the EON diffuse fitted) documents with the same specular fit.
     Materialx,
-    /// Blender: the same fit and a script building a Principled BSDF material.
+    /// Blender: the same fit, the EON diffuse fitted, and a script building a Principled BSDF
+    /// material.
     Blender,
 }
 
@@ -76,6 +77,12 @@ pub fn run(args: ExportArgs, _verbose: bool) -> CliResult {
                 "conversion error (relative RMS over the hemisphere) over {} texels: median {:.4}, 95th percentile {:.4}, max {:.4}; fitted in {:.2} s",
                 e.texels, e.median, e.p95, e.max, summary.fit_s
             );
+            if let Some(d) = summary.diffuse_conversion_error {
+                println!(
+                    "EON diffuse against TSON's diffuse part (relative RMS): median {:.4}, 95th percentile {:.4}, max {:.4}",
+                    d.median, d.p95, d.max
+                );
+            }
             exported
         }
     };

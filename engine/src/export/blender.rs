@@ -1,19 +1,22 @@
 //! A maps folder for Blender (docs/export.md#blender): `tson_material.py`, a script that builds
 //! the sample as a plane of its size with a Principled BSDF material reading the fitted textures
 //! (the glTF export's `base_color.png`, `metallic_roughness.png`, `specular.png`, and
-//! `diffuse_roughness.png`, σ), with `conversion_error.exr` and `export.json`.
+//! `diffuse_roughness.png`), with `conversion_error.exr`, `diffuse_conversion_error.exr` and
+//! `export.json`.
 //!
-//! The mapping (Blender 4.3 and later): Base Color = ρ_e/(1 − w), Roughness = r (Blender's GGX
-//! takes α = r², as glTF), Metallic 0, Diffuse Roughness = σ (unfitted to Blender's EON diffuse),
-//! IOR 1000 (F0 ≈ 1, as TSON has no Fresnel factor) and Specular IOR Level = w/2 (which scales F0
-//! by 2 × level: F0 ≈ w at normal incidence).
+//! The mapping (Blender 4.3 and later, whose Principled diffuse is EON): Base Color = ρ/(1 − w)
+//! and Diffuse Roughness = r_EON from the EON fit to TSON's diffuse part (`eon_fit`; ρ held to
+//! at most 1 − w), Roughness = r (Blender's GGX takes α = r², as glTF), Metallic 0, IOR 1000
+//! (F0 ≈ 1, as TSON has no Fresnel factor) and Specular IOR Level = w/2 (which scales F0 by
+//! 2 × level: F0 ≈ w at normal incidence).
 
 use std::path::Path;
 
+use super::eon_fit::EonFit;
 use super::fitted::GgxFit;
-use super::gltf;
-use super::summary::ExportSummary;
-use super::textures::MaterialWeights;
+use super::summary::{ErrorStats, ExportSummary};
+use super::textures::{write_exr, MaterialWeights};
+use super::{gltf, materialx};
 use crate::{Error, Result};
 
 pub const SCRIPT_FILE: &str = "tson_material.py";
@@ -91,29 +94,37 @@ if __name__ == "__main__":
     )
 }
 
-/// Writes the Blender folder's files into `dir` (the glTF folder's textures, σ, the script);
-/// returns the summary it wrote.
+/// Writes the Blender folder's files into `dir` (the glTF folder's textures, EON's roughness, the
+/// script); returns the summary it wrote.
 pub fn write(
     dir: &Path,
     weights: &MaterialWeights,
     size_mm: (f64, f64),
     fits: &[GgxFit],
+    eon: &[EonFit],
     design_pairs: usize,
     fit_s: f64,
 ) -> Result<ExportSummary> {
     let (w, h) = (weights.width, weights.height);
-    let mut summary = gltf::write(dir, (w, h), size_mm, fits, design_pairs, fit_s)?;
+    // The diffuse of the glTF textures is EON's.
+    let with_eon: Vec<GgxFit> =
+        fits.iter().zip(eon).map(|(f, e)| GgxFit { albedo: e.albedo.map(|a| a.min(1.0 - f.specular)), ..*f }).collect();
+    let mut summary = gltf::write(dir, (w, h), size_mm, &with_eon, design_pairs, fit_s)?;
     // The glTF document and buffer are not Blender's: the script builds the plane itself.
     for file in [gltf::GLTF_FILE, gltf::BUFFER_FILE] {
         std::fs::remove_file(dir.join(file)).map_err(|e| Error::io(dir.join(file), e))?;
     }
-    let sigma: Vec<u8> = weights.sigma.iter().map(|s| (s.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-    image::GrayImage::from_raw(w as u32, h as u32, sigma)
+    let roughness: Vec<u8> = eon.iter().map(|e| (e.roughness.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
+    image::GrayImage::from_raw(w as u32, h as u32, roughness)
         .expect("size")
         .save_with_format(dir.join(DIFFUSE_ROUGHNESS_FILE), image::ImageFormat::Png)
         .map_err(|e| Error::io(dir.join(DIFFUSE_ROUGHNESS_FILE), std::io::Error::other(e.to_string())))?;
+    let diffuse_error = eon.iter().map(|e| e.error as f32).collect();
+    write_exr(&dir.join(materialx::DIFFUSE_ERROR_FILE), w, h, vec![("Y", diffuse_error)])?;
     crate::files::write_atomic(&dir.join(SCRIPT_FILE), script((size_mm.0 / 1000.0, size_mm.1 / 1000.0)))?;
     summary.target = "blender".to_string();
+    summary.diffuse_error_map = Some(materialx::DIFFUSE_ERROR_FILE.to_string());
+    summary.diffuse_conversion_error = Some(ErrorStats::of_eon_fits(eon));
     summary.files = [
         SCRIPT_FILE,
         gltf::BASE_COLOR_FILE,
@@ -121,6 +132,7 @@ pub fn write(
         gltf::SPECULAR_FILE,
         DIFFUSE_ROUGHNESS_FILE,
         gltf::ERROR_FILE,
+        materialx::DIFFUSE_ERROR_FILE,
     ]
     .map(String::from)
     .to_vec();

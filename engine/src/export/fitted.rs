@@ -23,8 +23,10 @@
 
 use rayon::prelude::*;
 
+use super::eon::EonTerms;
 use super::ggx::GgxTerms;
 use super::textures::MaterialWeights;
+use crate::fit::golden::golden_section;
 use crate::fit::nnls::{nnls2, Nnls2};
 use crate::geometry::direction;
 use crate::model::oren_nayar::OnTerms;
@@ -48,17 +50,18 @@ const SIGMA_NODES: usize = 512;
 
 /// One pair of the design.
 #[derive(Clone, Copy, Debug)]
-struct Pair {
-    weight: f64,
-    cos_i: f64,
+pub(super) struct Pair {
+    pub(super) weight: f64,
+    pub(super) cos_i: f64,
     ts: TsTerms,
-    on: OnTerms,
+    pub(super) on: OnTerms,
     ggx: GgxTerms,
+    pub(super) eon: EonTerms,
 }
 
 /// The design's pairs, shared by every texel.
 pub struct Design {
-    pairs: Vec<Pair>,
+    pub(super) pairs: Vec<Pair>,
 }
 
 impl Default for Design {
@@ -94,6 +97,7 @@ impl Design {
                         ts: TsTerms::new(l, v),
                         on: OnTerms::new(l, v),
                         ggx: GgxTerms::new(l, v),
+                        eon: EonTerms::new(l, v),
                     });
                 }
             }
@@ -163,7 +167,7 @@ struct AtRoughness {
 }
 
 /// C1(σ) and g(σ), the σ-only factors of D (`OnTerms::value` with unit angular parts).
-fn oren_nayar_factors(sigma: f64) -> (f64, f64) {
+pub(super) fn oren_nayar_factors(sigma: f64) -> (f64, f64) {
     let unit = |c: f64, e: f64| OnTerms { c, e, ir: 0.0 }.value(sigma, false);
     (unit(1.0, 0.0), unit(0.0, 1.0))
 }
@@ -375,22 +379,7 @@ fn fit_with<S: Sums>(sums: &S, sigma: f64, specular: f64, albedo: [f64; 3]) -> G
     let (first, last) = (best.0.saturating_sub(SCAN_STRIDE), (best.0 + SCAN_STRIDE).min(ROUGHNESS_NODES - 1));
     let between = sums.between(&texel, first, last);
     let cost_between = |ln_r: f64| cost_at(&between(ln_r));
-    // Golden-section search, each step reusing one of the last step's two points.
-    let golden = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut lo, mut hi) = (nodes.ln_at(first), nodes.ln_at(last));
-    let (mut a, mut b) = (hi - golden * (hi - lo), lo + golden * (hi - lo));
-    let (mut fa, mut fb) = (cost_between(a), cost_between(b));
-    for _ in 0..GOLDEN_STEPS {
-        if fa <= fb {
-            (hi, b, fb) = (b, a, fa);
-            a = hi - golden * (hi - lo);
-            fa = cost_between(a);
-        } else {
-            (lo, a, fa) = (a, b, fb);
-            b = lo + golden * (hi - lo);
-            fb = cost_between(b);
-        }
-    }
+    let (lo, hi) = golden_section(nodes.ln_at(first), nodes.ln_at(last), GOLDEN_STEPS, cost_between);
     let (mut ln_r, mut at) = (0.5 * (lo + hi), between(0.5 * (lo + hi)));
     if best.1 < cost_at(&at) {
         (ln_r, at) = (nodes.ln_at(best.0), sums.at_node(&texel, best.0));

@@ -152,6 +152,8 @@ pub fn write(
         design_pairs,
         error_map: ERROR_FILE.to_string(),
         conversion_error: ErrorStats::of_fits(fits),
+        diffuse_error_map: None,
+        diffuse_conversion_error: None,
         files: files.iter().map(|f| f.to_string()).collect(),
         fit_s,
     };

@@ -11,6 +11,8 @@
 //! - `blender`: the same fit and a script that builds a Principled BSDF material in Blender.
 
 pub mod blender;
+pub mod eon;
+pub mod eon_fit;
 pub mod fitted;
 pub mod ggx;
 pub mod gltf;
@@ -88,11 +90,20 @@ pub fn export_fitted(
     let started = std::time::Instant::now();
     let design = fitted::Design::new();
     let fits = fitted::fit_all(&fitted::Tables::new(&design), &weights);
-    let fit_s = started.elapsed().as_secs_f64();
+    // OpenPBR's and Blender's diffuse lobe is EON, fitted on its own.
+    let eon = || eon_fit::fit_all(&eon_fit::EonTables::new(&design), &weights);
+    let seconds = || started.elapsed().as_secs_f64();
+    let (dir, pairs) = (staged.path(), design.len());
     let summary = match target {
-        Fitted::Gltf => gltf::write(staged.path(), (maps.width, maps.height), size_mm, &fits, design.len(), fit_s)?,
-        Fitted::MaterialX => materialx::write(staged.path(), &weights, &fits, design.len(), fit_s)?,
-        Fitted::Blender => blender::write(staged.path(), &weights, size_mm, &fits, design.len(), fit_s)?,
+        Fitted::Gltf => gltf::write(dir, (maps.width, maps.height), size_mm, &fits, pairs, seconds())?,
+        Fitted::MaterialX => {
+            let eon = eon();
+            materialx::write(dir, &weights, &fits, &eon, pairs, seconds())?
+        }
+        Fitted::Blender => {
+            let eon = eon();
+            blender::write(dir, &weights, size_mm, &fits, &eon, pairs, seconds())?
+        }
     };
     staged.commit()?;
     let mut files = summary.files.clone();

@@ -30,6 +30,12 @@ impl ErrorStats {
         ErrorStats::of(&held)
     }
 
+    /// Over the EON fits of the texels that hold a diffuse part.
+    pub fn of_eon_fits(fits: &[crate::export::eon_fit::EonFit]) -> ErrorStats {
+        let held: Vec<f64> = fits.iter().filter(|f| f.albedo != [0.0; 3]).map(|f| f.error).collect();
+        ErrorStats::of(&held)
+    }
+
     pub fn of(errors: &[f64]) -> ErrorStats {
         let mut v: Vec<f64> = errors.iter().copied().filter(|e| e.is_finite()).collect();
         if v.is_empty() {
@@ -60,6 +66,12 @@ pub struct ExportSummary {
     /// The conversion-error map's file (channel `Y`).
     pub error_map: String,
     pub conversion_error: ErrorStats,
+    /// Where the target's diffuse lobe is EON (OpenPBR, Blender): its map of the relative RMS
+    /// against TSON's diffuse part (channel `Y`) and the statistics.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diffuse_error_map: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diffuse_conversion_error: Option<ErrorStats>,
     pub files: Vec<String>,
     /// Seconds the fits took.
     pub fit_s: f64,

@@ -16,6 +16,7 @@
 //! The CPU path here (f64, all cores) is the reference; `gpu::fit` runs the same algorithms in f32.
 
 pub mod damping;
+pub mod golden;
 pub mod hard_cases;
 pub mod lm;
 pub mod nnls;

@@ -1,0 +1,280 @@
+//! The diffuse roughness of OpenPBR and of Blender's Principled BSDF (docs/export.md#the-eon-diffuse):
+//! for each texel, the EON lobe (`eon`) with albedo ρ and roughness r fitted to the texel's TSON
+//! diffuse part a_c·D/cos θi over `fitted`'s design, with its conversion error:
+//!
+//!   min over r ∈ [0, 1], ρ ∈ [0, 1] of  Σ_j c_j (ρ·f_ss,j(r) + ρ_ms(ρ, r)·f_ms,j(r) − a_c·d_j(σ))²
+//!
+//! with d = C1(σ)·dc + g(σ)·de (`OnTerms`). Everything but ρ_ms enters through sums over the pairs
+//! that depend on r alone (Σ c f_ss², Σ c f_ss f_ms, Σ c f_ms², and each lobe against dc and de),
+//! tabulated once at `NODES` roughness nodes. The roughness is fitted to the grey texel (the mean
+//! of the channels): a table over (ln σ, a) holds the best node for every pair of its nodes (a
+//! scan of every 8th node, then of the nodes around the best, with ρ found by a golden-section
+//! search at each), a texel takes it bilinearly, rounded to the nearest node, and ρ per channel is
+//! then found at that r. The conversion error is the relative RMS against the diffuse part,
+//! √(Σ_c Σ_j c_j (f_EON − a_c d)² / Σ_c Σ_j c_j (a_c d)²).
+
+use rayon::prelude::*;
+
+use super::eon::multiple_albedo;
+use super::fitted::{oren_nayar_factors, Design};
+use super::textures::MaterialWeights;
+use crate::fit::golden::golden_section;
+
+/// Roughness nodes r = k / (NODES − 1).
+const NODES: usize = 1025;
+const SCAN_STRIDE: usize = 8;
+/// The (ln σ, grey albedo) table of the best roughness.
+const SIGMA_LO: f64 = 1e-3;
+const SIGMA_HI: f64 = 2.0;
+const SIGMA_NODES: usize = 65;
+const ALBEDO_NODES: usize = 21;
+const GOLDEN_STEPS: usize = 32;
+
+/// One texel's EON parameters and the conversion error of its diffuse part.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EonFit {
+    pub roughness: f64,
+    /// ρ per channel.
+    pub albedo: [f64; 3],
+    pub error: f64,
+}
+
+/// The sums at one roughness node: Σ c f_ss², Σ c f_ss f_ms, Σ c f_ms², Σ c f_ss dc, Σ c f_ss de,
+/// Σ c f_ms dc, Σ c f_ms de.
+#[derive(Clone, Copy, Debug, Default)]
+struct AtNode {
+    ss: f64,
+    sm: f64,
+    mm: f64,
+    sc: f64,
+    se: f64,
+    mc: f64,
+    me: f64,
+}
+
+/// σ's part of the target: C1(σ), g(σ) and Σ c d².
+#[derive(Clone, Copy, Debug)]
+struct Diffuse {
+    c1: f64,
+    g: f64,
+    dd: f64,
+}
+
+impl AtNode {
+    /// Σ c (ρ f_ss + ρ_ms f_ms − a d)² at roughness r.
+    fn misfit(&self, d: &Diffuse, a: f64, rho: f64, r: f64) -> f64 {
+        let ms = multiple_albedo(rho, r);
+        let (sd, md) = (d.c1 * self.sc + d.g * self.se, d.c1 * self.mc + d.g * self.me);
+        rho * rho * self.ss + 2.0 * rho * ms * self.sm + ms * ms * self.mm - 2.0 * a * (rho * sd + ms * md)
+            + a * a * d.dd
+    }
+
+    /// The best ρ ∈ [0, 1] (golden-section search; the misfit is smooth in ρ) and its misfit.
+    fn best_albedo(&self, d: &Diffuse, a: f64, r: f64) -> (f64, f64) {
+        let f = |rho: f64| self.misfit(d, a, rho, r);
+        let (lo, hi) = golden_section(0.0, 1.0, GOLDEN_STEPS, f);
+        // The ends, where the bound holds ρ.
+        [(0.0, f(0.0)), (1.0, f(1.0)), (0.5 * (lo + hi), f(0.5 * (lo + hi)))]
+            .into_iter()
+            .min_by(|p, q| p.1.total_cmp(&q.1))
+            .expect("three")
+    }
+}
+
+fn roughness_at(node: usize) -> f64 {
+    node as f64 / (NODES - 1) as f64
+}
+
+/// The design's sums per roughness node, and the table of the best node over (ln σ, a).
+pub struct EonTables {
+    at: Vec<AtNode>,
+    /// Σ c dc², Σ c dc·de, Σ c de².
+    dd: [f64; 3],
+    /// The best node, [i·ALBEDO_NODES + j] for σ node i and albedo node j.
+    best: Vec<f64>,
+}
+
+impl EonTables {
+    pub fn new(design: &Design) -> EonTables {
+        let pairs = &design.pairs;
+        let dc: Vec<f64> = pairs.iter().map(|p| p.on.c / p.cos_i).collect();
+        let de: Vec<f64> = pairs.iter().map(|p| p.on.e / p.cos_i).collect();
+        let weighted =
+            |x: &[f64], y: &[f64]| -> f64 { pairs.iter().zip(x).zip(y).map(|((p, x), y)| p.weight * x * y).sum() };
+        let at: Vec<AtNode> = (0..NODES)
+            .into_par_iter()
+            .map(|k| {
+                let r = roughness_at(k);
+                let ss: Vec<f64> = pairs.iter().map(|p| p.eon.single(r)).collect();
+                let ms: Vec<f64> = pairs.iter().map(|p| p.eon.multiple(r)).collect();
+                AtNode {
+                    ss: weighted(&ss, &ss),
+                    sm: weighted(&ss, &ms),
+                    mm: weighted(&ms, &ms),
+                    sc: weighted(&ss, &dc),
+                    se: weighted(&ss, &de),
+                    mc: weighted(&ms, &dc),
+                    me: weighted(&ms, &de),
+                }
+            })
+            .collect();
+        let dd = [weighted(&dc, &dc), weighted(&dc, &de), weighted(&de, &de)];
+        let mut tables = EonTables { at, dd, best: Vec::new() };
+        let step = (SIGMA_HI / SIGMA_LO).ln() / (SIGMA_NODES - 1) as f64;
+        tables.best = (0..SIGMA_NODES * ALBEDO_NODES)
+            .into_par_iter()
+            .map(|n| {
+                let sigma = (SIGMA_LO.ln() + step * (n / ALBEDO_NODES) as f64).exp();
+                let a = (n % ALBEDO_NODES) as f64 / (ALBEDO_NODES - 1) as f64;
+                tables.best_node(&tables.diffuse(sigma), a) as f64
+            })
+            .collect();
+        tables
+    }
+
+    fn diffuse(&self, sigma: f64) -> Diffuse {
+        let (c1, g) = oren_nayar_factors(sigma);
+        let dd = c1 * c1 * self.dd[0] + 2.0 * c1 * g * self.dd[1] + g * g * self.dd[2];
+        Diffuse { c1, g, dd }
+    }
+
+    fn misfit_at(&self, d: &Diffuse, a: f64, node: usize) -> f64 {
+        self.at[node].best_albedo(d, a, roughness_at(node)).1
+    }
+
+    /// The node of the least misfit: every `SCAN_STRIDE`th, then those around the best.
+    fn best_node(&self, d: &Diffuse, a: f64) -> usize {
+        let least = |nodes: &mut dyn Iterator<Item = usize>| {
+            nodes.map(|k| (k, self.misfit_at(d, a, k))).min_by(|p, q| p.1.total_cmp(&q.1)).expect("a node").0
+        };
+        let coarse = least(&mut (0..NODES).step_by(SCAN_STRIDE));
+        least(&mut (coarse.saturating_sub(SCAN_STRIDE)..=(coarse + SCAN_STRIDE).min(NODES - 1)))
+    }
+
+    /// The table's best node at (σ, a), bilinearly in (ln σ, a), rounded.
+    fn tabulated_node(&self, sigma: f64, a: f64) -> usize {
+        let step = (SIGMA_HI / SIGMA_LO).ln() / (SIGMA_NODES - 1) as f64;
+        let u = ((sigma.ln() - SIGMA_LO.ln()) / step).clamp(0.0, (SIGMA_NODES - 1) as f64);
+        let v = (a * (ALBEDO_NODES - 1) as f64).clamp(0.0, (ALBEDO_NODES - 1) as f64);
+        let (i, j) = ((u as usize).min(SIGMA_NODES - 2), (v as usize).min(ALBEDO_NODES - 2));
+        let (s, t) = (u - i as f64, v - j as f64);
+        let at = |i: usize, j: usize| self.best[i * ALBEDO_NODES + j];
+        let node = (1.0 - s) * ((1.0 - t) * at(i, j) + t * at(i, j + 1))
+            + s * ((1.0 - t) * at(i + 1, j) + t * at(i + 1, j + 1));
+        (node.round() as usize).min(NODES - 1)
+    }
+
+    /// ρ per channel and the error at roughness node `node`.
+    fn at_node(&self, d: &Diffuse, albedo: [f64; 3], node: usize) -> EonFit {
+        let r = roughness_at(node);
+        let (mut num, mut den) = (0.0, 0.0);
+        let mut rho = [0.0; 3];
+        for c in 0..3 {
+            let (best, misfit) = self.at[node].best_albedo(d, albedo[c], r);
+            rho[c] = best;
+            num += misfit.max(0.0);
+            den += albedo[c] * albedo[c] * d.dd;
+        }
+        EonFit { roughness: r, albedo: rho, error: if den > 0.0 { (num / den).sqrt() } else { 0.0 } }
+    }
+}
+
+/// Fits one texel of TSON diffuse albedo a_c per channel at σ.
+pub fn fit_texel(tables: &EonTables, sigma: f64, albedo: [f64; 3]) -> EonFit {
+    let d = tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI));
+    let grey = (albedo[0] + albedo[1] + albedo[2]) / 3.0;
+    tables.at_node(&d, albedo, tables.tabulated_node(sigma, grey))
+}
+
+/// Fits every texel (in parallel); a black texel (a failed fit) gets r = 0, ρ = 0, error 0.
+pub fn fit_all(tables: &EonTables, weights: &MaterialWeights) -> Vec<EonFit> {
+    (0..weights.sigma.len())
+        .into_par_iter()
+        .map(|i| {
+            let a = weights.albedo[i].map(f64::from);
+            if a == [0.0; 3] {
+                return EonFit::default();
+            }
+            fit_texel(tables, f64::from(weights.sigma[i]), a)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn uniform(seed: &mut u64) -> f64 {
+        *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// The misfit from the tabulated sums is the one summed over the pairs.
+    #[test]
+    fn the_sums_give_the_designs_misfit() {
+        let design = Design::new();
+        let tables = EonTables::new(&design);
+        for (sigma, a, rho, node) in [(0.05, 0.4, 0.45, 100), (0.4, 0.8, 0.7, 700), (1.2, 0.2, 0.3, 1024)] {
+            let r = roughness_at(node);
+            let (c1, g) = oren_nayar_factors(sigma);
+            let direct: f64 = design
+                .pairs
+                .iter()
+                .map(|p| {
+                    let d = c1 * p.on.c / p.cos_i + g * p.on.e / p.cos_i;
+                    p.weight * (p.eon.value(rho, r) - a * d).powi(2)
+                })
+                .sum();
+            let got = tables.at[node].misfit(&tables.diffuse(sigma), a, rho, r);
+            assert!((got - direct).abs() < 1e-9 * direct.max(1e-6), "σ {sigma}: {got} against {direct}");
+        }
+    }
+
+    /// A Lambertian texel (σ → 0) is EON at r = 0 with its own albedo; rougher texels take a
+    /// rougher EON, and a texel fitted from the table is within 10⁻³ of the error of the best
+    /// node found by scanning them all.
+    #[test]
+    fn texels_fit_eon_near_the_best_node() {
+        let design = Design::new();
+        let tables = EonTables::new(&design);
+        let fit = fit_texel(&tables, 1e-3, [0.2, 0.5, 0.8]);
+        assert!(fit.roughness < 2e-3 && fit.error < 1e-4, "{fit:?}");
+        for (c, want) in [0.2, 0.5, 0.8].into_iter().enumerate() {
+            assert!((fit.albedo[c] - want).abs() < 1e-3, "{fit:?}");
+        }
+        let rough: Vec<f64> = [0.1, 0.3, 0.6].iter().map(|&s| fit_texel(&tables, s, [0.5; 3]).roughness).collect();
+        assert!(rough[0] < rough[1] && rough[1] < rough[2], "{rough:?}");
+        let mut seed = 5;
+        let mut bad = Vec::new();
+        for _ in 0..20 {
+            let sigma = (SIGMA_LO.ln() + uniform(&mut seed) * (1.5f64 / SIGMA_LO).ln()).exp();
+            let albedo = [uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)];
+            let d = tables.diffuse(sigma);
+            let fit = fit_texel(&tables, sigma, albedo);
+            let best = (0..NODES).map(|k| tables.at_node(&d, albedo, k)).min_by(|p, q| p.error.total_cmp(&q.error));
+            let best = best.expect("nodes");
+            bad.extend((fit.error > best.error + 1e-3).then(|| format!("σ {sigma}: {fit:?} against {best:?}")));
+        }
+        assert!(bad.is_empty(), "{bad:#?}");
+    }
+
+    /// The paper's four samples (as `fitted`'s test of the same name, albedo 0.5): the EON
+    /// roughness and diffuse conversion error docs/export.md quotes, within 0.005 and 0.002.
+    #[test]
+    fn the_papers_four_samples_convert_with_the_documented_errors() {
+        let tables = EonTables::new(&Design::new());
+        let mut bad = Vec::new();
+        for (name, sigma, k, roughness, error) in [
+            ("brick", 0.3524, 0.0268, 0.339, 0.0252),
+            ("painted brick", 0.3574, 0.005, 0.345, 0.0256),
+            ("smooth tile", 0.1064, 0.3140, 0.056, 0.0042),
+            ("rough tile", 0.3819, 0.0808, 0.369, 0.0268),
+        ] {
+            let fit = fit_texel(&tables, sigma, [0.5 * (1.0 - k); 3]);
+            eprintln!("{name}: σ {sigma}, k {k}: {fit:?}");
+            let off = (fit.roughness - roughness).abs() >= 0.005 || (fit.error - error).abs() >= 0.002;
+            bad.extend(off.then(|| format!("{name}: {fit:?}")));
+        }
+        assert!(bad.is_empty(), "{bad:?}");
+    }
+}
