@@ -2,7 +2,8 @@
 //! that repeat no capture, stay within the rig's reach, and are the same from a fit on disk as
 //! from one in memory; bad input refused naming the flag), and `tson acquire --adaptive` on a
 //! simulated camera rig (maps within tolerance of the truth, the same sequence after kill -9 and
-//! resume as without, no capture twice, the target standard error as a stop).
+//! resume as without, no capture twice, the target standard error as a stop, a saturating pick
+//! taken at a shorter exposure where the rig sets the camera's).
 
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -75,8 +76,13 @@ impl Drop for Sim {
 
 /// Starts the simulated camera rig; returns once its devices are listed.
 fn simulate_rig(dir: &Path, name: &str) -> Sim {
+    simulate_rig_of(dir, name, &camera_rig(&dir.join(format!("{name}-incoming")), 90.0))
+}
+
+/// Starts the simulated rig of rig.toml `text`; returns once its devices are listed.
+fn simulate_rig_of(dir: &Path, name: &str, text: &str) -> Sim {
     let rig = dir.join(format!("{name}.toml"));
-    std::fs::write(&rig, camera_rig(&dir.join(format!("{name}-incoming")), 90.0)).unwrap();
+    std::fs::write(&rig, text).unwrap();
     let out = dir.join(format!("{name}-sim.toml"));
     let links = dir.join(format!("{name}-links"));
     let mut child = Command::new(TSON)
@@ -368,4 +374,58 @@ fn an_adaptive_run_stops_at_the_target_standard_error_and_refuses_what_it_cannot
     assert_eq!(e.status.code(), Some(2));
     // A folder holding a run already, without --resume.
     assert!(refused(&adaptive_args(&rig, out.to_str().unwrap(), "30")).contains("--resume"));
+}
+
+/// A glossy sample whose specular peaks saturate the camera at the base exposure, on a rig that
+/// sets the camera's exposure: the picks that would saturate are taken shorter (down to
+/// `min_exposure`), their images hold their peaks unclipped, captures.json records each image's
+/// exposure as adaptive.json chose it, and the set fits back to the sample. Without exposure
+/// control no exposure is chosen or recorded.
+#[test]
+fn an_adaptive_run_shortens_the_exposure_of_a_pick_that_would_saturate() {
+    let dir = tempfile::tempdir().unwrap();
+    let glossy = |name: &str| {
+        camera_rig(&dir.path().join(format!("{name}-incoming")), 90.0)
+            .replace("sigma = 0.3\nk = 0.05\nalbedo = 0.4", "sigma = 0.15\nk = 0.3\nalbedo = 0.6\ncamera_gain = 1.5")
+    };
+    let controlled = glossy("exp").replace(
+        "measure_timeout_ms = 10000\n",
+        "measure_timeout_ms = 10000\nexposure_command = [\"set-exposure\", \"{exposure}\"]\nmin_exposure = 0.05\n",
+    );
+    let sim = simulate_rig_of(dir.path(), "exp", &controlled);
+    let out = dir.path().join("run");
+    ok(&adaptive_args(sim.rig.to_str().unwrap(), out.to_str().unwrap(), "14"));
+    let steps = sequence(&out);
+    let manifest = json(&out.join("captures.json"));
+    let images = manifest["images"].as_array().unwrap();
+    assert_eq!(images.len(), 14);
+    let mut shortened = 0;
+    for (i, (step, image)) in steps.iter().zip(images).enumerate() {
+        let chosen = step["exposure"].as_f64().unwrap_or(1.0);
+        assert_eq!(image["exposure"].as_f64(), Some(chosen), "capture {i}: {step} against {image}");
+        if chosen < 1.0 {
+            shortened += 1;
+            assert!(chosen >= 0.05, "capture {i} below min_exposure: {chosen}");
+            let png = image::open(out.join(image["file"].as_str().unwrap())).unwrap().to_rgb16();
+            let peak = png.pixels().map(|p| p[0]).max().unwrap();
+            assert!(peak < u16::MAX, "capture {i} still saturates at {chosen}");
+            assert!(f64::from(peak) / chosen > 0.9 * f64::from(u16::MAX), "capture {i} needed no shortening");
+        }
+    }
+    assert!(shortened >= 1, "no pick was shortened: {steps:?}");
+    let maps = dir.path().join("maps");
+    ok(&["fit", out.to_str().unwrap(), "--out", maps.to_str().unwrap(), "--backend", "cpu"]);
+    let stats = &json(&maps.join("summary.json"))["stats"];
+    assert!((stats["median_sigma"].as_f64().unwrap() - 0.15).abs() < 2e-3, "{stats}");
+    assert!((stats["median_k"].as_f64().unwrap() - 0.3).abs() < 2e-3, "{stats}");
+    // The same sample on a rig that cannot set the exposure.
+    let sim = simulate_rig_of(dir.path(), "fixed", &glossy("fixed"));
+    let fixed = dir.path().join("fixed-run");
+    ok(&adaptive_args(sim.rig.to_str().unwrap(), fixed.to_str().unwrap(), "8"));
+    assert!(sequence(&fixed).iter().all(|s| s.get("exposure").is_none()));
+    assert!(json(&fixed.join("captures.json"))["images"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|i| i.get("exposure").is_none()));
 }

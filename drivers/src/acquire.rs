@@ -115,6 +115,10 @@ pub struct ImageRecord {
     pub file: String,
     pub sha256: String,
     pub bytes: u64,
+    /// The exposure it was taken at, relative to the rig's base exposure 1, where the camera's
+    /// exposure is set by the rig (`exposure_command`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, Serialize, Deserialize)]
@@ -339,12 +343,19 @@ pub fn points_of(records: &[Record]) -> Points {
 }
 
 /// The capture set of a camera rig's run: captures.json naming each image with its reached
-/// directions (16-bit linear PNGs, exposure 1), written under a temporary name and renamed.
+/// directions and its exposure (16-bit linear PNGs; exposure 1 unless the rig set another),
+/// written under a temporary name and renamed.
 pub fn write_capture_set(dir: &Path, records: &[Record], sample: &str) -> Result<()> {
     let sorted: Vec<&Record> = latest(records).into_iter().filter(|r| r.image.is_some()).collect();
     let images = sorted
         .iter()
-        .map(|r| ImageEntry::new(r.image.as_ref().expect("filtered").file.clone(), r.reached.light, r.reached.view))
+        .map(|r| {
+            let image = r.image.as_ref().expect("filtered");
+            ImageEntry {
+                exposure: image.exposure,
+                ..ImageEntry::new(image.file.clone(), r.reached.light, r.reached.view)
+            }
+        })
         .collect();
     let sample = Sample {
         name: sample.to_string(),
@@ -386,14 +397,17 @@ pub async fn run(
     progress: &dyn Progress,
     interrupt: &mut (impl std::future::Future<Output = ()> + Unpin),
 ) -> Result<Vec<Record>> {
-    run_of(rig, plan, &Header::of(plan), dir, progress, interrupt, &mut false).await
+    run_of(rig, plan, None, &Header::of(plan), dir, progress, interrupt, &mut false).await
 }
 
-/// `run` under the journal header `header`, homing first unless `homed` (which it then sets):
-/// an adaptive run calls it once per capture chosen, with the plan so far.
+/// `run` under the journal header `header`, homing first unless `homed` (which it then sets), each
+/// capture at its relative exposure in `exposures` (1 where None; set only where the rig's camera
+/// has exposure control): an adaptive run calls it once per capture chosen, with the plan so far.
+#[allow(clippy::too_many_arguments)]
 pub async fn run_of(
     rig: &mut Rig,
     plan: &[tson_engine::plan::CaptureDegrees],
+    exposures: Option<&[f64]>,
     header: &Header,
     dir: &Path,
     progress: &dyn Progress,
@@ -469,6 +483,10 @@ pub async fn run_of(
             continue;
         }
         let move_started = now();
+        let exposure = rig.exposure.is_some().then(|| exposures.and_then(|e| e.get(i).copied()).unwrap_or(1.0));
+        if let (Some(control), Some(e)) = (rig.exposure.as_ref(), exposure) {
+            interruptible!(control.set(e))?;
+        }
         let before = rig.camera.as_ref().map(|c| c.snapshot());
         let reached = interruptible!(rig.set(&targets[i]))?;
         let spectrum = match rig.radiometer.is_some() {
@@ -491,7 +509,7 @@ pub async fn run_of(
                 let target = dir.join(&file);
                 interruptible!(camera.take(&before, &target))?;
                 let (sha256, bytes) = sha256(&dir.join(&file))?;
-                Some(ImageRecord { file, sha256, bytes })
+                Some(ImageRecord { file, sha256, bytes, exposure })
             }
             _ => None,
         };

@@ -75,6 +75,10 @@ pub struct Step {
     pub view: Angles,
     /// The planner's expected gain (None: a seed capture).
     pub gain: Option<f64>,
+    /// The exposure relative to the rig's base exposure 1 that the planner chose, where the
+    /// camera's exposure is the rig's to set (None: the base exposure).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure: Option<f64>,
 }
 
 /// Why a run stopped.
@@ -115,7 +119,10 @@ impl AdaptiveRun {
             format: STATE_FORMAT.into(),
             version: STATE_VERSION,
             options,
-            sequence: seed::SEED.iter().map(|&(l, v)| Step { light: angles(l), view: angles(v), gain: None }).collect(),
+            sequence: seed::SEED
+                .iter()
+                .map(|&(l, v)| Step { light: angles(l), view: angles(v), gain: None, exposure: None })
+                .collect(),
             stderr_p95: None,
             stopped: None,
         }
@@ -152,6 +159,11 @@ impl AdaptiveRun {
     /// The sequence as a plan, (light, view) in degrees.
     pub fn plan(&self) -> Vec<CaptureDegrees> {
         self.sequence.iter().map(|s| ((s.light.theta, s.light.phi), (s.view.theta, s.view.phi))).collect()
+    }
+
+    /// The relative exposure of each capture of the sequence.
+    pub fn exposures(&self) -> Vec<f64> {
+        self.sequence.iter().map(|s| s.exposure.unwrap_or(1.0)).collect()
     }
 }
 
@@ -243,7 +255,8 @@ pub async fn run(
     let progress = OfBudget { inner: progress, budget: options.budget };
     let mut homed = false;
     loop {
-        acquire::run_of(rig, &state.plan(), &header, dir, &progress, interrupt, &mut homed).await?;
+        acquire::run_of(rig, &state.plan(), Some(&state.exposures()), &header, dir, &progress, interrupt, &mut homed)
+            .await?;
         if state.sequence.len() >= options.budget {
             state.stopped = Some(Stop::Budget);
             break;
@@ -258,14 +271,22 @@ pub async fn run(
             break;
         }
         progress.stage("choosing");
-        // A rig's camera takes every capture at the set's exposure: a pick that would saturate is
-        // not shortened, its saturated texels count for nothing.
-        let exposure = Camera::of_set(&set).map_err(|e| file_error(dir, e))?.exposure;
+        // A camera whose exposure the rig sets takes a pick that would saturate at the base
+        // exposure 1 at the one that brings its brightest texel under the headroom, down to its
+        // `min_exposure`; any other takes every capture at the set's exposure, and a pick's
+        // saturated texels count for nothing.
+        let (exposure, min_exposure) = match &rig.exposure {
+            Some(control) => (1.0, control.min_exposure),
+            None => {
+                let e = Camera::of_set(&set).map_err(|e| file_error(dir, e))?.exposure;
+                (e, e)
+            }
+        };
         let next_options = NextOptions {
             count: 1,
             representatives: options.representatives,
             exposure: Some(exposure),
-            min_exposure: Some(exposure),
+            min_exposure: Some(min_exposure),
             criterion: options.criterion,
         };
         // The set's directions are the reached ones, off the requested by the axes' resolution:
@@ -291,7 +312,8 @@ pub async fn run(
             break;
         };
         let Capture { light, view } = pick.capture;
-        state.sequence.push(Step { light, view, gain: Some(pick.gain) });
+        let exposure = pick.exposure.filter(|_| rig.exposure.is_some());
+        state.sequence.push(Step { light, view, gain: Some(pick.gain), exposure });
         state.write(dir)?;
     }
     state.write(dir)?;

@@ -1,6 +1,7 @@
 //! Cameras: a folder watcher for tethered-capture software (which writes each picture into a
 //! folder: a file is taken only once it is complete — its size unchanged over a settle time and
-//! decodable), and gphoto2 driven as a subprocess.
+//! decodable), and gphoto2 driven as a subprocess; and either's exposure control, a command the
+//! rig runs before each capture.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -61,6 +62,58 @@ impl FolderCamera {
             }
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
+    }
+}
+
+/// A camera's exposure control (rig.toml's `exposure_command`, `min_exposure`): the command that
+/// sets the next capture's exposure, relative to the rig's base exposure 1.
+#[derive(Clone, Debug)]
+pub struct ExposureControl {
+    pub device: String,
+    /// Program and arguments, `{exposure}` in them replaced by the relative exposure.
+    pub command: Vec<String>,
+    /// The shortest relative exposure the planner may ask for.
+    pub min_exposure: f64,
+    pub timeout: Duration,
+}
+
+impl ExposureControl {
+    /// Runs the command for relative exposure `exposure`; a failure names the device and the
+    /// command's own message.
+    pub async fn set(&self, exposure: f64) -> Result<()> {
+        let value = format!("{exposure}");
+        let args: Vec<String> = self.command.iter().map(|a| a.replace("{exposure}", &value)).collect();
+        let mut cmd = tokio::process::Command::new(&args[0]);
+        cmd.args(&args[1..]).kill_on_drop(true);
+        let out = match tokio::time::timeout(self.timeout, cmd.output()).await {
+            Err(_) => {
+                return Err(DriverError::Timeout {
+                    device: self.device.clone(),
+                    command: args.join(" "),
+                    timeout: self.timeout,
+                    received: crate::error::quote(b""),
+                })
+            }
+            Ok(Err(e)) => {
+                return Err(DriverError::State {
+                    device: self.device.clone(),
+                    message: format!("cannot run the exposure command {:?}: {e}", args[0]),
+                })
+            }
+            Ok(Ok(out)) => out,
+        };
+        if !out.status.success() {
+            return Err(DriverError::State {
+                device: self.device.clone(),
+                message: format!(
+                    "the exposure command `{}` failed ({}): {}",
+                    args.join(" "),
+                    out.status,
+                    String::from_utf8_lossy(&out.stderr).trim()
+                ),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -164,6 +217,28 @@ mod tests {
         let quick = FolderCamera { timeout: Duration::from_millis(200), ..camera };
         let e = quick.take(&quick.snapshot(), &dir.path().join("001.png")).await.unwrap_err().to_string();
         assert!(e.contains("incoming") && e.contains("no reply"), "{e}");
+    }
+
+    /// The command runs with the exposure in place of `{exposure}`; a failing one is an error
+    /// naming the device and carrying the command's message.
+    #[tokio::test]
+    async fn the_exposure_command_sets_the_exposure_or_says_why_not() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("exposure");
+        let control = ExposureControl {
+            device: "camera".into(),
+            command: vec!["sh".into(), "-c".into(), format!("printf %s {{exposure}} > '{}'", file.display())],
+            min_exposure: 0.1,
+            timeout: Duration::from_secs(10),
+        };
+        control.set(0.25).await.unwrap();
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "0.25");
+        let failing = ExposureControl {
+            command: vec!["sh".into(), "-c".into(), "echo no such shutter {exposure} >&2; exit 3".into()],
+            ..control
+        };
+        let e = failing.set(0.5).await.unwrap_err().to_string();
+        assert!(e.contains("camera") && e.contains("no such shutter 0.5"), "{e}");
     }
 
     #[tokio::test]

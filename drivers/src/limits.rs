@@ -72,6 +72,16 @@ pub fn sigma(value: f64) -> Result<(), String> {
     Err(format!("{value:?} is not in (0, {}] (radians)", tson_engine::fit::SIGMA_MAX))
 }
 
+/// A camera's shortest exposure relative to the rig's base exposure 1.
+pub fn min_exposure(value: f64) -> Result<(), String> {
+    within(value, 1e-6, 1.0, " (relative to the base exposure 1)")
+}
+
+/// The simulated camera's pixel value per unit radiance.
+pub fn camera_gain(value: f64) -> Result<(), String> {
+    within(value, 1e-6, 1e6, "")
+}
+
 /// How much faster simulated time runs.
 pub fn speed(value: f64) -> Result<(), String> {
     within(value, 0.001, 10_000.0, " (times real time)")

@@ -83,9 +83,13 @@ impl Progress for Bar {
 
     fn record(&self, record: &Record, done: usize) {
         self.bar.set_position(done as u64);
+        let exposure = record.image.as_ref().and_then(|im| im.exposure).filter(|&e| e != 1.0);
         self.bar.set_message(format!(
-            "θi {:.1} θr {:.1} φr {:.1}",
-            record.reached.light.theta, record.reached.view.theta, record.reached.view.phi
+            "θi {:.1} θr {:.1} φr {:.1}{}",
+            record.reached.light.theta,
+            record.reached.view.theta,
+            record.reached.view.phi,
+            exposure.map_or(String::new(), |e| format!(" at exposure {e:.3}"))
         ));
         if let Some(dir) = &self.live {
             if let Err(e) = live_fit(dir) {

@@ -96,6 +96,11 @@ pub fn run(args: SimDevicesArgs, _verbose: bool) -> CliResult {
                 d.port = Some(absolute.display().to_string());
             }
         }
+        for (name, command) in &sim.exposure_commands {
+            if let Some(d) = out.devices.get_mut(name) {
+                d.exposure_command = Some(command.clone());
+            }
+        }
         if let Some(path) = &args.rig_out {
             let text = toml::to_string(&out).expect("toml");
             tson_engine::files::write_atomic(path, text)?;

@@ -86,6 +86,15 @@ pub struct DeviceConfig {
     /// Tries after a transient error (timeout, garbled reply, lost port), reconnecting between.
     #[serde(default = "default_retries")]
     pub retries: u32,
+    /// A camera's exposure control: the command run before each capture (program and
+    /// arguments), `{exposure}` in them replaced by the capture's exposure relative to the rig's
+    /// base exposure 1 (the tethering software's or the camera's own command line).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposure_command: Option<Vec<String>>,
+    /// The shortest relative exposure the adaptive planner may give a capture that would
+    /// saturate at the base exposure (needs `exposure_command`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_exposure: Option<f64>,
 }
 
 fn default_timeout() -> u64 {
@@ -155,12 +164,24 @@ pub struct SimSample {
     pub k: f64,
     #[serde(default = "default_albedo")]
     pub albedo: f64,
+    /// The simulated camera's linear pixel value (full scale 1) per unit radiance at exposure 1.
+    #[serde(default = "default_camera_gain")]
+    pub camera_gain: f64,
 }
 
 impl Default for SimSample {
     fn default() -> Self {
-        SimSample { sigma: default_sigma(), k: default_k(), albedo: default_albedo() }
+        SimSample {
+            sigma: default_sigma(),
+            k: default_k(),
+            albedo: default_albedo(),
+            camera_gain: default_camera_gain(),
+        }
     }
+}
+
+fn default_camera_gain() -> f64 {
+    0.25
 }
 
 fn default_sigma() -> f64 {
@@ -358,6 +379,32 @@ impl RigConfig {
             if d.kind == DeviceKind::FolderCamera && d.path.is_none() {
                 return Err(config_error(path, format!("[devices.{name}]: a folder camera needs `path`")));
             }
+            let camera = matches!(d.kind, DeviceKind::FolderCamera | DeviceKind::Gphoto2);
+            if !camera && (d.exposure_command.is_some() || d.min_exposure.is_some()) {
+                return Err(config_error(
+                    path,
+                    format!("[devices.{name}]: `exposure_command` and `min_exposure` are a camera's"),
+                ));
+            }
+            if d.min_exposure.is_some() && d.exposure_command.is_none() {
+                return Err(config_error(
+                    path,
+                    format!("[devices.{name}].min_exposure: needs `exposure_command`, which sets the exposure"),
+                ));
+            }
+            if let Some(c) = d.exposure_command.as_ref().filter(|c| !c.iter().skip(1).any(|a| a.contains("{exposure}")))
+            {
+                return Err(config_error(
+                    path,
+                    format!(
+                        "[devices.{name}].exposure_command: a program and its arguments, one of them holding \
+                         `{{exposure}}`, got {c:?}"
+                    ),
+                ));
+            }
+            if let Some(e) = d.min_exposure {
+                limits::min_exposure(e).map_err(|why| bad(format!("[devices.{name}].min_exposure"), why))?;
+            }
             if let Some(baud) = d.baud {
                 limits::BAUD.check(u64::from(baud)).map_err(|why| bad(format!("[devices.{name}].baud"), why))?;
             }
@@ -374,6 +421,7 @@ impl RigConfig {
         limits::sigma(s.sigma).map_err(|why| bad("[sample].sigma".into(), why))?;
         limits::fraction(s.k).map_err(|why| bad("[sample].k".into(), why))?;
         limits::fraction(s.albedo).map_err(|why| bad("[sample].albedo".into(), why))?;
+        limits::camera_gain(s.camera_gain).map_err(|why| bad("[sample].camera_gain".into(), why))?;
         let f = &self.faults;
         for (field, p) in [("drop", f.drop), ("garble", f.garble), ("device_error", f.device_error)] {
             limits::fraction(p).map_err(|why| bad(format!("[faults].{field}"), why))?;
@@ -483,9 +531,26 @@ address = 2
             ),
             ("port = \"stage\"", "port = \"stage\"\nretries = 4000000000", &["[devices.stage].retries", "100"]),
             ("port = \"stage\"", "port = \"stage\"\nbaud = 0", &["[devices.stage].baud"]),
+            ("port = \"stage\"", "port = \"stage\"\nmin_exposure = 0.5", &["[devices.stage]", "a camera's"]),
+            (
+                "",
+                "[devices.camera]\nkind = \"gphoto2\"\nmin_exposure = 0.5",
+                &["[devices.camera].min_exposure", "exposure_command"],
+            ),
+            (
+                "",
+                "[devices.camera]\nkind = \"gphoto2\"\nexposure_command = [\"set-exposure\"]",
+                &["[devices.camera].exposure_command", "{exposure}"],
+            ),
+            (
+                "",
+                "[devices.camera]\nkind = \"gphoto2\"\nexposure_command = [\"x\", \"{exposure}\"]\nmin_exposure = 2.0",
+                &["[devices.camera].min_exposure", "relative to the base exposure"],
+            ),
             ("", "[sample]\nsigma = -1.0", &["[sample].sigma", "(0, 1.5]"]),
             ("", "[sample]\nk = 2.0", &["[sample].k", "[0, 1]"]),
             ("", "[sample]\nalbedo = nan", &["[sample].albedo", "NaN"]),
+            ("", "[sample]\ncamera_gain = 0.0", &["[sample].camera_gain"]),
             ("", "[faults]\ngarble = nan", &["[faults].garble"]),
             ("", "[faults]\nspeed = inf", &["[faults].speed", "10000"]),
             ("", "[faults]\nspeed = 0.0", &["[faults].speed"]),

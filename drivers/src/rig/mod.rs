@@ -19,7 +19,7 @@ pub use config::{
 };
 pub use geometry::to_angles;
 
-use crate::camera::{FolderCamera, Gphoto2Camera};
+use crate::camera::{ExposureControl, FolderCamera, Gphoto2Camera};
 use crate::error::{DriverError, Result};
 use crate::grbl::Grbl;
 use crate::port::{LinePort, PortSettings};
@@ -68,6 +68,8 @@ pub struct Rig {
     movers: BTreeMap<String, Mover>,
     pub radiometer: Option<PhotoResearch>,
     pub camera: Option<RigCamera>,
+    /// The camera's exposure control, where rig.toml gives one.
+    pub exposure: Option<ExposureControl>,
 }
 
 /// The rig's camera.
@@ -117,6 +119,7 @@ impl Rig {
         let mut movers = BTreeMap::new();
         let mut radiometer = None;
         let mut camera = None;
+        let mut exposure = None;
         for (name, d) in &config.devices {
             match d.kind {
                 DeviceKind::Smc100 => {
@@ -131,24 +134,31 @@ impl Rig {
                         Duration::from_millis(d.measure_timeout_ms),
                     ));
                 }
-                DeviceKind::FolderCamera if camera.is_none() => {
-                    camera = Some(RigCamera::Folder(FolderCamera {
+                DeviceKind::FolderCamera | DeviceKind::Gphoto2 if camera.is_none() => {
+                    exposure = d.exposure_command.as_ref().map(|command| ExposureControl {
                         device: name.clone(),
-                        folder: d.path.clone().unwrap_or_default().into(),
-                        settle: Duration::from_millis(d.timeout_ms.min(500)),
+                        command: command.clone(),
+                        min_exposure: d.min_exposure.unwrap_or(1.0),
                         timeout: Duration::from_millis(d.measure_timeout_ms),
-                    }));
-                }
-                DeviceKind::Gphoto2 if camera.is_none() => {
-                    camera = Some(RigCamera::Gphoto2(Gphoto2Camera {
-                        device: name.clone(),
-                        timeout: Duration::from_millis(d.measure_timeout_ms),
-                    }));
+                    });
+                    camera = Some(if d.kind == DeviceKind::Gphoto2 {
+                        RigCamera::Gphoto2(Gphoto2Camera {
+                            device: name.clone(),
+                            timeout: Duration::from_millis(d.measure_timeout_ms),
+                        })
+                    } else {
+                        RigCamera::Folder(FolderCamera {
+                            device: name.clone(),
+                            folder: d.path.clone().unwrap_or_default().into(),
+                            settle: Duration::from_millis(d.timeout_ms.min(500)),
+                            timeout: Duration::from_millis(d.measure_timeout_ms),
+                        })
+                    });
                 }
                 _ => {}
             }
         }
-        Rig { config, movers, radiometer, camera }
+        Rig { config, movers, radiometer, camera, exposure }
     }
 
     fn device(&self, name: &str) -> &DeviceConfig {

@@ -15,9 +15,10 @@ pub const CAMERA_SIZE: u32 = 24;
 
 /// Tethered-capture software with a camera over the sample: once the axes have been still, and the
 /// positioners unaddressed, for 150 ms after a positioning move (not after homing), it shoots and
-/// writes `IMG_NNNN.png` into `folder` (16-bit linear RGB, the sample's radiance × 0.25 with a
-/// ±10 % albedo grain), in two pieces as a real transfer does.
-pub(super) async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
+/// writes `IMG_NNNN.png` into `folder` (16-bit linear RGB, the sample's radiance × the sample's
+/// `camera_gain` × the exposure, with a ±10 % albedo grain, clipped at full scale), in two pieces
+/// as a real transfer does. The exposure is 1, or the number in `exposure` where that file is.
+pub(super) async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf, exposure: Option<PathBuf>) {
     let mut shot = 0u64;
     let mut count = 0u32;
     loop {
@@ -50,15 +51,21 @@ pub(super) async fn tethered_camera(world: Arc<Mutex<World>>, folder: PathBuf) {
             continue;
         }
         shot = moves;
-        let (radiance, albedo) = {
+        let (radiance, albedo, gain) = {
             let w = lock(&world);
-            (w.radiance() / w.config.sample.albedo.max(1e-12), w.config.sample.albedo)
+            let s = &w.config.sample;
+            (w.radiance() / s.albedo.max(1e-12), s.albedo, s.camera_gain)
         };
+        let exposure: f64 = exposure
+            .as_ref()
+            .and_then(|f| std::fs::read_to_string(f).ok())
+            .and_then(|t| t.trim().parse().ok())
+            .unwrap_or(1.0);
         let n = CAMERA_SIZE;
         let pixels: Vec<u16> = (0..n * n)
             .flat_map(|p| {
                 let grain = 1.0 + 0.1 * (((p * 2_654_435_761) % 1000) as f64 / 500.0 - 1.0);
-                let v = (radiance * albedo * grain * 0.25).clamp(1.0 / 65535.0, 1.0);
+                let v = (radiance * albedo * grain * gain * exposure).clamp(1.0 / 65535.0, 1.0);
                 let q = (v * 65535.0).round() as u16;
                 [q, q, q]
             })

@@ -204,6 +204,9 @@ fn deliver(world: &mut World, reply: String) -> Option<String> {
 /// A running simulator: the links it serves and the tasks behind them.
 pub struct Simulator {
     pub links: BTreeMap<String, PathBuf>,
+    /// For each simulated camera with exposure control (an `exposure_command` in the rig), the
+    /// command that sets the simulated one's exposure.
+    pub exposure_commands: BTreeMap<String, Vec<String>>,
     tasks: Vec<tokio::task::JoinHandle<()>>,
 }
 
@@ -228,6 +231,7 @@ impl Simulator {
             last_command: Instant::now(),
         }));
         let mut links = BTreeMap::new();
+        let mut exposure_commands = BTreeMap::new();
         let mut tasks = Vec::new();
         for (name, d) in &config.devices {
             let (link, world, device) = (dir.join(name), world.clone(), name.clone());
@@ -239,7 +243,17 @@ impl Simulator {
                     let folder = PathBuf::from(d.path.clone().unwrap_or_default());
                     std::fs::create_dir_all(&folder)
                         .map_err(|e| DriverError::File { path: folder.display().to_string(), why: e.to_string() })?;
-                    tasks.push(tokio::spawn(camera::tethered_camera(world, folder)));
+                    // The simulated tethering software takes its exposure from a file the rig's
+                    // command writes.
+                    let exposure = d.exposure_command.is_some().then(|| dir.join(format!("{name}.exposure")));
+                    if let Some(file) = &exposure {
+                        let file = std::fs::canonicalize(dir)
+                            .unwrap_or(dir.to_path_buf())
+                            .join(file.file_name().expect("name"));
+                        let script = format!("printf '%s' '{{exposure}}' > '{}'", file.display());
+                        exposure_commands.insert(name.clone(), vec!["sh".into(), "-c".into(), script]);
+                    }
+                    tasks.push(tokio::spawn(camera::tethered_camera(world, folder, exposure)));
                     continue;
                 }
                 DeviceKind::Gphoto2 => continue,
@@ -247,7 +261,7 @@ impl Simulator {
             links.insert(name.clone(), link);
             tasks.push(task);
         }
-        Ok(Simulator { links, tasks })
+        Ok(Simulator { links, exposure_commands, tasks })
     }
 }
 
