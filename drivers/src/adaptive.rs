@@ -26,7 +26,8 @@ use crate::rig::Rig;
 /// The sequence file in the run's folder.
 pub const STATE: &str = "adaptive.json";
 pub const STATE_FORMAT: &str = "tson-adaptive-run";
-pub const STATE_VERSION: u32 = 1;
+/// Version 2 keeps each pick's exposure; version 1 files (no exposures) are read as well.
+pub const STATE_VERSION: u32 = 2;
 
 /// What an adaptive run is asked to do.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -137,11 +138,11 @@ impl AdaptiveRun {
             Err(e) => return Err(file_error(&path, e)),
         };
         let run: AdaptiveRun = serde_json::from_str(&text).map_err(|e| file_error(&path, e))?;
-        if run.format != STATE_FORMAT || run.version != STATE_VERSION {
+        if run.format != STATE_FORMAT || !(1..=STATE_VERSION).contains(&run.version) {
             return Err(file_error(
                 &path,
                 format!(
-                    "format {:?} version {}; this tson reads {STATE_FORMAT:?} version {STATE_VERSION}",
+                    "format {:?} version {}; this tson reads {STATE_FORMAT:?} versions 1 to {STATE_VERSION}",
                     run.format, run.version
                 ),
             ));
@@ -167,9 +168,10 @@ impl AdaptiveRun {
     }
 }
 
-/// The journal header of an adaptive run: its seed, budget and candidates, not the captures so
-/// far (they grow as it goes), so that only the same adaptive run resumes it.
-pub fn header(options: &AdaptiveOptions) -> Header {
+/// The journal header of an adaptive run: its seed, budget and candidates, and the shortest
+/// exposure its camera may be given (None: no exposure control), not the captures so far (they
+/// grow as it goes), so that only the same adaptive run resumes it.
+pub fn header(options: &AdaptiveOptions, min_exposure: Option<f64>) -> Header {
     use sha2::Digest;
     let mut hash = sha2::Sha256::new();
     hash.update(b"adaptive");
@@ -178,6 +180,12 @@ pub fn header(options: &AdaptiveOptions) -> Header {
     }
     hash.update(options.target_stderr.unwrap_or(-1.0).to_le_bytes());
     hash.update(options.criterion.name().as_bytes());
+    // Left out without exposure control, so that the runs of a fixed-exposure camera keep the
+    // header they had before cameras had exposure control.
+    if let Some(e) = min_exposure {
+        hash.update(b"min_exposure");
+        hash.update(e.to_le_bytes());
+    }
     hash.update(acquire::plan_digest(&seed::SEED).as_bytes());
     Header {
         format: JOURNAL_FORMAT.into(),
@@ -234,7 +242,7 @@ pub async fn run(
                 options
             )))
         }
-        Some(s) => s,
+        Some(s) => AdaptiveRun { version: STATE_VERSION, ..s },
         None if !records.is_empty() => {
             return Err(DriverError::Config(format!(
                 "{}: a run of a plan is there, not an adaptive run: choose another --out",
@@ -251,7 +259,7 @@ pub async fn run(
     std::fs::create_dir_all(dir).map_err(|e| file_error(dir, e))?;
     state.stopped = None;
     state.write(dir)?;
-    let header = header(options);
+    let header = header(options, rig.exposure.as_ref().map(|c| c.min_exposure));
     let progress = OfBudget { inner: progress, budget: options.budget };
     let mut homed = false;
     loop {
@@ -318,4 +326,33 @@ pub async fn run(
     }
     state.write(dir)?;
     Ok(state)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn options() -> AdaptiveOptions {
+        AdaptiveOptions { budget: 12, target_stderr: None, faces: 12, representatives: 16, criterion: Criterion::A }
+    }
+
+    /// A version 1 file (no exposures) reads, its steps at the base exposure; a later version is
+    /// refused naming the file and what this tson reads; and the journal header changes with the
+    /// camera's exposure control, so that a run is resumed only with the control it began with.
+    #[test]
+    fn older_sequences_read_and_the_header_holds_the_exposure_control() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut run = AdaptiveRun::new(options());
+        run.version = 1;
+        run.write(dir.path()).unwrap();
+        let text = std::fs::read_to_string(dir.path().join(STATE)).unwrap();
+        assert!(!text.contains("exposure"), "{text}");
+        let read = AdaptiveRun::read(dir.path()).unwrap().unwrap();
+        assert_eq!(read.exposures(), vec![1.0; seed::SEED.len()]);
+        std::fs::write(dir.path().join(STATE), text.replace("\"version\": 1", "\"version\": 3")).unwrap();
+        let e = AdaptiveRun::read(dir.path()).unwrap_err().to_string();
+        assert!(e.contains(STATE) && e.contains("versions 1 to 2"), "{e}");
+        let [fixed, short, shorter] = [None, Some(0.25), Some(0.125)].map(|m| header(&options(), m).plan_sha256);
+        assert!(fixed != short && short != shorter && fixed != shorter);
+    }
 }

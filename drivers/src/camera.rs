@@ -83,7 +83,10 @@ impl ExposureControl {
     pub async fn set(&self, exposure: f64) -> Result<()> {
         let value = format!("{exposure}");
         let args: Vec<String> = self.command.iter().map(|a| a.replace("{exposure}", &value)).collect();
-        let mut cmd = tokio::process::Command::new(&args[0]);
+        let Some(program) = args.first() else {
+            return Err(DriverError::Config(format!("{}: the exposure command is empty", self.device)));
+        };
+        let mut cmd = tokio::process::Command::new(program);
         cmd.args(&args[1..]).kill_on_drop(true);
         let out = match tokio::time::timeout(self.timeout, cmd.output()).await {
             Err(_) => {
@@ -97,7 +100,7 @@ impl ExposureControl {
             Ok(Err(e)) => {
                 return Err(DriverError::State {
                     device: self.device.clone(),
-                    message: format!("cannot run the exposure command {:?}: {e}", args[0]),
+                    message: format!("cannot run the exposure command {program:?}: {e}"),
                 })
             }
             Ok(Ok(out)) => out,

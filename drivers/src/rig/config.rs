@@ -92,7 +92,7 @@ pub struct DeviceConfig {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exposure_command: Option<Vec<String>>,
     /// The shortest relative exposure the adaptive planner may give a capture that would
-    /// saturate at the base exposure (needs `exposure_command`).
+    /// saturate at the base exposure (needs `exposure_command`; 1/64 where it is left out).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min_exposure: Option<f64>,
 }
@@ -371,6 +371,18 @@ impl RigConfig {
                 }
             }
         }
+        let cameras: Vec<&String> = self
+            .devices
+            .iter()
+            .filter(|(_, d)| matches!(d.kind, DeviceKind::FolderCamera | DeviceKind::Gphoto2))
+            .map(|(n, _)| n)
+            .collect();
+        if let [first, second, ..] = cameras[..] {
+            return Err(config_error(
+                path,
+                format!("[devices.{second}]: a rig has one camera, and [devices.{first}] is one already"),
+            ));
+        }
         for (name, d) in &self.devices {
             let needs_port = matches!(d.kind, DeviceKind::Smc100 | DeviceKind::Grbl | DeviceKind::Pr);
             if needs_port && d.port.is_none() {
@@ -392,8 +404,10 @@ impl RigConfig {
                     format!("[devices.{name}].min_exposure: needs `exposure_command`, which sets the exposure"),
                 ));
             }
-            if let Some(c) = d.exposure_command.as_ref().filter(|c| !c.iter().skip(1).any(|a| a.contains("{exposure}")))
-            {
+            let runnable = |c: &Vec<String>| {
+                c.first().is_some_and(|p| !p.trim().is_empty()) && c.iter().skip(1).any(|a| a.contains("{exposure}"))
+            };
+            if let Some(c) = d.exposure_command.as_ref().filter(|c| !runnable(c)) {
                 return Err(config_error(
                     path,
                     format!(
@@ -541,6 +555,16 @@ address = 2
                 "",
                 "[devices.camera]\nkind = \"gphoto2\"\nexposure_command = [\"set-exposure\"]",
                 &["[devices.camera].exposure_command", "{exposure}"],
+            ),
+            (
+                "",
+                "[devices.camera]\nkind = \"gphoto2\"\nexposure_command = [\" \", \"{exposure}\"]",
+                &["[devices.camera].exposure_command", "a program"],
+            ),
+            (
+                "",
+                "[devices.camera]\nkind = \"gphoto2\"\n[devices.other]\nkind = \"gphoto2\"",
+                &["[devices.other]", "one camera", "[devices.camera]"],
             ),
             (
                 "",

@@ -138,7 +138,7 @@ impl Rig {
                     exposure = d.exposure_command.as_ref().map(|command| ExposureControl {
                         device: name.clone(),
                         command: command.clone(),
-                        min_exposure: d.min_exposure.unwrap_or(1.0),
+                        min_exposure: d.min_exposure.unwrap_or(tson_engine::planning::DEFAULT_SHORTEST),
                         timeout: Duration::from_millis(d.measure_timeout_ms),
                     });
                     camera = Some(if d.kind == DeviceKind::Gphoto2 {

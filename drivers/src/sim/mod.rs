@@ -250,8 +250,10 @@ impl Simulator {
                         let file = std::fs::canonicalize(dir)
                             .unwrap_or(dir.to_path_buf())
                             .join(file.file_name().expect("name"));
-                        let script = format!("printf '%s' '{{exposure}}' > '{}'", file.display());
-                        exposure_commands.insert(name.clone(), vec!["sh".into(), "-c".into(), script]);
+                        let command = ["sh", "-c", "printf '%s' \"$1\" > \"$2\"", "sh", "{exposure}"];
+                        let mut command: Vec<String> = command.map(String::from).to_vec();
+                        command.push(file.display().to_string());
+                        exposure_commands.insert(name.clone(), command);
                     }
                     tasks.push(tokio::spawn(camera::tethered_camera(world, folder, exposure)));
                     continue;

@@ -124,7 +124,7 @@ pub fn write(
     crate::files::write_atomic(&dir.join(SCRIPT_FILE), script((size_mm.0 / 1000.0, size_mm.1 / 1000.0)))?;
     summary.target = "blender".to_string();
     summary.diffuse_error_map = Some(materialx::DIFFUSE_ERROR_FILE.to_string());
-    summary.diffuse_conversion_error = Some(ErrorStats::of_eon_fits(eon));
+    summary.diffuse_conversion_error = Some(ErrorStats::of_eon_fits(eon, weights));
     summary.files = [
         SCRIPT_FILE,
         gltf::BASE_COLOR_FILE,

@@ -69,12 +69,12 @@ impl AtNode {
             + a * a * d.dd
     }
 
-    /// The best ρ ∈ [0, 1] (golden-section search; the misfit is smooth in ρ) and its misfit.
-    fn best_albedo(&self, d: &Diffuse, a: f64, r: f64) -> (f64, f64) {
+    /// The best ρ ∈ [0, max] (golden-section search; the misfit is smooth in ρ) and its misfit.
+    fn best_albedo(&self, d: &Diffuse, a: f64, r: f64, max: f64) -> (f64, f64) {
         let f = |rho: f64| self.misfit(d, a, rho, r);
-        let (lo, hi) = golden_section(0.0, 1.0, GOLDEN_STEPS, f);
-        // The ends, where the bound holds ρ.
-        [(0.0, f(0.0)), (1.0, f(1.0)), (0.5 * (lo + hi), f(0.5 * (lo + hi)))]
+        let (lo, hi) = golden_section(0.0, max, GOLDEN_STEPS, f);
+        // The ends, where a bound holds ρ.
+        [(0.0, f(0.0)), (max, f(max)), (0.5 * (lo + hi), f(0.5 * (lo + hi)))]
             .into_iter()
             .min_by(|p, q| p.1.total_cmp(&q.1))
             .expect("three")
@@ -139,7 +139,7 @@ impl EonTables {
     }
 
     fn misfit_at(&self, d: &Diffuse, a: f64, node: usize) -> f64 {
-        self.at[node].best_albedo(d, a, roughness_at(node)).1
+        self.at[node].best_albedo(d, a, roughness_at(node), 1.0).1
     }
 
     /// The node of the least misfit: every `SCAN_STRIDE`th, then those around the best.
@@ -164,13 +164,13 @@ impl EonTables {
         (node.round() as usize).min(NODES - 1)
     }
 
-    /// ρ per channel and the error at roughness node `node`.
-    fn at_node(&self, d: &Diffuse, albedo: [f64; 3], node: usize) -> EonFit {
+    /// ρ ∈ [0, max_albedo] per channel and the error at roughness node `node`.
+    fn at_node(&self, d: &Diffuse, albedo: [f64; 3], max_albedo: f64, node: usize) -> EonFit {
         let r = roughness_at(node);
         let (mut num, mut den) = (0.0, 0.0);
         let mut rho = [0.0; 3];
         for c in 0..3 {
-            let (best, misfit) = self.at[node].best_albedo(d, albedo[c], r);
+            let (best, misfit) = self.at[node].best_albedo(d, albedo[c], r, max_albedo);
             rho[c] = best;
             num += misfit.max(0.0);
             den += albedo[c] * albedo[c] * d.dd;
@@ -179,15 +179,17 @@ impl EonTables {
     }
 }
 
-/// Fits one texel of TSON diffuse albedo a_c per channel at σ.
-pub fn fit_texel(tables: &EonTables, sigma: f64, albedo: [f64; 3]) -> EonFit {
+/// Fits one texel of TSON diffuse albedo a_c per channel at σ, with ρ at most `max_albedo` (the
+/// exported material's bound: 1 − w under a specular weight w).
+pub fn fit_texel(tables: &EonTables, sigma: f64, albedo: [f64; 3], max_albedo: f64) -> EonFit {
     let d = tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI));
     let grey = (albedo[0] + albedo[1] + albedo[2]) / 3.0;
-    tables.at_node(&d, albedo, tables.tabulated_node(sigma, grey))
+    tables.at_node(&d, albedo, max_albedo.clamp(0.0, 1.0), tables.tabulated_node(sigma, grey))
 }
 
-/// Fits every texel (in parallel); a black texel (a failed fit) gets r = 0, ρ = 0, error 0.
-pub fn fit_all(tables: &EonTables, weights: &MaterialWeights) -> Vec<EonFit> {
+/// Fits every texel (in parallel), texel i's ρ at most `max_albedo[i]`; a black texel (a failed
+/// fit) gets r = 0, ρ = 0, error 0.
+pub fn fit_all(tables: &EonTables, weights: &MaterialWeights, max_albedo: &[f64]) -> Vec<EonFit> {
     (0..weights.sigma.len())
         .into_par_iter()
         .map(|i| {
@@ -195,7 +197,7 @@ pub fn fit_all(tables: &EonTables, weights: &MaterialWeights) -> Vec<EonFit> {
             if a == [0.0; 3] {
                 return EonFit::default();
             }
-            fit_texel(tables, f64::from(weights.sigma[i]), a)
+            fit_texel(tables, f64::from(weights.sigma[i]), a, max_albedo[i])
         })
         .collect()
 }
@@ -237,12 +239,12 @@ mod tests {
     fn texels_fit_eon_near_the_best_node() {
         let design = Design::new();
         let tables = EonTables::new(&design);
-        let fit = fit_texel(&tables, 1e-3, [0.2, 0.5, 0.8]);
+        let fit = fit_texel(&tables, 1e-3, [0.2, 0.5, 0.8], 1.0);
         assert!(fit.roughness < 2e-3 && fit.error < 1e-4, "{fit:?}");
         for (c, want) in [0.2, 0.5, 0.8].into_iter().enumerate() {
             assert!((fit.albedo[c] - want).abs() < 1e-3, "{fit:?}");
         }
-        let rough: Vec<f64> = [0.1, 0.3, 0.6].iter().map(|&s| fit_texel(&tables, s, [0.5; 3]).roughness).collect();
+        let rough: Vec<f64> = [0.1, 0.3, 0.6].iter().map(|&s| fit_texel(&tables, s, [0.5; 3], 1.0).roughness).collect();
         assert!(rough[0] < rough[1] && rough[1] < rough[2], "{rough:?}");
         let mut seed = 5;
         let mut bad = Vec::new();
@@ -250,29 +252,36 @@ mod tests {
             let sigma = (SIGMA_LO.ln() + uniform(&mut seed) * (1.5f64 / SIGMA_LO).ln()).exp();
             let albedo = [uniform(&mut seed), uniform(&mut seed), uniform(&mut seed)];
             let d = tables.diffuse(sigma);
-            let fit = fit_texel(&tables, sigma, albedo);
-            let best = (0..NODES).map(|k| tables.at_node(&d, albedo, k)).min_by(|p, q| p.error.total_cmp(&q.error));
+            let fit = fit_texel(&tables, sigma, albedo, 1.0);
+            let best =
+                (0..NODES).map(|k| tables.at_node(&d, albedo, 1.0, k)).min_by(|p, q| p.error.total_cmp(&q.error));
             let best = best.expect("nodes");
             bad.extend((fit.error > best.error + 1e-3).then(|| format!("σ {sigma}: {fit:?} against {best:?}")));
         }
         assert!(bad.is_empty(), "{bad:#?}");
+        // Held under a bound, ρ takes it, and the error is the bounded material's.
+        let (free, held) = (fit_texel(&tables, 0.3, [0.8; 3], 1.0), fit_texel(&tables, 0.3, [0.8; 3], 0.5));
+        assert!(held.albedo == [0.5; 3] && free.albedo[0] > 0.6 && held.error > free.error + 0.1, "{free:?} {held:?}");
     }
 
     /// The paper's four samples (as `fitted`'s test of the same name, albedo 0.5): the EON
-    /// roughness and diffuse conversion error docs/export.md quotes, within 0.005 and 0.002.
+    /// roughness, albedo and diffuse conversion error docs/export.md quotes, within 0.005, 0.002
+    /// and 0.002.
     #[test]
     fn the_papers_four_samples_convert_with_the_documented_errors() {
         let tables = EonTables::new(&Design::new());
         let mut bad = Vec::new();
-        for (name, sigma, k, roughness, error) in [
-            ("brick", 0.3524, 0.0268, 0.339, 0.0252),
-            ("painted brick", 0.3574, 0.005, 0.345, 0.0256),
-            ("smooth tile", 0.1064, 0.3140, 0.056, 0.0042),
-            ("rough tile", 0.3819, 0.0808, 0.369, 0.0268),
+        for (name, sigma, k, roughness, rho, error) in [
+            ("brick", 0.3524, 0.0268, 0.339, 0.445, 0.0252),
+            ("painted brick", 0.3574, 0.005, 0.345, 0.453, 0.0256),
+            ("smooth tile", 0.1064, 0.3140, 0.056, 0.341, 0.0042),
+            ("rough tile", 0.3819, 0.0808, 0.369, 0.415, 0.0268),
         ] {
-            let fit = fit_texel(&tables, sigma, [0.5 * (1.0 - k); 3]);
+            let fit = fit_texel(&tables, sigma, [0.5 * (1.0 - k); 3], 1.0);
             eprintln!("{name}: σ {sigma}, k {k}: {fit:?}");
-            let off = (fit.roughness - roughness).abs() >= 0.005 || (fit.error - error).abs() >= 0.002;
+            let off = (fit.roughness - roughness).abs() >= 0.005
+                || (fit.albedo[0] - rho).abs() >= 0.002
+                || (fit.error - error).abs() >= 0.002;
             bad.extend(off.then(|| format!("{name}: {fit:?}")));
         }
         assert!(bad.is_empty(), "{bad:?}");

@@ -334,29 +334,33 @@ impl Sums for Tables {
         AtRoughness { bs, ..self.at_roughness[node] }
     }
 
-    /// Interpolated in ln r from the nodes around, each sum's logarithm but that of Σc b·de (of
-    /// either sign): over the range the sums of b follow powers of r, which a cubic in ln r of
-    /// their logarithms follows closely.
+    /// Interpolated in ln r from the nodes around, each sum's logarithm where it is positive at
+    /// every node of the window (over the range the sums of b follow powers of r, which a cubic
+    /// in ln r of their logarithms follows closely), the sum itself where it is not (Σc b·de, of
+    /// either sign; Σc b·s where the texel's σ interpolation leaves it near 0).
     fn between(&self, texel: &Self::Texel, lo: usize, hi: usize) -> impl Fn(f64) -> AtRoughness {
         // Every node a cubic between lo and hi reaches.
         let from = lo.saturating_sub(1).min(ROUGHNESS_NODES - 4);
-        let logs: Vec<[f64; 5]> = (from..(hi + 3).min(ROUGHNESS_NODES))
+        let nodes: Vec<[f64; 5]> = (from..(hi + 3).min(ROUGHNESS_NODES))
             .map(|node| {
                 let at = self.at_node(texel, node);
-                let ln = |x: f64| x.max(f64::MIN_POSITIVE).ln();
-                [ln(at.q), ln(at.rr), ln(at.bc), ln(at.bs), at.be]
+                [at.q, at.rr, at.bc, at.bs, at.be]
             })
             .collect();
+        let logged: [bool; 5] = std::array::from_fn(|q| q < 4 && nodes.iter().all(|v| v[q] > 0.0));
+        let values: Vec<[f64; 5]> =
+            nodes.iter().map(|v| std::array::from_fn(|q| if logged[q] { v[q].ln() } else { v[q] })).collect();
         let roughness = self.roughness;
         move |ln_r| {
             let (k, w) = roughness.locate(ln_r);
             let mut v = [0.0; 5];
             for (n, w) in w.iter().enumerate() {
-                for (x, y) in v.iter_mut().zip(logs[k + n - from]) {
+                for (x, y) in v.iter_mut().zip(values[k + n - from]) {
                     *x += w * y;
                 }
             }
-            AtRoughness { q: v[0].exp(), rr: v[1].exp(), bc: v[2].exp(), bs: v[3].exp(), be: v[4] }
+            let [q, rr, bc, bs, be] = std::array::from_fn(|q| if logged[q] { v[q].exp() } else { v[q] });
+            AtRoughness { q, rr, bc, bs, be }
         }
     }
 }

@@ -150,7 +150,7 @@ pub fn write(
         error_map: ERROR_FILE.to_string(),
         conversion_error: ErrorStats::of_fits(fits),
         diffuse_error_map: Some(DIFFUSE_ERROR_FILE.to_string()),
-        diffuse_conversion_error: Some(ErrorStats::of_eon_fits(eon)),
+        diffuse_conversion_error: Some(ErrorStats::of_eon_fits(eon, weights)),
         files: files.iter().map(|f| f.to_string()).collect(),
         fit_s,
     };

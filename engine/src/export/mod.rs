@@ -90,8 +90,12 @@ pub fn export_fitted(
     let started = std::time::Instant::now();
     let design = fitted::Design::new();
     let fits = fitted::fit_all(&fitted::Tables::new(&design), &weights);
-    // OpenPBR's and Blender's diffuse lobe is EON, fitted on its own.
-    let eon = || eon_fit::fit_all(&eon_fit::EonTables::new(&design), &weights);
+    // OpenPBR's and Blender's diffuse lobe is EON, fitted on its own, its albedo under the GGX
+    // fit's specular weight w held to 1 − w as the exported base colour is.
+    let eon = || {
+        let max_albedo: Vec<f64> = fits.iter().map(|f| 1.0 - f.specular).collect();
+        eon_fit::fit_all(&eon_fit::EonTables::new(&design), &weights, &max_albedo)
+    };
     let seconds = || started.elapsed().as_secs_f64();
     let (dir, pairs) = (staged.path(), design.len());
     let summary = match target {

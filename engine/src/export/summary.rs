@@ -30,9 +30,13 @@ impl ErrorStats {
         ErrorStats::of(&held)
     }
 
-    /// Over the EON fits of the texels that hold a diffuse part.
-    pub fn of_eon_fits(fits: &[crate::export::eon_fit::EonFit]) -> ErrorStats {
-        let held: Vec<f64> = fits.iter().filter(|f| f.albedo != [0.0; 3]).map(|f| f.error).collect();
+    /// Over the EON fits of the texels whose TSON material has a diffuse part.
+    pub fn of_eon_fits(
+        fits: &[crate::export::eon_fit::EonFit],
+        weights: &crate::export::textures::MaterialWeights,
+    ) -> ErrorStats {
+        let held: Vec<f64> =
+            fits.iter().zip(&weights.albedo).filter(|(_, a)| **a != [0.0; 3]).map(|(f, _)| f.error).collect();
         ErrorStats::of(&held)
     }
 
