@@ -46,6 +46,10 @@ def test_the_documents_are_valid_materialx(exported, libraries, name, shader):
         assert (exported / f).is_file(), f
     summary = json.loads((exported / "export.json").read_text())
     assert summary["target"] == "materialx" and summary["conversion_error"]["texels"] == 256
+    # OpenPBR's diffuse is the EON fit's, with its own error map; standard_surface's is σ.
+    eon = name == "open_pbr_surface"
+    assert ("open_pbr_diffuse_roughness.exr" in files) == eon and ("diffuse_roughness.exr" in files) != eon
+    assert summary["diffuse_error_map"] in summary["files"] and summary["diffuse_conversion_error"]["texels"] == 256
 
 
 def test_validate_catches_a_wrong_input(exported, libraries, tmp_path):
