@@ -126,7 +126,7 @@ impl EonTables {
             .map(|n| {
                 let sigma = (SIGMA_LO.ln() + step * (n / ALBEDO_NODES) as f64).exp();
                 let a = (n % ALBEDO_NODES) as f64 / (ALBEDO_NODES - 1) as f64;
-                tables.best_node(&tables.diffuse(sigma), a) as f64
+                tables.best_node(&tables.diffuse(sigma), a, 1.0) as f64
             })
             .collect();
         tables
@@ -138,14 +138,15 @@ impl EonTables {
         Diffuse { c1, g, dd }
     }
 
-    fn misfit_at(&self, d: &Diffuse, a: f64, node: usize) -> f64 {
-        self.at[node].best_albedo(d, a, roughness_at(node), 1.0).1
+    fn misfit_at(&self, d: &Diffuse, a: f64, max_albedo: f64, node: usize) -> f64 {
+        self.at[node].best_albedo(d, a, roughness_at(node), max_albedo).1
     }
 
     /// The node of the least misfit: every `SCAN_STRIDE`th, then those around the best.
-    fn best_node(&self, d: &Diffuse, a: f64) -> usize {
+    fn best_node(&self, d: &Diffuse, a: f64, max_albedo: f64) -> usize {
         let least = |nodes: &mut dyn Iterator<Item = usize>| {
-            nodes.map(|k| (k, self.misfit_at(d, a, k))).min_by(|p, q| p.1.total_cmp(&q.1)).expect("a node").0
+            let misfit = |k| self.misfit_at(d, a, max_albedo, k);
+            nodes.map(|k| (k, misfit(k))).min_by(|p, q| p.1.total_cmp(&q.1)).expect("a node").0
         };
         let coarse = least(&mut (0..NODES).step_by(SCAN_STRIDE));
         least(&mut (coarse.saturating_sub(SCAN_STRIDE)..=(coarse + SCAN_STRIDE).min(NODES - 1)))
@@ -180,11 +181,19 @@ impl EonTables {
 }
 
 /// Fits one texel of TSON diffuse albedo a_c per channel at σ, with ρ at most `max_albedo` (the
-/// exported material's bound: 1 − w under a specular weight w).
+/// exported material's bound: 1 − w under a specular weight w). The table's roughness is the
+/// best for ρ free; where the bound holds the grey texel's ρ there, the roughness is searched
+/// again under the bound (rare: a bright diffuse part under a strong specular weight).
 pub fn fit_texel(tables: &EonTables, sigma: f64, albedo: [f64; 3], max_albedo: f64) -> EonFit {
     let d = tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI));
     let grey = (albedo[0] + albedo[1] + albedo[2]) / 3.0;
-    tables.at_node(&d, albedo, max_albedo.clamp(0.0, 1.0), tables.tabulated_node(sigma, grey))
+    let max_albedo = max_albedo.clamp(0.0, 1.0);
+    let mut node = tables.tabulated_node(sigma, grey);
+    let free = tables.at[node].best_albedo(&d, grey, roughness_at(node), 1.0).0;
+    if free > max_albedo {
+        node = tables.best_node(&d, grey, max_albedo);
+    }
+    tables.at_node(&d, albedo, max_albedo, node)
 }
 
 /// Fits every texel (in parallel), texel i's ρ at most `max_albedo[i]`; a black texel (a failed
@@ -259,9 +268,14 @@ mod tests {
             bad.extend((fit.error > best.error + 1e-3).then(|| format!("σ {sigma}: {fit:?} against {best:?}")));
         }
         assert!(bad.is_empty(), "{bad:#?}");
-        // Held under a bound, ρ takes it, and the error is the bounded material's.
+        // Held under a bound, ρ takes it, the error is the bounded material's, and the roughness
+        // is the best under the bound.
         let (free, held) = (fit_texel(&tables, 0.3, [0.8; 3], 1.0), fit_texel(&tables, 0.3, [0.8; 3], 0.5));
         assert!(held.albedo == [0.5; 3] && free.albedo[0] > 0.6 && held.error > free.error + 0.1, "{free:?} {held:?}");
+        let d = tables.diffuse(0.3);
+        let best = (0..NODES).map(|k| tables.at_node(&d, [0.8; 3], 0.5, k)).min_by(|p, q| p.error.total_cmp(&q.error));
+        let best = best.expect("nodes");
+        assert!(held.error <= best.error + 1e-4, "{held:?} against {best:?}");
     }
 
     /// The paper's four samples (as `fitted`'s test of the same name, albedo 0.5): the EON
