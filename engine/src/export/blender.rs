@@ -106,9 +106,8 @@ pub fn write(
     fit_s: f64,
 ) -> Result<ExportSummary> {
     let (w, h) = (weights.width, weights.height);
-    // The diffuse of the glTF textures is EON's.
-    let with_eon: Vec<GgxFit> =
-        fits.iter().zip(eon).map(|(f, e)| GgxFit { albedo: e.albedo.map(|a| a.min(1.0 - f.specular)), ..*f }).collect();
+    // The diffuse of the glTF textures is EON's (fitted within ρ ≤ 1 − w).
+    let with_eon: Vec<GgxFit> = fits.iter().zip(eon).map(|(f, e)| GgxFit { albedo: e.albedo, ..*f }).collect();
     let mut summary = gltf::write(dir, (w, h), size_mm, &with_eon, design_pairs, fit_s)?;
     // The glTF document and buffer are not Blender's: the script builds the plane itself.
     for file in [gltf::GLTF_FILE, gltf::BUFFER_FILE] {

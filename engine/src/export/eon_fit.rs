@@ -81,6 +81,11 @@ impl AtNode {
     }
 }
 
+/// The table's step in ln σ.
+fn sigma_step() -> f64 {
+    (SIGMA_HI / SIGMA_LO).ln() / (SIGMA_NODES - 1) as f64
+}
+
 fn roughness_at(node: usize) -> f64 {
     node as f64 / (NODES - 1) as f64
 }
@@ -97,10 +102,8 @@ pub struct EonTables {
 impl EonTables {
     pub fn new(design: &Design) -> EonTables {
         let pairs = &design.pairs;
-        let dc: Vec<f64> = pairs.iter().map(|p| p.on.c / p.cos_i).collect();
-        let de: Vec<f64> = pairs.iter().map(|p| p.on.e / p.cos_i).collect();
-        let weighted =
-            |x: &[f64], y: &[f64]| -> f64 { pairs.iter().zip(x).zip(y).map(|((p, x), y)| p.weight * x * y).sum() };
+        let (dc, de) = design.oren_nayar_parts();
+        let weighted = |x: &[f64], y: &[f64]| design.weighted(x, y);
         let at: Vec<AtNode> = (0..NODES)
             .into_par_iter()
             .map(|k| {
@@ -120,11 +123,10 @@ impl EonTables {
             .collect();
         let dd = [weighted(&dc, &dc), weighted(&dc, &de), weighted(&de, &de)];
         let mut tables = EonTables { at, dd, best: Vec::new() };
-        let step = (SIGMA_HI / SIGMA_LO).ln() / (SIGMA_NODES - 1) as f64;
         tables.best = (0..SIGMA_NODES * ALBEDO_NODES)
             .into_par_iter()
             .map(|n| {
-                let sigma = (SIGMA_LO.ln() + step * (n / ALBEDO_NODES) as f64).exp();
+                let sigma = (SIGMA_LO.ln() + sigma_step() * (n / ALBEDO_NODES) as f64).exp();
                 let a = (n % ALBEDO_NODES) as f64 / (ALBEDO_NODES - 1) as f64;
                 tables.best_node(&tables.diffuse(sigma), a, 1.0) as f64
             })
@@ -154,8 +156,7 @@ impl EonTables {
 
     /// The table's best node at (σ, a), bilinearly in (ln σ, a), rounded.
     fn tabulated_node(&self, sigma: f64, a: f64) -> usize {
-        let step = (SIGMA_HI / SIGMA_LO).ln() / (SIGMA_NODES - 1) as f64;
-        let u = ((sigma.ln() - SIGMA_LO.ln()) / step).clamp(0.0, (SIGMA_NODES - 1) as f64);
+        let u = ((sigma.ln() - SIGMA_LO.ln()) / sigma_step()).clamp(0.0, (SIGMA_NODES - 1) as f64);
         let v = (a * (ALBEDO_NODES - 1) as f64).clamp(0.0, (ALBEDO_NODES - 1) as f64);
         let (i, j) = ((u as usize).min(SIGMA_NODES - 2), (v as usize).min(ALBEDO_NODES - 2));
         let (s, t) = (u - i as f64, v - j as f64);

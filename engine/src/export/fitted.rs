@@ -112,6 +112,16 @@ impl Design {
     pub fn is_empty(&self) -> bool {
         self.pairs.is_empty()
     }
+
+    /// Σ c·x·y over the pairs, c their weights.
+    pub(super) fn weighted(&self, x: &[f64], y: &[f64]) -> f64 {
+        self.pairs.iter().zip(x).zip(y).map(|((p, x), y)| p.weight * x * y).sum()
+    }
+
+    /// The Oren–Nayar part's two direction-only columns per pair: D/cos θi = C1(σ)·dc + g(σ)·de.
+    pub(super) fn oren_nayar_parts(&self) -> (Vec<f64>, Vec<f64>) {
+        self.pairs.iter().map(|p| (p.on.c / p.cos_i, p.on.e / p.cos_i)).unzip()
+    }
 }
 
 /// One texel's fitted glTF parameters and its conversion error.
@@ -252,7 +262,6 @@ fn roughness_nodes() -> Nodes {
 pub struct Tables {
     constant: Constant,
     sigma: Nodes,
-    roughness: Nodes,
     /// Per σ node: Σ c a·s, Σ c s², Σ c s·dc, Σ c s·de.
     at_sigma: Vec<[f64; 4]>,
     /// Per roughness node: its sums, with `bs` unset.
@@ -264,12 +273,9 @@ pub struct Tables {
 impl Tables {
     pub fn new(design: &Design) -> Tables {
         let inv_pi = 1.0 / std::f64::consts::PI;
-        let c: Vec<f64> = design.pairs.iter().map(|p| p.weight).collect();
-        // Σ c x·y over the pairs.
-        let weighted = |x: &[f64], y: &[f64]| -> f64 { c.iter().zip(x).zip(y).map(|((c, x), y)| c * x * y).sum() };
-        let a = vec![inv_pi; c.len()];
-        let dc: Vec<f64> = design.pairs.iter().map(|p| p.on.c / p.cos_i).collect();
-        let de: Vec<f64> = design.pairs.iter().map(|p| p.on.e / p.cos_i).collect();
+        let weighted = |x: &[f64], y: &[f64]| design.weighted(x, y);
+        let a = vec![inv_pi; design.len()];
+        let (dc, de) = design.oren_nayar_parts();
         let constant = Constant {
             p: weighted(&a, &a),
             mc: weighted(&a, &dc),
@@ -306,7 +312,7 @@ impl Tables {
             })
             .collect();
         let (at_sigma, bs): (Vec<[f64; 4]>, Vec<Vec<f64>>) = rows.into_iter().unzip();
-        Tables { constant, sigma, roughness, at_sigma, at_roughness, bs: bs.concat() }
+        Tables { constant, sigma, at_sigma, at_roughness, bs: bs.concat() }
     }
 }
 
@@ -350,7 +356,7 @@ impl Sums for Tables {
         let logged: [bool; 5] = std::array::from_fn(|q| q < 4 && nodes.iter().all(|v| v[q] > 0.0));
         let values: Vec<[f64; 5]> =
             nodes.iter().map(|v| std::array::from_fn(|q| if logged[q] { v[q].ln() } else { v[q] })).collect();
-        let roughness = self.roughness;
+        let roughness = roughness_nodes();
         move |ln_r| {
             let (k, w) = roughness.locate(ln_r);
             let mut v = [0.0; 5];
