@@ -1,13 +1,15 @@
 // Batched colour fits of the scaled form, one invocation per texel: σ and the specular weight a_s
 // shared by the channels, the diffuse albedo a_c per channel (y_c ≈ a_s·S(σ) + a_c·D(σ)). Host side:
-// engine/src/gpu/fit_rgb.rs; the f64 twin: engine/src/fit/rgb.rs.
+// engine/src/gpu/fit/colour.rs; the f64 twin: engine/src/fit/rgb.rs.
 //
-// As fit.wgsl, the host generates the constants (N_OBS, HAS_WEIGHTS, INTERREFLECTION, SIGMA_MIN,
-// SIGMA_MAX, N_STARTS, STARTS, REFINE_ALL, MAX_ITERATIONS, XTOL, FTOL, FIT_MODEL, N_QUADS), `solve`,
-// `load_texel`, and the unrolled passes `rgb_sums` (value sums at σ per channel), `rgb_normal` (cost and normal equations
-// at (σ, a_s, a)) and `rgb_lambert_normal`. The solver is Levenberg–Marquardt over (σ, a_s, a_R, a_G, a_B): the albedos are
-// coupled to each other only through σ and a_s, so the damped 5×5 system is solved by the Schur
-// complement of its diagonal albedo block, a 2×2 solve.
+// As fit.wgsl, the host generates the constants (N_OBS, HAS_WEIGHTS, WEIGHTS_BOUND,
+// INTERREFLECTION, SIGMA_MIN, SIGMA_MAX, N_STARTS, STARTS, REFINE_ALL, MAX_ITERATIONS, XTOL, FTOL,
+// FIT_MODEL, N_QUADS), `solve`, `load_texel` (which takes the weights from their buffer, or, for a
+// capture set's masks, from the values: HAS_WEIGHTS without WEIGHTS_BOUND), and the unrolled
+// passes `rgb_sums` (value sums at σ per channel), `rgb_normal` (cost and normal equations at
+// (σ, a_s, a)) and `rgb_lambert_normal`. The solver is Levenberg–Marquardt over
+// (σ, a_s, a_R, a_G, a_B): the albedos are coupled to each other only through σ and a_s, so the
+// damped 5×5 system is solved by the Schur complement of its diagonal albedo block, a 2×2 solve.
 
 // FitParams and the bindings: fit_common.wgsl. Value of channel c, observation j, texel i in row
 // c·N_OBS + j of the texel's quads.
@@ -237,7 +239,7 @@ fn fit_rgb_batch(@builtin(global_invocation_id) id: vec3<u32>) {
     // The last workgroup runs past the last texel; those invocations must not write.
     if (i >= params.n_fits || (i + 1u) * RESULT_STRIDE > 4u * arrayLength(&results)
         || N_QUADS * params.n_fits > arrayLength(&values)
-        || (HAS_WEIGHTS && N_QUADS * params.n_fits > arrayLength(&weights))) {
+        || (WEIGHTS_BOUND && N_QUADS * params.n_fits > arrayLength(&weights))) {
         return;
     }
     FIT_INDEX = i;

@@ -693,7 +693,7 @@ fn masked_values_far_from_unit_magnitude_fall_back_to_weights() {
     assert_eq!(masked, weighted, "the same kernel and upload");
     assert!(masked.iter().all(|r| r.status == Status::Converged && r.n_valid == m - 1));
     assert!(masked[7].scale > 1e6, "{:?}", masked[7]);
-    // The colour kernel, which fits values as they are, reads the same buffers either way: three
+    // The colour kernel, which fits values as they are (unscaled), falls back likewise: three
     // channels of the same values, each observation-major block.
     use tson_engine::gpu::fit::colour::{fit_rgb_batch, fit_rgb_batch_masked, RgbBatch};
     let (values, weights, zeroed) = (values.repeat(3), weights.repeat(3), zeroed.repeat(3));

@@ -27,8 +27,8 @@ pub struct KernelArgs {
     /// The solver (default: the GPU's, plain LM).
     #[arg(long, value_enum)]
     pub solver: Option<SolverArg>,
-    /// The kernel of a batch with weights given (the colour kernel of a capture set's masked
-    /// pixels; the single-channel one reads its 0/1 weights from the values, otherwise the same).
+    /// The kernel of a batch with weights given (a capture set's masked pixels run in a kernel
+    /// that reads its 0/1 weights from the values, otherwise the same).
     #[arg(long)]
     pub weights: bool,
     /// The colour kernel (σ and the specular weight shared, the albedo per channel).

@@ -15,6 +15,8 @@ const FIT_MODEL: u32 = 2u;
 const SOLVER_PLAIN: bool = true;
 const LOBE_PROBE: bool = true;
 
+const WEIGHTS_BOUND: bool = true;
+
 fn solve() -> RgbChosen {
     return rgb_fit_model(FIT_MODEL);
 }

@@ -598,10 +598,14 @@ pub(crate) enum Loads {
     /// As `RootWeights` for 0/1 weights that the values carry: a masked value is uploaded as
     /// `MASKED` (weight 0, value 0), any other has weight 1; no weights' buffer is read.
     MaskedValues,
+    /// As `Weights` for the colour kernel's 0/1 weights that the values carry, channel by
+    /// channel: a masked value is uploaded as `MASKED` (weight 0, value 0), any other has weight
+    /// 1; no weights' buffer is read.
+    MaskedChannels,
 }
 
 /// What a masked observation's value is uploaded as, where the values carry the masks
-/// (`Loads::MaskedValues`): −2¹²⁶, which no fitted value reaches (uploads leave values within
+/// (`Loads::MaskedValues`, `Loads::MaskedChannels`): −2¹²⁶, which no fitted value reaches (uploads leave values within
 /// 2²⁰ of unit magnitude unscaled, and scale the others), and which its shortest decimal, the
 /// kernel's literal, names exactly.
 pub(crate) const MASKED: f32 = -8.507059e37;
@@ -626,7 +630,7 @@ pub(crate) fn quad_loads(
     let _ = writeln!(out, "const N_QUADS: u32 = {}u;\n\nfn {name}(i: u32) {{\n    let n = params.n_fits;", quads(rows));
     let arrays: &[(&str, &str)] = match loads {
         Loads::Weights | Loads::RootWeights => &[("values", "YS"), ("weights", "WS")],
-        Loads::Values | Loads::MaskedValues => &[("values", "YS")],
+        Loads::Values | Loads::MaskedValues | Loads::MaskedChannels => &[("values", "YS")],
     };
     for &(buffer, array) in arrays {
         if m <= UNROLL_MAX {
@@ -669,6 +673,22 @@ pub(crate) fn quad_loads(
             let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {}\n    }}", root("j"));
         }
         out.push_str("    FIT_WSUM = wsum;\n    FIT_N = n_valid;\n");
+    }
+    if loads == Loads::MaskedChannels {
+        let unmask = |j: &str| {
+            format!(
+                "let masked = YS[{j}] == vec3<f32>({});\n        WS[{j}] = select(vec3<f32>(1.0), vec3<f32>(0.0), masked);\n        \
+                 YS[{j}] = select(YS[{j}], vec3<f32>(0.0), masked);",
+                lit(MASKED as f64)
+            )
+        };
+        if m <= UNROLL_MAX {
+            for j in 0..m {
+                let _ = writeln!(out, "    {{\n        {}\n    }}", unmask(&format!("{j}u")));
+            }
+        } else {
+            let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {}\n    }}", unmask("j"));
+        }
     }
     out.push_str("}\n\n");
 }

@@ -14,9 +14,10 @@ use super::codegen::{
     torrance_sparrow_of, v, v3, Expr, Loads, ObservationCode, Ops, Pass, Stmt,
 };
 use super::gpu_config;
+use super::grey::Weighting;
 use super::layout::{
-    fit_in_mask_pieces, upload_designs, upload_masks_as_weights, upload_plain, upload_tile, upload_weights, FitDesigns,
-    Order, Source,
+    fit_in_mask_pieces, upload_designs, upload_masked_channels, upload_masks_as_weights, upload_plain, upload_tile,
+    upload_weights, FitDesigns, MaskCounts, Order, Source,
 };
 use crate::fit::rgb::{finish_rgb, invalid, n_params, RgbFitResult, RgbStdErrors, CHANNELS};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Status};
@@ -150,21 +151,32 @@ pub(crate) fn passes(interreflection: bool) -> [(&'static str, Pass); 3] {
     ]
 }
 
-/// The complete WGSL module of a colour batch.
+/// The complete WGSL module of a colour batch (with its weights given where `has_weights`).
 pub fn kernel_source(design: &Design, config: &FitConfig, has_weights: bool, per_fit: bool) -> String {
+    kernel_source_with(design, config, Weighting::of(has_weights), per_fit)
+}
+
+/// `kernel_source` with its weighting.
+pub fn kernel_source_with(design: &Design, config: &FitConfig, weighting: Weighting, per_fit: bool) -> String {
+    let has_weights = weighting != Weighting::Unweighted;
     let unroll = hot_code(design, per_fit);
     let (uses_lambert, uses_lm) = match config.model {
         ModelChoice::Auto => (true, true),
         ModelChoice::Fixed(m) => (m == FitModel::Lambert, m != FitModel::Lambert),
     };
     let mut out = batch_constants(design, config, has_weights, per_fit);
+    let _ = writeln!(out, "const WEIGHTS_BOUND: bool = {};\n", weighting == Weighting::Given);
     let _ = write!(
         out,
         "fn solve() -> RgbChosen {{\n    return {};\n}}\n\n",
         if config.model == ModelChoice::Auto { "rgb_fit_auto()" } else { "rgb_fit_model(FIT_MODEL)" }
     );
     let m = design.len();
-    let loads = if has_weights { Loads::Weights } else { Loads::Values };
+    let loads = match weighting {
+        Weighting::Unweighted => Loads::Values,
+        Weighting::Given => Loads::Weights,
+        Weighting::Masked => Loads::MaskedChannels,
+    };
     quad_loads(&mut out, "load_texel", m, 3 * m, loads, &|row, j| {
         format!("vec3<f32>({}, {}, {})", row(j), row(m + j), row(2 * m + j))
     });
@@ -252,28 +264,38 @@ pub fn fit_rgb_batch_with(
 /// `gpu::fit::prepare`).
 pub fn prepare_rgb(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool) -> Result<()> {
     let config = gpu_config(config);
-    for masked in [false, true] {
-        let of = kernel_of(design, &config, masked, per_fit);
-        CompiledFit::new(ctx, &of, || kernel_source(design, &config, masked, per_fit))?;
+    for weighting in [Weighting::Unweighted, Weighting::Masked] {
+        compile(ctx, design, &config, weighting, per_fit)?;
     }
     Ok(())
 }
 
-fn kernel_of<'a>(design: &'a Design, config: &'a FitConfig, has_weights: bool, per_fit: bool) -> KernelOf<'a> {
-    KernelOf {
-        name: "fit-rgb",
+fn compile(
+    ctx: &GpuContext,
+    design: &Design,
+    config: &FitConfig,
+    weighting: Weighting,
+    per_fit: bool,
+) -> Result<CompiledFit> {
+    let of = KernelOf {
+        name: match weighting {
+            Weighting::Unweighted | Weighting::Given => "fit-rgb",
+            Weighting::Masked => "fit-rgb-masked",
+        },
         entry_point: "fit_rgb_batch",
         result_stride: RESULT_STRIDE,
         design,
         config,
-        has_weights,
+        has_weights: weighting != Weighting::Unweighted,
         per_fit,
-    }
+    };
+    CompiledFit::new(ctx, &of, || kernel_source_with(design, config, weighting, per_fit))
 }
 
 /// Fits colour texels in which a value that is not finite is a masked observation (as
 /// `gpu::fit::fit_batch_masked`): the texels with every value valid run in the kernel without
-/// weights, the others with 0/1 weights.
+/// weights, the others in the kernel with 0/1 weights carried by the values
+/// (`Weighting::Masked`).
 pub fn fit_rgb_batch_masked(
     ctx: &GpuContext,
     design: &Design,
@@ -306,11 +328,17 @@ fn fit_rgb_source(
     let m = design.len();
     let n = source.fits();
     let config = gpu_config(config);
-    let (has_weights, per_fit) = (source.weights.is_some() || source.masked_nonfinite, designs.is_some());
-    let of = kernel_of(design, &config, has_weights, per_fit);
-    let kernel = crate::stages::time("fit: compile kernel", || {
-        CompiledFit::new(ctx, &of, || kernel_source(design, &config, has_weights, per_fit))
-    })?;
+    let per_fit = designs.is_some();
+    // Masks carried by the values, where the upload finds them plain; else the weights' buffer.
+    let weighting = match (source.weights, source.masked_nonfinite) {
+        (None, false) => Weighting::Unweighted,
+        (None, true) => Weighting::Masked,
+        (Some(_), _) => Weighting::Given,
+    };
+    let kernel_of =
+        |weighting| crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, weighting, per_fit));
+    let kernel = kernel_of(weighting)?;
+    let mut given = None;
     let rows = CHANNELS * m;
     let per_tile = fits_per_tile(ctx, if per_fit { (16 * quads(rows)).max(32 * m) } else { 16 * quads(rows) });
     let mut results = Vec::with_capacity(n);
@@ -318,24 +346,25 @@ fn fit_rgb_source(
         let count = per_tile.min(n - first);
         let upload_started = std::time::Instant::now();
         // Without weights, copied as it is and checked on the way (every texel then has every
-        // value valid); masked by its values that are not finite, the values and their 0/1
-        // weights written and counted in one pass. Where the copy finds a value not finite or far
-        // from unit magnitude, or with weights given, each texel is checked and the tile uploaded
-        // again, invalid texels as zeros.
-        let fused = match (source.weights, source.masked_nonfinite) {
-            (None, false) => upload_plain(ctx, "fit values", source, rows, first, count)
+        // value valid); masked by its values that are not finite, likewise, masked values written
+        // as `codegen::MASKED` and counted in one pass, or, where a valid value is far from unit
+        // magnitude, with their 0/1 weights in the weights' buffer. Where the plain copy finds a
+        // value not finite or far from unit magnitude, or with weights given, each texel is
+        // checked and the tile uploaded again, invalid texels as zeros.
+        let fused = match weighting {
+            Weighting::Unweighted => upload_plain(ctx, "fit values", source, rows, first, count)
                 .map(|values| (values, None, vec![Some((rows, m)); count])),
-            (None, true) => {
-                let (v, w, counts) = upload_masks_as_weights(ctx, source, m, CHANNELS, first, count);
-                let checks = counts.iter().map(|n| {
-                    n.per_channel
-                        .iter()
-                        .all(|&c| c > 0)
-                        .then(|| (n.per_channel.iter().map(|&c| c as usize).sum(), n.complete as usize))
-                });
-                Some((v, Some(w), checks.collect()))
+            Weighting::Masked => {
+                let (v, w, counts) = match upload_masked_channels(ctx, source, m, CHANNELS, first, count) {
+                    Some((v, counts)) => (v, None, counts),
+                    None => {
+                        let (v, w, counts) = upload_masks_as_weights(ctx, source, m, CHANNELS, first, count);
+                        (v, Some(w), counts)
+                    }
+                };
+                Some((v, w, counts.iter().map(mask_check).collect()))
             }
-            (Some(_), _) => None,
+            Weighting::Given => None,
         };
         let (values, weights, checks) = match fused {
             Some(uploaded) => uploaded,
@@ -344,12 +373,19 @@ fn fit_rgb_source(
                 // The uploads need only which texels are valid.
                 let valid: Vec<Option<usize>> = checks.iter().map(|c| c.map(|(pairs, _)| pairs)).collect();
                 let values = upload_tile(ctx, "fit values", source, rows, first, &valid, None);
-                let weights = has_weights.then(|| upload_weights(ctx, source, rows, first, &valid));
+                let weights =
+                    (weighting != Weighting::Unweighted).then(|| upload_weights(ctx, source, rows, first, &valid));
                 (values, weights, checks)
             }
         };
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
+        // Masks that the values could not carry went in the weights' buffer: the kernel that
+        // reads it, compiled once.
+        if weighting == Weighting::Masked && weights.is_some() && given.is_none() {
+            given = Some(kernel_of(Weighting::Given)?);
+        }
+        let kernel = if weights.is_some() { given.as_ref().unwrap_or(&kernel) } else { &kernel };
         let kernel_started = std::time::Instant::now();
         let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
@@ -362,6 +398,12 @@ fn fit_rgb_source(
         crate::stages::add("fit: statistics", results_s);
     }
     Ok(results)
+}
+
+/// A masked texel's check from its counts: its valid (observation, channel) pairs and complete
+/// captures, or None where a channel has no valid observation.
+fn mask_check(n: &MaskCounts) -> Option<(usize, usize)> {
+    n.per_channel.iter().all(|&c| c > 0).then(|| (n.per_channel.iter().map(|&c| c as usize).sum(), n.complete as usize))
 }
 
 fn to_result(r: &[f32], check: Option<(usize, usize)>, config: &FitConfig) -> RgbFitResult {

@@ -540,11 +540,89 @@ pub(crate) struct MaskCounts {
     pub complete: u32,
 }
 
+/// What a piece of a tile's masked colour upload counts, per fit: the valid values of each
+/// channel, and the observations masked in some channel (fit k's observation j at k·m + j).
+struct MaskPiece {
+    counts: Vec<MaskCounts>,
+    incomplete: Vec<bool>,
+    /// The magnitudes of the valid values.
+    range: (u32, u32),
+}
+
+impl MaskPiece {
+    fn new(len: usize, m: usize) -> MaskPiece {
+        MaskPiece { counts: vec![MaskCounts::default(); len], incomplete: vec![false; len * m], range: NO_VALUES }
+    }
+
+    /// Notes value `o` of fit k's channel c, observation j (of `m`); whether it is valid.
+    fn note(&mut self, k: usize, c: usize, j: usize, m: usize, o: f32) -> bool {
+        let finite = o.is_finite();
+        self.counts[k].per_channel[c] += u32::from(finite);
+        self.incomplete[k * m + j] |= !finite;
+        finite
+    }
+
+    /// Each fit's counts, in order.
+    fn counts(pieces: Vec<MaskPiece>, m: usize) -> Vec<MaskCounts> {
+        pieces
+            .into_iter()
+            .flat_map(|MaskPiece { mut counts, incomplete, .. }| {
+                for (k, n) in counts.iter_mut().enumerate() {
+                    n.complete = incomplete[k * m..(k + 1) * m].iter().filter(|&&i| !i).count() as u32;
+                }
+                counts
+            })
+            .collect()
+    }
+}
+
+/// The fits `first .. first + count` of a source of `channels` (≤ 3) × `m` rows whose masked
+/// observations are its values that are not finite, with no weights given, as the colour kernel
+/// that reads the masks from the values takes them (`Weighting::Masked`): in one pass on all
+/// cores, masked values written as `codegen::MASKED`, each fit's valid values counted and their
+/// magnitudes checked on the way. The buffer and the counts if every valid value is plain
+/// (`plain_magnitudes`: none can then be taken for `MASKED`), else None.
+pub(crate) fn upload_masked_channels(
+    ctx: &GpuContext,
+    source: &Source<'_>,
+    m: usize,
+    channels: usize,
+    first: usize,
+    count: usize,
+) -> Option<(wgpu::Buffer, Vec<MaskCounts>)> {
+    debug_assert!(source.masked_nonfinite && source.weights.is_none() && channels <= 3);
+    let rows = channels * m;
+    let size = (count * quads(rows) * 16) as u64;
+    let mut pieces = Vec::new();
+    let values = ctx.buffer_filled("fit values", size, wgpu::BufferUsages::STORAGE, |values| {
+        pieces = write_quads(
+            [values],
+            count,
+            rows,
+            |r, fits, [out], piece: &mut MaskPiece| {
+                let (c, j) = (r / m, r % m);
+                source.gather(r, first, fits, out, |_, v| v);
+                let (mut largest, mut smallest) = piece.range;
+                for (k, o) in out.iter_mut().enumerate() {
+                    let finite = piece.note(k, c, j, m, *o);
+                    let bits = if finite { o.to_bits() & 0x7fff_ffff } else { 0 };
+                    (largest, smallest) = (largest.max(bits), smallest.min(bits.wrapping_sub(1)));
+                    *o = if finite { *o } else { MASKED };
+                }
+                piece.range = (largest, smallest);
+            },
+            |len| MaskPiece::new(len, m),
+        );
+    });
+    let range = pieces.iter().fold(NO_VALUES, |a, p| combined(a, p.range));
+    plain_magnitudes(range).then(|| (values, MaskPiece::counts(pieces, m)))
+}
+
 /// The fits `first .. first + count` of a source of `channels` (≤ 3) × `m` rows whose masked
 /// observations are its values that are not finite, with no weights given, as a kernel with a
-/// weights' buffer takes them (the colour kernel, which fits values as they are): the values
-/// (masked ones as 0) and their 0/1 weights written into both buffers in one pass on all cores,
-/// each fit's valid values counted on the way.
+/// weights' buffer takes them (the colour kernel, which fits values as they are, where the values
+/// cannot carry the masks): the values (masked ones as 0) and their 0/1 weights written into both
+/// buffers in one pass on all cores, each fit's valid values counted on the way.
 pub(crate) fn upload_masks_as_weights(
     ctx: &GpuContext,
     source: &Source<'_>,
@@ -554,11 +632,6 @@ pub(crate) fn upload_masks_as_weights(
     count: usize,
 ) -> (wgpu::Buffer, wgpu::Buffer, Vec<MaskCounts>) {
     debug_assert!(source.masked_nonfinite && source.weights.is_none() && channels <= 3);
-    struct Piece {
-        counts: Vec<MaskCounts>,
-        /// Fit k's observation j masked in some channel, at k·m + j.
-        incomplete: Vec<bool>,
-    }
     let rows = channels * m;
     let size = (count * quads(rows) * 16) as u64;
     let mut pieces = Vec::new();
@@ -569,32 +642,20 @@ pub(crate) fn upload_masks_as_weights(
                 [values, weights],
                 count,
                 rows,
-                |r, fits, [out, weight], piece: &mut Piece| {
+                |r, fits, [out, weight], piece: &mut MaskPiece| {
                     let (c, j) = (r / m, r % m);
                     source.gather(r, first, fits, out, |_, v| v);
                     for (k, (o, w)) in out.iter_mut().zip(weight.iter_mut()).enumerate() {
-                        let finite = o.is_finite();
+                        let finite = piece.note(k, c, j, m, *o);
                         *w = f32::from(u8::from(finite));
                         *o = if finite { *o } else { 0.0 };
-                        piece.counts[k].per_channel[c] += u32::from(finite);
-                        piece.incomplete[k * m + j] |= !finite;
                     }
                 },
-                |len| Piece { counts: vec![MaskCounts::default(); len], incomplete: vec![false; len * m] },
+                |len| MaskPiece::new(len, m),
             );
         }));
     });
-    let counts = pieces
-        .into_iter()
-        .flat_map(|p| {
-            let Piece { mut counts, incomplete, .. } = p;
-            for (k, n) in counts.iter_mut().enumerate() {
-                n.complete = incomplete[k * m..(k + 1) * m].iter().filter(|&&i| !i).count() as u32;
-            }
-            counts
-        })
-        .collect();
-    (values, weights.expect("filled"), counts)
+    (values, weights.expect("filled"), MaskPiece::counts(pieces, m))
 }
 
 /// Uploads the values of fits `first .. first + checks.len()` of `source` (`rows` rows:

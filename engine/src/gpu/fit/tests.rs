@@ -202,8 +202,27 @@ fn the_generated_kernels_match_their_golden_copies() {
         ),
         ("fit-auto-weights.wgsl", grey::kernel_source(&d, &config(ModelChoice::Auto, Solver::Plain), true, false)),
         (
+            "fit-auto-masked.wgsl",
+            grey::kernel_source_with(
+                &d,
+                &config(ModelChoice::Auto, Solver::Plain),
+                grey::Weighting::Masked,
+                false,
+                super::codegen::ObservationCode::Unrolled,
+            ),
+        ),
+        (
             "fit-rgb-tson-weights.wgsl",
             colour::kernel_source(&d, &config(ModelChoice::Fixed(FitModel::Tson), Solver::Plain), true, false),
+        ),
+        (
+            "fit-rgb-tson-masked.wgsl",
+            colour::kernel_source_with(
+                &d,
+                &config(ModelChoice::Fixed(FitModel::Tson), Solver::Plain),
+                grey::Weighting::Masked,
+                false,
+            ),
         ),
     ];
     let bless = std::env::var_os("TSON_BLESS").is_some();
