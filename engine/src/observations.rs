@@ -100,8 +100,31 @@ pub fn luminance_weight(values: [f32; 3], weights: [f32; 3]) -> f32 {
     }
 }
 
-/// Where a decoded image's channel goes: (image, channel, values, their weights).
-type PlaneSink<'a> = &'a (dyn Fn(usize, usize, &[f32], Option<&[f32]>) -> Result<()> + Sync);
+/// Writes a decoded image's channel: its values, and their weights where the set has them.
+type Fill<'a> = &'a mut dyn FnMut(&mut [f32], Option<&mut [f32]>);
+
+/// `all` (None: nothing) cut into `count` places of `n` values each, for threads to fill at once.
+fn places(all: Option<&mut [f32]>, n: usize, count: usize) -> Vec<Mutex<Option<&mut [f32]>>> {
+    let mut rest = all;
+    (0..count)
+        .map(|_| {
+            let (place, tail) = match rest.take() {
+                Some(r) => r.split_at_mut(n),
+                None => return Mutex::new(None),
+            };
+            rest = Some(tail);
+            Mutex::new(Some(place))
+        })
+        .collect()
+}
+
+/// Where a decoded image's channel goes: (image, channel, fill), `fill` called once with the
+/// channel's place (its texels' values, and weights where the set has them).
+type PlaneSink<'a> = &'a (dyn Fn(usize, usize, Fill<'_>) -> Result<()> + Sync);
+
+/// The working memory of one band's pixels that `tson fit --band-mib` defaults to, MiB: the
+/// 1024² paper sets' luminance in one band.
+pub const DEFAULT_BAND_MIB: u64 = 512;
 
 /// Bytes of memory one texel takes in a band, per channel and capture: its value (f32), and its
 /// weight (f32) in a set with weights.
@@ -200,60 +223,66 @@ impl Bands {
                 Some(w) => rows_values.iter().zip(w).map(|(v, w)| if v.is_finite() { *w } else { 0.0 }).collect(),
                 None => rows_values.iter().map(|v| if v.is_finite() { 1.0 } else { 0.0 }).collect(),
             });
+            // Each channel written straight into its place: the luminance computed there, or the
+            // channel taken out of the interleaved pixels.
             if keep == Channels::Luminance && pc == 3 {
-                // +∞ and −∞ in different channels sum to NaN: masked either way.
-                let p = rows_values;
-                let y: Vec<f32> = (0..n)
-                    .map(|i| LUMINANCE[0] * p[3 * i] + LUMINANCE[1] * p[3 * i + 1] + LUMINANCE[2] * p[3 * i + 2])
-                    .collect();
-                let wy: Option<Vec<f32>> = weights.as_ref().map(|w| {
-                    (0..n)
-                        .map(|i| luminance_weight([0, 1, 2].map(|c| p[3 * i + c]), [0, 1, 2].map(|c| w[3 * i + c])))
-                        .collect()
-                });
-                write(j, 0, &y, wy.as_deref())?;
-            } else if pc == 1 {
-                for c in 0..channels {
-                    write(j, c, rows_values, weights.as_deref())?;
-                }
+                write(j, 0, &mut |y, wy| {
+                    // +∞ and −∞ in different channels sum to NaN: masked either way.
+                    for (y, p) in y.iter_mut().zip(rows_values.chunks_exact(3)) {
+                        *y = LUMINANCE[0] * p[0] + LUMINANCE[1] * p[1] + LUMINANCE[2] * p[2];
+                    }
+                    if let (Some(wy), Some(w)) = (wy, &weights) {
+                        for ((wy, p), w) in wy.iter_mut().zip(rows_values.chunks_exact(3)).zip(w.chunks_exact(3)) {
+                            *wy = luminance_weight([p[0], p[1], p[2]], [w[0], w[1], w[2]]);
+                        }
+                    }
+                })?;
             } else {
                 for c in 0..channels {
-                    let values: Vec<f32> = (0..n).map(|i| rows_values[i * pc + c]).collect();
-                    let w: Option<Vec<f32>> = weights.as_ref().map(|w| (0..n).map(|i| w[i * pc + c]).collect());
-                    write(j, c, &values, w.as_deref())?;
+                    write(j, c, &mut |out, w_out| {
+                        let channel = |from: &[f32], to: &mut [f32]| {
+                            for (t, p) in to.iter_mut().zip(from.chunks_exact(pc)) {
+                                *t = p[c % pc];
+                            }
+                        };
+                        channel(rows_values, out);
+                        if let (Some(to), Some(w)) = (w_out, &weights) {
+                            channel(w, to);
+                        }
+                    })?;
                 }
             }
             progress(j);
             Ok(())
         };
         let store = if rows_per_band >= height {
-            let pixels = Mutex::new(Pixels {
-                width,
-                height,
-                channels,
-                captures: m,
-                values: vec![0.0; channels * m * n],
-                weights: weighted.then(|| vec![0.0; channels * m * n]),
-            });
-            (0..m).into_par_iter().try_for_each(|j| {
-                place(j, &|j, c, values, weights| {
-                    let mut p = pixels.lock().expect("pixels");
-                    let at = (c * m + j) * n;
-                    p.values[at..at + n].copy_from_slice(values);
-                    if let (Some(all), Some(w)) = (p.weights.as_mut(), weights) {
-                        all[at..at + n].copy_from_slice(w);
-                    }
-                    Ok(())
-                })
-            })?;
-            Store::Memory(Mutex::new(Some(pixels.into_inner().expect("pixels"))))
+            let mut values = vec![0.0; channels * m * n];
+            let mut weights = weighted.then(|| vec![0.0; channels * m * n]);
+            {
+                // Channel c of image j is the place c·m + j, filled by that image's task alone.
+                let (value_places, weight_places) =
+                    (places(Some(&mut values), n, channels * m), places(weights.as_deref_mut(), n, channels * m));
+                (0..m).into_par_iter().try_for_each(|j| {
+                    place(j, &|j, c, fill| {
+                        let mut v = value_places[c * m + j].lock().expect("a place");
+                        let mut w = weight_places[c * m + j].lock().expect("a place");
+                        fill(v.as_deref_mut().expect("values"), w.as_deref_mut());
+                        Ok(())
+                    })
+                })?;
+            }
+            Store::Memory(Mutex::new(Some(Pixels { width, height, channels, captures: m, values, weights })))
         } else {
             let scratch = || tempfile::tempfile().map_err(|e| Error::io(std::env::temp_dir(), e));
             let file = scratch()?;
             let weight_file = if weighted { Some(scratch()?) } else { None };
             let band_texels = rows_per_band * width;
             (0..m).into_par_iter().try_for_each(|j| {
-                place(j, &|j, c, values, weights| {
+                place(j, &|j, c, fill| {
+                    let mut values = vec![0f32; n];
+                    let mut weights = weighted.then(|| vec![0f32; n]);
+                    fill(&mut values, weights.as_deref_mut());
+                    let (values, weights) = (&values[..], weights.as_deref());
                     for (b, first) in (0..n).step_by(band_texels).enumerate() {
                         let count = band_texels.min(n - first);
                         let offset = 4 * (b * channels * m * band_texels + (c * m + j) * count);

@@ -43,7 +43,7 @@ pub struct FitArgs {
     pub rgb: bool,
     /// Working memory for the pixels of one band of texel rows, MiB: larger sets are decoded
     /// once to a scratch file and fitted band by band.
-    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = tson_engine::observations::DEFAULT_BAND_MIB, value_parser = clap::value_parser!(u64).range(1..))]
     pub band_mib: u64,
     /// Exit with code 3 when the fit warns (the maps are still written, warnings and all).
     #[arg(long)]

@@ -3,8 +3,9 @@
 //! texels × the paper's 69 captures written once to a temporary folder as 16-bit PNG and as
 //! float OpenEXR, grey and `--rgb`, timed in rounds beside the batched GPU fit of as many
 //! simulated texels in this process (`tson bench fit`'s plain LM at 1 % noise), so that every
-//! ratio comes from one run on one machine; and `tson export --to gltf` of the maps in the same
-//! rounds, its fitted conversion against `tson fit` on as many texels.
+//! ratio comes from one run on one machine; the decoding alone, in this process, in the same
+//! rounds; and `tson export --to gltf` of the maps in the same rounds, its fitted conversion
+//! against `tson fit` on as many texels.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -12,8 +13,11 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use rayon::prelude::*;
+
 use super::data::texels;
 use super::{Ratio, Spread};
+use crate::capture::{decode, CaptureSet};
 use crate::export::summary::ExportSummary;
 use crate::files::OutputFolder;
 use crate::fit::{Design, FitConfig, Form, Refine};
@@ -21,6 +25,7 @@ use crate::gpu::fit::{self as gpu_fit, Batch};
 use crate::gpu::GpuContext;
 use crate::maps::summary::Summary;
 use crate::maps::Maps;
+use crate::observations::{Bands, Channels, DEFAULT_BAND_MIB};
 use crate::simulate::{simulate_into, Preset, SimulateOptions};
 use crate::{plan, Error, Result};
 
@@ -52,6 +57,29 @@ pub struct JobRow {
     pub peak_rss_bytes: u64,
 }
 
+/// The decoding of one input alone, in the bench's process, in the same rounds: every image read
+/// by its decoder on all cores (`capture::decode::read`: for PNG the inflation and unfiltering,
+/// into 16-bit values), and decoded by `tson fit`'s load into its bands (the decoder, then the
+/// values' meanings, masks and band layout), as the luminance (`tson fit`) and as the three
+/// channels (`--rgb`, through the scratch file where they exceed one band of the default
+/// `--band-mib`), without the kernel's compilation beside it.
+#[derive(Clone, Debug, Serialize)]
+pub struct DecodeRow {
+    pub input: String,
+    /// Bytes of raw pixel data the set decodes to (`Bands::decoded_bytes`).
+    pub raw_bytes: u64,
+    pub decoder: Spread,
+    pub luminance: Spread,
+    pub channels: Spread,
+}
+
+impl DecodeRow {
+    /// MB/s of raw pixel data at the median time of `of`.
+    pub fn mb_per_s(&self, of: &Spread) -> f64 {
+        self.raw_bytes as f64 / 1e6 / of.median.max(1e-9)
+    }
+}
+
 /// `tson export MAPS --to gltf` of the maps of one of the runs, timed in the same rounds: the
 /// fitted conversion of every texel (docs/export.md#the-fitted-targets) against `tson fit` on
 /// the same texels.
@@ -78,6 +106,7 @@ pub struct JobBench {
     /// The batched GPU fit of `size²` simulated texels (plain LM, 1 % noise, warm).
     pub kernel: Spread,
     pub rows: Vec<JobRow>,
+    pub decode: Vec<DecodeRow>,
     pub export: ExportRow,
 }
 
@@ -180,12 +209,36 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
         let wall = timed_process(&o.exe, &[&args[..], &[exported.to_str().expect("same")]].concat())?;
         Ok((wall, ExportSummary::read(&exported)?.fit_s))
     };
+    let sets: Vec<CaptureSet> =
+        inputs.iter().map(|&(_, _, ext)| CaptureSet::open(&scratch.0.join(ext))).collect::<Result<_>>()?;
+    let band_bytes = (DEFAULT_BAND_MIB as usize) << 20;
+    // Each input's decoder alone, then its load as the luminance and as the channels.
+    let decode_once = |set: &CaptureSet| -> Result<([f64; 3], u64)> {
+        let t = Instant::now();
+        set.manifest
+            .images
+            .par_iter()
+            .try_for_each(|im| decode::read(&set.dir.join(&im.file), &|_| f64::INFINITY).map(drop))?;
+        let decoder = t.elapsed().as_secs_f64();
+        let mut raw_bytes = 0;
+        let mut load = |keep| -> Result<f64> {
+            let t = Instant::now();
+            raw_bytes = Bands::load_channels(set, keep, band_bytes, &|_| {})?.decoded_bytes;
+            Ok(t.elapsed().as_secs_f64())
+        };
+        Ok(([decoder, load(Channels::Luminance)?, load(Channels::AsStored)?], raw_bytes))
+    };
     // One untimed round, then the rounds, each command once a round beside the kernel.
     kernel_once()?;
     for &(_, ext, rgb) in &commands {
         run_fit(ext, rgb)?;
     }
     run_export()?;
+    for set in &sets {
+        decode_once(set)?;
+    }
+    let mut decode_times = vec![[(); 3].map(|_| Vec::new()); sets.len()];
+    let mut raw_bytes = vec![0u64; sets.len()];
     let (mut export_walls, mut conversions) = (Vec::new(), Vec::new());
     let mut kernel = Vec::new();
     let mut walls = vec![Vec::new(); commands.len()];
@@ -204,6 +257,13 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
                 let n_valid = maps.get("n_valid").unwrap_or(&[]);
                 masked_share = n_valid.iter().filter(|&&v| (v as usize) < m).count() as f64 / n as f64;
             }
+        }
+        for (s, set) in sets.iter().enumerate() {
+            let (times, bytes) = decode_once(set)?;
+            for (spread, t) in decode_times[s].iter_mut().zip(times) {
+                spread.push(t);
+            }
+            raw_bytes[s] = bytes;
         }
         // The maps of the round's last command, converted.
         let (wall, conversion) = run_export()?;
@@ -235,6 +295,18 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
             }
         })
         .collect::<Vec<JobRow>>();
+    let decode = inputs
+        .iter()
+        .zip(decode_times)
+        .zip(raw_bytes)
+        .map(|((&(input, _, _), [decoder, luminance, channels]), raw_bytes)| DecodeRow {
+            input: input.to_string(),
+            raw_bytes,
+            decoder: Spread::of(decoder),
+            luminance: Spread::of(luminance),
+            channels: Spread::of(channels),
+        })
+        .collect();
     let conversion = Spread::of(conversions);
     let export = ExportRow {
         wall: Spread::of(export_walls),
@@ -242,7 +314,7 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
         conversion,
         bytes: folder_bytes(&exported, None),
     };
-    Ok(JobBench { size: o.size, captures: m, masked_share, input_bytes, kernel, rows, export })
+    Ok(JobBench { size: o.size, captures: m, masked_share, input_bytes, kernel, rows, decode, export })
 }
 
 impl JobBench {
@@ -286,6 +358,28 @@ impl JobBench {
                 r.write_s,
                 r.decoded_mb_per_s,
                 r.peak_rss_bytes as f64 / 1e9
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\nThe decoding alone, in the bench's process, in the same rounds (no kernel compiling beside it): every \
+             image read by its decoder on all cores (for PNG the inflation and unfiltering, into 16-bit values), and \
+             `tson fit`'s load into its bands (the decoder, then the values' meanings, masks and band layout) as the \
+             luminance (`tson fit`) and as the three channels (`--rgb`: through a scratch file where they exceed one \
+             {DEFAULT_BAND_MIB} MiB band). MB/s of raw pixel data at the median time, seconds median [min, max].\n\n\
+             | input | raw pixel data | decoder alone | load, luminance | load, three channels |\n|---|---|---|---|---|"
+        );
+        for d in &self.decode {
+            let cell =
+                |s: &Spread| format!("**{:.0} MB/s**: {:.2} s [{:.2}, {:.2}]", d.mb_per_s(s), s.median, s.min, s.max);
+            let _ = writeln!(
+                md,
+                "| {} | {:.0} MB | {} | {} | {} |",
+                d.input,
+                d.raw_bytes as f64 / 1e6,
+                cell(&d.decoder),
+                cell(&d.luminance),
+                cell(&d.channels)
             );
         }
         let e = &self.export;

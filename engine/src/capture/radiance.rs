@@ -194,13 +194,17 @@ pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path
             let tables: Vec<Vec<f32>> = (0..c)
                 .map(|ch| (0..*n).map(|r| levels.value(r as f64, ch, levels.black_level[ch], c)).collect())
                 .collect();
-            values.iter().enumerate().map(|(i, &r)| tables[i % c][r as usize]).collect()
+            // A pixel's channels at a time: no index arithmetic per value.
+            per_pixel(values, c, |ch, &r| tables[ch][r as usize])
         }
         (Values::Int { values, .. }, Some(dark)) => values
             .iter()
             .enumerate()
             .map(|(i, &r)| levels.value(f64::from(r), i % c, f64::from(frame_at(dark, i)), c))
             .collect(),
+        (Values::Float(values), None) => {
+            per_pixel(values, c, |ch, &r| levels.value(f64::from(r), ch, levels.black_level[ch], c))
+        }
         (Values::Float(values), dark) => values
             .iter()
             .enumerate()
@@ -225,6 +229,24 @@ pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path
         weights: None,
         raw_bytes: stored.raw_bytes,
     })
+}
+
+/// `value(channel, raw)` of every value of interleaved pixels of `c` channels, in order.
+fn per_pixel<T>(raw: &[T], c: usize, value: impl Fn(usize, &T) -> f32) -> Vec<f32> {
+    let mut out = vec![0f32; raw.len()];
+    let pixels = out.chunks_exact_mut(c.max(1)).zip(raw.chunks_exact(c.max(1)));
+    if c == 3 {
+        for (o, r) in pixels {
+            (o[0], o[1], o[2]) = (value(0, &r[0]), value(1, &r[1]), value(2, &r[2]));
+        }
+    } else {
+        for (o, r) in pixels {
+            for (ch, (o, r)) in o.iter_mut().zip(r).enumerate() {
+                *o = value(ch, r);
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]
