@@ -223,8 +223,9 @@ impl Bands {
                 Some(w) => rows_values.iter().zip(w).map(|(v, w)| if v.is_finite() { *w } else { 0.0 }).collect(),
                 None => rows_values.iter().map(|v| if v.is_finite() { 1.0 } else { 0.0 }).collect(),
             });
-            // Each channel written straight into its place: the luminance computed there, or the
-            // channel taken out of the interleaved pixels.
+            // Each channel written straight into its place (a band in memory; for the scratch
+            // file, one channel's buffer then written at its offsets): the luminance computed
+            // there, or the channel taken out of the interleaved pixels.
             if keep == Channels::Luminance && pc == 3 {
                 write(j, 0, &mut |y, wy| {
                     // +∞ and −∞ in different channels sum to NaN: masked either way.

@@ -205,13 +205,10 @@ pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path
         (Values::Float(values), None) => {
             per_pixel(values, c, |ch, &r| levels.value(f64::from(r), ch, levels.black_level[ch], c))
         }
-        (Values::Float(values), dark) => values
+        (Values::Float(values), Some(dark)) => values
             .iter()
             .enumerate()
-            .map(|(i, &r)| {
-                let offset = dark.as_ref().map_or(levels.black_level[i % c], |d| f64::from(frame_at(d, i)));
-                levels.value(f64::from(r), i % c, offset, c)
-            })
+            .map(|(i, &r)| levels.value(f64::from(r), i % c, f64::from(frame_at(dark, i)), c))
             .collect(),
     };
     if let Some(flat) = &frames.flat {

@@ -210,9 +210,9 @@ pub fn load_rows_for_fit(
         let compiling = scope.spawn(|| {
             crate::stages::time("load: kernel compiled beside decoding", || {
                 if request.rgb {
-                    crate::gpu::fit::colour::prepare_rgb(ctx, &design, &request.config, per_fit)
+                    crate::gpu::fit::colour::prepare_rgb(ctx, &design, &request.config, per_fit, set.has_weights())
                 } else {
-                    crate::gpu::fit::prepare(ctx, &design, &request.config, per_fit)
+                    crate::gpu::fit::prepare(ctx, &design, &request.config, per_fit, set.has_weights())
                 }
             })
         });

@@ -33,7 +33,8 @@ pub(crate) struct CompiledFit {
 
 /// Which kernel, and what its WGSL is generated from.
 pub(crate) struct KernelOf<'a> {
-    /// `fit` or `fit-rgb`: with the key below, the name the context caches the kernel under.
+    /// `fit`, `fit-masked`, `fit-rgb` or `fit-rgb-masked`: with the key below, the name the
+    /// context caches the kernel under.
     pub name: &'static str,
     pub entry_point: &'static str,
     pub result_stride: usize,

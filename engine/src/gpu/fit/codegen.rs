@@ -605,9 +605,10 @@ pub(crate) enum Loads {
 }
 
 /// What a masked observation's value is uploaded as, where the values carry the masks
-/// (`Loads::MaskedValues`, `Loads::MaskedChannels`): −2¹²⁶, which no fitted value reaches (uploads leave values within
-/// 2²⁰ of unit magnitude unscaled, and scale the others), and which its shortest decimal, the
-/// kernel's literal, names exactly.
+/// (`Loads::MaskedValues`, `Loads::MaskedChannels`): −2¹²⁶, which no fitted value reaches (the
+/// grey uploads leave values within 2²⁰ of unit magnitude unscaled and scale the others; the
+/// colour upload, which never scales, falls back to a weights' buffer where a value exceeds
+/// 2²⁰), and which its shortest decimal, the kernel's literal, names exactly.
 pub(crate) const MASKED: f32 = -8.507059e37;
 
 /// The generated `fn {name}(i: u32)` that copies fit i's values (and weights) from their quads

@@ -260,11 +260,17 @@ pub fn fit_rgb_batch_with(
     fit_rgb_source(ctx, design, &source, designs, config)
 }
 
-/// Compiles the colour kernels that `fit_rgb_batch_masked` runs for this design (as
+/// Compiles the colour kernels that a capture set's colour fit runs for this design (as
 /// `gpu::fit::prepare`).
-pub fn prepare_rgb(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool) -> Result<()> {
+pub fn prepare_rgb(
+    ctx: &GpuContext,
+    design: &Design,
+    config: &FitConfig,
+    per_fit: bool,
+    has_weights: bool,
+) -> Result<()> {
     let config = gpu_config(config);
-    for weighting in [Weighting::Unweighted, Weighting::Masked] {
+    for &weighting in Weighting::of_capture_set(has_weights) {
         compile(ctx, design, &config, weighting, per_fit)?;
     }
     Ok(())
@@ -347,8 +353,8 @@ fn fit_rgb_source(
         let upload_started = std::time::Instant::now();
         // Without weights, copied as it is and checked on the way (every texel then has every
         // value valid); masked by its values that are not finite, likewise, masked values written
-        // as `codegen::MASKED` and counted in one pass, or, where a valid value is far from unit
-        // magnitude, with their 0/1 weights in the weights' buffer. Where the plain copy finds a
+        // as `codegen::MASKED` and counted in one pass, or, where a valid value is above 2²⁰
+        // (it could be taken for the mask), with their 0/1 weights in the weights' buffer. Where the plain copy finds a
         // value not finite or far from unit magnitude, or with weights given, each texel is
         // checked and the tile uploaded again, invalid texels as zeros.
         let fused = match weighting {

@@ -276,6 +276,16 @@ pub enum Weighting {
 }
 
 impl Weighting {
+    /// The kernels a capture set's fit runs: with weights (brackets), the one that reads them;
+    /// otherwise the unweighted one and the one that reads the masks from the values.
+    pub(crate) fn of_capture_set(has_weights: bool) -> &'static [Weighting] {
+        if has_weights {
+            &[Weighting::Given]
+        } else {
+            &[Weighting::Unweighted, Weighting::Masked]
+        }
+    }
+
     /// Given weights, or none.
     pub(crate) fn of(has_weights: bool) -> Weighting {
         if has_weights {
@@ -589,14 +599,16 @@ pub(crate) fn compile(
     CompiledFit::new(ctx, &of, || kernel_source_with(design, config, weighting, per_fit, hot_code(design, per_fit)))
 }
 
-/// Compiles the kernels that `fit_batch_masked` runs for this design (each fit with its own
-/// design if `per_fit`): the one for fits with every observation valid, then the one for fits
-/// with masked observations, so that a later fit finds them ready. A caller compiles them while
-/// it still loads the data.
-pub fn prepare(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool) -> Result<()> {
+/// Compiles the kernels that a capture set's fit runs for this design (each fit with its own
+/// design if `per_fit`), so that the fit finds them ready: for a set with weights the one that
+/// reads them; otherwise `fit_batch_masked`'s, the one for fits with every observation valid and
+/// the one for fits with masked observations. A caller compiles them while it still loads the data.
+pub fn prepare(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool, has_weights: bool) -> Result<()> {
     let config = gpu_config(config);
-    compile(ctx, design, &config, Weighting::Unweighted, per_fit)?;
-    compile(ctx, design, &config, Weighting::Masked, per_fit).map(drop)
+    for &weighting in Weighting::of_capture_set(has_weights) {
+        compile(ctx, design, &config, weighting, per_fit)?;
+    }
+    Ok(())
 }
 
 /// `fit_batch`, each fit with its own design where `designs` is given (`design` then only gives

@@ -545,13 +545,13 @@ pub(crate) struct MaskCounts {
 struct MaskPiece {
     counts: Vec<MaskCounts>,
     incomplete: Vec<bool>,
-    /// The magnitudes of the valid values.
-    range: (u32, u32),
+    /// The largest magnitude of a valid value, as its bits (0 for none).
+    largest: u32,
 }
 
 impl MaskPiece {
     fn new(len: usize, m: usize) -> MaskPiece {
-        MaskPiece { counts: vec![MaskCounts::default(); len], incomplete: vec![false; len * m], range: NO_VALUES }
+        MaskPiece { counts: vec![MaskCounts::default(); len], incomplete: vec![false; len * m], largest: 0 }
     }
 
     /// Notes value `o` of fit k's channel c, observation j (of `m`); whether it is valid.
@@ -579,9 +579,10 @@ impl MaskPiece {
 /// The fits `first .. first + count` of a source of `channels` (≤ 3) × `m` rows whose masked
 /// observations are its values that are not finite, with no weights given, as the colour kernel
 /// that reads the masks from the values takes them (`Weighting::Masked`): in one pass on all
-/// cores, masked values written as `codegen::MASKED`, each fit's valid values counted and their
-/// magnitudes checked on the way. The buffer and the counts if every valid value is plain
-/// (`plain_magnitudes`: none can then be taken for `MASKED`), else None.
+/// cores, masked values written as `codegen::MASKED`, each fit's valid values counted and the
+/// largest magnitude found on the way. The buffer and the counts if no valid value is as large as
+/// 2²⁰ allows (the colour kernel fits values unscaled, so only a large one could be taken for
+/// `MASKED`; small ones need no scaling either), else None.
 pub(crate) fn upload_masked_channels(
     ctx: &GpuContext,
     source: &Source<'_>,
@@ -602,20 +603,25 @@ pub(crate) fn upload_masked_channels(
             |r, fits, [out], piece: &mut MaskPiece| {
                 let (c, j) = (r / m, r % m);
                 source.gather(r, first, fits, out, |_, v| v);
-                let (mut largest, mut smallest) = piece.range;
+                let mut largest = piece.largest;
                 for (k, o) in out.iter_mut().enumerate() {
                     let finite = piece.note(k, c, j, m, *o);
-                    let bits = if finite { o.to_bits() & 0x7fff_ffff } else { 0 };
-                    (largest, smallest) = (largest.max(bits), smallest.min(bits.wrapping_sub(1)));
+                    largest = largest.max(if finite { o.to_bits() & 0x7fff_ffff } else { 0 });
                     *o = if finite { *o } else { MASKED };
                 }
-                piece.range = (largest, smallest);
+                piece.largest = largest;
             },
             |len| MaskPiece::new(len, m),
         );
     });
-    let range = pieces.iter().fold(NO_VALUES, |a, p| combined(a, p.range));
-    plain_magnitudes(range).then(|| (values, MaskPiece::counts(pieces, m)))
+    let largest = pieces.iter().map(|p| p.largest).max().unwrap_or(0);
+    unscaled_values_carry_masks(largest).then(|| (values, MaskPiece::counts(pieces, m)))
+}
+
+/// Whether values uploaded unscaled, the largest magnitude's bits `largest`, leave `MASKED`
+/// unmistakable: none is above 2²⁰ (however small, a value is not near −2¹²⁶).
+fn unscaled_values_carry_masks(largest: u32) -> bool {
+    largest <= 1_048_576f32.to_bits()
 }
 
 /// The fits `first .. first + count` of a source of `channels` (≤ 3) × `m` rows whose masked
@@ -726,10 +732,21 @@ pub(crate) fn upload_weights(
 
 #[cfg(test)]
 mod tests {
-    use super::{combined, magnitudes, plain_magnitudes};
+    use super::{combined, magnitudes, plain_magnitudes, unscaled_values_carry_masks};
 
     fn plain(values: &[f32]) -> bool {
         plain_magnitudes(magnitudes(values))
+    }
+
+    #[test]
+    fn unscaled_values_carry_masks_unless_one_is_large() {
+        let largest = |values: &[f32]| values.iter().map(|v| v.to_bits() & 0x7fff_ffff).max().unwrap_or(0);
+        for fine in [&[][..], &[0.0, 1e-30, f32::MIN_POSITIVE / 4.0], &[1.0, -1_048_576.0, 0.25]] {
+            assert!(unscaled_values_carry_masks(largest(fine)), "{fine:?}");
+        }
+        for large in [1_048_577.0f32, -2e6, 1e30, super::MASKED] {
+            assert!(!unscaled_values_carry_masks(largest(&[0.5, large])), "{large:e}");
+        }
     }
 
     #[test]
