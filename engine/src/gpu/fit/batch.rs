@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use bytemuck::{Pod, Zeroable};
 
-use super::layout::{observation_buffer, unit_weights};
+use super::layout::{observation_buffer, unit_weights, Source};
 use crate::fit::{Design, FitConfig};
 use crate::gpu::{Binding, GpuContext, Kernel};
 use crate::Result;
@@ -100,6 +100,80 @@ impl CompiledFit {
         let (results, size) = self.results_buffer(ctx, count);
         let encoder = self.dispatch(ctx, values, weights, own, &results, count);
         ctx.read_output(encoder, &results, size, |bytes| consume(bytemuck::cast_slice(bytes)))
+    }
+}
+
+/// How a batch's kernel gets its weights.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Weighting {
+    /// None: every observation counts alike (the literal sums of the design).
+    Unweighted,
+    /// From the weights' buffer.
+    Given,
+    /// 0/1, from the values: a masked value is uploaded as `codegen::MASKED` (a capture set's
+    /// saturated, black or missing pixel), with no weights' buffer. The same arithmetic as
+    /// `Given` with those weights.
+    Masked,
+}
+
+impl Weighting {
+    /// The kernels a capture set's fit runs: with weights (brackets), the one that reads them;
+    /// otherwise the unweighted one and the one that reads the masks from the values.
+    pub(crate) fn of_capture_set(has_weights: bool) -> &'static [Weighting] {
+        if has_weights {
+            &[Weighting::Given]
+        } else {
+            &[Weighting::Unweighted, Weighting::Masked]
+        }
+    }
+
+    /// A source's: masks carried by the values where it masks non-finite values (the upload
+    /// falls back to the weights' buffer for a tile whose values cannot carry them), else its
+    /// weights, or none.
+    pub(crate) fn of_source(source: &Source<'_>) -> Weighting {
+        match (source.weights, source.masked_nonfinite) {
+            (None, false) => Weighting::Unweighted,
+            (None, true) => Weighting::Masked,
+            (Some(_), _) => Weighting::Given,
+        }
+    }
+
+    /// Given weights, or none.
+    pub(crate) fn of(has_weights: bool) -> Weighting {
+        if has_weights {
+            Weighting::Given
+        } else {
+            Weighting::Unweighted
+        }
+    }
+}
+
+/// The kernels a source's tiles run: its weighting's, and for a masked source whose tile's masks
+/// went in the weights' buffer (values the mask could be mistaken for), the kernel that reads
+/// it, compiled on the first such tile.
+pub(crate) struct TileKernels<C> {
+    weighting: Weighting,
+    compile: C,
+    kernel: CompiledFit,
+    given: Option<CompiledFit>,
+}
+
+impl<C: Fn(Weighting) -> Result<CompiledFit>> TileKernels<C> {
+    pub fn new(weighting: Weighting, compile: C) -> Result<TileKernels<C>> {
+        let kernel = crate::stages::time("fit: compile kernel", || compile(weighting))?;
+        Ok(TileKernels { weighting, compile, kernel, given: None })
+    }
+
+    /// The kernel for a tile uploaded with a weights' buffer or without one.
+    pub fn for_tile(&mut self, with_weights: bool) -> Result<&CompiledFit> {
+        if !(with_weights && self.weighting == Weighting::Masked) {
+            return Ok(&self.kernel);
+        }
+        if self.given.is_none() {
+            let given = crate::stages::time("fit: compile kernel", || (self.compile)(Weighting::Given))?;
+            self.given = Some(given);
+        }
+        Ok(self.given.as_ref().expect("compiled above"))
     }
 }
 

@@ -604,6 +604,18 @@ pub(crate) enum Loads {
     MaskedChannels,
 }
 
+/// `body(j)`, the WGSL of one entry j, for every entry: unrolled, each in its own block, up to
+/// `UNROLL_MAX` observations; beyond, a loop over j.
+fn for_each_entry(out: &mut String, m: usize, body: &dyn Fn(&str) -> String) {
+    if m <= UNROLL_MAX {
+        for j in 0..m {
+            let _ = writeln!(out, "    {{\n        {}\n    }}", body(&format!("{j}u")));
+        }
+    } else {
+        let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {}\n    }}", body("j"));
+    }
+}
+
 /// What a masked observation's value is uploaded as, where the values carry the masks
 /// (`Loads::MaskedValues`, `Loads::MaskedChannels`): −2¹²⁶, which no fitted value reaches (the
 /// grey uploads leave values within 2²⁰ of unit magnitude unscaled and scale the others; the
@@ -653,43 +665,35 @@ pub(crate) fn quad_loads(
             );
         }
     }
+    // A masked value becomes weight 0 and value 0, any other weight 1 (`wrap` makes a literal of
+    // the entries' type: f32, or vec3<f32> for a colour's channels).
+    let unmask = |j: &str, wrap: &dyn Fn(&str) -> String| {
+        format!(
+            "let masked = YS[{j}] == {};\n        WS[{j}] = select({}, {}, masked);\n        \
+             YS[{j}] = select(YS[{j}], {}, masked);",
+            wrap(&lit(MASKED as f64)),
+            wrap("1.0"),
+            wrap("0.0"),
+            wrap("0.0")
+        )
+    };
+    let scalar = |x: &str| x.to_string();
     if root_weights {
         let root = |j: &str| match loads {
-            Loads::MaskedValues => format!(
-                "let masked = YS[{j}] == {};\n        WS[{j}] = select(1.0, 0.0, masked);\n        \
-                 YS[{j}] = select(YS[{j}], 0.0, masked);\n        wsum += WS[{j}];\n        n_valid += WS[{j}];",
-                lit(MASKED as f64)
-            ),
+            Loads::MaskedValues => {
+                format!("{}\n        wsum += WS[{j}];\n        n_valid += WS[{j}];", unmask(j, &scalar))
+            }
             _ => format!(
                 "let w = WS[{j}];\n        wsum += w;\n        n_valid += select(0.0, 1.0, w > 0.0);\n        \
                  WS[{j}] = sqrt(w);\n        YS[{j}] = WS[{j}] * YS[{j}];"
             ),
         };
         out.push_str("    var wsum = 0.0;\n    var n_valid = 0.0;\n");
-        if m <= UNROLL_MAX {
-            for j in 0..m {
-                let _ = writeln!(out, "    {{\n        {}\n    }}", root(&format!("{j}u")));
-            }
-        } else {
-            let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {}\n    }}", root("j"));
-        }
+        for_each_entry(out, m, &root);
         out.push_str("    FIT_WSUM = wsum;\n    FIT_N = n_valid;\n");
     }
     if loads == Loads::MaskedChannels {
-        let unmask = |j: &str| {
-            format!(
-                "let masked = YS[{j}] == vec3<f32>({});\n        WS[{j}] = select(vec3<f32>(1.0), vec3<f32>(0.0), masked);\n        \
-                 YS[{j}] = select(YS[{j}], vec3<f32>(0.0), masked);",
-                lit(MASKED as f64)
-            )
-        };
-        if m <= UNROLL_MAX {
-            for j in 0..m {
-                let _ = writeln!(out, "    {{\n        {}\n    }}", unmask(&format!("{j}u")));
-            }
-        } else {
-            let _ = writeln!(out, "    for (var j = 0u; j < N_OBS; j++) {{\n        {}\n    }}", unmask("j"));
-        }
+        for_each_entry(out, m, &|j| unmask(j, &|x| format!("vec3<f32>({x})")));
     }
     out.push_str("}\n\n");
 }

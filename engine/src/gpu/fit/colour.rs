@@ -7,14 +7,13 @@ use std::fmt::Write as _;
 
 use rayon::prelude::*;
 
-use super::batch::{fits_per_tile, CompiledFit, KernelOf};
+use super::batch::{fits_per_tile, CompiledFit, KernelOf, TileKernels, Weighting};
 use super::codegen::{
     acc, acc3, batch_constants, call, dot3, hot_code, lane_sum, let_, lit_expr, oren_nayar_dsigma_factors,
     oren_nayar_factors, oren_nayar_of, quad_loads, quads, torrance_sparrow_dsigma_of, torrance_sparrow_exponent_scale,
     torrance_sparrow_of, v, v3, Expr, Loads, ObservationCode, Ops, Pass, Stmt,
 };
 use super::gpu_config;
-use super::grey::Weighting;
 use super::layout::{
     fit_in_mask_pieces, upload_designs, upload_masked_channels, upload_masks_as_weights, upload_plain, upload_tile,
     upload_weights, FitDesigns, MaskCounts, Order, Source,
@@ -335,16 +334,8 @@ fn fit_rgb_source(
     let n = source.fits();
     let config = gpu_config(config);
     let per_fit = designs.is_some();
-    // Masks carried by the values, where the upload finds them plain; else the weights' buffer.
-    let weighting = match (source.weights, source.masked_nonfinite) {
-        (None, false) => Weighting::Unweighted,
-        (None, true) => Weighting::Masked,
-        (Some(_), _) => Weighting::Given,
-    };
-    let kernel_of =
-        |weighting| crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, weighting, per_fit));
-    let kernel = kernel_of(weighting)?;
-    let mut given = None;
+    let weighting = Weighting::of_source(source);
+    let mut kernels = TileKernels::new(weighting, |weighting| compile(ctx, design, &config, weighting, per_fit))?;
     let rows = CHANNELS * m;
     let per_tile = fits_per_tile(ctx, if per_fit { (16 * quads(rows)).max(32 * m) } else { 16 * quads(rows) });
     let mut results = Vec::with_capacity(n);
@@ -386,12 +377,7 @@ fn fit_rgb_source(
         };
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
-        // Masks that the values could not carry went in the weights' buffer: the kernel that
-        // reads it, compiled once.
-        if weighting == Weighting::Masked && weights.is_some() && given.is_none() {
-            given = Some(kernel_of(Weighting::Given)?);
-        }
-        let kernel = if weights.is_some() { given.as_ref().unwrap_or(&kernel) } else { &kernel };
+        let kernel = kernels.for_tile(weights.is_some())?;
         let kernel_started = std::time::Instant::now();
         let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {

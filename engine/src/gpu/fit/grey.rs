@@ -10,7 +10,7 @@ use std::fmt::Write as _;
 
 use rayon::prelude::*;
 
-use super::batch::{fits_per_tile, CompiledFit, KernelOf};
+use super::batch::{fits_per_tile, CompiledFit, KernelOf, TileKernels, Weighting};
 use super::codegen::{
     acc, add_to, batch_constants, call, hot_code, let_, lit, lit_expr, neg, oren_nayar_dsigma_factors,
     oren_nayar_factors, oren_nayar_of, oren_nayar_scaled, quad_loads, quads, torrance_sparrow_dsigma_of,
@@ -259,40 +259,6 @@ pub(crate) fn sums_full_pass(tson: bool, interreflection: bool) -> Pass {
         ],
         body: [s, terms, sums].concat(),
         finish: vec![],
-    }
-}
-
-/// How a batch's kernel gets its weights.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Weighting {
-    /// None: every observation counts alike (the literal sums of the design).
-    Unweighted,
-    /// From the weights' buffer.
-    Given,
-    /// 0/1, from the values: a masked value is uploaded as `codegen::MASKED` (a capture set's
-    /// saturated, black or missing pixel), with no weights' buffer. The same arithmetic as
-    /// `Given` with those weights.
-    Masked,
-}
-
-impl Weighting {
-    /// The kernels a capture set's fit runs: with weights (brackets), the one that reads them;
-    /// otherwise the unweighted one and the one that reads the masks from the values.
-    pub(crate) fn of_capture_set(has_weights: bool) -> &'static [Weighting] {
-        if has_weights {
-            &[Weighting::Given]
-        } else {
-            &[Weighting::Unweighted, Weighting::Masked]
-        }
-    }
-
-    /// Given weights, or none.
-    pub(crate) fn of(has_weights: bool) -> Weighting {
-        if has_weights {
-            Weighting::Given
-        } else {
-            Weighting::Unweighted
-        }
     }
 }
 
@@ -667,17 +633,9 @@ fn fit_source(
     let n = source.fits();
     let config = gpu_config(config);
     let per_fit = designs.is_some();
-    // Masks carried by the values, where the upload finds them plain; else the weights' buffer.
-    let weighting = match (source.weights, source.masked_nonfinite) {
-        (None, false) => Weighting::Unweighted,
-        (None, true) => Weighting::Masked,
-        (Some(_), _) => Weighting::Given,
-    };
-    let kernel_of =
-        |weighting| crate::stages::time("fit: compile kernel", || compile(ctx, design, &config, weighting, per_fit));
-    let kernel = kernel_of(weighting)?;
+    let weighting = Weighting::of_source(source);
+    let mut kernels = TileKernels::new(weighting, |weighting| compile(ctx, design, &config, weighting, per_fit))?;
     let has_weights = weighting != Weighting::Unweighted;
-    let mut given = None;
 
     // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits
     // within one 2-D dispatch.
@@ -714,12 +672,7 @@ fn fit_source(
         let tile_scales = tile_scales.as_deref();
         let own = designs.map(|d| upload_designs(ctx, &|k| d(first + k), m, 0, count));
         crate::stages::add("fit: check and upload", upload_started.elapsed().as_secs_f64());
-        // Masks that the values could not carry went in the weights' buffer: the kernel that
-        // reads it, compiled once.
-        if weighting == Weighting::Masked && weights.is_some() && given.is_none() {
-            given = Some(kernel_of(Weighting::Given)?);
-        }
-        let kernel = if weights.is_some() { given.as_ref().unwrap_or(&kernel) } else { &kernel };
+        let kernel = kernels.for_tile(weights.is_some())?;
         let kernel_started = std::time::Instant::now();
         let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use naga::{BinaryOperator, Expression, Handle, Literal, MathFunction, Module, ScalarKind, Statement, TypeInner};
 
 use super::codegen::{Ops, PassOps};
-use super::{colour, grey};
+use super::{batch, colour, grey};
 use crate::fit::{Design, FitConfig, FitModel, Form, ModelChoice, Refine, Solver};
 
 /// What evaluating `function` costs, following its calls; `args` are what is known of its
@@ -206,7 +206,7 @@ fn the_generated_kernels_match_their_golden_copies() {
             grey::kernel_source_with(
                 &d,
                 &config(ModelChoice::Auto, Solver::Plain),
-                grey::Weighting::Masked,
+                batch::Weighting::Masked,
                 false,
                 super::codegen::ObservationCode::Unrolled,
             ),
@@ -220,7 +220,7 @@ fn the_generated_kernels_match_their_golden_copies() {
             colour::kernel_source_with(
                 &d,
                 &config(ModelChoice::Fixed(FitModel::Tson), Solver::Plain),
-                grey::Weighting::Masked,
+                batch::Weighting::Masked,
                 false,
             ),
         ),

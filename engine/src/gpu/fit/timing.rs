@@ -1,7 +1,8 @@
 //! The fit kernel alone, timed on one tile of a batch with its data already on the device and
 //! nothing read back between runs: what the kernel-level figures of `tson bench` are measured on.
 
-use super::grey::{compile, Weighting, RESULT_STRIDE};
+use super::batch::Weighting;
+use super::grey::{compile, RESULT_STRIDE};
 use super::layout::{upload_tile, upload_weights, Source};
 use super::{gpu_config, Batch};
 use crate::fit::{Design, FitConfig};
