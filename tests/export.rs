@@ -123,6 +123,25 @@ fn gltf_export_writes_fitted_textures_the_error_map_and_its_summary() {
     let gltf: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("sample.gltf")).unwrap()).unwrap();
     assert_eq!(gltf["materials"][0]["pbrMetallicRoughness"]["metallicFactor"], 0.0);
+
+    // The roughness searched on the CPU (f64 throughout) gives the same material: every 8-bit
+    // texture within one step, the conversion errors within 10⁻⁴.
+    ok(&["export", &d("maps"), "--to", "gltf", "--backend", "cpu", "--out", &d("cpu")]);
+    let cpu = dir.path().join("cpu");
+    assert!(
+        summary.backend.starts_with("gpu (f32") && ExportSummary::read(&cpu).unwrap().backend.starts_with("cpu (f64")
+    );
+    let cpu_errors = &exr_channels(&cpu.join(&summary.error_map))[0].1;
+    for (g, c) in errors.iter().zip(cpu_errors) {
+        assert!((g - c).abs() < 1e-4, "conversion error {g} on the GPU, {c} on the CPU");
+    }
+    for texture in ["base_color.png", "metallic_roughness.png", "specular.png"] {
+        let (g, c) =
+            (image::open(out.join(texture)).unwrap().to_rgba8(), image::open(cpu.join(texture)).unwrap().to_rgba8());
+        for (g, c) in g.pixels().zip(c.pixels()) {
+            assert!((0..4).all(|i| g[i].abs_diff(c[i]) <= 1), "{texture}: {g:?} on the GPU, {c:?} on the CPU");
+        }
+    }
 }
 
 /// OpenPBR's and Blender's diffuse roughness is the EON fit to each texel's diffuse part, not σ:

@@ -354,3 +354,68 @@ fn the_peak_kernels_run_and_report_rates() {
     assert!(peak.flops_per_s.is_finite() && peak.flops_per_s > 1e8, "{} flops/s", peak.flops_per_s);
     assert!(peak.exps_per_s.is_finite() && peak.exps_per_s > 1e8, "{} exps/s", peak.exps_per_s);
 }
+
+/// `tson export`'s fitted conversion, searched on the GPU in f32 and finished in f64, agrees with
+/// the all-f64 CPU fit over texels across the range (σ log-uniform in [10⁻³, 1.5] rad, any
+/// specular fraction and albedo, and the paper's four samples): the roughness to 10⁻³ of itself
+/// where the specular weight is large enough to set it (w ≥ 10⁻³; below, the lobe hardly
+/// changes the BRDF and any r fits alike), the weights to 10⁻³ (a quarter of the 8-bit
+/// textures' step) and the conversion error to 10⁻⁴.
+#[test]
+fn the_fitted_conversion_on_the_gpu_matches_the_cpu() {
+    use tson_engine::export::fitted::{fit_all, Design, Tables};
+    use tson_engine::export::textures::MaterialWeights;
+    let ctx = gpu();
+    let mut seed = 5u64;
+    let mut uniform = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut texels: Vec<(f64, f64, [f64; 3])> = (0..2000)
+        .map(|_| {
+            let sigma = (1e-3f64.ln() + uniform() * (1.5f64 / 1e-3).ln()).exp();
+            let k = uniform() * uniform();
+            (sigma, k, [uniform(), uniform(), uniform()].map(|a| (1.0 - k) * a))
+        })
+        .collect();
+    for (sigma, k) in [(0.3524, 0.0268), (0.3574, 0.005), (0.1064, 0.3140), (0.3819, 0.0808)] {
+        texels.push((sigma, 0.5 * k, [0.5 * (1.0 - k); 3]));
+    }
+    // A black texel (a failed fit) stays black.
+    texels.push((0.2, 0.0, [0.0; 3]));
+    let weights = MaterialWeights {
+        width: texels.len(),
+        height: 1,
+        sigma: texels.iter().map(|t| t.0 as f32).collect(),
+        specular: texels.iter().map(|t| t.1 as f32).collect(),
+        albedo: texels.iter().map(|t| t.2.map(|a| a as f32)).collect(),
+    };
+    let tables = Tables::new(&Design::new());
+    let cpu = fit_all(Backend::Cpu, &tables, &weights).unwrap();
+    let gpu = fit_all(Backend::Gpu(&ctx), &tables, &weights).unwrap();
+    let mut bad = Vec::new();
+    let mut worst = [0.0f64; 3];
+    for (i, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+        let r = if c.specular >= 1e-3 { (g.roughness - c.roughness).abs() / c.roughness } else { 0.0 };
+        let w = (0..3).map(|ch| (g.albedo[ch] - c.albedo[ch]).abs()).fold((g.specular - c.specular).abs(), f64::max);
+        let e = (g.error - c.error).abs();
+        for (worst, x) in worst.iter_mut().zip([r, w, e]) {
+            *worst = worst.max(x);
+        }
+        if r > 1e-3 || w > 1e-3 || e > 1e-4 {
+            bad.push(format!(
+                "texel {i} (σ {:.4}, a_s {:.4}), GPU/CPU: r {:.4}/{:.4} w {:.2e}/{:.2e} e {:.3e}/{:.3e}",
+                texels[i].0, texels[i].1, g.roughness, c.roughness, g.specular, c.specular, g.error, c.error
+            ));
+        }
+    }
+    assert!(
+        bad.is_empty(),
+        "{} of {} texels differ (worst r, weights, error: {worst:?}): {bad:#?}",
+        bad.len(),
+        gpu.len()
+    );
+    assert_eq!(gpu.last(), cpu.last());
+    assert_eq!(gpu.last().unwrap().roughness, 1.0);
+    eprintln!("worst relative r, weights, error: {worst:?}");
+}

@@ -8,13 +8,14 @@ use tson_engine::files::OutputFolder;
 use tson_engine::geometry::Angles;
 use tson_engine::maps::{Maps, MAPS_FILE};
 
+use crate::device;
 use crate::errors::{invalid, OrPy};
 
 /// Exports `maps` (a maps folder or its maps.exr) to `to` (mitsuba, gltf, materialx, blender)
 /// into `out`; `light` and `view` ((θ, φ) in degrees) set the Mitsuba scene. Returns the files
 /// written and, for the fitted targets, export.json's text.
 #[pyfunction]
-#[pyo3(signature = (maps, to, out, light, view, force=false))]
+#[pyo3(signature = (maps, to, out, light, view, force=false, backend="gpu"))]
 pub fn export_maps(
     py: Python<'_>,
     maps: PathBuf,
@@ -23,6 +24,7 @@ pub fn export_maps(
     light: (f64, f64),
     view: (f64, f64),
     force: bool,
+    backend: &str,
 ) -> PyResult<(Vec<String>, Option<String>)> {
     let fitted = match to {
         "mitsuba" => None,
@@ -39,6 +41,11 @@ pub fn export_maps(
     if view.0 >= 90.0 {
         return Err(invalid("view", format!("θ = {}° sees the sample edge-on; choose θ below 90°", view.0)));
     }
+    // Only the fitted targets compute; the Mitsuba export opens no device.
+    let backend = match fitted {
+        Some(_) => Some(device::backend(py, backend)?),
+        None => None,
+    };
     py.detach(|| {
         let path = if maps.is_dir() { maps.join(MAPS_FILE) } else { maps.clone() };
         let m = Maps::read_exr(&path)?;
@@ -51,7 +58,8 @@ pub fn export_maps(
                 Ok((e.files, None))
             }
             Some(f) => {
-                let (e, summary) = export_fitted(f, &path, &m, target)?;
+                let backend = backend.expect("opened for a fitted target");
+                let (e, summary) = export_fitted(f, backend, &path, &m, target)?;
                 Ok((e.files, Some(serde_json::to_string(&summary).expect("a summary serializes"))))
             }
         }

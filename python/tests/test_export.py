@@ -25,6 +25,11 @@ def test_export_writes_what_the_command_writes(maps, tmp_path):
     assert s["format"] == "tson-export/1" and s["target"] == "gltf" and s["conversion_error"]["texels"] == 256
     assert 0 < s["conversion_error"]["median"] < 1
     assert "export.json" in g["files"] and (tmp_path / "gltf" / "sample.gltf").is_file()
+    # The CPU's search is the same code as the command's: the same files.
+    tson.export(maps, "gltf", tmp_path / "gltf-py-cpu", backend="cpu")
+    run_cli("export", maps, "--to", "gltf", "--backend", "cpu", "--out", tmp_path / "gltf-cli-cpu")
+    for f in ("base_color.png", "metallic_roughness.png", "specular.png", "conversion_error.exr"):
+        assert (tmp_path / "gltf-py-cpu" / f).read_bytes() == (tmp_path / "gltf-cli-cpu" / f).read_bytes(), f
 
 
 def test_bad_arguments_are_value_errors_naming_them(maps, tmp_path):
@@ -36,4 +41,6 @@ def test_bad_arguments_are_value_errors_naming_them(maps, tmp_path):
         tson.export(maps, "mitsuba", tmp_path / "c", light=(95, 0))
     with pytest.raises(ValueError, match="none"):
         tson.export(tmp_path / "none", "gltf", tmp_path / "d")
-    assert not any((tmp_path / n).exists() for n in "abcd")
+    with pytest.raises(ValueError, match="backend"):
+        tson.export(maps, "gltf", tmp_path / "e", backend="tpu")
+    assert not any((tmp_path / n).exists() for n in "abcde")

@@ -71,7 +71,13 @@ def plan_next(
     rig: Optional[str] = None,
 ) -> Tuple[str, str]: ...
 def export_maps(
-    maps: str, to: str, out: str, light: Tuple[float, float], view: Tuple[float, float], force: bool = False,
+    maps: str,
+    to: str,
+    out: str,
+    light: Tuple[float, float],
+    view: Tuple[float, float],
+    force: bool = False,
+    backend: str = "gpu",
 ) -> Tuple[List[str], Optional[str]]: ...
 def fit_rows(
     dir: str, first: int, end: int, file: str, rgb: bool, model: str, backend: str, band_mib: int = 512,

@@ -18,6 +18,7 @@ def export(
     light: Tuple[float, float] = (45.0, 180.0),
     view: Tuple[float, float] = (45.0, 0.0),
     force: bool = False,
+    backend: str = "gpu",
 ) -> Dict[str, Any]:
     """Writes the maps folder `maps` (or its ``maps.exr``) for another renderer into the folder
     `out`, whole or not at all, as ``tson export MAPS --to TO --out OUT`` does.
@@ -26,9 +27,10 @@ def export(
     seen from `view`, (θ, φ) in degrees), "gltf", "materialx" or "blender" (each texel's GGX
     dielectric fitted to its TSON BRDF, with the conversion error; for "materialx"'s OpenPBR
     document and for "blender", the EON diffuse fitted to its TSON diffuse part too). An existing `out` is replaced
-    only if tson wrote it, or with `force`. Returns ``{"files": [...], "summary": ...}``, the
+    only if tson wrote it, or with `force`. `backend` is where the fitted targets' roughness is
+    searched: "gpu" (f32, each texel finished in f64) or "cpu" (f64). Returns ``{"files": [...], "summary": ...}``, the
     summary being ``export.json`` (None for "mitsuba")."""
     files, summary = _tson.export_maps(
-        os.fspath(maps), to, os.fspath(out), tuple(map(float, light)), tuple(map(float, view)), force
+        os.fspath(maps), to, os.fspath(out), tuple(map(float, light)), tuple(map(float, view)), force, backend
     )
     return {"files": list(files), "summary": None if summary is None else json.loads(summary)}

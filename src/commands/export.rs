@@ -9,6 +9,7 @@ use tson_engine::geometry::Angles;
 use tson_engine::maps::Maps;
 
 use super::parse_direction;
+use crate::backend::{self, BackendArg};
 use crate::error::{CliError, CliResult};
 
 /// `--to`.
@@ -49,9 +50,13 @@ pub struct ExportArgs {
     /// Replace an existing --out folder that tson did not write.
     #[arg(long)]
     pub force: bool,
+    /// Where the fitted targets' roughness is searched (gltf, materialx, blender): on the GPU in
+    /// f32, each texel finished in f64; or all in f64 on the CPU.
+    #[arg(long, value_enum, default_value = "gpu")]
+    pub backend: BackendArg,
 }
 
-pub fn run(args: ExportArgs, _verbose: bool) -> CliResult {
+pub fn run(args: ExportArgs, verbose: bool) -> CliResult {
     let light = parse_direction("--light", &args.light)?;
     let view = parse_direction("--view", &args.view)?;
     if view.0 >= 90.0 {
@@ -71,7 +76,8 @@ pub fn run(args: ExportArgs, _verbose: bool) -> CliResult {
                 ExportTarget::Materialx => Fitted::MaterialX,
                 _ => Fitted::Blender,
             };
-            let (exported, summary) = export_fitted(target, &path, &maps, out)?;
+            let opened = backend::open(args.backend, verbose)?;
+            let (exported, summary) = export_fitted(target, opened.backend(), &path, &maps, out)?;
             let e = summary.conversion_error;
             println!(
                 "conversion error (relative RMS over the hemisphere) over {} texels: median {:.4}, 95th percentile {:.4}, max {:.4}; fitted in {:.2} s",

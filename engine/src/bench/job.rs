@@ -85,6 +85,8 @@ impl DecodeRow {
 /// the same texels.
 #[derive(Clone, Debug, Serialize)]
 pub struct ExportRow {
+    /// `--backend`: where the roughness is searched.
+    pub backend: String,
     /// Wall time of the process.
     pub wall: Spread,
     /// The conversion's own time (export.json's `fit_s`).
@@ -107,7 +109,8 @@ pub struct JobBench {
     pub kernel: Spread,
     pub rows: Vec<JobRow>,
     pub decode: Vec<DecodeRow>,
-    pub export: ExportRow,
+    /// `--backend gpu`, then `--backend cpu`.
+    pub export: Vec<ExportRow>,
 }
 
 /// A temporary folder removed when dropped.
@@ -203,9 +206,10 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
         timed_process(&o.exe, &args)
     };
     let exported = scratch.0.join("export");
-    let run_export = || -> Result<(f64, f64)> {
+    const EXPORT_BACKENDS: [&str; 2] = ["gpu", "cpu"];
+    let run_export = |backend: &str| -> Result<(f64, f64)> {
         let _ = std::fs::remove_dir_all(&exported);
-        let args = ["export", out.to_str().expect("a temporary path"), "--to", "gltf", "--out"];
+        let args = ["export", out.to_str().expect("a temporary path"), "--to", "gltf", "--backend", backend, "--out"];
         let wall = timed_process(&o.exe, &[&args[..], &[exported.to_str().expect("same")]].concat())?;
         Ok((wall, ExportSummary::read(&exported)?.fit_s))
     };
@@ -233,13 +237,15 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
     for &(_, ext, rgb) in &commands {
         run_fit(ext, rgb)?;
     }
-    run_export()?;
+    for backend in EXPORT_BACKENDS {
+        run_export(backend)?;
+    }
     for set in &sets {
         decode_once(set)?;
     }
     let mut decode_times = vec![[(); 3].map(|_| Vec::new()); sets.len()];
     let mut raw_bytes = vec![0u64; sets.len()];
-    let (mut export_walls, mut conversions) = (Vec::new(), Vec::new());
+    let (mut export_walls, mut conversions) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
     let mut kernel = Vec::new();
     let mut walls = vec![Vec::new(); commands.len()];
     let mut summaries: Vec<Vec<Summary>> = vec![Vec::new(); commands.len()];
@@ -265,10 +271,12 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
             }
             raw_bytes[s] = bytes;
         }
-        // The maps of the round's last command, converted.
-        let (wall, conversion) = run_export()?;
-        export_walls.push(wall);
-        conversions.push(conversion);
+        // The maps of the round's last command, converted on each backend.
+        for (b, backend) in EXPORT_BACKENDS.into_iter().enumerate() {
+            let (wall, conversion) = run_export(backend)?;
+            export_walls[b].push(wall);
+            conversions[b].push(conversion);
+        }
         progress(&format!("round {} of {}", round + 1, o.repeats.max(1)));
     }
     let kernel = Spread::of(kernel);
@@ -307,13 +315,21 @@ pub fn run(ctx: &GpuContext, o: &JobOptions, progress: &dyn Fn(&str)) -> Result<
             channels: Spread::of(channels),
         })
         .collect();
-    let conversion = Spread::of(conversions);
-    let export = ExportRow {
-        wall: Spread::of(export_walls),
-        conversion_over_fit: rows[0].wall.ratio_of(&conversion),
-        conversion,
-        bytes: folder_bytes(&exported, None),
-    };
+    let bytes = folder_bytes(&exported, None);
+    let export = EXPORT_BACKENDS
+        .into_iter()
+        .zip(export_walls.into_iter().zip(conversions))
+        .map(|(backend, (walls, conversions))| {
+            let conversion = Spread::of(conversions);
+            ExportRow {
+                backend: backend.to_string(),
+                wall: Spread::of(walls),
+                conversion_over_fit: rows[0].wall.ratio_of(&conversion),
+                conversion,
+                bytes,
+            }
+        })
+        .collect();
     Ok(JobBench { size: o.size, captures: m, masked_share, input_bytes, kernel, rows, decode, export })
 }
 
@@ -382,26 +398,32 @@ impl JobBench {
                 cell(&d.channels)
             );
         }
-        let e = &self.export;
         let _ = writeln!(
             md,
-            "\n`tson export MAPS --to gltf` of the {0}×{0} maps of the last command, in the same rounds: {1:.2} s \
-             [{2:.2}, {3:.2}] wall, of which the fitted conversion of every texel {4:.2} s [{5:.2}, {6:.2}]: **{7:.2}×** \
-             [{8:.2}, {9:.2}] `{10}`'s wall time on the {11}; {12:.1} MB written.",
-            self.size,
-            e.wall.median,
-            e.wall.min,
-            e.wall.max,
-            e.conversion.median,
-            e.conversion.min,
-            e.conversion.max,
-            e.conversion_over_fit.median,
-            e.conversion_over_fit.min,
-            e.conversion_over_fit.max,
-            self.rows[0].command,
-            self.rows[0].input,
-            e.bytes as f64 / 1e6
+            "\n`tson export MAPS --to gltf` of the {0}×{0} maps of the last command, in the same rounds, with the \
+             roughness searched on each backend (`--backend`); the conversion is the fit of every texel, against \
+             `{1}`'s wall time on the {2}.\n\n\
+             | `--backend` | wall, s [min, max] | conversion, s [min, max] | × `{1}` [range] | written |\n\
+             |---|---|---|---|---|",
+            self.size, self.rows[0].command, self.rows[0].input
         );
+        for e in &self.export {
+            let _ = writeln!(
+                md,
+                "| {} | {:.2} [{:.2}, {:.2}] | {:.2} [{:.2}, {:.2}] | **{:.2}×** [{:.2}, {:.2}] | {:.1} MB |",
+                e.backend,
+                e.wall.median,
+                e.wall.min,
+                e.wall.max,
+                e.conversion.median,
+                e.conversion.min,
+                e.conversion.max,
+                e.conversion_over_fit.median,
+                e.conversion_over_fit.min,
+                e.conversion_over_fit.max,
+                e.bytes as f64 / 1e6
+            );
+        }
         md
     }
 }

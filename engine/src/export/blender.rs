@@ -95,7 +95,8 @@ if __name__ == "__main__":
 }
 
 /// Writes the Blender folder's files into `dir` (the glTF folder's textures, EON's roughness, the
-/// script); returns the summary it wrote.
+/// script); returns the summary for export.json
+/// (`export_fitted` writes it).
 pub fn write(
     dir: &Path,
     weights: &MaterialWeights,
@@ -135,6 +136,5 @@ pub fn write(
     ]
     .map(String::from)
     .to_vec();
-    summary.write(dir)?;
     Ok(summary)
 }

@@ -19,18 +19,22 @@
 //! Every quantity of that fit is a sum over the design's pairs of products of columns that
 //! depend on σ alone (S, and D through two direction-only parts) or on r alone (GGX): `Tables`
 //! holds them on grids in ln σ and ln r, so that a texel costs a scan of the roughness nodes, not
-//! passes over the pairs. CPU, f64, one texel per task.
+//! passes over the pairs. On the CPU, f64, one texel per task; on the GPU, the roughness search
+//! in f32, one texel per invocation (shaders/ggx_fit.wgsl), each texel finished in f64.
 
 use rayon::prelude::*;
 
 use super::eon::EonTerms;
 use super::ggx::GgxTerms;
 use super::textures::MaterialWeights;
+use crate::backend::Backend;
 use crate::fit::golden::golden_section;
 use crate::fit::nnls::{nnls2, Nnls2};
 use crate::geometry::direction;
+use crate::gpu::ggx_fit::GgxSearch;
 use crate::model::oren_nayar::OnTerms;
 use crate::model::torrance_sparrow::TsTerms;
+use crate::Result;
 
 pub const RINGS: usize = 9;
 pub const HALF_RINGS: usize = 32;
@@ -373,33 +377,51 @@ impl Sums for Tables {
 
 /// Fits one texel of weights (σ, a_s, a_c per channel) from `sums`: the grey texel's objective
 /// at every `SCAN_STRIDE`th roughness node, then a golden-section search in ln r between the best
-/// one's scanned neighbours; ρ_e per channel at the grey fit's (r, w); then the bounds of glTF's parameters
-/// (w ≤ 1, ρ_e ≤ 1 − w).
+/// one's scanned neighbours (`search`); then the weights at that roughness (`finish`).
 fn fit_with<S: Sums>(sums: &S, sigma: f64, specular: f64, albedo: [f64; 3]) -> GgxFit {
-    let k = sums.constant();
     let (texel, s) = sums.texel(sigma);
-    let grey = Target { specular, albedo: (albedo[0] + albedo[1] + albedo[2]) / 3.0 };
-    let cost_at = |r: &AtRoughness| grey.solve(k, &s, r).objective;
+    let (ln_r, at) = search(sums, &texel, &s, &grey_target(specular, albedo));
+    finish(sums.constant(), &s, &at, ln_r, specular, albedo)
+}
+
+/// The grey texel the roughness is fitted to: the mean of the channels' albedo.
+fn grey_target(specular: f64, albedo: [f64; 3]) -> Target {
+    Target { specular, albedo: (albedo[0] + albedo[1] + albedo[2]) / 3.0 }
+}
+
+/// The grey texel's best ln r and the sums there: its objective at every `SCAN_STRIDE`th
+/// roughness node, then a golden-section search in ln r between the best one's scanned
+/// neighbours, the best node kept where the search ends no lower.
+fn search<S: Sums>(sums: &S, texel: &S::Texel, s: &AtSigma, grey: &Target) -> (f64, AtRoughness) {
+    let k = sums.constant();
+    let cost_at = |r: &AtRoughness| grey.solve(k, s, r).objective;
     let nodes = roughness_nodes();
     let best = (0..ROUGHNESS_NODES)
         .step_by(SCAN_STRIDE)
-        .map(|n| (n, cost_at(&sums.at_node(&texel, n))))
+        .map(|n| (n, cost_at(&sums.at_node(texel, n))))
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .unwrap_or((0, 0.0));
     let (first, last) = (best.0.saturating_sub(SCAN_STRIDE), (best.0 + SCAN_STRIDE).min(ROUGHNESS_NODES - 1));
-    let between = sums.between(&texel, first, last);
+    let between = sums.between(texel, first, last);
     let cost_between = |ln_r: f64| cost_at(&between(ln_r));
     let (lo, hi) = golden_section(nodes.ln_at(first), nodes.ln_at(last), GOLDEN_STEPS, cost_between);
-    let (mut ln_r, mut at) = (0.5 * (lo + hi), between(0.5 * (lo + hi)));
+    let at = between(0.5 * (lo + hi));
     if best.1 < cost_at(&at) {
-        (ln_r, at) = (nodes.ln_at(best.0), sums.at_node(&texel, best.0));
+        return (nodes.ln_at(best.0), sums.at_node(texel, best.0));
     }
-    let weight = grey.solve(k, &s, &at).x[1].min(1.0);
+    (0.5 * (lo + hi), at)
+}
+
+/// The fit at roughness ln r, `at` the sums there: the grey texel's specular weight w, ρ_e per
+/// channel at (r, w), then the bounds of glTF's parameters (w ≤ 1, ρ_e ≤ 1 − w), and the
+/// conversion error.
+fn finish(k: &Constant, s: &AtSigma, at: &AtRoughness, ln_r: f64, specular: f64, albedo: [f64; 3]) -> GgxFit {
+    let weight = grey_target(specular, albedo).solve(k, s, at).x[1].min(1.0);
     let (mut num, mut den) = (0.0, 0.0);
     let mut rho = [0.0; 3];
     for c in 0..3 {
         let y = Target { specular, albedo: albedo[c] };
-        let (ay, by, yy) = (y.ay(k, &s), y.by(&s, &at), y.yy(k, &s));
+        let (ay, by, yy) = (y.ay(k, s), y.by(s, at), y.yy(k, s));
         rho[c] = ((ay - weight * at.q) / k.p).clamp(0.0, 1.0 - weight);
         // Σ c (ρ a + w b − y)², expanded in the sums.
         num += rho[c] * rho[c] * k.p + weight * weight * at.rr + yy + 2.0 * rho[c] * weight * at.q
@@ -416,19 +438,149 @@ pub fn fit_texel(tables: &Tables, sigma: f64, specular: f64, albedo: [f64; 3]) -
     fit_with(tables, sigma, specular, albedo)
 }
 
-/// Fits every texel (in parallel); a black texel (a failed fit) gets ρ = 0, F0 = 0, r = 1, error 0.
-pub fn fit_all(tables: &Tables, weights: &MaterialWeights) -> Vec<GgxFit> {
-    (0..weights.sigma.len())
-        .into_par_iter()
-        .map(|i| {
-            let a = weights.albedo[i].map(f64::from);
-            let s = f64::from(weights.specular[i]);
-            if s == 0.0 && a == [0.0; 3] {
-                return GgxFit { roughness: 1.0, ..GgxFit::default() };
+/// Fits every texel on `backend`; a black texel (a failed fit) gets ρ = 0, F0 = 0, r = 1, error 0.
+/// On the CPU each texel's search and finish run in f64, a texel per task; on the GPU the
+/// roughness search runs in f32 (shaders/ggx_fit.wgsl, the twin of `search`), and each texel is
+/// finished in f64 at the roughness found, so that its weights and error are taken from the f64
+/// sums (the error is stationary at the optimum, so an r found in f32 costs it nothing that
+/// counts; the sums' cancellation in f32 would).
+pub fn fit_all(backend: Backend<'_>, tables: &Tables, weights: &MaterialWeights) -> Result<Vec<GgxFit>> {
+    let texel = |i: usize| {
+        let (s, a) = (f64::from(weights.specular[i]), weights.albedo[i].map(f64::from));
+        (f64::from(weights.sigma[i]), s, a, s == 0.0 && a == [0.0; 3])
+    };
+    let black = GgxFit { roughness: 1.0, ..GgxFit::default() };
+    let n = weights.sigma.len();
+    match backend {
+        Backend::Cpu => Ok((0..n)
+            .into_par_iter()
+            .map(|i| match texel(i) {
+                (_, _, _, true) => black,
+                (sigma, s, a, false) => fit_texel(tables, sigma, s, a),
+            })
+            .collect()),
+        Backend::Gpu(ctx) => {
+            // In order of σ, so that neighbouring invocations read the same rows of the tables.
+            let mut order: Vec<u32> = (0..n as u32).collect();
+            order.par_sort_unstable_by(|&a, &b| weights.sigma[a as usize].total_cmp(&weights.sigma[b as usize]));
+            let inputs: Vec<[f32; 4]> = order
+                .par_iter()
+                .flat_map_iter(|&i| {
+                    let (sigma, s, a, _) = texel(i as usize);
+                    tables.gpu_texel(sigma, s, a)
+                })
+                .collect();
+            let search = tables.gpu_search();
+            let sorted =
+                crate::stages::time("export: GPU search", || crate::gpu::ggx_fit::search(ctx, &search.of(), &inputs))?;
+            let mut ln_r = vec![0.0; n];
+            for (&i, r) in order.iter().zip(sorted) {
+                ln_r[i as usize] = r;
             }
-            fit_texel(tables, f64::from(weights.sigma[i]), s, a)
-        })
-        .collect()
+            Ok(ln_r
+                .par_iter()
+                .enumerate()
+                .map(|(i, &ln_r)| match texel(i) {
+                    (_, _, _, true) => black,
+                    (sigma, s, a, false) => tables.finish_at(sigma, s, a, f64::from(ln_r)),
+                })
+                .collect())
+        }
+    }
+}
+
+/// The tables in f32, as shaders/ggx_fit.wgsl reads them (`GgxSearch`).
+struct GpuTables {
+    roughness_sums: Vec<[f32; 4]>,
+    specular_sums: Vec<[f32; 4]>,
+    p: f32,
+}
+
+impl GpuTables {
+    fn of(&self) -> GgxSearch<'_> {
+        let nodes = roughness_nodes();
+        GgxSearch {
+            roughness_sums: &self.roughness_sums,
+            specular_sums: &self.specular_sums,
+            sigma_nodes: SIGMA_NODES,
+            p: self.p,
+            ln_r_lo: nodes.ln_lo as f32,
+            ln_r_step: nodes.step as f32,
+            scan_stride: SCAN_STRIDE as u32,
+            golden_steps: GOLDEN_STEPS as u32,
+        }
+    }
+}
+
+impl Tables {
+    /// The parts of the nodes' 2 × 2 solves that depend on r alone are taken here in f64.
+    fn gpu_search(&self) -> GpuTables {
+        let p = self.constant.p;
+        let roughness_sums = self
+            .at_roughness
+            .iter()
+            .flat_map(|r| {
+                let d = r.rr - r.q * r.q / p;
+                let inv_d = if d > 1e-12 * r.rr && d > 0.0 { 1.0 / d } else { 0.0 };
+                let inv_rr = if r.rr > 0.0 { 1.0 / r.rr } else { 0.0 };
+                [[r.q, r.q / p, inv_d, inv_rr], [r.rr, r.bc, r.be, 0.0]].map(|v| v.map(|x| x as f32))
+            })
+            .collect();
+        let runs = SIGMA_NODES - 3;
+        let specular_sums = (0..runs * ROUGHNESS_NODES)
+            .map(|n| {
+                let (i, k) = (n / ROUGHNESS_NODES, n % ROUGHNESS_NODES);
+                std::array::from_fn(|m| self.bs[(i + m) * ROUGHNESS_NODES + k] as f32)
+            })
+            .collect();
+        GpuTables { roughness_sums, specular_sums, p: p as f32 }
+    }
+
+    /// A texel as shaders/ggx_fit.wgsl reads it: Σ c a·y of its grey target, a_s, ρ·C1(σ),
+    /// ρ·g(σ); and σ's position among the σ nodes.
+    fn gpu_texel(&self, sigma: f64, specular: f64, albedo: [f64; 3]) -> [[f32; 4]; 2] {
+        let (_, s) = self.texel(sigma);
+        let grey = grey_target(specular, albedo);
+        let u = ((sigma.ln() - self.sigma.ln_lo) / self.sigma.step).clamp(0.0, (self.sigma.n - 1) as f64);
+        let target = [grey.ay(&self.constant, &s), specular, grey.albedo * s.c1, grey.albedo * s.g];
+        [target.map(|x| x as f32), [u as f32, 0.0, 0.0, 0.0]]
+    }
+
+    /// The fit finished from roughness ln r (found by the GPU's search): one parabolic step in
+    /// f64 from the objective a quarter of a node's step either side (an f32 objective places its
+    /// minimum only to about 10⁻³ of r, since its sums carry f32's rounding), then the weights and
+    /// the error at the better point, its sums taken from the tables in f64.
+    fn finish_at(&self, sigma: f64, specular: f64, albedo: [f64; 3], ln_r: f64) -> GgxFit {
+        if !ln_r.is_finite() {
+            // Nothing the f32 search could be given yields this; searched in f64 all the same
+            // rather than exported as a NaN material.
+            return fit_texel(self, sigma, specular, albedo);
+        }
+        let (texel, s) = self.texel(sigma);
+        let nodes = roughness_nodes();
+        let (lowest, highest) = (nodes.ln_at(0), nodes.ln_at(ROUGHNESS_NODES - 1));
+        let ln_r = ln_r.clamp(lowest, highest);
+        let k = (((ln_r - nodes.ln_lo) / nodes.step).floor() as usize).min(ROUGHNESS_NODES - 2);
+        // Every point the step reaches (within a node of ln r) has its cubic's nodes in the window.
+        let between = self.between(&texel, k.saturating_sub(1), (k + 2).min(ROUGHNESS_NODES - 1));
+        let grey = grey_target(specular, albedo);
+        let cost = |x: f64| grey.solve(&self.constant, &s, &between(x)).objective;
+        let h = 0.25 * nodes.step;
+        let (below, above) = ((ln_r - h).max(lowest), (ln_r + h).min(highest));
+        let (c0, cm, cp) = (cost(ln_r), cost(below), cost(above));
+        let mut best =
+            [(ln_r, c0), (below, cm), (above, cp)].into_iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("three");
+        let curvature = cm + cp - 2.0 * c0;
+        if below < ln_r && ln_r < above && curvature > 0.0 {
+            let x =
+                (ln_r + 0.5 * h * (cm - cp) / curvature).clamp(ln_r - 2.0 * h, ln_r + 2.0 * h).clamp(lowest, highest);
+            let c = cost(x);
+            if c < best.1 {
+                best = (x, c);
+            }
+        }
+        finish(&self.constant, &s, &between(best.0), best.0, specular, albedo)
+    }
 }
 
 #[cfg(test)]

@@ -108,7 +108,8 @@ fn quad_bytes(size_m: (f64, f64)) -> Vec<u8> {
     out
 }
 
-/// Writes the glTF folder's files into `dir`; returns the summary it wrote.
+/// Writes the glTF folder's files into `dir`; returns the summary for export.json
+/// (`export_fitted` writes it).
 pub fn write(
     dir: &Path,
     grid: (usize, usize),
@@ -156,7 +157,7 @@ pub fn write(
         diffuse_conversion_error: None,
         files: files.iter().map(|f| f.to_string()).collect(),
         fit_s,
+        backend: String::new(),
     };
-    summary.write(dir)?;
     Ok(summary)
 }

@@ -107,7 +107,8 @@ fn base_colour(albedo: impl Iterator<Item = ([f64; 3], f64)>) -> Vec<(&'static s
     vec![("R", r), ("G", g), ("B", b)]
 }
 
-/// Writes the MaterialX folder's files into `dir`; returns the summary it wrote.
+/// Writes the MaterialX folder's files into `dir`; returns the summary for export.json
+/// (`export_fitted` writes it).
 pub fn write(
     dir: &Path,
     weights: &MaterialWeights,
@@ -153,7 +154,7 @@ pub fn write(
         diffuse_conversion_error: Some(ErrorStats::of_eon_fits(eon, weights)),
         files: files.iter().map(|f| f.to_string()).collect(),
         fit_s,
+        backend: String::new(),
     };
-    summary.write(dir)?;
     Ok(summary)
 }

@@ -26,6 +26,7 @@ use std::path::Path;
 use glam::DVec3;
 
 use self::textures::MaterialWeights;
+use crate::backend::Backend;
 use crate::files::{OutputFolder, StagedDir};
 use crate::maps::Maps;
 use crate::{Error, Result};
@@ -76,6 +77,7 @@ pub enum Fitted {
 /// texel's fitted material and the conversion-error map, whole or not at all.
 pub fn export_fitted(
     target: Fitted,
+    backend: Backend<'_>,
     maps_file: &Path,
     maps: &Maps,
     out: OutputFolder<'_>,
@@ -89,7 +91,7 @@ pub fn export_fitted(
     let staged = StagedDir::new(out)?;
     let started = std::time::Instant::now();
     let design = fitted::Design::new();
-    let fits = fitted::fit_all(&fitted::Tables::new(&design), &weights);
+    let fits = fitted::fit_all(backend, &fitted::Tables::new(&design), &weights)?;
     // OpenPBR's and Blender's diffuse lobe is EON, fitted on its own, its albedo under the GGX
     // fit's specular weight w held to 1 − w as the exported base colour is.
     let eon = || {
@@ -109,6 +111,8 @@ pub fn export_fitted(
             blender::write(dir, &weights, size_mm, &fits, &eon, pairs, seconds())?
         }
     };
+    let summary = summary::ExportSummary { backend: backend.describe(), ..summary };
+    summary.write(dir)?;
     staged.commit()?;
     let mut files = summary.files.clone();
     files.push(summary::SUMMARY_FILE.to_string());

@@ -79,6 +79,9 @@ pub struct ExportSummary {
     pub files: Vec<String>,
     /// Seconds the fits took.
     pub fit_s: f64,
+    /// Where the roughness was searched ("gpu (f32, ADAPTER)" or "cpu (f64, N threads)").
+    #[serde(default)]
+    pub backend: String,
 }
 
 impl ExportSummary {

@@ -9,6 +9,7 @@
 pub mod adapter;
 pub mod eval;
 pub mod fit;
+pub mod ggx_fit;
 pub mod grid;
 pub mod peak;
 pub mod render;

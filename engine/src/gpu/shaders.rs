@@ -32,6 +32,7 @@ pub fn all_files() -> Vec<(&'static str, &'static str)> {
     files.push(("fit_common.wgsl", FIT_COMMON));
     files.push(("fit.wgsl", FIT_KERNEL));
     files.push(("fit_rgb.wgsl", FIT_RGB_KERNEL));
+    files.push(("ggx_fit.wgsl", GGX_FIT_KERNEL));
     files
 }
 
@@ -41,6 +42,9 @@ pub const FIT_COMMON: &str = include_str!("../../../shaders/fit_common.wgsl");
 pub const FIT_KERNEL: &str = include_str!("../../../shaders/fit.wgsl");
 /// The batched colour fit kernel's solver (`gpu::fit_rgb` generates its passes).
 pub const FIT_RGB_KERNEL: &str = include_str!("../../../shaders/fit_rgb.wgsl");
+
+/// The roughness search of `tson export`'s fitted conversion (`gpu::ggx_fit` generates its scan).
+pub const GGX_FIT_KERNEL: &str = include_str!("../../../shaders/ggx_fit.wgsl");
 
 /// The model files followed by `kernel`.
 pub fn with_model(kernel: &str) -> String {
