@@ -30,6 +30,8 @@ fn every_wgsl_file_validates_with_naga() {
         validate_wgsl(name, &shaders::kernel(name));
     }
     validate_wgsl("peak.wgsl", &shaders::with_model(include_str!("../../shaders/peak.wgsl")));
+    // Standalone; ggx_fit.wgsl is validated with its generated scan where it is compiled.
+    validate_wgsl("eon_fit.wgsl", shaders::EON_FIT_KERNEL);
     // And no WGSL file in shaders/ is left out of the engine's lists.
     let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../shaders");
     for entry in std::fs::read_dir(dir).unwrap() {
@@ -418,4 +420,51 @@ fn the_fitted_conversion_on_the_gpu_matches_the_cpu() {
     assert_eq!(gpu.last(), cpu.last());
     assert_eq!(gpu.last().unwrap().roughness, 1.0);
     eprintln!("worst relative r, weights, error: {worst:?}");
+}
+
+/// The EON diffuse fit of `tson export --to materialx|blender`, its albedo searched on the GPU in
+/// f32 and each texel finished in f64, agrees with the all-f64 CPU fit: the same roughness node,
+/// ρ to 10⁻³ and the diffuse conversion error to 10⁻⁴, over texels across the range, under
+/// bounds that hold some of them (those are searched again on the CPU) and with a black texel.
+#[test]
+fn the_eon_fit_on_the_gpu_matches_the_cpu() {
+    use tson_engine::export::eon_fit::{fit_all, EonTables};
+    use tson_engine::export::fitted::Design;
+    use tson_engine::export::textures::MaterialWeights;
+    let ctx = gpu();
+    let mut seed = 9u64;
+    let mut uniform = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut texels: Vec<(f64, [f64; 3], f64)> = (0..2000)
+        .map(|_| {
+            let sigma = (1e-3f64.ln() + uniform() * (1.5f64 / 1e-3).ln()).exp();
+            let albedo = [uniform(), uniform(), uniform()];
+            let bound = if uniform() < 0.1 { 0.5 } else { 1.0 };
+            (sigma, albedo, bound)
+        })
+        .collect();
+    texels.push((0.2, [0.0; 3], 1.0));
+    let weights = MaterialWeights {
+        width: texels.len(),
+        height: 1,
+        sigma: texels.iter().map(|t| t.0 as f32).collect(),
+        specular: vec![0.0; texels.len()],
+        albedo: texels.iter().map(|t| t.1.map(|a| a as f32)).collect(),
+    };
+    let bounds: Vec<f64> = texels.iter().map(|t| t.2).collect();
+    let tables = EonTables::new(&Design::new());
+    let cpu = fit_all(Backend::Cpu, &tables, &weights, &bounds).unwrap();
+    let gpu = fit_all(Backend::Gpu(&ctx), &tables, &weights, &bounds).unwrap();
+    let mut bad = Vec::new();
+    for (i, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+        let rho = (0..3).map(|ch| (g.albedo[ch] - c.albedo[ch]).abs()).fold(0.0, f64::max);
+        if g.roughness != c.roughness || rho > 1e-3 || (g.error - c.error).abs() > 1e-4 {
+            bad.push(format!("texel {i} {:?}: GPU {g:?}, CPU {c:?}", texels[i]));
+        }
+    }
+    assert!(bad.is_empty(), "{} of {} texels differ: {bad:#?}", bad.len(), gpu.len());
+    assert!(bounds.iter().zip(&cpu).any(|(&b, f)| b < 1.0 && f.albedo.contains(&b)), "no texel held by a bound");
+    assert_eq!(gpu.last(), cpu.last());
 }

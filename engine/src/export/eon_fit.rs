@@ -18,7 +18,9 @@ use rayon::prelude::*;
 use super::eon::multiple_albedo;
 use super::fitted::{oren_nayar_factors, Design};
 use super::textures::MaterialWeights;
+use crate::backend::Backend;
 use crate::fit::golden::golden_section;
+use crate::Result;
 
 /// Roughness nodes r = k / (NODES − 1).
 const NODES: usize = 1025;
@@ -78,6 +80,27 @@ impl AtNode {
             .into_iter()
             .min_by(|p, q| p.1.total_cmp(&q.1))
             .expect("three")
+    }
+}
+
+impl AtNode {
+    /// ρ near `rho` (an f32 search's, good to about 10⁻³·a) made the f64 minimum of the misfit
+    /// on [0, max]: one parabolic step from the misfit 10⁻³ either side, the better point kept.
+    fn polish_albedo(&self, d: &Diffuse, a: f64, r: f64, max: f64, rho: f64) -> f64 {
+        let f = |x: f64| self.misfit(d, a, x, r);
+        let h = 1e-3;
+        let x0 = rho.clamp(0.0, max);
+        let (xm, xp) = ((x0 - h).max(0.0), (x0 + h).min(max));
+        let (f0, fm, fp) = (f(x0), f(xm), f(xp));
+        let mut best = [(x0, f0), (xm, fm), (xp, fp)].into_iter().min_by(|p, q| p.1.total_cmp(&q.1)).expect("three");
+        let curvature = fm + fp - 2.0 * f0;
+        if xm < x0 && x0 < xp && curvature > 0.0 {
+            let x = (x0 + 0.5 * h * (fm - fp) / curvature).clamp(0.0, max);
+            if f(x) < best.1 {
+                best = (x, f(x));
+            }
+        }
+        best.0
     }
 }
 
@@ -169,15 +192,31 @@ impl EonTables {
     /// ρ ∈ [0, max_albedo] per channel and the error at roughness node `node`.
     fn at_node(&self, d: &Diffuse, albedo: [f64; 3], max_albedo: f64, node: usize) -> EonFit {
         let r = roughness_at(node);
+        let rho = albedo.map(|a| self.at[node].best_albedo(d, a, r, max_albedo).0);
+        self.finish(d, albedo, node, rho)
+    }
+
+    /// The fit at roughness node `node` with ρ per channel, and its error.
+    fn finish(&self, d: &Diffuse, albedo: [f64; 3], node: usize, rho: [f64; 3]) -> EonFit {
+        let r = roughness_at(node);
         let (mut num, mut den) = (0.0, 0.0);
-        let mut rho = [0.0; 3];
         for c in 0..3 {
-            let (best, misfit) = self.at[node].best_albedo(d, albedo[c], r, max_albedo);
-            rho[c] = best;
-            num += misfit.max(0.0);
+            num += self.at[node].misfit(d, albedo[c], rho[c], r).max(0.0);
             den += albedo[c] * albedo[c] * d.dd;
         }
         EonFit { roughness: r, albedo: rho, error: if den > 0.0 { (num / den).sqrt() } else { 0.0 } }
+    }
+
+    /// The sums per node as shaders/eon_fit.wgsl reads them, with Ē_F(r).
+    fn gpu_node_sums(&self) -> Vec<[f32; 4]> {
+        self.at
+            .iter()
+            .enumerate()
+            .flat_map(|(k, a)| {
+                let e = super::eon::average_albedo(roughness_at(k));
+                [[a.ss, a.sm, a.mm, a.sc], [a.se, a.mc, a.me, e]].map(|v| v.map(|x| x as f32))
+            })
+            .collect()
     }
 }
 
@@ -197,19 +236,52 @@ pub fn fit_texel(tables: &EonTables, sigma: f64, albedo: [f64; 3], max_albedo: f
     tables.at_node(&d, albedo, max_albedo, node)
 }
 
-/// Fits every texel (in parallel), texel i's ρ at most `max_albedo[i]`; a black texel (a failed
-/// fit) gets r = 0, ρ = 0, error 0.
-pub fn fit_all(tables: &EonTables, weights: &MaterialWeights, max_albedo: &[f64]) -> Vec<EonFit> {
-    (0..weights.sigma.len())
+/// Fits every texel on `backend`, texel i's ρ at most `max_albedo[i]`; a black texel (a failed
+/// fit) gets r = 0, ρ = 0, error 0. On the CPU each texel in f64, a texel per task; on the GPU
+/// the albedo search at the table's roughness node runs in f32 (shaders/eon_fit.wgsl), each
+/// texel's albedo is then polished and its error taken in f64, and the texels whose grey ρ the bound
+/// holds (whose roughness is searched again under it) are fitted on the CPU.
+pub fn fit_all(
+    backend: Backend<'_>,
+    tables: &EonTables,
+    weights: &MaterialWeights,
+    max_albedo: &[f64],
+) -> Result<Vec<EonFit>> {
+    let n = weights.sigma.len();
+    let texel = |i: usize| (f64::from(weights.sigma[i]), weights.albedo[i].map(f64::from));
+    let cpu = |i: usize| match texel(i) {
+        (_, [0.0, 0.0, 0.0]) => EonFit::default(),
+        (sigma, a) => fit_texel(tables, sigma, a, max_albedo[i]),
+    };
+    let Backend::Gpu(ctx) = backend else {
+        return Ok((0..n).into_par_iter().map(cpu).collect());
+    };
+    let inputs: Vec<[f32; 4]> = (0..n)
         .into_par_iter()
-        .map(|i| {
-            let a = weights.albedo[i].map(f64::from);
-            if a == [0.0; 3] {
-                return EonFit::default();
-            }
-            fit_texel(tables, f64::from(weights.sigma[i]), a, max_albedo[i])
+        .flat_map_iter(|i| {
+            let (sigma, a) = texel(i);
+            let d = tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI));
+            let node = tables.tabulated_node(sigma, (a[0] + a[1] + a[2]) / 3.0);
+            let bound = max_albedo[i].clamp(0.0, 1.0);
+            [[d.c1, d.g, bound, 0.0], [a[0], a[1], a[2], node as f64]].map(|v| v.map(|x| x as f32))
         })
-        .collect()
+        .collect();
+    let searched = crate::gpu::eon_fit::search(ctx, &tables.gpu_node_sums(), GOLDEN_STEPS as u32, &inputs)?;
+    Ok(searched
+        .par_iter()
+        .enumerate()
+        .map(|(i, &(rho, bounded))| match texel(i) {
+            (_, [0.0, 0.0, 0.0]) => EonFit::default(),
+            _ if bounded || rho.iter().any(|x| !x.is_finite()) => cpu(i),
+            (sigma, a) => {
+                let d = tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI));
+                let node = tables.tabulated_node(sigma, (a[0] + a[1] + a[2]) / 3.0);
+                let (r, max) = (roughness_at(node), max_albedo[i].clamp(0.0, 1.0));
+                let rho = std::array::from_fn(|c| tables.at[node].polish_albedo(&d, a[c], r, max, f64::from(rho[c])));
+                tables.finish(&d, a, node, rho)
+            }
+        })
+        .collect())
 }
 
 #[cfg(test)]

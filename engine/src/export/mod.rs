@@ -96,18 +96,18 @@ pub fn export_fitted(
     // fit's specular weight w held to 1 − w as the exported base colour is.
     let eon = || {
         let max_albedo: Vec<f64> = fits.iter().map(|f| 1.0 - f.specular).collect();
-        eon_fit::fit_all(&eon_fit::EonTables::new(&design), &weights, &max_albedo)
+        eon_fit::fit_all(backend, &eon_fit::EonTables::new(&design), &weights, &max_albedo)
     };
     let seconds = || started.elapsed().as_secs_f64();
     let (dir, pairs) = (staged.path(), design.len());
     let summary = match target {
         Fitted::Gltf => gltf::write(dir, (maps.width, maps.height), size_mm, &fits, pairs, seconds())?,
         Fitted::MaterialX => {
-            let eon = eon();
+            let eon = eon()?;
             materialx::write(dir, &weights, &fits, &eon, pairs, seconds())?
         }
         Fitted::Blender => {
-            let eon = eon();
+            let eon = eon()?;
             blender::write(dir, &weights, size_mm, &fits, &eon, pairs, seconds())?
         }
     };

@@ -7,6 +7,7 @@
 //! dispatch dimension.
 
 pub mod adapter;
+pub mod eon_fit;
 pub mod eval;
 pub mod fit;
 pub mod ggx_fit;

@@ -33,6 +33,7 @@ pub fn all_files() -> Vec<(&'static str, &'static str)> {
     files.push(("fit.wgsl", FIT_KERNEL));
     files.push(("fit_rgb.wgsl", FIT_RGB_KERNEL));
     files.push(("ggx_fit.wgsl", GGX_FIT_KERNEL));
+    files.push(("eon_fit.wgsl", EON_FIT_KERNEL));
     files
 }
 
@@ -45,6 +46,9 @@ pub const FIT_RGB_KERNEL: &str = include_str!("../../../shaders/fit_rgb.wgsl");
 
 /// The roughness search of `tson export`'s fitted conversion (`gpu::ggx_fit` generates its scan).
 pub const GGX_FIT_KERNEL: &str = include_str!("../../../shaders/ggx_fit.wgsl");
+
+/// The albedo search of `tson export`'s EON diffuse fit (standalone).
+pub const EON_FIT_KERNEL: &str = include_str!("../../../shaders/eon_fit.wgsl");
 
 /// The model files followed by `kernel`.
 pub fn with_model(kernel: &str) -> String {
