@@ -19,8 +19,8 @@ struct EonParams {
 @group(0) @binding(1) var<storage, read> node_sums: array<vec4<f32>>;
 // Two per texel: (C1(σ), g(σ), the albedo's bound, 0) and (a per channel, its roughness node).
 @group(0) @binding(2) var<storage, read> texels: array<vec4<f32>>;
-// ρ per channel, and 1 where the bound holds the grey texel's ρ (the roughness is then searched
-// again under the bound on the host).
+// ρ per channel, and 1 where the bound holds the grey texel's ρ or nearly does (the host then
+// fits the texel in f64, searching the roughness again under the bound where it holds).
 @group(0) @binding(3) var<storage, read_write> fitted: array<vec4<f32>>;
 
 var<private> SUMS: array<vec4<f32>, 2>;
@@ -84,16 +84,19 @@ fn eon_fit(@builtin(global_invocation_id) id: vec3<u32>) {
     if (i >= params.count || i >= arrayLength(&fitted) || 2u * i + 1u >= arrayLength(&texels)) {
         return;
     }
-    let sigma = texels[2u * i];
-    let albedo = texels[2u * i + 1u];
-    let node = min(u32(albedo.w), params.nodes - 1u);
+    // (C1(σ), g(σ), the bound), and (a per channel, the roughness node).
+    let factors = texels[2u * i];
+    let channels = texels[2u * i + 1u];
+    let albedo = channels.xyz;
+    let node = min(u32(channels.w), params.nodes - 1u);
     SUMS[0] = node_sums[2u * node];
     SUMS[1] = node_sums[2u * node + 1u];
-    SD = sigma.x * SUMS[0].w + sigma.y * SUMS[1].x;
-    MD = sigma.x * SUMS[1].y + sigma.y * SUMS[1].z;
-    let max_albedo = sigma.z;
+    SD = factors.x * SUMS[0].w + factors.y * SUMS[1].x;
+    MD = factors.x * SUMS[1].y + factors.y * SUMS[1].z;
+    let max_albedo = factors.z;
     let grey = (albedo.x + albedo.y + albedo.z) / 3.0;
-    if (best_albedo(grey, 1.0).x > max_albedo) {
+    // Flagged from within 10⁻³ of the bound, so that the host decides in f64 where f32 could not.
+    if (best_albedo(grey, 1.0).x > max_albedo - 1e-3) {
         fitted[i] = vec4<f32>(0.0, 0.0, 0.0, 1.0);
         return;
     }

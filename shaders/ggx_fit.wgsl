@@ -39,8 +39,8 @@ struct GgxParams {
 // ln r per texel.
 @group(0) @binding(4) var<storage, read_write> fitted: array<f32>;
 
-// Nodes a window of the golden-section search reaches: 2 SCAN_STRIDE + 4 at most.
-const WINDOW: u32 = 12u;
+// WINDOW, the nodes a window of the golden-section search reaches (2·scan_stride + 4 at most), is
+// generated with `scan_nodes`.
 
 // The texel, as the passes read it.
 var<private> TARGET: vec4<f32>;
@@ -53,6 +53,8 @@ var<private> WINDOW_SUMS: array<vec4<f32>, WINDOW>;
 var<private> WINDOW_BE: array<f32, WINDOW>;
 var<private> FROM: u32;
 var<private> LOGGED: vec4<bool>;
+// The window's bracket, nodes `lo` and `hi` of `fill_window`, as positions among the nodes.
+var<private> BRACKET: vec2<f32>;
 
 // The first of the four nodes around u and their 4-point Lagrange weights (fitted.rs `locate`).
 fn locate(u_in: f32, n: u32) -> vec4<f32> {
@@ -122,6 +124,7 @@ fn solve_of(q: f32, rr: f32) -> vec4<f32> {
 fn fill_window(lo: u32, hi: u32) {
     let n = params.roughness_nodes;
     FROM = min(max(lo, 1u) - 1u, n - 4u);
+    BRACKET = vec2<f32>(f32(lo), f32(hi));
     let to = min(hi + 3u, n);
     LOGGED = vec4<bool>(true);
     for (var k = FROM; k < to; k++) {
@@ -137,7 +140,8 @@ fn fill_window(lo: u32, hi: u32) {
 
 // The objective at ln r, from the window's cubics.
 fn cost_between(ln_r: f32) -> f32 {
-    let u = (ln_r - params.ln_r_lo) / params.ln_r_step;
+    // Held to the bracket, which f32's rounding of ln r could leave by a hair at its ends.
+    let u = clamp((ln_r - params.ln_r_lo) / params.ln_r_step, BRACKET.x, BRACKET.y);
     let w = locate(u, params.roughness_nodes);
     let first = first_node(u, params.roughness_nodes) - FROM;
     var v = vec4<f32>(0.0);

@@ -41,6 +41,9 @@ pub fn export_maps(
     if view.0 >= 90.0 {
         return Err(invalid("view", format!("θ = {}° sees the sample edge-on; choose θ below 90°", view.0)));
     }
+    if !matches!(backend, "gpu" | "cpu") {
+        return Err(invalid("backend", format!("'gpu' or 'cpu', got {backend:?}")));
+    }
     // Only the fitted targets compute; the Mitsuba export opens no device.
     let backend = match fitted {
         Some(_) => Some(device::backend(py, backend)?),

@@ -25,6 +25,7 @@ def test_export_writes_what_the_command_writes(maps, tmp_path):
     assert s["format"] == "tson-export/1" and s["target"] == "gltf" and s["conversion_error"]["texels"] == 256
     assert 0 < s["conversion_error"]["median"] < 1
     assert "export.json" in g["files"] and (tmp_path / "gltf" / "sample.gltf").is_file()
+    assert s["backend"].startswith("gpu (f32")
     # The CPU's search is the same code as the command's: the same files.
     tson.export(maps, "gltf", tmp_path / "gltf-py-cpu", backend="cpu")
     run_cli("export", maps, "--to", "gltf", "--backend", "cpu", "--out", tmp_path / "gltf-cli-cpu")
@@ -43,4 +44,6 @@ def test_bad_arguments_are_value_errors_naming_them(maps, tmp_path):
         tson.export(tmp_path / "none", "gltf", tmp_path / "d")
     with pytest.raises(ValueError, match="backend"):
         tson.export(maps, "gltf", tmp_path / "e", backend="tpu")
-    assert not any((tmp_path / n).exists() for n in "abcde")
+    with pytest.raises(ValueError, match="backend"):
+        tson.export(maps, "mitsuba", tmp_path / "f", backend="tpu")
+    assert not any((tmp_path / n).exists() for n in "abcdef")

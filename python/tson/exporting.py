@@ -27,8 +27,8 @@ def export(
     seen from `view`, (θ, φ) in degrees), "gltf", "materialx" or "blender" (each texel's GGX
     dielectric fitted to its TSON BRDF, with the conversion error; for "materialx"'s OpenPBR
     document and for "blender", the EON diffuse fitted to its TSON diffuse part too). An existing `out` is replaced
-    only if tson wrote it, or with `force`. `backend` is where the fitted targets' roughness is
-    searched: "gpu" (f32, each texel finished in f64) or "cpu" (f64). Returns ``{"files": [...], "summary": ...}``, the
+    only if tson wrote it, or with `force`. `backend` is where the fitted targets' searches run (the
+    GGX roughness, and the EON albedo): "gpu" (f32, each texel finished in f64) or "cpu" (f64). Returns ``{"files": [...], "summary": ...}``, the
     summary being ``export.json`` (None for "mitsuba")."""
     files, summary = _tson.export_maps(
         os.fspath(maps), to, os.fspath(out), tuple(map(float, light)), tuple(map(float, view)), force, backend

@@ -50,8 +50,8 @@ pub struct ExportArgs {
     /// Replace an existing --out folder that tson did not write.
     #[arg(long)]
     pub force: bool,
-    /// Where the fitted targets' roughness is searched (gltf, materialx, blender): on the GPU in
-    /// f32, each texel finished in f64; or all in f64 on the CPU.
+    /// Where the fitted targets' searches run (the GGX roughness; for materialx and blender the
+    /// EON albedo too): on the GPU in f32, each texel finished in f64; or all in f64 on the CPU.
     #[arg(long, value_enum, default_value = "gpu")]
     pub backend: BackendArg,
 }

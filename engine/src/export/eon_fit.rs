@@ -19,7 +19,7 @@ use super::eon::multiple_albedo;
 use super::fitted::{oren_nayar_factors, Design};
 use super::textures::MaterialWeights;
 use crate::backend::Backend;
-use crate::fit::golden::golden_section;
+use crate::fit::golden::{golden_section, parabolic_step};
 use crate::Result;
 
 /// Roughness nodes r = k / (NODES − 1).
@@ -87,20 +87,7 @@ impl AtNode {
     /// ρ near `rho` (an f32 search's, good to about 10⁻³·a) made the f64 minimum of the misfit
     /// on [0, max]: one parabolic step from the misfit 10⁻³ either side, the better point kept.
     fn polish_albedo(&self, d: &Diffuse, a: f64, r: f64, max: f64, rho: f64) -> f64 {
-        let f = |x: f64| self.misfit(d, a, x, r);
-        let h = 1e-3;
-        let x0 = rho.clamp(0.0, max);
-        let (xm, xp) = ((x0 - h).max(0.0), (x0 + h).min(max));
-        let (f0, fm, fp) = (f(x0), f(xm), f(xp));
-        let mut best = [(x0, f0), (xm, fm), (xp, fp)].into_iter().min_by(|p, q| p.1.total_cmp(&q.1)).expect("three");
-        let curvature = fm + fp - 2.0 * f0;
-        if xm < x0 && x0 < xp && curvature > 0.0 {
-            let x = (x0 + 0.5 * h * (fm - fp) / curvature).clamp(0.0, max);
-            if f(x) < best.1 {
-                best = (x, f(x));
-            }
-        }
-        best.0
+        parabolic_step(rho, 1e-3, (0.0, max), |x| self.misfit(d, a, x, r)).0
     }
 }
 
@@ -240,7 +227,7 @@ pub fn fit_texel(tables: &EonTables, sigma: f64, albedo: [f64; 3], max_albedo: f
 /// fit) gets r = 0, ρ = 0, error 0. On the CPU each texel in f64, a texel per task; on the GPU
 /// the albedo search at the table's roughness node runs in f32 (shaders/eon_fit.wgsl), each
 /// texel's albedo is then polished and its error taken in f64, and the texels whose grey ρ the bound
-/// holds (whose roughness is searched again under it) are fitted on the CPU.
+/// holds or nearly holds (whose roughness may be searched again under it) are fitted on the CPU.
 pub fn fit_all(
     backend: Backend<'_>,
     tables: &EonTables,
@@ -256,29 +243,35 @@ pub fn fit_all(
     let Backend::Gpu(ctx) = backend else {
         return Ok((0..n).into_par_iter().map(cpu).collect());
     };
-    let inputs: Vec<[f32; 4]> = (0..n)
+    // Each texel's σ factors and the table's roughness node for it.
+    let at: Vec<(Diffuse, usize)> = (0..n)
         .into_par_iter()
-        .flat_map_iter(|i| {
+        .map(|i| {
             let (sigma, a) = texel(i);
-            let d = tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI));
-            let node = tables.tabulated_node(sigma, (a[0] + a[1] + a[2]) / 3.0);
+            (tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI)), tables.tabulated_node(sigma, (a[0] + a[1] + a[2]) / 3.0))
+        })
+        .collect();
+    let inputs: Vec<[f32; 4]> = at
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(i, (d, node))| {
+            let a = texel(i).1;
             let bound = max_albedo[i].clamp(0.0, 1.0);
-            [[d.c1, d.g, bound, 0.0], [a[0], a[1], a[2], node as f64]].map(|v| v.map(|x| x as f32))
+            [[d.c1, d.g, bound, 0.0], [a[0], a[1], a[2], *node as f64]].map(|v| v.map(|x| x as f32))
         })
         .collect();
     let searched = crate::gpu::eon_fit::search(ctx, &tables.gpu_node_sums(), GOLDEN_STEPS as u32, &inputs)?;
     Ok(searched
         .par_iter()
+        .zip(&at)
         .enumerate()
-        .map(|(i, &(rho, bounded))| match texel(i) {
+        .map(|(i, (&(rho, near_bound), (d, node)))| match texel(i) {
             (_, [0.0, 0.0, 0.0]) => EonFit::default(),
-            _ if bounded || rho.iter().any(|x| !x.is_finite()) => cpu(i),
-            (sigma, a) => {
-                let d = tables.diffuse(sigma.clamp(SIGMA_LO, SIGMA_HI));
-                let node = tables.tabulated_node(sigma, (a[0] + a[1] + a[2]) / 3.0);
-                let (r, max) = (roughness_at(node), max_albedo[i].clamp(0.0, 1.0));
-                let rho = std::array::from_fn(|c| tables.at[node].polish_albedo(&d, a[c], r, max, f64::from(rho[c])));
-                tables.finish(&d, a, node, rho)
+            _ if near_bound || rho.iter().any(|x| !x.is_finite()) => cpu(i),
+            (_, a) => {
+                let (r, max) = (roughness_at(*node), max_albedo[i].clamp(0.0, 1.0));
+                let rho = std::array::from_fn(|c| tables.at[*node].polish_albedo(d, a[c], r, max, f64::from(rho[c])));
+                tables.finish(d, a, *node, rho)
             }
         })
         .collect())

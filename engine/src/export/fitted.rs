@@ -28,7 +28,7 @@ use super::eon::EonTerms;
 use super::ggx::GgxTerms;
 use super::textures::MaterialWeights;
 use crate::backend::Backend;
-use crate::fit::golden::golden_section;
+use crate::fit::golden::{golden_section, parabolic_step};
 use crate::fit::nnls::{nnls2, Nnls2};
 use crate::geometry::direction;
 use crate::gpu::ggx_fit::GgxSearch;
@@ -445,48 +445,39 @@ pub fn fit_texel(tables: &Tables, sigma: f64, specular: f64, albedo: [f64; 3]) -
 /// sums (the error is stationary at the optimum, so an r found in f32 costs it nothing that
 /// counts; the sums' cancellation in f32 would).
 pub fn fit_all(backend: Backend<'_>, tables: &Tables, weights: &MaterialWeights) -> Result<Vec<GgxFit>> {
+    // Texel i's (σ, a_s, a_c), or None for a black texel.
     let texel = |i: usize| {
         let (s, a) = (f64::from(weights.specular[i]), weights.albedo[i].map(f64::from));
-        (f64::from(weights.sigma[i]), s, a, s == 0.0 && a == [0.0; 3])
+        (s != 0.0 || a != [0.0; 3]).then_some((f64::from(weights.sigma[i]), s, a))
     };
     let black = GgxFit { roughness: 1.0, ..GgxFit::default() };
     let n = weights.sigma.len();
-    match backend {
-        Backend::Cpu => Ok((0..n)
-            .into_par_iter()
-            .map(|i| match texel(i) {
-                (_, _, _, true) => black,
-                (sigma, s, a, false) => fit_texel(tables, sigma, s, a),
-            })
-            .collect()),
-        Backend::Gpu(ctx) => {
-            // In order of σ, so that neighbouring invocations read the same rows of the tables.
-            let mut order: Vec<u32> = (0..n as u32).collect();
-            order.par_sort_unstable_by(|&a, &b| weights.sigma[a as usize].total_cmp(&weights.sigma[b as usize]));
-            let inputs: Vec<[f32; 4]> = order
-                .par_iter()
-                .flat_map_iter(|&i| {
-                    let (sigma, s, a, _) = texel(i as usize);
-                    tables.gpu_texel(sigma, s, a)
-                })
-                .collect();
-            let search = tables.gpu_search();
-            let sorted =
-                crate::stages::time("export: GPU search", || crate::gpu::ggx_fit::search(ctx, &search.of(), &inputs))?;
-            let mut ln_r = vec![0.0; n];
-            for (&i, r) in order.iter().zip(sorted) {
-                ln_r[i as usize] = r;
-            }
-            Ok(ln_r
-                .par_iter()
-                .enumerate()
-                .map(|(i, &ln_r)| match texel(i) {
-                    (_, _, _, true) => black,
-                    (sigma, s, a, false) => tables.finish_at(sigma, s, a, f64::from(ln_r)),
-                })
-                .collect())
-        }
+    let Backend::Gpu(ctx) = backend else {
+        let fit = |i| texel(i).map_or(black, |(sigma, s, a)| fit_texel(tables, sigma, s, a));
+        return Ok((0..n).into_par_iter().map(fit).collect());
+    };
+    // In order of σ, so that neighbouring invocations read the same rows of the tables.
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.par_sort_unstable_by(|&a, &b| weights.sigma[a as usize].total_cmp(&weights.sigma[b as usize]));
+    let inputs: Vec<[f32; 4]> = order
+        .par_iter()
+        .flat_map_iter(|&i| {
+            let (sigma, s, a) = texel(i as usize).unwrap_or((f64::from(weights.sigma[i as usize]), 0.0, [0.0; 3]));
+            tables.gpu_texel(sigma, s, a)
+        })
+        .collect();
+    let gpu_tables = tables.gpu_tables();
+    let sorted = crate::stages::time("export: GPU search", || {
+        crate::gpu::ggx_fit::search(ctx, &gpu_tables.as_search(), &inputs)
+    })?;
+    let mut ln_r = vec![0.0; n];
+    for (&i, r) in order.iter().zip(sorted) {
+        ln_r[i as usize] = r;
     }
+    let finish = |(i, &ln_r): (usize, &f32)| {
+        texel(i).map_or(black, |(sigma, s, a)| tables.finish_at(sigma, s, a, f64::from(ln_r)))
+    };
+    Ok(ln_r.par_iter().enumerate().map(finish).collect())
 }
 
 /// The tables in f32, as shaders/ggx_fit.wgsl reads them (`GgxSearch`).
@@ -497,7 +488,7 @@ struct GpuTables {
 }
 
 impl GpuTables {
-    fn of(&self) -> GgxSearch<'_> {
+    fn as_search(&self) -> GgxSearch<'_> {
         let nodes = roughness_nodes();
         GgxSearch {
             roughness_sums: &self.roughness_sums,
@@ -514,7 +505,7 @@ impl GpuTables {
 
 impl Tables {
     /// The parts of the nodes' 2 × 2 solves that depend on r alone are taken here in f64.
-    fn gpu_search(&self) -> GpuTables {
+    fn gpu_tables(&self) -> GpuTables {
         let p = self.constant.p;
         let roughness_sums = self
             .at_roughness
@@ -565,21 +556,8 @@ impl Tables {
         let between = self.between(&texel, k.saturating_sub(1), (k + 2).min(ROUGHNESS_NODES - 1));
         let grey = grey_target(specular, albedo);
         let cost = |x: f64| grey.solve(&self.constant, &s, &between(x)).objective;
-        let h = 0.25 * nodes.step;
-        let (below, above) = ((ln_r - h).max(lowest), (ln_r + h).min(highest));
-        let (c0, cm, cp) = (cost(ln_r), cost(below), cost(above));
-        let mut best =
-            [(ln_r, c0), (below, cm), (above, cp)].into_iter().min_by(|a, b| a.1.total_cmp(&b.1)).expect("three");
-        let curvature = cm + cp - 2.0 * c0;
-        if below < ln_r && ln_r < above && curvature > 0.0 {
-            let x =
-                (ln_r + 0.5 * h * (cm - cp) / curvature).clamp(ln_r - 2.0 * h, ln_r + 2.0 * h).clamp(lowest, highest);
-            let c = cost(x);
-            if c < best.1 {
-                best = (x, c);
-            }
-        }
-        finish(&self.constant, &s, &between(best.0), best.0, specular, albedo)
+        let (ln_r, _) = parabolic_step(ln_r, 0.25 * nodes.step, (lowest, highest), cost);
+        finish(&self.constant, &s, &between(ln_r), ln_r, specular, albedo)
     }
 }
 

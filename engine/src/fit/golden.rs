@@ -22,9 +22,50 @@ pub fn golden_section(mut lo: f64, mut hi: f64, steps: usize, f: impl Fn(f64) ->
     (lo, hi)
 }
 
+/// A minimum near `x0` (one found in lower precision, within about `h` of the true one) made
+/// that of `f` on [lo, hi]: one parabolic step from f at three points h apart around x0 (moved
+/// inward to lie in the range), its vertex held within 2h of their middle and to the range; the
+/// least of x0, the three points and the vertex. Returns the point and f there.
+pub fn parabolic_step(x0: f64, h: f64, (lo, hi): (f64, f64), f: impl Fn(f64) -> f64) -> (f64, f64) {
+    let x0 = x0.clamp(lo, hi);
+    let mut best = (x0, f(x0));
+    let mut consider = |x: f64, fx: f64| {
+        if fx < best.1 {
+            best = (x, fx);
+        }
+    };
+    if hi - lo < 2.0 * h {
+        return best;
+    }
+    let c = x0.clamp(lo + h, hi - h);
+    let (fm, f0, fp) = (f(c - h), f(c), f(c + h));
+    for (x, fx) in [(c - h, fm), (c, f0), (c + h, fp)] {
+        consider(x, fx);
+    }
+    let curvature = fm + fp - 2.0 * f0;
+    if curvature > 0.0 {
+        let x = (c + 0.5 * h * (fm - fp) / curvature).clamp(c - 2.0 * h, c + 2.0 * h).clamp(lo, hi);
+        consider(x, f(x));
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_parabolic_step_lands_on_a_quadratics_minimum() {
+        let f = |x: f64| 3.0 * (x - 0.3015).powi(2) + 1.0;
+        let (x, fx) = parabolic_step(0.3, 1e-3, (0.0, 1.0), f);
+        assert!((x - 0.3015).abs() < 1e-12 && (fx - 1.0).abs() < 1e-15, "{x} {fx}");
+        // Near an end the points move inward: a minimum 5·10⁻⁴ below the end is found from it.
+        let (x, _) = parabolic_step(1.0, 1e-3, (0.0, 1.0), |x: f64| (x - 0.9995).powi(2));
+        assert!((x - 0.9995).abs() < 1e-12, "{x}");
+        // A minimum held by the end stays there.
+        let (x, _) = parabolic_step(0.9999, 1e-3, (0.0, 1.0), |x: f64| -x);
+        assert_eq!(x, 1.0);
+    }
 
     #[test]
     fn the_bracket_shrinks_around_the_minimum() {

@@ -45,58 +45,61 @@ pub struct GgxSearch<'a> {
     pub golden_steps: u32,
 }
 
-/// ln r per texel, `texels` holding two vec4 per texel (ggx_fit.wgsl's `texels`), in as many
-/// dispatches as the binding limit asks.
+/// ln r per texel, `texels` holding two vec4 per texel (ggx_fit.wgsl's `texels`).
 pub fn search(ctx: &GpuContext, tables: &GgxSearch<'_>, texels: &[[f32; 4]]) -> Result<Vec<f32>> {
     use wgpu::BufferUsages as U;
     use Binding::*;
+    // The scan's literals are the tables': the kernel is cached under their hash.
+    let name = format!("ggx-fit-{:016x}", tables_key(tables));
     let kernel = ctx.kernel(
-        "ggx-fit",
+        &name,
         || scan_source(tables) + super::shaders::GGX_FIT_KERNEL,
         "ggx_fit",
         &[Uniform, Read, Read, Read, ReadWrite],
     )?;
     let roughness = ctx.buffer_with("ggx roughness sums", bytemuck::cast_slice(tables.roughness_sums), U::STORAGE);
     let specular = ctx.buffer_with("ggx specular sums", bytemuck::cast_slice(tables.specular_sums), U::STORAGE);
-    let n = texels.len() / 2;
-    let per_dispatch = ((ctx.max_binding_bytes() / 32) as usize).clamp(1, 1 << 22);
-    let mut fitted = Vec::with_capacity(n);
-    for first in (0..n).step_by(per_dispatch) {
-        let count = per_dispatch.min(n - first);
-        let (x, y, row_stride) = ctx.dispatch_2d(count as u32);
-        let params = GgxParams {
-            count: count as u32,
-            row_stride,
-            roughness_nodes: (tables.roughness_sums.len() / 2) as u32,
-            scan_stride: tables.scan_stride,
-            p: tables.p,
-            ln_r_lo: tables.ln_r_lo,
-            ln_r_step: tables.ln_r_step,
-            golden_steps: tables.golden_steps,
-            sigma_runs: (tables.sigma_nodes - 3) as u32,
-            _pad: [0; 3],
-        };
-        let params_buf = ctx.buffer_with("ggx params", bytemuck::bytes_of(&params), U::UNIFORM);
-        let part = &texels[2 * first..2 * (first + count)];
-        let texels_buf = ctx.buffer_with("ggx texels", bytemuck::cast_slice(part), U::STORAGE);
-        let size = (count as u64 * 4).max(4);
-        let out = ctx.output_buffer("ggx fitted", size);
-        let encoder = kernel.dispatch(ctx, &[&params_buf, &roughness, &specular, &texels_buf, &out], (x, y, 1));
-        ctx.read_output(encoder, &out, size, |bytes| {
-            fitted.extend_from_slice(&bytemuck::cast_slice::<u8, f32>(bytes)[..count])
-        })?;
-    }
+    let params = |count, row_stride| GgxParams {
+        count,
+        row_stride,
+        roughness_nodes: (tables.roughness_sums.len() / 2) as u32,
+        scan_stride: tables.scan_stride,
+        p: tables.p,
+        ln_r_lo: tables.ln_r_lo,
+        ln_r_step: tables.ln_r_step,
+        golden_steps: tables.golden_steps,
+        sigma_runs: (tables.sigma_nodes - 3) as u32,
+        _pad: [0; 3],
+    };
+    let mut fitted = Vec::with_capacity(texels.len() / 2);
+    super::per_texel::run(ctx, &kernel, &[&roughness, &specular], params, (texels, 2), 4, |bytes, count| {
+        fitted.extend_from_slice(&bytemuck::cast_slice::<u8, f32>(bytes)[..count])
+    })?;
     Ok(fitted)
 }
 
+/// A key for the kernel cache: the tables' bits.
+fn tables_key(tables: &GgxSearch<'_>) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for v in tables.roughness_sums {
+        v.map(f32::to_bits).hash(&mut h);
+    }
+    (tables.scan_stride, tables.p.to_bits()).hash(&mut h);
+    h.finish()
+}
+
+/// `const WINDOW` (the nodes a window of the golden-section search reaches) and
 /// `fn scan_nodes() -> vec2<f32>`: the best of every `scan_stride`th roughness node for the
 /// texel and its objective, unrolled, each node's sums written in as literals (the first node
 /// of the least objective, as the CPU's scan takes it).
 fn scan_source(tables: &GgxSearch<'_>) -> String {
     use super::fit::codegen::lit;
-    let mut out = String::from("fn scan_nodes() -> vec2<f32> {\n    var best = 0u;\n    var best_cost = 3.4e38;\n");
+    let stride = tables.scan_stride.max(1) as usize;
+    let mut out = format!("const WINDOW: u32 = {}u;\n\n", 2 * stride + 4);
+    out.push_str("fn scan_nodes() -> vec2<f32> {\n    var best = 0u;\n    var best_cost = 3.4e38;\n");
     let n = tables.roughness_sums.len() / 2;
-    for k in (0..n).step_by(tables.scan_stride.max(1) as usize) {
+    for k in (0..n).step_by(stride) {
         let ([q, q_over_p, inv_d, inv_rr], [_, bc, be, _]) =
             (tables.roughness_sums[2 * k], tables.roughness_sums[2 * k + 1]);
         let [q, q_over_p, inv_d, inv_rr, bc, be] = [q, q_over_p, inv_d, inv_rr, bc, be].map(|x| lit(f64::from(x)));

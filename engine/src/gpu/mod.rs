@@ -13,6 +13,7 @@ pub mod fit;
 pub mod ggx_fit;
 pub mod grid;
 pub mod peak;
+pub mod per_texel;
 pub mod render;
 pub mod shaders;
 
