@@ -14,6 +14,14 @@ fn gpu() -> GpuContext {
     GpuContext::new().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
 }
 
+/// Uniform numbers in [0, 1) from `seed` (a 64-bit LCG), for texels drawn across the range.
+fn uniform_from(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 fn validate_wgsl(name: &str, source: &str) {
     let module =
         naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(source)));
@@ -368,11 +376,7 @@ fn the_fitted_conversion_on_the_gpu_matches_the_cpu() {
     use tson_engine::export::fitted::{fit_all, Design, Tables};
     use tson_engine::export::textures::MaterialWeights;
     let ctx = gpu();
-    let mut seed = 5u64;
-    let mut uniform = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = uniform_from(5);
     let mut texels: Vec<(f64, f64, [f64; 3])> = (0..2000)
         .map(|_| {
             let sigma = (1e-3f64.ln() + uniform() * (1.5f64 / 1e-3).ln()).exp();
@@ -432,11 +436,7 @@ fn the_eon_fit_on_the_gpu_matches_the_cpu() {
     use tson_engine::export::fitted::Design;
     use tson_engine::export::textures::MaterialWeights;
     let ctx = gpu();
-    let mut seed = 9u64;
-    let mut uniform = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut uniform = uniform_from(9);
     let mut texels: Vec<(f64, [f64; 3], f64)> = (0..2000)
         .map(|_| {
             let sigma = (1e-3f64.ln() + uniform() * (1.5f64 / 1e-3).ln()).exp();

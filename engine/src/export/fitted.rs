@@ -241,8 +241,12 @@ impl Nodes {
     }
     /// The first of the four nodes around ln x and their weights (x outside the range is
     /// clamped to it).
+    /// ln x's position among the nodes (node i at i), clamped to the range.
+    fn position(&self, ln_x: f64) -> f64 {
+        ((ln_x - self.ln_lo) / self.step).clamp(0.0, (self.n - 1) as f64)
+    }
     fn locate(&self, ln_x: f64) -> (usize, [f64; 4]) {
-        let u = ((ln_x - self.ln_lo) / self.step).clamp(0.0, (self.n - 1) as f64);
+        let u = self.position(ln_x);
         let i = (u.floor() as usize).clamp(1, self.n - 3);
         let t = u - i as f64;
         let w = [
@@ -467,9 +471,7 @@ pub fn fit_all(backend: Backend<'_>, tables: &Tables, weights: &MaterialWeights)
         })
         .collect();
     let gpu_tables = tables.gpu_tables();
-    let sorted = crate::stages::time("export: GPU search", || {
-        crate::gpu::ggx_fit::search(ctx, &gpu_tables.as_search(), &inputs)
-    })?;
+    let sorted = crate::gpu::ggx_fit::search(ctx, &gpu_tables.as_search(), &inputs)?;
     let mut ln_r = vec![0.0; n];
     for (&i, r) in order.iter().zip(sorted) {
         ln_r[i as usize] = r;
@@ -532,7 +534,7 @@ impl Tables {
     fn gpu_texel(&self, sigma: f64, specular: f64, albedo: [f64; 3]) -> [[f32; 4]; 2] {
         let (_, s) = self.texel(sigma);
         let grey = grey_target(specular, albedo);
-        let u = ((sigma.ln() - self.sigma.ln_lo) / self.sigma.step).clamp(0.0, (self.sigma.n - 1) as f64);
+        let u = self.sigma.position(sigma.ln());
         let target = [grey.ay(&self.constant, &s), specular, grey.albedo * s.c1, grey.albedo * s.g];
         [target.map(|x| x as f32), [u as f32, 0.0, 0.0, 0.0]]
     }
