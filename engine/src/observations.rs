@@ -11,6 +11,7 @@ use std::sync::Mutex;
 use rayon::prelude::*;
 
 use crate::capture::masks::CaptureMasks;
+use crate::capture::radiance::{Radiance, Tabled};
 use crate::capture::CaptureSet;
 use crate::{Error, Result};
 
@@ -122,6 +123,31 @@ fn places(all: Option<&mut [f32]>, n: usize, count: usize) -> Vec<Mutex<Option<&
 /// channel's place (its texels' values, and weights where the set has them).
 type PlaneSink<'a> = &'a (dyn Fn(usize, usize, Fill<'_>) -> Result<()> + Sync);
 
+/// Image j's channels kept by `keep` (`channels` of them), written by `write` from its raw values
+/// and tables: the same numbers as from its plane (`Tabled::into_plane`).
+fn place_tabled(tabled: &Tabled, j: usize, keep: Channels, channels: usize, write: PlaneSink<'_>) -> Result<()> {
+    let pc = tabled.channels;
+    if keep == Channels::Luminance && pc == 3 {
+        let t = &tabled.tables;
+        return write(j, 0, &mut |y, _| {
+            // +∞ and −∞ in different channels sum to NaN: masked either way.
+            for (y, p) in y.iter_mut().zip(tabled.raw.chunks_exact(3)) {
+                let v = [t[0][p[0] as usize], t[1][p[1] as usize], t[2][p[2] as usize]];
+                *y = LUMINANCE[0] * v[0] + LUMINANCE[1] * v[1] + LUMINANCE[2] * v[2];
+            }
+        });
+    }
+    for c in 0..channels {
+        let table = &tabled.tables[c % pc];
+        write(j, c, &mut |out, _| {
+            for (o, p) in out.iter_mut().zip(tabled.raw.chunks_exact(pc)) {
+                *o = table[p[c % pc] as usize];
+            }
+        })?;
+    }
+    Ok(())
+}
+
 /// The working memory of one band's pixels that `tson fit --band-mib` defaults to, MiB: the
 /// 1024² paper sets' luminance in one band.
 pub const DEFAULT_BAND_MIB: u64 = 512;
@@ -213,7 +239,17 @@ impl Bands {
         let decoded = std::sync::atomic::AtomicU64::new(0);
         let masks = Mutex::new(vec![CaptureMasks::default(); m]);
         let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
-            let plane = set.rectified_rows(j, (width, set_height), rows.clone())?;
+            let plane = match set.rectified_rows(j, (width, set_height), rows.clone())? {
+                // Without weights, straight from the raw values through their tables.
+                Radiance::Tabled(tabled) if !weighted => {
+                    decoded.fetch_add(tabled.raw_bytes, std::sync::atomic::Ordering::Relaxed);
+                    masks.lock().expect("masks")[j] = tabled.masks();
+                    place_tabled(&tabled, j, keep, channels, write)?;
+                    progress(j);
+                    return Ok(());
+                }
+                other => other.into_plane(),
+            };
             decoded.fetch_add(plane.raw_bytes, std::sync::atomic::Ordering::Relaxed);
             masks.lock().expect("masks")[j] = CaptureMasks::of(&plane.values, plane.channels);
             let pc = plane.channels;

@@ -251,3 +251,48 @@ fn bands_that_miss_or_repeat_rows_or_hold_other_texels_are_refused_by_name() {
     assert!(e.contains("at least 4 captures") && e.contains("--model on"), "{e}");
     assert!(!file.exists());
 }
+
+/// A band takes an integer image's values straight from its raw values and their tables: the
+/// numbers of the image's decoded plane, as the luminance or as its channels, its masks counted
+/// alike, whether the band stays in memory or goes through the scratch file.
+#[test]
+fn bands_hold_the_numbers_of_each_images_decoded_plane() {
+    use tson_engine::capture::masks::CaptureMasks;
+    use tson_engine::observations::{Bands, Channels, LUMINANCE};
+    const SIDE: usize = 12;
+    let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+    for bits in [8, 16] {
+        let dir = tempfile::tempdir().unwrap();
+        let set = simulated_as(dir.path(), NearField::default(), SIDE, bits);
+        let m = set.manifest.images.len();
+        let planes: Vec<_> = (0..m).map(|j| set.capture_plane(j).unwrap()).collect();
+        assert!(planes.iter().all(|p| p.channels == 3 && p.values.len() == 3 * SIDE * SIDE));
+        let plane_masks: Vec<CaptureMasks> = planes.iter().map(|p| CaptureMasks::of(&p.values, 3)).collect();
+        assert!(plane_masks.iter().any(|k| k.saturated > 0), "the mixed set saturates some glossy peaks");
+        for (keep, channels) in [(Channels::Luminance, 1), (Channels::AsStored, 3)] {
+            // All rows in memory, or 5 rows a band through the scratch file.
+            for band_bytes in [usize::MAX, 5 * SIDE * channels * m * 4] {
+                let bands = Bands::load_channels(&set, keep, band_bytes, &|_| {}).unwrap();
+                assert_eq!(bands.masks, plane_masks, "{bits}-bit {keep:?}");
+                assert_eq!(bands.count(), if band_bytes == usize::MAX { 1 } else { 3 });
+                for b in 0..bands.count() {
+                    let pixels = bands.band(b).unwrap();
+                    let count = pixels.texels();
+                    let first = bands.first_row(b) * SIDE;
+                    for (c, j, i) in
+                        (0..channels).flat_map(|c| (0..m).flat_map(move |j| (0..count).map(move |i| (c, j, i))))
+                    {
+                        let p = &planes[j].values[3 * (first + i)..3 * (first + i) + 3];
+                        let expected = if keep == Channels::Luminance {
+                            LUMINANCE[0] * p[0] + LUMINANCE[1] * p[1] + LUMINANCE[2] * p[2]
+                        } else {
+                            p[c]
+                        };
+                        let got = pixels.values[(c * m + j) * count + i];
+                        assert!(same(got, expected), "{bits}-bit {keep:?} band {b}: {got} against {expected}");
+                    }
+                }
+            }
+        }
+    }
+}

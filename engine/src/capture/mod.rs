@@ -49,8 +49,7 @@ pub use self::manifest::{
     BracketFrame, Camera, ChannelLevels, Encoding, ImageEntry, Manifest, Sample, FORMAT, MANIFEST,
 };
 use self::near_field::NearField;
-use self::radiance::CameraFrames;
-use self::radiance::Given;
+use self::radiance::{CameraFrames, Given, Radiance};
 use self::rectify::{distant_corners, Plane};
 use self::stored::FileLevels;
 pub use crate::geometry::Angles;
@@ -112,18 +111,19 @@ impl CaptureSet {
     /// Image j's relative radiance as its camera took it (before rectification): its file, or its
     /// exposure bracket merged, read with its levels and its camera's frames.
     pub fn capture_plane(&self, j: usize) -> Result<Plane> {
-        self.capture_plane_rows(j, None)
+        self.capture_rows(j, None).map(Radiance::into_plane)
     }
 
-    /// `capture_plane` of the rows `rows` only (None: all): an OpenEXR file is read by rows
+    /// `capture_plane` of the rows `rows` only (None: all), an integer file without calibration
+    /// frames or bracket kept as its raw values and tables: an OpenEXR file is read by rows
     /// (`decode::read_rows`), the others whole.
-    fn capture_plane_rows(&self, j: usize, rows: Option<std::ops::Range<usize>>) -> Result<Plane> {
+    fn capture_rows(&self, j: usize, rows: Option<std::ops::Range<usize>>) -> Result<Radiance> {
         let im = &self.manifest.images[j];
         let frames = self.frames()?;
         let none = CameraFrames::default();
         let camera_frames = self.manifest.camera_name_of(j).and_then(|n| frames.get(n)).unwrap_or(&none);
         let given = Given::of_image(im, self.manifest.camera_of(j));
-        let mut planes: Vec<(Plane, f64)> = Vec::with_capacity(1 + im.bracket.len());
+        let mut planes: Vec<(Radiance, f64)> = Vec::with_capacity(1 + im.bracket.len());
         // The first file's size as stored (all its rows): the bracket's others must have it.
         let mut first_size = None;
         for (b, (file, exposure)) in im.frames().enumerate() {
@@ -135,7 +135,7 @@ impl CaptureSet {
             };
             let file_size = (stored.width, stored.file_height, stored.channels);
             let levels = given.resolve(&stored, exposure);
-            let plane = radiance::to_radiance(&stored, &levels, camera_frames, &path)?;
+            let plane = radiance::radiance(stored, &levels, camera_frames, &path)?;
             if let Some(first) = first_size {
                 if file_size != first {
                     return Err(Error::invalid(
@@ -158,8 +158,11 @@ impl CaptureSet {
             first_size.get_or_insert(file_size);
             planes.push((plane, exposure));
         }
-        let floor = self.manifest.noise_floor_of(j);
-        Ok(if planes.len() == 1 { planes.pop().expect("one").0 } else { bracket::merge(&planes, floor) })
+        if planes.len() == 1 {
+            return Ok(planes.pop().expect("one").0);
+        }
+        let planes: Vec<(Plane, f64)> = planes.into_iter().map(|(p, e)| (p.into_plane(), e)).collect();
+        Ok(Radiance::Plane(bracket::merge(&planes, self.manifest.noise_floor_of(j))))
     }
 
     /// (light, view) of each capture, from the sample's centre.
@@ -222,20 +225,26 @@ impl CaptureSet {
 
     /// Image j decoded and, if raw, rectified onto the texel grid.
     pub(crate) fn rectified_plane(&self, j: usize, grid: (usize, usize)) -> Result<Plane> {
-        self.rectified_rows(j, grid, 0..grid.1)
+        self.rectified_rows(j, grid, 0..grid.1).map(Radiance::into_plane)
     }
 
     /// The texel rows `rows` of `rectified_plane`: a rectified image read by rows (only an
-    /// OpenEXR file's chunks that hold them are decoded), a raw view rectified whole and cropped.
-    pub(crate) fn rectified_rows(&self, j: usize, grid: (usize, usize), rows: std::ops::Range<usize>) -> Result<Plane> {
+    /// OpenEXR file's chunks that hold them are decoded) and kept as its raw values and tables
+    /// where it can be (`capture_rows`), a raw view rectified whole and cropped.
+    pub(crate) fn rectified_rows(
+        &self,
+        j: usize,
+        grid: (usize, usize),
+        rows: std::ops::Range<usize>,
+    ) -> Result<Radiance> {
         let im = &self.manifest.images[j];
         let path = self.dir.join(&im.file);
         if Self::is_rectified(im) {
             let whole = rows == (0..grid.1);
-            return self.capture_plane_rows(j, (!whole).then_some(rows));
+            return self.capture_rows(j, (!whole).then_some(rows));
         }
         let plane = self.rectified_whole(j, grid, &path)?;
-        Ok(if rows == (0..grid.1) { plane } else { plane.rows(rows) })
+        Ok(Radiance::Plane(if rows == (0..grid.1) { plane } else { plane.rows(rows) }))
     }
 
     fn rectified_whole(&self, j: usize, grid: (usize, usize), path: &Path) -> Result<Plane> {

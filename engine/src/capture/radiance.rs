@@ -11,12 +11,15 @@
 //!
 //! so that value is proportional to the radiance, with one factor for the whole set. Integer
 //! formats go through a table of every raw value's meaning per channel (one lookup per value);
-//! a dark frame or a flat field adds one pass over the pixels.
+//! a dark frame or a flat field adds one pass over the pixels. Where nothing but the table is
+//! needed, an image stays its raw values and tables (`Tabled`) until its values go where they are
+//! used: a band of observations takes them from there, with no plane of f32 values between.
 
 use std::path::Path;
 
 use super::decode::srgb_to_linear;
 use super::manifest::{Camera, ChannelLevels, Encoding, ImageEntry};
+use super::masks::CaptureMasks;
 use super::rectify::Plane;
 use super::stored::{FileLevels, Stored, Values};
 use crate::{Error, Result};
@@ -166,9 +169,121 @@ fn fits(frame: &Frame, stored: &Stored, path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// A stored file's relative radiance under `levels`, the camera's frames applied; `path` names
-/// the file in errors.
-pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path: &Path) -> Result<Plane> {
+/// An image's relative radiance: as raw values and their tables, or as a plane of values.
+#[derive(Clone, Debug)]
+pub enum Radiance {
+    Tabled(Tabled),
+    Plane(Plane),
+}
+
+impl Radiance {
+    pub fn into_plane(self) -> Plane {
+        match self {
+            Radiance::Tabled(t) => t.into_plane(),
+            Radiance::Plane(p) => p,
+        }
+    }
+}
+
+/// An integer image without calibration frames: channel c of pixel p is `tables[c][raw]` of its
+/// raw value, each table `Levels::value` of every raw value the format has.
+#[derive(Clone, Debug)]
+pub struct Tabled {
+    pub width: usize,
+    pub height: usize,
+    pub channels: usize,
+    /// Interleaved by channel, as stored.
+    pub raw: Vec<u16>,
+    pub tables: Vec<Vec<f32>>,
+    /// The bytes of raw pixel data the values were decoded from.
+    pub raw_bytes: u64,
+}
+
+impl Tabled {
+    /// Its pixels counted by mask (`CaptureMasks::of` of its plane), from each channel's mask of
+    /// each raw value.
+    pub fn masks(&self) -> CaptureMasks {
+        // Per channel and raw value: 1 saturated, 2 dark, 4 missing, 0 valid.
+        let classes: Vec<Vec<u8>> = self
+            .tables
+            .iter()
+            .map(|t| {
+                t.iter()
+                    .map(|&v| {
+                        if v == f32::INFINITY {
+                            1
+                        } else if v == f32::NEG_INFINITY {
+                            2
+                        } else if v.is_nan() {
+                            4
+                        } else {
+                            0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let c = self.channels.max(1);
+        let mut m = CaptureMasks { texels: (self.raw.len() / c) as u64, ..CaptureMasks::default() };
+        for pixel in self.raw.chunks_exact(c) {
+            let class = pixel.iter().zip(&classes).fold(0, |any, (&r, k)| any | k[r as usize]);
+            if class == 0 {
+                continue;
+            }
+            // The first reason in CaptureMasks' order.
+            if class & 1 != 0 {
+                m.saturated += 1;
+            } else if class & 2 != 0 {
+                m.dark += 1;
+            } else {
+                m.missing += 1;
+            }
+        }
+        m
+    }
+
+    pub fn into_plane(self) -> Plane {
+        let tables = &self.tables;
+        let values = per_pixel(&self.raw, self.channels, |ch, &r| tables[ch][r as usize]);
+        Plane {
+            width: self.width,
+            height: self.height,
+            channels: self.channels,
+            values,
+            weights: None,
+            raw_bytes: self.raw_bytes,
+        }
+    }
+}
+
+/// Each channel's `Levels::value` of every raw value below `count`, at its black level.
+fn value_tables(levels: &Levels, count: usize, channels: usize) -> Vec<Vec<f32>> {
+    (0..channels)
+        .map(|ch| (0..count).map(|r| levels.value(r as f64, ch, levels.black_level[ch], channels)).collect())
+        .collect()
+}
+
+/// `to_radiance`, keeping an integer image without calibration frames as its raw values and
+/// tables (`Tabled`).
+pub fn radiance(stored: Stored, levels: &Levels, frames: &CameraFrames, path: &Path) -> Result<Radiance> {
+    check_levels(&stored, levels, frames, path)?;
+    match stored.values {
+        Values::Int { values, levels: count } if frames.dark.is_none() && frames.flat.is_none() => {
+            Ok(Radiance::Tabled(Tabled {
+                width: stored.width,
+                height: stored.height,
+                channels: stored.channels,
+                tables: value_tables(levels, count, stored.channels),
+                raw: values,
+                raw_bytes: stored.raw_bytes,
+            }))
+        }
+        _ => to_radiance(&stored, levels, frames, path).map(Radiance::Plane),
+    }
+}
+
+/// Refuses levels and frames that cannot give a stored file's radiance.
+fn check_levels(stored: &Stored, levels: &Levels, frames: &CameraFrames, path: &Path) -> Result<()> {
     let bad = |why: String| Error::invalid(path.display().to_string(), why);
     if levels.encoding == Encoding::Srgb && (frames.dark.is_some() || levels.black_level != [0.0; 3]) {
         return Err(bad(
@@ -185,15 +300,20 @@ pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path
     for frame in [&frames.dark, &frames.flat].into_iter().flatten() {
         fits(frame, stored, path)?;
     }
+    Ok(())
+}
+
+/// A stored file's relative radiance under `levels`, the camera's frames applied; `path` names
+/// the file in errors.
+pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path: &Path) -> Result<Plane> {
+    check_levels(stored, levels, frames, path)?;
     let c = stored.channels;
     // Value i of the rows held is value i + skip of the whole file, where the frames are.
     let skip = stored.first_row * stored.width * c;
     let frame_at = |f: &Frame, i: usize| f.values[if f.channels == 1 { (i + skip) / c } else { i + skip }];
     let mut values: Vec<f32> = match (&stored.values, &frames.dark) {
         (Values::Int { values, levels: n }, None) => {
-            let tables: Vec<Vec<f32>> = (0..c)
-                .map(|ch| (0..*n).map(|r| levels.value(r as f64, ch, levels.black_level[ch], c)).collect())
-                .collect();
+            let tables = value_tables(levels, *n, c);
             // A pixel's channels at a time: no index arithmetic per value.
             per_pixel(values, c, |ch, &r| tables[ch][r as usize])
         }
