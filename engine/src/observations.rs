@@ -101,51 +101,68 @@ pub fn luminance_weight(values: [f32; 3], weights: [f32; 3]) -> f32 {
     }
 }
 
-/// Writes a decoded image's channel: its values, and their weights where the set has them.
-type Fill<'a> = &'a mut dyn FnMut(&mut [f32], Option<&mut [f32]>);
+/// Writes a decoded image's kept channels into their places: each channel's values, and their
+/// weights where the set has them.
+type Fill<'a> = &'a mut dyn FnMut(&mut [&mut [f32]], Option<&mut [&mut [f32]]>);
 
-/// `all` (None: nothing) cut into `count` places of `n` values each, for threads to fill at once.
-fn places(all: Option<&mut [f32]>, n: usize, count: usize) -> Vec<Mutex<Option<&mut [f32]>>> {
-    let mut rest = all;
-    (0..count)
-        .map(|_| {
-            let (place, tail) = match rest.take() {
-                Some(r) => r.split_at_mut(n),
-                None => return Mutex::new(None),
-            };
-            rest = Some(tail);
-            Mutex::new(Some(place))
-        })
-        .collect()
+/// `all` (None: nothing) cut into a place of `n` values for each channel c and image j (at
+/// (c·images + j)·n), gathered by image, for each image's task to fill its own.
+fn places(all: Option<&mut [f32]>, n: usize, channels: usize, images: usize) -> Vec<Mutex<Vec<&mut [f32]>>> {
+    let mut by_image: Vec<Vec<&mut [f32]>> = (0..images).map(|_| Vec::with_capacity(channels)).collect();
+    if let Some(all) = all {
+        for (k, place) in all.chunks_exact_mut(n).enumerate() {
+            by_image[k % images].push(place);
+        }
+    }
+    by_image.into_iter().map(Mutex::new).collect()
 }
 
-/// Where a decoded image's channel goes: (image, channel, fill), `fill` called once with the
-/// channel's place (its texels' values, and weights where the set has them).
-type PlaneSink<'a> = &'a (dyn Fn(usize, usize, Fill<'_>) -> Result<()> + Sync);
+/// Where a decoded image's channels go: (image, fill), `fill` called once with the image's places.
+type PlaneSink<'a> = &'a (dyn Fn(usize, Fill<'_>) -> Result<()> + Sync);
 
-/// Image j's channels kept by `keep` (`channels` of them), written by `write` from its raw values
-/// and tables: the same numbers as from its plane (`Tabled::into_plane`).
-fn place_tabled(tabled: &Tabled, j: usize, keep: Channels, channels: usize, write: PlaneSink<'_>) -> Result<()> {
-    let pc = tabled.channels;
-    if keep == Channels::Luminance && pc == 3 {
-        let t = &tabled.tables;
-        return write(j, 0, &mut |y, _| {
-            // +∞ and −∞ in different channels sum to NaN: masked either way.
-            for (y, p) in y.iter_mut().zip(tabled.raw.chunks_exact(3)) {
+/// An integer image's channels kept by `keep` written into `out` (one place per kept channel)
+/// from its raw values and tables, the same numbers as from its plane (`Tabled::into_plane`),
+/// and its texels counted by mask on the way.
+fn place_tabled(tabled: &Tabled, keep: Channels, out: &mut [&mut [f32]]) -> CaptureMasks {
+    let raw = &tabled.raw;
+    let t = &tabled.tables;
+    let mut masks = CaptureMasks { texels: (raw.len() / tabled.channels) as u64, ..CaptureMasks::default() };
+    match (tabled.channels, out) {
+        (3, [y]) if keep == Channels::Luminance => {
+            for (y, p) in y.iter_mut().zip(raw.chunks_exact(3)) {
                 let v = [t[0][p[0] as usize], t[1][p[1] as usize], t[2][p[2] as usize]];
+                // +∞ and −∞ in different channels sum to NaN: masked either way.
                 *y = LUMINANCE[0] * v[0] + LUMINANCE[1] * v[1] + LUMINANCE[2] * v[2];
+                if !y.is_finite() {
+                    masks.count(&v);
+                }
             }
-        });
-    }
-    for c in 0..channels {
-        let table = &tabled.tables[c % pc];
-        write(j, c, &mut |out, _| {
-            for (o, p) in out.iter_mut().zip(tabled.raw.chunks_exact(pc)) {
-                *o = table[p[c % pc] as usize];
+        }
+        (3, [r, g, b]) => {
+            for (((r, g), b), p) in r.iter_mut().zip(g.iter_mut()).zip(b.iter_mut()).zip(raw.chunks_exact(3)) {
+                let v = [t[0][p[0] as usize], t[1][p[1] as usize], t[2][p[2] as usize]];
+                (*r, *g, *b) = (v[0], v[1], v[2]);
+                // A sum is finite only where every channel is (or it overflows: counted as valid).
+                if !(v[0] + v[1] + v[2]).is_finite() {
+                    masks.count(&v);
+                }
             }
-        })?;
+        }
+        (1, [first, rest @ ..]) => {
+            // A gray image: its value in every kept channel.
+            for (o, &r) in first.iter_mut().zip(raw) {
+                *o = t[0][r as usize];
+                if !o.is_finite() {
+                    masks.count(&[*o]);
+                }
+            }
+            for o in rest {
+                o.copy_from_slice(first);
+            }
+        }
+        (c, out) => unreachable!("an image of {c} channels kept in {} places", out.len()),
     }
-    Ok(())
+    masks
 }
 
 /// The working memory of one band's pixels that `tson fit --band-mib` defaults to, MiB: the
@@ -243,8 +260,9 @@ impl Bands {
                 // Without weights, straight from the raw values through their tables.
                 Radiance::Tabled(tabled) if !weighted => {
                     decoded.fetch_add(tabled.raw_bytes, std::sync::atomic::Ordering::Relaxed);
-                    masks.lock().expect("masks")[j] = tabled.masks();
-                    place_tabled(&tabled, j, keep, channels, write)?;
+                    let mut counted = CaptureMasks::default();
+                    write(j, &mut |out, _| counted = place_tabled(&tabled, keep, out))?;
+                    masks.lock().expect("masks")[j] = counted;
                     progress(j);
                     return Ok(());
                 }
@@ -259,36 +277,35 @@ impl Bands {
                 Some(w) => rows_values.iter().zip(w).map(|(v, w)| if v.is_finite() { *w } else { 0.0 }).collect(),
                 None => rows_values.iter().map(|v| if v.is_finite() { 1.0 } else { 0.0 }).collect(),
             });
-            // Each channel written straight into its place (a band in memory; for the scratch
-            // file, one channel's buffer then written at its offsets): the luminance computed
-            // there, or the channel taken out of the interleaved pixels.
-            if keep == Channels::Luminance && pc == 3 {
-                write(j, 0, &mut |y, wy| {
+            // Each channel written straight into its place: the luminance computed there, or the
+            // channel taken out of the interleaved pixels.
+            write(j, &mut |out, w_out| {
+                if keep == Channels::Luminance && pc == 3 {
                     // +∞ and −∞ in different channels sum to NaN: masked either way.
-                    for (y, p) in y.iter_mut().zip(rows_values.chunks_exact(3)) {
+                    for (y, p) in out[0].iter_mut().zip(rows_values.chunks_exact(3)) {
                         *y = LUMINANCE[0] * p[0] + LUMINANCE[1] * p[1] + LUMINANCE[2] * p[2];
                     }
-                    if let (Some(wy), Some(w)) = (wy, &weights) {
-                        for ((wy, p), w) in wy.iter_mut().zip(rows_values.chunks_exact(3)).zip(w.chunks_exact(3)) {
+                    if let (Some(wy), Some(w)) = (w_out, &weights) {
+                        for ((wy, p), w) in wy[0].iter_mut().zip(rows_values.chunks_exact(3)).zip(w.chunks_exact(3)) {
                             *wy = luminance_weight([p[0], p[1], p[2]], [w[0], w[1], w[2]]);
                         }
                     }
-                })?;
-            } else {
-                for c in 0..channels {
-                    write(j, c, &mut |out, w_out| {
-                        let channel = |from: &[f32], to: &mut [f32]| {
-                            for (t, p) in to.iter_mut().zip(from.chunks_exact(pc)) {
-                                *t = p[c % pc];
-                            }
-                        };
-                        channel(rows_values, out);
-                        if let (Some(to), Some(w)) = (w_out, &weights) {
-                            channel(w, to);
-                        }
-                    })?;
+                    return;
                 }
-            }
+                let channel = |c: usize, from: &[f32], to: &mut [f32]| {
+                    for (t, p) in to.iter_mut().zip(from.chunks_exact(pc)) {
+                        *t = p[c % pc];
+                    }
+                };
+                for (c, to) in out.iter_mut().enumerate() {
+                    channel(c, rows_values, to);
+                }
+                if let (Some(w_out), Some(w)) = (w_out, &weights) {
+                    for (c, to) in w_out.iter_mut().enumerate() {
+                        channel(c, w, to);
+                    }
+                }
+            })?;
             progress(j);
             Ok(())
         };
@@ -297,13 +314,13 @@ impl Bands {
             let mut weights = weighted.then(|| vec![0.0; channels * m * n]);
             {
                 // Channel c of image j is the place c·m + j, filled by that image's task alone.
-                let (value_places, weight_places) =
-                    (places(Some(&mut values), n, channels * m), places(weights.as_deref_mut(), n, channels * m));
+                let value_places = places(Some(&mut values), n, channels, m);
+                let weight_places = places(weights.as_deref_mut(), n, channels, m);
                 (0..m).into_par_iter().try_for_each(|j| {
-                    place(j, &|j, c, fill| {
-                        let mut v = value_places[c * m + j].lock().expect("a place");
-                        let mut w = weight_places[c * m + j].lock().expect("a place");
-                        fill(v.as_deref_mut().expect("values"), w.as_deref_mut());
+                    place(j, &|j, fill| {
+                        let mut v = value_places[j].lock().expect("a place");
+                        let mut w = weight_places[j].lock().expect("a place");
+                        fill(&mut v, weighted.then_some(&mut w[..]));
                         Ok(())
                     })
                 })?;
@@ -315,18 +332,27 @@ impl Bands {
             let weight_file = if weighted { Some(scratch()?) } else { None };
             let band_texels = rows_per_band * width;
             (0..m).into_par_iter().try_for_each(|j| {
-                place(j, &|j, c, fill| {
-                    let mut values = vec![0f32; n];
-                    let mut weights = weighted.then(|| vec![0f32; n]);
-                    fill(&mut values, weights.as_deref_mut());
-                    let (values, weights) = (&values[..], weights.as_deref());
-                    for (b, first) in (0..n).step_by(band_texels).enumerate() {
-                        let count = band_texels.min(n - first);
-                        let offset = 4 * (b * channels * m * band_texels + (c * m + j) * count);
-                        let pairs = [(Some(&file), Some(values)), (weight_file.as_ref(), weights)];
-                        for (f, v) in pairs.into_iter().filter_map(|(f, v)| f.zip(v)) {
-                            f.write_all_at(bytemuck::cast_slice(&v[first..first + count]), offset as u64)
-                                .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+                place(j, &|j, fill| {
+                    // The image's channels filled in buffers of their own, then written at each
+                    // band's offsets.
+                    let mut values = vec![0f32; channels * n];
+                    let mut weights = weighted.then(|| vec![0f32; channels * n]);
+                    {
+                        let mut v: Vec<&mut [f32]> = values.chunks_exact_mut(n).collect();
+                        let mut w: Option<Vec<&mut [f32]>> = weights.as_mut().map(|w| w.chunks_exact_mut(n).collect());
+                        fill(&mut v, w.as_deref_mut());
+                    }
+                    for c in 0..channels {
+                        let values = &values[c * n..(c + 1) * n];
+                        let weights = weights.as_ref().map(|w| &w[c * n..(c + 1) * n]);
+                        for (b, first) in (0..n).step_by(band_texels).enumerate() {
+                            let count = band_texels.min(n - first);
+                            let offset = 4 * (b * channels * m * band_texels + (c * m + j) * count);
+                            let pairs = [(Some(&file), Some(values)), (weight_file.as_ref(), weights)];
+                            for (f, v) in pairs.into_iter().filter_map(|(f, v)| f.zip(v)) {
+                                f.write_all_at(bytemuck::cast_slice(&v[first..first + count]), offset as u64)
+                                    .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+                            }
                         }
                     }
                     Ok(())

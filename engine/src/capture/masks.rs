@@ -20,18 +20,23 @@ impl CaptureMasks {
     pub fn of(values: &[f32], channels: usize) -> CaptureMasks {
         let mut m = CaptureMasks { texels: (values.len() / channels.max(1)) as u64, ..Default::default() };
         for texel in values.chunks_exact(channels.max(1)) {
-            if texel.iter().all(|v| v.is_finite()) {
-                continue;
-            }
-            if texel.contains(&f32::INFINITY) {
-                m.saturated += 1;
-            } else if texel.contains(&f32::NEG_INFINITY) {
-                m.dark += 1;
-            } else {
-                m.missing += 1;
-            }
+            m.count(texel);
         }
         m
+    }
+
+    /// Counts one texel's channels by their mask, where it has one (`texels` is not counted).
+    pub fn count(&mut self, texel: &[f32]) {
+        if texel.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        if texel.contains(&f32::INFINITY) {
+            self.saturated += 1;
+        } else if texel.contains(&f32::NEG_INFINITY) {
+            self.dark += 1;
+        } else {
+            self.missing += 1;
+        }
     }
 
     /// The counts of two disjoint parts of a capture (bands of its rows) together.

@@ -19,7 +19,6 @@ use std::path::Path;
 
 use super::decode::srgb_to_linear;
 use super::manifest::{Camera, ChannelLevels, Encoding, ImageEntry};
-use super::masks::CaptureMasks;
 use super::rectify::Plane;
 use super::stored::{FileLevels, Stored, Values};
 use crate::{Error, Result};
@@ -185,6 +184,13 @@ impl Radiance {
     }
 }
 
+/// Raw values an integer format can hold: a table has an entry for each (those above an 8-bit
+/// format's 255 are NaN and never looked up), so that a raw value indexes it without a check.
+pub const RAW_VALUES: usize = 1 << 16;
+
+/// One channel's value of every raw value.
+pub type Table = Box<[f32; RAW_VALUES]>;
+
 /// An integer image without calibration frames: channel c of pixel p is `tables[c][raw]` of its
 /// raw value, each table `Levels::value` of every raw value the format has.
 #[derive(Clone, Debug)]
@@ -194,54 +200,12 @@ pub struct Tabled {
     pub channels: usize,
     /// Interleaved by channel, as stored.
     pub raw: Vec<u16>,
-    pub tables: Vec<Vec<f32>>,
+    pub tables: Vec<Table>,
     /// The bytes of raw pixel data the values were decoded from.
     pub raw_bytes: u64,
 }
 
 impl Tabled {
-    /// Its pixels counted by mask (`CaptureMasks::of` of its plane), from each channel's mask of
-    /// each raw value.
-    pub fn masks(&self) -> CaptureMasks {
-        // Per channel and raw value: 1 saturated, 2 dark, 4 missing, 0 valid.
-        let classes: Vec<Vec<u8>> = self
-            .tables
-            .iter()
-            .map(|t| {
-                t.iter()
-                    .map(|&v| {
-                        if v == f32::INFINITY {
-                            1
-                        } else if v == f32::NEG_INFINITY {
-                            2
-                        } else if v.is_nan() {
-                            4
-                        } else {
-                            0
-                        }
-                    })
-                    .collect()
-            })
-            .collect();
-        let c = self.channels.max(1);
-        let mut m = CaptureMasks { texels: (self.raw.len() / c) as u64, ..CaptureMasks::default() };
-        for pixel in self.raw.chunks_exact(c) {
-            let class = pixel.iter().zip(&classes).fold(0, |any, (&r, k)| any | k[r as usize]);
-            if class == 0 {
-                continue;
-            }
-            // The first reason in CaptureMasks' order.
-            if class & 1 != 0 {
-                m.saturated += 1;
-            } else if class & 2 != 0 {
-                m.dark += 1;
-            } else {
-                m.missing += 1;
-            }
-        }
-        m
-    }
-
     pub fn into_plane(self) -> Plane {
         let tables = &self.tables;
         let values = per_pixel(&self.raw, self.channels, |ch, &r| tables[ch][r as usize]);
@@ -257,9 +221,15 @@ impl Tabled {
 }
 
 /// Each channel's `Levels::value` of every raw value below `count`, at its black level.
-fn value_tables(levels: &Levels, count: usize, channels: usize) -> Vec<Vec<f32>> {
+fn value_tables(levels: &Levels, count: usize, channels: usize) -> Vec<Table> {
     (0..channels)
-        .map(|ch| (0..count).map(|r| levels.value(r as f64, ch, levels.black_level[ch], channels)).collect())
+        .map(|ch| {
+            let mut table: Table = vec![f32::NAN; RAW_VALUES].into_boxed_slice().try_into().expect("RAW_VALUES long");
+            for (r, v) in table.iter_mut().enumerate().take(count) {
+                *v = levels.value(r as f64, ch, levels.black_level[ch], channels);
+            }
+            table
+        })
         .collect()
 }
 
