@@ -167,7 +167,7 @@ pub fn assemble(
         (0..captures).map(|j| fits.iter().fold(CaptureMasks::default(), |sum, f| sum.plus(f.masks[j]))).collect();
     let design = require_design(set, &masks, model)?;
     let command_line: Vec<String> = std::env::args().collect();
-    let provenance = Provenance::of_fit(set, &maps, &command_line)?;
+    let provenance = Provenance::of_fit(super::provenance::captures_sha256(set)?, &maps, &command_line);
     maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, model.name()));
     let mut summary = Summary::for_fit(set, fits.len(), &maps, first.backend.clone(), model.name(), first.solver)?;
     summary.warnings = super::warnings::after_fit(&summary.stats, &masks, &set.manifest, &design);

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::provenance::Provenance;
+use super::provenance::{captures_sha256, Provenance};
 use super::summary::{Summary, Throughput};
 use super::{Maps, MapsFolder};
 use crate::backend::Backend;
@@ -167,9 +167,11 @@ fn band_texels(bands: &Bands, b: usize) -> usize {
 
 /// The stage of `stages` that decodes the images.
 const DECODE_STAGE: &str = "load: decode";
-/// Stages of the writing that run with the fit, before the maps folder is written.
+/// The stage of the writing that runs with the fit, before the maps folder is written.
 const STATISTICS_STAGE: &str = "write: statistics";
-const DIGEST_STAGE: &str = "write: capture-set digest";
+/// The digest of the inputs, taken beside the fit (each uses what the other leaves of the CPU,
+/// and on a GPU the fit leaves most of it).
+const DIGEST_STAGE: &str = "fit: capture-set digest beside fitting";
 
 /// Loads `set` into bands for a fit by `request` (luminance, or the three channels with `rgb`)
 /// while, on the GPU, the fit's kernel compiles beside the decoding: the kernel depends only on
@@ -268,9 +270,14 @@ pub fn fit_in_memory(
 ) -> Result<FittedSet> {
     let design = require_design(set, &bands.masks, request.config.model)?;
     let started = Instant::now();
-    let mut maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress)?;
+    let (maps, digest) = std::thread::scope(|scope| {
+        let digest = scope.spawn(|| crate::stages::time(DIGEST_STAGE, || captures_sha256(set)));
+        let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress);
+        (maps, digest.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+    });
+    let mut maps = maps?;
     let fit_s = started.elapsed().as_secs_f64();
-    let provenance = crate::stages::time(DIGEST_STAGE, || Provenance::of_fit(set, &maps, &request.command_line))?;
+    let provenance = Provenance::of_fit(digest?, &maps, &request.command_line);
     maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, &request.model));
     let mut summary = crate::stages::time(STATISTICS_STAGE, || {
         Summary::for_fit(set, bands.count(), &maps, backend.describe(), &request.model, request.config.solver)
@@ -299,7 +306,7 @@ impl FittedSet {
         let started = Instant::now();
         self.summary.previews = folder.write_maps(&self.maps, previews)?;
         let t = &mut self.summary.timings_s;
-        let before: f64 = [STATISTICS_STAGE, DIGEST_STAGE].iter().filter_map(|s| t.stages.get(*s)).sum();
+        let before = t.stages.get(STATISTICS_STAGE).copied().unwrap_or(0.0);
         t.write = started.elapsed().as_secs_f64() + before;
         // The load's and the fit's stages were taken with the fit; these are the writing's.
         t.stages.extend(crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)));

@@ -202,12 +202,17 @@ impl MapsFolder {
 
     /// Writes `maps.exr` and, with `previews`, a preview of each layer (returned for the summary).
     pub fn write_maps(&self, maps: &Maps, previews: bool) -> TsonResult<Vec<Preview>> {
-        crate::stages::time("write: maps.exr", || maps.write_exr(&self.staged.path().join(MAPS_FILE)))?;
-        if previews {
-            crate::stages::time("write: previews", || maps.write_previews(self.staged.path()))
-        } else {
-            Ok(Vec::new())
-        }
+        // Each file is written on its own threads; the EXR's few layers and the previews together
+        // keep every core busy.
+        let (exr, previews) = rayon::join(
+            || crate::stages::time("write: maps.exr", || maps.write_exr(&self.staged.path().join(MAPS_FILE))),
+            || match previews {
+                true => crate::stages::time("write: previews", || maps.write_previews(self.staged.path())),
+                false => Ok(Vec::new()),
+            },
+        );
+        exr?;
+        previews
     }
 
     /// Writes `summary.json`, the capture set's path in it relative to the folder, and renames the

@@ -98,18 +98,19 @@ pub fn manifest_sha256(dir: &std::path::Path, manifest: &Manifest) -> Result<Str
 }
 
 impl Provenance {
-    /// The provenance of `maps` fitted to `set` by `command_line`.
-    pub fn of_fit(set: &CaptureSet, maps: &Maps, command_line: &[String]) -> Result<Provenance> {
-        Ok(Provenance {
+    /// The provenance of `maps` fitted by `command_line` to the capture set of digest
+    /// `captures_sha256` (`captures_sha256`).
+    pub fn of_fit(captures_sha256: String, maps: &Maps, command_line: &[String]) -> Provenance {
+        Provenance {
             tson_version: VERSION.to_string(),
             command_line: command_line.to_vec(),
-            captures_sha256: captures_sha256(set)?,
+            captures_sha256,
             captures_digest_rule: DIGEST_RULE.to_string(),
             units: maps.layers.iter().map(|(n, _)| (n.clone(), layer_unit(n).to_string())).collect(),
             status_codes: Status::ALL.iter().map(|s| (s.code(), s.name().to_string())).collect(),
             model_codes: FitModel::ALL.iter().map(|m| (m.code(), m.name().to_string())).collect(),
             n_valid: N_VALID_RULE.to_string(),
-        })
+        }
     }
 
     /// The EXR header attributes of maps of `format` fitted with `--model model`: name and text
