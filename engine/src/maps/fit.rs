@@ -271,7 +271,14 @@ pub fn fit_in_memory(
     let design = require_design(set, &bands.masks, request.config.model)?;
     let started = Instant::now();
     let (maps, digest) = std::thread::scope(|scope| {
-        let digest = scope.spawn(|| crate::stages::time(DIGEST_STAGE, || captures_sha256(set)));
+        // On a pool of its own, of one thread: on the global pool the fit's host work (its
+        // partition, uploads and statistics) would queue behind the digest's files.
+        let digest = scope.spawn(|| {
+            crate::stages::time(DIGEST_STAGE, || match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+                Ok(beside) => beside.install(|| captures_sha256(set)),
+                Err(_) => captures_sha256(set),
+            })
+        });
         let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress);
         (maps, digest.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
     });
