@@ -759,9 +759,15 @@ fn to_result(r: &[f32], check: Option<usize>, form: Form, config: &FitConfig) ->
     }
     finish_from_stats(&mut result, &stats, form, config);
     let fitted = model.fitted_params(form);
-    let free: Vec<usize> = (0..fitted.len()).filter(|&i| !result.at_bound.contains(&fitted[i])).collect();
+    // The parameters off their bounds, without an allocation per fit.
+    let (mut free, mut n_free) = ([0usize; 3], 0);
+    for i in (0..fitted.len()).filter(|&i| !result.at_bound.contains(&fitted[i])) {
+        free[n_free] = i;
+        n_free += 1;
+    }
+    let free = &free[..n_free];
     // (Where the f64 test already found it singular, as for all-zero texels, there is nothing to redo.)
     let rank_deficient =
-        result.status != Status::Singular && !free.is_empty() && smallest_unit_pivot(&stats.jtj, &free) < F32_PIVOT_MIN;
+        result.status != Status::Singular && !free.is_empty() && smallest_unit_pivot(&stats.jtj, free) < F32_PIVOT_MIN;
     (result, rank_deficient)
 }

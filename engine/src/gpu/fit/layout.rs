@@ -203,7 +203,7 @@ pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize, order: O
 /// `designs` is given): the fits with every value valid, as an array without masks (the kernel
 /// without weights, its literal sums), then the others; the results come back in order. An
 /// array with no masked fit, or with every fit masked, runs in one piece without the gather.
-pub(crate) fn fit_in_mask_pieces<R: Clone>(
+pub(crate) fn fit_in_mask_pieces<R>(
     values: &[f32],
     n_fits: usize,
     rows: usize,
@@ -217,16 +217,22 @@ pub(crate) fn fit_in_mask_pieces<R: Clone>(
     if whole.is_empty() || masked.is_empty() {
         return fit(&all(!masked.is_empty()), designs);
     }
-    let mut results = vec![None; n_fits];
+    let mut pieces = Vec::with_capacity(2);
     for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
         let source = Source { subset: Some(subset), ..all(masked_nonfinite) };
         let own = |k: usize| designs.expect("given")(source.column(k));
-        let fitted = fit(&source, designs.map(|_| &own as FitDesigns<'_>))?;
-        for (&i, r) in subset.iter().zip(fitted) {
-            results[i as usize] = Some(r);
-        }
+        pieces.push(fit(&source, designs.map(|_| &own as FitDesigns<'_>))?.into_iter().zip(subset.iter().copied()));
     }
-    Ok(results.into_iter().map(|r| r.expect("every fit is in one piece")).collect())
+    // Both pieces are in the fits' order: merged, each result moved once.
+    let (mut whole, mut masked) = (pieces.remove(0).peekable(), pieces.remove(0).peekable());
+    let mut results = Vec::with_capacity(n_fits);
+    for i in 0..n_fits as u32 {
+        let from = if whole.peek().is_some_and(|(_, k)| *k == i) { &mut whole } else { &mut masked };
+        let (r, k) = from.next().expect("every fit is in one piece");
+        debug_assert_eq!(k, i);
+        results.push(r);
+    }
+    Ok(results)
 }
 
 /// Per fit of `first .. first + count`: the number of valid observations, or None if a value or
