@@ -26,8 +26,8 @@ use crate::capture::{CaptureSet, MANIFEST};
 use crate::files::OutputFolder;
 use crate::fit::rgb::{fit_rgb, luminance_k, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form, ModelChoice};
-use crate::gpu::fit::colour::{fit_rgb_batch_masked, fit_rgb_batch_with, RgbBatch};
-use crate::gpu::fit::{fit_batch_masked, fit_batch_with, Batch, FitDesigns, Order};
+use crate::gpu::fit::colour::{fit_rgb_batch_masked_as, fit_rgb_batch_with, RgbBatch};
+use crate::gpu::fit::{fit_batch_masked_as, fit_batch_with, Batch, FitDesigns, Order};
 use crate::observations::{Bands, Channels, Pixels};
 use crate::Result;
 
@@ -50,6 +50,67 @@ fn se(v: Option<f64>) -> f32 {
     v.map_or(-1.0, |x| x as f32)
 }
 
+/// The layers of a grey fit's maps, in the order `grey_layers` gives a texel's values.
+pub const GREY_LAYERS: [&str; 9] =
+    ["sigma", "k", "albedo", "rms", "status", "model", "sigma_stderr", "k_stderr", "n_valid"];
+
+/// A texel's values in the grey maps' layers (`GREY_LAYERS`): what the maps keep of its fit.
+fn grey_layers(r: &FitResult) -> [f32; GREY_LAYERS.len()] {
+    [
+        r.sigma as f32,
+        r.k as f32,
+        (r.scale * (1.0 - r.k)) as f32,
+        r.rms as f32,
+        r.status.code() as f32,
+        r.model.code() as f32,
+        se(r.stderr.sigma),
+        se(r.stderr.k),
+        r.n_valid as f32,
+    ]
+}
+
+/// The layers of a colour fit's maps, in the order `rgb_layers` gives a texel's values.
+pub const RGB_LAYERS: [&str; 12] = [
+    "sigma",
+    "k",
+    "albedo.R",
+    "albedo.G",
+    "albedo.B",
+    "specular",
+    "rms",
+    "status",
+    "model",
+    "sigma_stderr",
+    "k_stderr",
+    "n_valid",
+];
+
+/// A texel's values in the colour maps' layers (`RGB_LAYERS`).
+fn rgb_layers(r: &RgbFitResult) -> [f32; RGB_LAYERS.len()] {
+    [
+        r.sigma as f32,
+        luminance_k(r.specular, r.albedo) as f32,
+        r.albedo[0] as f32,
+        r.albedo[1] as f32,
+        r.albedo[2] as f32,
+        r.specular as f32,
+        r.rms as f32,
+        r.status.code() as f32,
+        r.model.code() as f32,
+        se(r.stderr.sigma),
+        se(r.stderr.k),
+        r.n_valid_captures as f32,
+    ]
+}
+
+/// Each layer `names[l]` of the maps from value l of every texel.
+fn push_layers<const N: usize>(maps: &mut Maps, names: &[&str; N], texels: &[[f32; N]]) {
+    let layers: Vec<Vec<f32>> = (0..N).into_par_iter().map(|l| texels.iter().map(|t| t[l]).collect()).collect();
+    for (name, layer) in names.iter().zip(layers) {
+        maps.push(name, layer);
+    }
+}
+
 /// Fits every texel of one band; `rgb` fits the three channels (σ and specular shared), else the
 /// luminance. `designs`: each texel's own design (by its index in the band), for near-field sets.
 /// Pixels with weights (exposure brackets) are fitted with them; others weigh 1 where valid.
@@ -66,12 +127,15 @@ pub fn fit_texels(
     let mut maps = Maps::new(pixels.width, pixels.height);
     let design_of = |i: usize| designs.map(|d| d(i));
     if rgb && pixels.channels == 3 {
-        let results: Vec<RgbFitResult> = match backend {
+        let texels: Vec<[f32; RGB_LAYERS.len()]> = match backend {
             Backend::Gpu(ctx) => match &pixels.weights {
-                None => fit_rgb_batch_masked(ctx, design, n, &pixels.values, Order::ObservationMajor, designs, config)?,
+                None => {
+                    let (values, order) = (&pixels.values, Order::ObservationMajor);
+                    fit_rgb_batch_masked_as(ctx, design, n, values, order, designs, config, &|r| rgb_layers(&r))?
+                }
                 Some(w) => {
                     let batch = RgbBatch { n_fits: n, values: &pixels.values, weights: Some(w) };
-                    fit_rgb_batch_with(ctx, design, batch, designs, config)?
+                    fit_rgb_batch_with(ctx, design, batch, designs, config)?.iter().map(rgb_layers).collect()
                 }
             },
             Backend::Cpu => (0..n)
@@ -82,49 +146,35 @@ pub fn fit_texels(
                     let [(y0, w0), (y1, w1), (y2, w2)] = [0, 1, 2].map(column);
                     let (y, w) = ([y0, y1, y2], [w0, w1, w2]);
                     let data = [0, 1, 2].map(|c| Data { values: &y[c], weights: Some(&w[c]) });
-                    fit_rgb(design_of(i).as_ref().unwrap_or(design), &data, config)
+                    rgb_layers(&fit_rgb(design_of(i).as_ref().unwrap_or(design), &data, config))
                 })
                 .collect(),
         };
-        maps.push("sigma", results.iter().map(|r| r.sigma as f32).collect());
-        maps.push("k", results.iter().map(|r| luminance_k(r.specular, r.albedo) as f32).collect());
-        for (c, name) in ["albedo.R", "albedo.G", "albedo.B"].iter().enumerate() {
-            maps.push(name, results.iter().map(|r| r.albedo[c] as f32).collect());
-        }
-        maps.push("specular", results.iter().map(|r| r.specular as f32).collect());
-        maps.push("rms", results.iter().map(|r| r.rms as f32).collect());
-        maps.push("status", results.iter().map(|r| r.status.code() as f32).collect());
-        maps.push("model", results.iter().map(|r| r.model.code() as f32).collect());
-        maps.push("sigma_stderr", results.iter().map(|r| se(r.stderr.sigma)).collect());
-        maps.push("k_stderr", results.iter().map(|r| se(r.stderr.k)).collect());
-        maps.push("n_valid", results.iter().map(|r| r.n_valid_captures as f32).collect());
+        push_layers(&mut maps, &RGB_LAYERS, &texels);
     } else {
         let y = pixels.luminance();
         let wy = pixels.luminance_weights();
-        let results: Vec<FitResult> = match backend {
+        let texels: Vec<[f32; GREY_LAYERS.len()]> = match backend {
             Backend::Gpu(ctx) => match &wy {
-                None => fit_batch_masked(ctx, design, n, &y, Order::ObservationMajor, designs, config)?,
+                None => {
+                    let order = Order::ObservationMajor;
+                    fit_batch_masked_as(ctx, design, n, &y, order, designs, config, &|r| grey_layers(&r))?
+                }
                 Some(w) => {
-                    fit_batch_with(ctx, design, Batch { n_fits: n, values: &y, weights: Some(w) }, designs, config)?
+                    let batch = Batch { n_fits: n, values: &y, weights: Some(w) };
+                    fit_batch_with(ctx, design, batch, designs, config)?.iter().map(grey_layers).collect()
                 }
             },
             Backend::Cpu => (0..n)
                 .into_par_iter()
                 .map(|i| {
                     let (yi, wi) = masked_column(&y, wy.as_deref(), i, n, m);
-                    fit::fit(design_of(i).as_ref().unwrap_or(design), Data { values: &yi, weights: Some(&wi) }, config)
+                    let data = Data { values: &yi, weights: Some(&wi) };
+                    grey_layers(&fit::fit(design_of(i).as_ref().unwrap_or(design), data, config))
                 })
                 .collect(),
         };
-        maps.push("sigma", results.iter().map(|r| r.sigma as f32).collect());
-        maps.push("k", results.iter().map(|r| r.k as f32).collect());
-        maps.push("albedo", results.iter().map(|r| (r.scale * (1.0 - r.k)) as f32).collect());
-        maps.push("rms", results.iter().map(|r| r.rms as f32).collect());
-        maps.push("status", results.iter().map(|r| r.status.code() as f32).collect());
-        maps.push("model", results.iter().map(|r| r.model.code() as f32).collect());
-        maps.push("sigma_stderr", results.iter().map(|r| se(r.stderr.sigma)).collect());
-        maps.push("k_stderr", results.iter().map(|r| se(r.stderr.k)).collect());
-        maps.push("n_valid", results.iter().map(|r| r.n_valid as f32).collect());
+        push_layers(&mut maps, &GREY_LAYERS, &texels);
     }
     Ok(maps)
 }

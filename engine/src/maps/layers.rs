@@ -206,21 +206,8 @@ mod tests {
 
     #[test]
     fn every_layer_a_fit_writes_is_described() {
-        for name in [
-            "sigma",
-            "k",
-            "albedo",
-            "albedo.R",
-            "albedo.G",
-            "albedo.B",
-            "specular",
-            "rms",
-            "status",
-            "model",
-            "sigma_stderr",
-            "k_stderr",
-            "n_valid",
-        ] {
+        use crate::maps::fit::{GREY_LAYERS, RGB_LAYERS};
+        for name in GREY_LAYERS.iter().chain(&RGB_LAYERS) {
             assert!(!describe(name).meaning.is_empty(), "{name}");
         }
     }

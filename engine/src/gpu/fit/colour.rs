@@ -256,7 +256,7 @@ pub fn fit_rgb_batch_with(
         subset: None,
         masked_nonfinite: false,
     };
-    fit_rgb_source(ctx, design, &source, designs, config)
+    fit_rgb_source(ctx, design, &source, designs, config, &|r| r)
 }
 
 /// Compiles the colour kernels that a capture set's colour fit runs for this design (as
@@ -310,23 +310,39 @@ pub fn fit_rgb_batch_masked(
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
 ) -> Result<Vec<RgbFitResult>> {
+    fit_rgb_batch_masked_as(ctx, design, n_fits, values, order, designs, config, &|r| r)
+}
+
+/// `fit_rgb_batch_masked`, each result kept as `keep` makes it (as `fit_batch_masked_as`).
+#[allow(clippy::too_many_arguments)]
+pub fn fit_rgb_batch_masked_as<R: Send>(
+    ctx: &GpuContext,
+    design: &Design,
+    n_fits: usize,
+    values: &[f32],
+    order: Order,
+    designs: Option<FitDesigns<'_>>,
+    config: &FitConfig,
+    keep: &(dyn Fn(RgbFitResult) -> R + Sync),
+) -> Result<Vec<R>> {
     let m = design.len();
     if m == 0 || values.len() != CHANNELS * m * n_fits {
         return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values")));
     }
     order.check(m, CHANNELS)?;
     fit_in_mask_pieces(values, n_fits, CHANNELS * m, order, designs, |source, designs| {
-        fit_rgb_source(ctx, design, source, designs, config)
+        fit_rgb_source(ctx, design, source, designs, config, keep)
     })
 }
 
-fn fit_rgb_source(
+fn fit_rgb_source<R: Send>(
     ctx: &GpuContext,
     design: &Design,
     source: &Source<'_>,
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
-) -> Result<Vec<RgbFitResult>> {
+    keep: &(dyn Fn(RgbFitResult) -> R + Sync),
+) -> Result<Vec<R>> {
     if design.form == Form::Normalized {
         return Err(Error::invalid("--form", "colour fits are of the scaled form"));
     }
@@ -382,8 +398,9 @@ fn fit_rgb_source(
         let mut results_s = 0.0;
         kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
             let results_started = std::time::Instant::now();
-            results
-                .par_extend(raw.par_chunks(RESULT_STRIDE).zip(&checks).map(|(r, check)| to_result(r, *check, &config)));
+            results.par_extend(
+                raw.par_chunks(RESULT_STRIDE).zip(&checks).map(|(r, check)| keep(to_result(r, *check, &config))),
+            );
             results_s = results_started.elapsed().as_secs_f64();
         })?;
         crate::stages::add("fit: kernel and readback", kernel_started.elapsed().as_secs_f64() - results_s);

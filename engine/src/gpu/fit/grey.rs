@@ -591,7 +591,7 @@ pub fn fit_batch_with(
     if m == 0 || batch.values.len() != n * m || batch.weights.is_some_and(|w| w.len() != n * m) {
         return Err(Error::invalid("values", format!("expected n_fits × {m} values (and weights)")));
     }
-    fit_source(ctx, design, &Source::of(&batch), designs, config)
+    fit_source(ctx, design, &Source::of(&batch), designs, config, &|r| r)
 }
 
 /// Fits `n_fits` fits of `values` (laid out in `order`) in which a value that is not finite is a
@@ -608,24 +608,41 @@ pub fn fit_batch_masked(
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
 ) -> Result<Vec<FitResult>> {
+    fit_batch_masked_as(ctx, design, n_fits, values, order, designs, config, &|r| r)
+}
+
+/// `fit_batch_masked`, each result kept as `keep` makes it: a caller that needs a few numbers of
+/// a million fits (the maps) holds those alone, taken as each tile's results come back.
+#[allow(clippy::too_many_arguments)]
+pub fn fit_batch_masked_as<R: Send>(
+    ctx: &GpuContext,
+    design: &Design,
+    n_fits: usize,
+    values: &[f32],
+    order: Order,
+    designs: Option<FitDesigns<'_>>,
+    config: &FitConfig,
+    keep: &(dyn Fn(FitResult) -> R + Sync),
+) -> Result<Vec<R>> {
     let m = design.len();
     if m == 0 || values.len() != n_fits * m {
         return Err(Error::invalid("values", format!("expected n_fits × {m} values")));
     }
     order.check(m, 1)?;
     fit_in_mask_pieces(values, n_fits, m, order, designs, |source, designs| {
-        fit_source(ctx, design, source, designs, config)
+        fit_source(ctx, design, source, designs, config, keep)
     })
 }
 
-/// The batch run: the fits of `source`, tile by tile.
-fn fit_source(
+/// The batch run: the fits of `source`, tile by tile, each result kept as `keep` makes it.
+fn fit_source<R: Send>(
     ctx: &GpuContext,
     design: &Design,
     source: &Source<'_>,
     designs: Option<FitDesigns<'_>>,
     config: &FitConfig,
-) -> Result<Vec<FitResult>> {
+    keep: &(dyn Fn(FitResult) -> R + Sync),
+) -> Result<Vec<R>> {
     if design.form == Form::Normalized {
         return Err(Error::invalid("--form", "the normalized form is fitted on the CPU (use --backend cpu)"));
     }
@@ -704,7 +721,7 @@ fn fit_source(
                         &config,
                     );
                 }
-                result
+                keep(result)
             });
             results.par_extend(tile);
             results_s = results_started.elapsed().as_secs_f64();
