@@ -11,7 +11,7 @@ use std::sync::Mutex;
 use rayon::prelude::*;
 
 use crate::capture::masks::CaptureMasks;
-use crate::capture::radiance::{Radiance, Tabled};
+use crate::capture::radiance::Radiance;
 use crate::capture::CaptureSet;
 use crate::{Error, Result};
 
@@ -120,17 +120,21 @@ fn places(all: Option<&mut [f32]>, n: usize, channels: usize, images: usize) -> 
 /// Where a decoded image's channels go: (image, fill), `fill` called once with the image's places.
 type PlaneSink<'a> = &'a (dyn Fn(usize, Fill<'_>) -> Result<()> + Sync);
 
-/// An integer image's channels kept by `keep` written into `out` (one place per kept channel)
-/// from its raw values and tables, the same numbers as from its plane (`Tabled::into_plane`),
-/// and its texels counted by mask on the way.
-fn place_tabled(tabled: &Tabled, keep: Channels, out: &mut [&mut [f32]]) -> CaptureMasks {
-    let raw = &tabled.raw;
-    let t = &tabled.tables;
-    let mut masks = CaptureMasks { texels: (raw.len() / tabled.channels) as u64, ..CaptureMasks::default() };
-    match (tabled.channels, out) {
+/// An image's channels kept by `keep` written into `out` (one place per kept channel) from its
+/// raw values, channel c of raw value r being `value(c, r)`: the same numbers as from its plane
+/// (`Radiance::into_plane`), its texels counted by mask on the way.
+fn place_raw<T: Copy>(
+    raw: &[T],
+    channels: usize,
+    keep: Channels,
+    out: &mut [&mut [f32]],
+    value: impl Fn(usize, T) -> f32,
+) -> CaptureMasks {
+    let mut masks = CaptureMasks { texels: (raw.len() / channels) as u64, ..CaptureMasks::default() };
+    match (channels, out) {
         (3, [y]) if keep == Channels::Luminance => {
             for (y, p) in y.iter_mut().zip(raw.chunks_exact(3)) {
-                let v = [t[0][p[0] as usize], t[1][p[1] as usize], t[2][p[2] as usize]];
+                let v = [value(0, p[0]), value(1, p[1]), value(2, p[2])];
                 // +∞ and −∞ in different channels sum to NaN: masked either way.
                 *y = LUMINANCE[0] * v[0] + LUMINANCE[1] * v[1] + LUMINANCE[2] * v[2];
                 if !y.is_finite() {
@@ -140,7 +144,7 @@ fn place_tabled(tabled: &Tabled, keep: Channels, out: &mut [&mut [f32]]) -> Capt
         }
         (3, [r, g, b]) => {
             for (((r, g), b), p) in r.iter_mut().zip(g.iter_mut()).zip(b.iter_mut()).zip(raw.chunks_exact(3)) {
-                let v = [t[0][p[0] as usize], t[1][p[1] as usize], t[2][p[2] as usize]];
+                let v = [value(0, p[0]), value(1, p[1]), value(2, p[2])];
                 (*r, *g, *b) = (v[0], v[1], v[2]);
                 // A sum is finite only where every channel is (or it overflows: counted as valid).
                 if !(v[0] + v[1] + v[2]).is_finite() {
@@ -151,7 +155,7 @@ fn place_tabled(tabled: &Tabled, keep: Channels, out: &mut [&mut [f32]]) -> Capt
         (1, [first, rest @ ..]) => {
             // A gray image: its value in every kept channel.
             for (o, &r) in first.iter_mut().zip(raw) {
-                *o = t[0][r as usize];
+                *o = value(0, r);
                 if !o.is_finite() {
                     masks.count(&[*o]);
                 }
@@ -256,14 +260,25 @@ impl Bands {
         let decoded = std::sync::atomic::AtomicU64::new(0);
         let masks = Mutex::new(vec![CaptureMasks::default(); m]);
         let place = |j: usize, write: PlaneSink<'_>| -> Result<()> {
+            // Image j written by `fill` into its places, which counts its masks.
+            let place_straight = |j: usize, raw_bytes: u64, fill: &mut dyn FnMut(&mut [&mut [f32]]) -> CaptureMasks| {
+                decoded.fetch_add(raw_bytes, std::sync::atomic::Ordering::Relaxed);
+                let mut counted = CaptureMasks::default();
+                write(j, &mut |out, _| counted = fill(out))?;
+                masks.lock().expect("masks")[j] = counted;
+                progress(j);
+                Ok::<(), Error>(())
+            };
             let plane = match set.rectified_rows(j, (width, set_height), rows.clone())? {
-                // Without weights, straight from the raw values through their tables.
-                Radiance::Tabled(tabled) if !weighted => {
-                    decoded.fetch_add(tabled.raw_bytes, std::sync::atomic::Ordering::Relaxed);
-                    let mut counted = CaptureMasks::default();
-                    write(j, &mut |out, _| counted = place_tabled(&tabled, keep, out))?;
-                    masks.lock().expect("masks")[j] = counted;
-                    progress(j);
+                // Without weights, straight from the raw values (through their tables).
+                Radiance::Tabled(t) if !weighted => {
+                    let value = |c: usize, r: u16| t.tables[c][r as usize];
+                    place_straight(j, t.raw_bytes, &mut |out| place_raw(&t.raw, t.channels, keep, out, value))?;
+                    return Ok(());
+                }
+                Radiance::Floats(f) if !weighted => {
+                    let value = |c: usize, r: f32| f.value(c, r);
+                    place_straight(j, f.raw_bytes, &mut |out| place_raw(&f.raw, f.channels, keep, out, value))?;
                     return Ok(());
                 }
                 other => other.into_plane(),

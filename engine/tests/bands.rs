@@ -252,8 +252,8 @@ fn bands_that_miss_or_repeat_rows_or_hold_other_texels_are_refused_by_name() {
     assert!(!file.exists());
 }
 
-/// A band takes an integer image's values straight from its raw values and their tables: the
-/// numbers of the image's decoded plane, as the luminance or as its channels, its masks counted
+/// A band takes an image's values straight from its raw values (an integer image's through their
+/// tables): the numbers of the image's decoded plane, as the luminance or as its channels, its masks counted
 /// alike, whether the band stays in memory or goes through the scratch file.
 #[test]
 fn bands_hold_the_numbers_of_each_images_decoded_plane() {
@@ -261,7 +261,8 @@ fn bands_hold_the_numbers_of_each_images_decoded_plane() {
     use tson_engine::observations::{Bands, Channels, LUMINANCE};
     const SIDE: usize = 12;
     let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
-    for bits in [8, 16] {
+    // 8- and 16-bit PNG (raw values through tables), float OpenEXR (through their levels).
+    for bits in [8, 16, 32] {
         let dir = tempfile::tempdir().unwrap();
         let set = simulated_as(dir.path(), NearField::default(), SIDE, bits);
         let m = set.manifest.images.len();

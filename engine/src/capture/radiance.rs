@@ -172,6 +172,7 @@ fn fits(frame: &Frame, stored: &Stored, path: &Path) -> Result<()> {
 #[derive(Clone, Debug)]
 pub enum Radiance {
     Tabled(Tabled),
+    Floats(Floats),
     Plane(Plane),
 }
 
@@ -179,8 +180,35 @@ impl Radiance {
     pub fn into_plane(self) -> Plane {
         match self {
             Radiance::Tabled(t) => t.into_plane(),
+            Radiance::Floats(f) => f.into_plane(),
             Radiance::Plane(p) => p,
         }
+    }
+}
+
+/// A float image without calibration frames: channel c of pixel p is `Levels::value` of its raw
+/// value (`value`).
+#[derive(Clone, Debug)]
+pub struct Floats {
+    pub width: usize,
+    pub height: usize,
+    pub channels: usize,
+    /// Interleaved by channel, as stored.
+    pub raw: Vec<f32>,
+    levels: Levels,
+    /// The bytes of raw pixel data the values were decoded from.
+    pub raw_bytes: u64,
+}
+
+impl Floats {
+    /// Channel c's value of raw value `raw`.
+    pub fn value(&self, c: usize, raw: f32) -> f32 {
+        self.levels.value(f64::from(raw), c, self.levels.black_level[c], self.channels)
+    }
+
+    pub fn into_plane(self) -> Plane {
+        let values = per_pixel(&self.raw, self.channels, |ch, &r| self.value(ch, r));
+        unweighted_plane(self.width, self.height, self.channels, values, self.raw_bytes)
     }
 }
 
@@ -209,15 +237,13 @@ impl Tabled {
     pub fn into_plane(self) -> Plane {
         let tables = &self.tables;
         let values = per_pixel(&self.raw, self.channels, |ch, &r| tables[ch][r as usize]);
-        Plane {
-            width: self.width,
-            height: self.height,
-            channels: self.channels,
-            values,
-            weights: None,
-            raw_bytes: self.raw_bytes,
-        }
+        unweighted_plane(self.width, self.height, self.channels, values, self.raw_bytes)
     }
+}
+
+/// A plane of `values` without weights of their own.
+fn unweighted_plane(width: usize, height: usize, channels: usize, values: Vec<f32>, raw_bytes: u64) -> Plane {
+    Plane { width, height, channels, values, weights: None, raw_bytes }
 }
 
 /// Each channel's `Levels::value` of every raw value below `count`, at its black level.
@@ -233,23 +259,25 @@ fn value_tables(levels: &Levels, count: usize, channels: usize) -> Vec<Table> {
         .collect()
 }
 
-/// `to_radiance`, keeping an integer image without calibration frames as its raw values and
-/// tables (`Tabled`).
+/// `to_radiance`, keeping an image without calibration frames as its raw values: an integer one
+/// with their tables (`Tabled`), a float one with its levels (`Floats`).
 pub fn radiance(stored: Stored, levels: &Levels, frames: &CameraFrames, path: &Path) -> Result<Radiance> {
     check_levels(&stored, levels, frames, path)?;
-    match stored.values {
-        Values::Int { values, levels: count } if frames.dark.is_none() && frames.flat.is_none() => {
-            Ok(Radiance::Tabled(Tabled {
-                width: stored.width,
-                height: stored.height,
-                channels: stored.channels,
-                tables: value_tables(levels, count, stored.channels),
-                raw: values,
-                raw_bytes: stored.raw_bytes,
-            }))
-        }
-        _ => to_radiance(&stored, levels, frames, path).map(Radiance::Plane),
+    if frames.dark.is_some() || frames.flat.is_some() {
+        return to_radiance(&stored, levels, frames, path).map(Radiance::Plane);
     }
+    let (width, height, channels, raw_bytes) = (stored.width, stored.height, stored.channels, stored.raw_bytes);
+    Ok(match stored.values {
+        Values::Int { values, levels: count } => Radiance::Tabled(Tabled {
+            width,
+            height,
+            channels,
+            tables: value_tables(levels, count, channels),
+            raw: values,
+            raw_bytes,
+        }),
+        Values::Float(raw) => Radiance::Floats(Floats { width, height, channels, raw, levels: *levels, raw_bytes }),
+    })
 }
 
 /// Refuses levels and frames that cannot give a stored file's radiance.
@@ -308,14 +336,7 @@ pub fn to_radiance(stored: &Stored, levels: &Levels, frames: &CameraFrames, path
             *v = if f.is_finite() && f > 0.0 { *v / f } else { f32::NAN };
         }
     }
-    Ok(Plane {
-        width: stored.width,
-        height: stored.height,
-        channels: c,
-        values,
-        weights: None,
-        raw_bytes: stored.raw_bytes,
-    })
+    Ok(unweighted_plane(stored.width, stored.height, c, values, stored.raw_bytes))
 }
 
 /// `value(channel, raw)` of every value of interleaved pixels of `c` channels, in order.
