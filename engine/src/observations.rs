@@ -53,12 +53,7 @@ impl Pixels {
         let block = self.captures * self.texels();
         let (r, g, b) = (&self.values[..block], &self.values[block..2 * block], &self.values[2 * block..]);
         // +∞ and −∞ in different channels sum to NaN: masked either way.
-        std::borrow::Cow::Owned(
-            (0..block)
-                .into_par_iter()
-                .map(|i| LUMINANCE[0] * r[i] + LUMINANCE[1] * g[i] + LUMINANCE[2] * b[i])
-                .collect(),
-        )
+        std::borrow::Cow::Owned((0..block).into_par_iter().map(|i| luminance([r[i], g[i], b[i]])).collect())
     }
 
     /// The weights of `luminance`, where the pixels have weights (`luminance_weight`).
@@ -83,6 +78,11 @@ impl Pixels {
 
 /// Rec. 709's luminance coefficients: Y = 0.2126 R + 0.7152 G + 0.0722 B.
 pub const LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
+
+/// The luminance Y of one pixel's (R, G, B) (`LUMINANCE`), summed in that order.
+pub fn luminance(rgb: [f32; 3]) -> f32 {
+    LUMINANCE[0] * rgb[0] + LUMINANCE[1] * rgb[1] + LUMINANCE[2] * rgb[2]
+}
 
 /// The weight of the luminance of three weighted channels: its inverse variance relative to
 /// full weight. Under photon noise channel c's variance is ∝ v_c / w_c, so
@@ -109,10 +109,15 @@ type Fill<'a> = &'a mut dyn FnMut(&mut [&mut [f32]], Option<&mut [&mut [f32]]>);
 /// (c·images + j)·n), gathered by image, for each image's task to fill its own.
 fn places(all: Option<&mut [f32]>, n: usize, channels: usize, images: usize) -> Vec<Mutex<Vec<&mut [f32]>>> {
     let mut by_image: Vec<Vec<&mut [f32]>> = (0..images).map(|_| Vec::with_capacity(channels)).collect();
-    if let Some(all) = all {
-        for (k, place) in all.chunks_exact_mut(n).enumerate() {
-            by_image[k % images].push(place);
+    match all {
+        Some(all) if n > 0 => {
+            for (k, place) in all.chunks_exact_mut(n).enumerate() {
+                by_image[k % images].push(place);
+            }
         }
+        // No texels: each channel's place is empty.
+        Some(_) => by_image.iter_mut().for_each(|p| p.extend((0..channels).map(|_| <&mut [f32]>::default()))),
+        None => {}
     }
     by_image.into_iter().map(Mutex::new).collect()
 }
@@ -136,7 +141,7 @@ fn place_raw<T: Copy>(
             for (y, p) in y.iter_mut().zip(raw.chunks_exact(3)) {
                 let v = [value(0, p[0]), value(1, p[1]), value(2, p[2])];
                 // +∞ and −∞ in different channels sum to NaN: masked either way.
-                *y = LUMINANCE[0] * v[0] + LUMINANCE[1] * v[1] + LUMINANCE[2] * v[2];
+                *y = luminance(v);
                 if !y.is_finite() {
                     masks.count(&v);
                 }
@@ -298,7 +303,7 @@ impl Bands {
                 if keep == Channels::Luminance && pc == 3 {
                     // +∞ and −∞ in different channels sum to NaN: masked either way.
                     for (y, p) in out[0].iter_mut().zip(rows_values.chunks_exact(3)) {
-                        *y = LUMINANCE[0] * p[0] + LUMINANCE[1] * p[1] + LUMINANCE[2] * p[2];
+                        *y = luminance([p[0], p[1], p[2]]);
                     }
                     if let (Some(wy), Some(w)) = (w_out, &weights) {
                         for ((wy, p), w) in wy[0].iter_mut().zip(rows_values.chunks_exact(3)).zip(w.chunks_exact(3)) {

@@ -253,44 +253,66 @@ fn bands_that_miss_or_repeat_rows_or_hold_other_texels_are_refused_by_name() {
 }
 
 /// A band takes an image's values straight from its raw values (an integer image's through their
-/// tables): the numbers of the image's decoded plane, as the luminance or as its channels, its masks counted
-/// alike, whether the band stays in memory or goes through the scratch file.
+/// tables): the numbers of the image's decoded plane, as the luminance or as its channels, its
+/// masks counted alike, whether the band stays in memory or goes through the scratch file, for all
+/// the set's rows or some, and where a set mixes gray images with colour ones.
 #[test]
 fn bands_hold_the_numbers_of_each_images_decoded_plane() {
     use tson_engine::capture::masks::CaptureMasks;
-    use tson_engine::observations::{Bands, Channels, LUMINANCE};
+    use tson_engine::observations::{luminance, Bands, Channels};
     const SIDE: usize = 12;
     let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
     // 8- and 16-bit PNG (raw values through tables), float OpenEXR (through their levels).
     for bits in [8, 16, 32] {
         let dir = tempfile::tempdir().unwrap();
         let set = simulated_as(dir.path(), NearField::default(), SIDE, bits);
+        if bits == 16 {
+            // Two captures as gray images: a set of gray and colour images keeps three channels.
+            for j in [0, 5] {
+                let path = set.dir.join(&set.manifest.images[j].file);
+                image::open(&path).unwrap().into_luma16().save(&path).unwrap();
+            }
+        }
         let m = set.manifest.images.len();
         let planes: Vec<_> = (0..m).map(|j| set.capture_plane(j).unwrap()).collect();
-        assert!(planes.iter().all(|p| p.channels == 3 && p.values.len() == 3 * SIDE * SIDE));
-        let plane_masks: Vec<CaptureMasks> = planes.iter().map(|p| CaptureMasks::of(&p.values, 3)).collect();
-        assert!(plane_masks.iter().any(|k| k.saturated > 0), "the mixed set saturates some glossy peaks");
+        assert_eq!(planes.iter().filter(|p| p.channels == 1).count(), if bits == 16 { 2 } else { 0 });
+        // Texel t's value of image j in kept channel c.
+        let expected = |j: usize, t: usize, keep: Channels, c: usize| {
+            let p = &planes[j];
+            let v = &p.values[p.channels * t..p.channels * (t + 1)];
+            match (keep, p.channels) {
+                (_, 1) => v[0],
+                (Channels::Luminance, _) => luminance([v[0], v[1], v[2]]),
+                _ => v[c],
+            }
+        };
         for (keep, channels) in [(Channels::Luminance, 1), (Channels::AsStored, 3)] {
-            // All rows in memory, or 5 rows a band through the scratch file.
-            for band_bytes in [usize::MAX, 5 * SIDE * channels * m * 4] {
-                let bands = Bands::load_channels(&set, keep, band_bytes, &|_| {}).unwrap();
-                assert_eq!(bands.masks, plane_masks, "{bits}-bit {keep:?}");
-                assert_eq!(bands.count(), if band_bytes == usize::MAX { 1 } else { 3 });
+            // All rows in memory or 5 a band through the scratch file; rows 3..9 alone.
+            for (rows, band_bytes) in
+                [(0..SIDE, usize::MAX), (0..SIDE, 5 * SIDE * channels * m * 4), (3..9, usize::MAX)]
+            {
+                let what = format!("{bits}-bit {keep:?} rows {rows:?}, bands of {band_bytes} bytes");
+                let bands = Bands::load_rows(&set, keep, rows.clone(), band_bytes, &|_| {}).unwrap();
+                let masks: Vec<CaptureMasks> = planes
+                    .iter()
+                    .map(|p| {
+                        CaptureMasks::of(
+                            &p.values[p.channels * SIDE * rows.start..p.channels * SIDE * rows.end],
+                            p.channels,
+                        )
+                    })
+                    .collect();
+                assert!(masks.iter().any(|k| k.saturated > 0), "{what}: the mixed set saturates glossy peaks");
+                assert_eq!(bands.masks, masks, "{what}");
                 for b in 0..bands.count() {
                     let pixels = bands.band(b).unwrap();
                     let count = pixels.texels();
-                    let first = bands.first_row(b) * SIDE;
+                    let first = (rows.start + bands.first_row(b)) * SIDE;
                     for (c, j, i) in
                         (0..channels).flat_map(|c| (0..m).flat_map(move |j| (0..count).map(move |i| (c, j, i))))
                     {
-                        let p = &planes[j].values[3 * (first + i)..3 * (first + i) + 3];
-                        let expected = if keep == Channels::Luminance {
-                            LUMINANCE[0] * p[0] + LUMINANCE[1] * p[1] + LUMINANCE[2] * p[2]
-                        } else {
-                            p[c]
-                        };
-                        let got = pixels.values[(c * m + j) * count + i];
-                        assert!(same(got, expected), "{bits}-bit {keep:?} band {b}: {got} against {expected}");
+                        let (got, want) = (pixels.values[(c * m + j) * count + i], expected(j, first + i, keep, c));
+                        assert!(same(got, want), "{what}, band {b}, image {j}: {got} against {want}");
                     }
                 }
             }

@@ -114,8 +114,8 @@ impl CaptureSet {
         self.capture_rows(j, None).map(Radiance::into_plane)
     }
 
-    /// `capture_plane` of the rows `rows` only (None: all), an integer file without calibration
-    /// frames or bracket kept as its raw values and tables: an OpenEXR file is read by rows
+    /// `capture_plane` of the rows `rows` only (None: all), a file without calibration frames or
+    /// bracket kept as its raw values (`radiance::radiance`): an OpenEXR file is read by rows
     /// (`decode::read_rows`), the others whole.
     fn capture_rows(&self, j: usize, rows: Option<std::ops::Range<usize>>) -> Result<Radiance> {
         let im = &self.manifest.images[j];
@@ -123,7 +123,7 @@ impl CaptureSet {
         let none = CameraFrames::default();
         let camera_frames = self.manifest.camera_name_of(j).and_then(|n| frames.get(n)).unwrap_or(&none);
         let given = Given::of_image(im, self.manifest.camera_of(j));
-        let mut planes: Vec<(Radiance, f64)> = Vec::with_capacity(1 + im.bracket.len());
+        let mut frames_read: Vec<(Radiance, f64)> = Vec::with_capacity(1 + im.bracket.len());
         // The first file's size as stored (all its rows): the bracket's others must have it.
         let mut first_size = None;
         for (b, (file, exposure)) in im.frames().enumerate() {
@@ -135,7 +135,7 @@ impl CaptureSet {
             };
             let file_size = (stored.width, stored.file_height, stored.channels);
             let levels = given.resolve(&stored, exposure);
-            let plane = radiance::radiance(stored, &levels, camera_frames, &path)?;
+            let read = radiance::radiance(stored, &levels, camera_frames, &path)?;
             if let Some(first) = first_size {
                 if file_size != first {
                     return Err(Error::invalid(
@@ -156,12 +156,12 @@ impl CaptureSet {
                 }
             }
             first_size.get_or_insert(file_size);
-            planes.push((plane, exposure));
+            frames_read.push((read, exposure));
         }
-        if planes.len() == 1 {
-            return Ok(planes.pop().expect("one").0);
+        if frames_read.len() == 1 {
+            return Ok(frames_read.pop().expect("one").0);
         }
-        let planes: Vec<(Plane, f64)> = planes.into_iter().map(|(p, e)| (p.into_plane(), e)).collect();
+        let planes: Vec<(Plane, f64)> = frames_read.into_iter().map(|(r, e)| (r.into_plane(), e)).collect();
         Ok(Radiance::Plane(bracket::merge(&planes, self.manifest.noise_floor_of(j))))
     }
 
@@ -229,8 +229,8 @@ impl CaptureSet {
     }
 
     /// The texel rows `rows` of `rectified_plane`: a rectified image read by rows (only an
-    /// OpenEXR file's chunks that hold them are decoded) and kept as its raw values and tables
-    /// where it can be (`capture_rows`), a raw view rectified whole and cropped.
+    /// OpenEXR file's chunks that hold them are decoded) and kept as its raw values where it can
+    /// be (`capture_rows`), a raw view rectified whole and cropped.
     pub(crate) fn rectified_rows(
         &self,
         j: usize,

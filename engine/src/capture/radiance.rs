@@ -11,9 +11,10 @@
 //!
 //! so that value is proportional to the radiance, with one factor for the whole set. Integer
 //! formats go through a table of every raw value's meaning per channel (one lookup per value);
-//! a dark frame or a flat field adds one pass over the pixels. Where nothing but the table is
-//! needed, an image stays its raw values and tables (`Tabled`) until its values go where they are
-//! used: a band of observations takes them from there, with no plane of f32 values between.
+//! a dark frame or a flat field adds one pass over the pixels. Without those, an image stays its
+//! raw values (`Radiance`: an integer one with its tables, `Tabled`; a float one with its levels,
+//! `Floats`) until its values go where they are used: a band of observations takes them from
+//! there, with no plane of f32 values between.
 
 use std::path::Path;
 
@@ -390,6 +391,65 @@ mod tests {
 
     fn frame(role: &'static str, values: Vec<f32>) -> Frame {
         Frame { role, file: "f".into(), width: values.len(), height: 1, channels: 1, values }
+    }
+
+    #[test]
+    fn raw_values_kept_give_the_plane_that_to_radiance_gives() {
+        let path = Path::new("x.png");
+        let rgb = |values: Values, format_max: Option<f64>, encoding: Encoding| Stored {
+            width: 200,
+            height: 1,
+            first_row: 0,
+            file_height: 1,
+            channels: 3,
+            values,
+            format_max,
+            default_encoding: encoding,
+            file_levels: FileLevels::default(),
+            raw_bytes: 0,
+        };
+        let linear = Levels { black: Some(1500.0), white_balance: [2.0, 1.0, 1.5], ..levels() };
+        let srgb = Levels {
+            black_level: [0.0; 3],
+            white_level: 255.0,
+            saturation: 250.0,
+            black: Some(3.0),
+            encoding: Encoding::Srgb,
+            ..linear
+        };
+        let floats = Levels { black_level: [0.0; 3], white_level: 1.0, saturation: 0.9, black: Some(0.01), ..linear };
+        let float_values: Vec<f32> =
+            (0..600).map(|i| [f32::NAN, f32::INFINITY, -1.0, 1e-3 * i as f32][i % 4]).collect();
+        let cases = [
+            (
+                rgb(
+                    Values::Int { values: (0..600).map(|i| (i * 109) as u16).collect(), levels: 65536 },
+                    Some(65535.0),
+                    Encoding::Linear,
+                ),
+                linear,
+            ),
+            (
+                rgb(
+                    Values::Int { values: (0..600).map(|i| (i % 256) as u16).collect(), levels: 256 },
+                    Some(255.0),
+                    Encoding::Srgb,
+                ),
+                srgb,
+            ),
+            (rgb(Values::Float(float_values), None, Encoding::Linear), floats),
+        ];
+        for (stored, levels) in cases {
+            let plane = to_radiance(&stored, &levels, &CameraFrames::default(), path).unwrap();
+            let kept = radiance(stored, &levels, &CameraFrames::default(), path).unwrap();
+            assert!(matches!(kept, Radiance::Tabled(_) | Radiance::Floats(_)), "{kept:?}");
+            let kept = kept.into_plane();
+            assert!(plane.values.contains(&f32::INFINITY) && plane.values.iter().any(|v| v.is_finite()));
+            for (a, b) in plane.values.iter().zip(&kept.values) {
+                assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()), "{a} against {b}");
+            }
+            assert_eq!(plane.values.len(), kept.values.len());
+        }
     }
 
     #[test]

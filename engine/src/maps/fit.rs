@@ -217,11 +217,13 @@ fn band_texels(bands: &Bands, b: usize) -> usize {
 
 /// The stage of `stages` that decodes the images.
 const DECODE_STAGE: &str = "load: decode";
-/// The stage of the writing that runs with the fit, before the maps folder is written.
+/// Stages of the writing taken with the fit, before the maps folder is written.
 const STATISTICS_STAGE: &str = "write: statistics";
 /// The digest of the inputs, taken beside the fit (each uses what the other leaves of the CPU,
 /// and on a GPU the fit leaves most of it).
 const DIGEST_STAGE: &str = "fit: capture-set digest beside fitting";
+/// What of the digest is left when the fit ends, waited for before the maps are written.
+const DIGEST_WAIT_STAGE: &str = "write: capture-set digest after the fit";
 
 /// Loads `set` into bands for a fit by `request` (luminance, or the three channels with `rgb`)
 /// while, on the GPU, the fit's kernel compiles beside the decoding: the kernel depends only on
@@ -320,20 +322,22 @@ pub fn fit_in_memory(
 ) -> Result<FittedSet> {
     let design = require_design(set, &bands.masks, request.config.model)?;
     let started = Instant::now();
-    let (maps, digest) = std::thread::scope(|scope| {
-        // On a pool of its own, of one thread: on the global pool the fit's host work (its
+    let (maps, fit_s, digest) = std::thread::scope(|scope| {
+        // On a pool of its own, of half the cores: on the global pool the fit's host work (its
         // partition, uploads and statistics) would queue behind the digest's files.
         let digest = scope.spawn(|| {
-            crate::stages::time(DIGEST_STAGE, || match rayon::ThreadPoolBuilder::new().num_threads(1).build() {
+            let threads = std::thread::available_parallelism().map_or(1, |n| (n.get() / 2).max(1));
+            crate::stages::time(DIGEST_STAGE, || match rayon::ThreadPoolBuilder::new().num_threads(threads).build() {
                 Ok(beside) => beside.install(|| captures_sha256(set)),
                 Err(_) => captures_sha256(set),
             })
         });
         let maps = fit_capture_set(set, bands, backend, &request.config, request.rgb, progress);
-        (maps, digest.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+        let fit_s = started.elapsed().as_secs_f64();
+        let digest = crate::stages::time(DIGEST_WAIT_STAGE, || digest.join());
+        (maps, fit_s, digest.unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
     });
     let mut maps = maps?;
-    let fit_s = started.elapsed().as_secs_f64();
     let provenance = Provenance::of_fit(digest?, &maps, &request.command_line);
     maps.attributes.extend(provenance.exr_attributes(super::summary::FORMAT, &request.model));
     let mut summary = crate::stages::time(STATISTICS_STAGE, || {
@@ -363,7 +367,7 @@ impl FittedSet {
         let started = Instant::now();
         self.summary.previews = folder.write_maps(&self.maps, previews)?;
         let t = &mut self.summary.timings_s;
-        let before = t.stages.get(STATISTICS_STAGE).copied().unwrap_or(0.0);
+        let before: f64 = [STATISTICS_STAGE, DIGEST_WAIT_STAGE].iter().filter_map(|s| t.stages.get(*s)).sum();
         t.write = started.elapsed().as_secs_f64() + before;
         // The load's and the fit's stages were taken with the fit; these are the writing's.
         t.stages.extend(crate::stages::take().into_iter().map(|(k, v)| (k.to_string(), v)));

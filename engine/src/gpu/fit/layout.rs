@@ -224,10 +224,10 @@ pub(crate) fn fit_in_mask_pieces<R>(
         pieces.push(fit(&source, designs.map(|_| &own as FitDesigns<'_>))?.into_iter().zip(subset.iter().copied()));
     }
     // Both pieces are in the fits' order: merged, each result moved once.
-    let (mut whole, mut masked) = (pieces.remove(0).peekable(), pieces.remove(0).peekable());
+    let (mut of_whole, mut of_masked) = (pieces.remove(0).peekable(), pieces.remove(0).peekable());
     let mut results = Vec::with_capacity(n_fits);
     for i in 0..n_fits as u32 {
-        let from = if whole.peek().is_some_and(|(_, k)| *k == i) { &mut whole } else { &mut masked };
+        let from = if of_whole.peek().is_some_and(|(_, k)| *k == i) { &mut of_whole } else { &mut of_masked };
         let (r, k) = from.next().expect("every fit is in one piece");
         debug_assert_eq!(k, i);
         results.push(r);
