@@ -202,13 +202,15 @@ impl MapsFolder {
 
     /// Writes `maps.exr` and, with `previews`, a preview of each layer (returned for the summary).
     pub fn write_maps(&self, maps: &Maps, previews: bool) -> TsonResult<Vec<Preview>> {
-        // Each file is written on its own threads; the EXR's few layers and the previews together
-        // keep every core busy.
+        // maps.exr and the previews at once: either alone leaves cores idle.
         let (exr, previews) = rayon::join(
             || crate::stages::time("write: maps.exr", || maps.write_exr(&self.staged.path().join(MAPS_FILE))),
-            || match previews {
-                true => crate::stages::time("write: previews", || maps.write_previews(self.staged.path())),
-                false => Ok(Vec::new()),
+            || {
+                if previews {
+                    crate::stages::time("write: previews", || maps.write_previews(self.staged.path()))
+                } else {
+                    Ok(Vec::new())
+                }
             },
         );
         exr?;

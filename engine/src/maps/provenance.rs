@@ -98,8 +98,8 @@ pub fn manifest_sha256(dir: &std::path::Path, manifest: &Manifest) -> Result<Str
 }
 
 impl Provenance {
-    /// The provenance of `maps` fitted by `command_line` to the capture set of digest
-    /// `captures_sha256` (`captures_sha256`).
+    /// The provenance of `maps` fitted by `command_line` to the capture set whose digest is
+    /// `captures_sha256` (as the function `captures_sha256` takes it).
     pub fn of_fit(captures_sha256: String, maps: &Maps, command_line: &[String]) -> Provenance {
         Provenance {
             tson_version: VERSION.to_string(),
