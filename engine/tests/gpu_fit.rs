@@ -574,9 +574,10 @@ fn masked_values_fit_as_zero_weights_do() {
         let in_place = Order::FitMajor { rows, channels };
         if channels == 1 {
             let masked =
-                gpu_fit::fit_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
+                gpu_fit::fit_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config, &|r| r)
+                    .unwrap();
             let read_in_place =
-                gpu_fit::fit_batch_masked(&ctx, &design, n, &fit_major, in_place, None, &config).unwrap();
+                gpu_fit::fit_batch_masked(&ctx, &design, n, &fit_major, in_place, None, &config, &|r| r).unwrap();
             assert_eq!(read_in_place, masked, "fit-major, read in place");
             let batch = Batch { n_fits: n, values: &zeroed, weights: Some(&weights) };
             let weighted = gpu_fit::fit_batch(&ctx, &design, batch, &config).unwrap();
@@ -587,8 +588,10 @@ fn masked_values_fit_as_zero_weights_do() {
             assert_eq!(masked.iter().filter(|r| r.n_valid < m).count(), 2 * n / 5);
         } else {
             let masked =
-                fit_rgb_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
-            let read_in_place = fit_rgb_batch_masked(&ctx, &design, n, &fit_major, in_place, None, &config).unwrap();
+                fit_rgb_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config, &|r| r)
+                    .unwrap();
+            let read_in_place =
+                fit_rgb_batch_masked(&ctx, &design, n, &fit_major, in_place, None, &config, &|r| r).unwrap();
             assert_eq!(read_in_place, masked, "fit-major, read in place");
             let batch = RgbBatch { n_fits: n, values: &zeroed, weights: Some(&weights) };
             let weighted = fit_rgb_batch(&ctx, &design, batch, &config).unwrap();
@@ -660,10 +663,19 @@ fn fit_major_values_without_masks_fit_as_observation_major_ones() {
             values[1234 * m..1235 * m].iter_mut().for_each(|v| *v *= 1e7);
         }
         let by_observation = observation_major(&values, m);
-        let expected =
-            gpu_fit::fit_batch_masked(&ctx, &design, n, &by_observation, Order::ObservationMajor, None, &config)
-                .unwrap();
-        let read_in_place = gpu_fit::fit_batch_masked(&ctx, &design, n, &values, in_place, None, &config).unwrap();
+        let expected = gpu_fit::fit_batch_masked(
+            &ctx,
+            &design,
+            n,
+            &by_observation,
+            Order::ObservationMajor,
+            None,
+            &config,
+            &|r| r,
+        )
+        .unwrap();
+        let read_in_place =
+            gpu_fit::fit_batch_masked(&ctx, &design, n, &values, in_place, None, &config, &|r| r).unwrap();
         assert_eq!(read_in_place, expected, "far from unit magnitude: {far}");
         assert!(expected.iter().all(|r| r.status == Status::Converged && r.n_valid == m));
     }
@@ -684,7 +696,8 @@ fn masked_values_far_from_unit_magnitude_fall_back_to_weights() {
         values[((i * 11) % m) * n + i] = f32::INFINITY;
     }
     let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
-    let masked = gpu_fit::fit_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
+    let masked =
+        gpu_fit::fit_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config, &|r| r).unwrap();
     let weights: Vec<f32> = values.iter().map(|v| f32::from(u8::from(v.is_finite()))).collect();
     let zeroed: Vec<f32> = values.iter().map(|&v| if v.is_finite() { v } else { 0.0 }).collect();
     let weighted =
@@ -697,7 +710,8 @@ fn masked_values_far_from_unit_magnitude_fall_back_to_weights() {
     // channels of the same values, each observation-major block.
     use tson_engine::gpu::fit::colour::{fit_rgb_batch, fit_rgb_batch_masked, RgbBatch};
     let (values, weights, zeroed) = (values.repeat(3), weights.repeat(3), zeroed.repeat(3));
-    let masked = fit_rgb_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config).unwrap();
+    let masked =
+        fit_rgb_batch_masked(&ctx, &design, n, &values, Order::ObservationMajor, None, &config, &|r| r).unwrap();
     let weighted =
         fit_rgb_batch(&ctx, &design, RgbBatch { n_fits: n, values: &zeroed, weights: Some(&weights) }, &config)
             .unwrap();

@@ -347,7 +347,7 @@ pub fn fit_batch<'py>(
         let results: Vec<FitResult> = py
             .detach(|| match s.backend {
                 Backend::Gpu(ctx) => match weights {
-                    None => gpu_fit::fit_batch_masked(ctx, &design, n_fits, values, order, None, config),
+                    None => gpu_fit::fit_batch_masked(ctx, &design, n_fits, values, order, None, config, &|r| r),
                     Some(_) => gpu_fit::fit_batch(ctx, &design, Batch { n_fits, values, weights }, config),
                 },
                 Backend::Cpu => Ok((0..n_fits)
@@ -364,7 +364,7 @@ pub fn fit_batch<'py>(
         let results: Vec<RgbFitResult> = py
             .detach(|| match s.backend {
                 Backend::Gpu(ctx) => match weights {
-                    None => fit_rgb_batch_masked(ctx, &design, n_fits, values, order, None, config),
+                    None => fit_rgb_batch_masked(ctx, &design, n_fits, values, order, None, config, &|r| r),
                     Some(_) => fit_rgb_batch(ctx, &design, RgbBatch { n_fits, values, weights }, config),
                 },
                 Backend::Cpu => Ok((0..n_fits)

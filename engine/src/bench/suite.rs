@@ -254,8 +254,18 @@ pub fn masked_run(ctx: &GpuContext, d: &Texels, n: usize, config: &FitConfig, re
     let masked_obs = gpu_fit::observation_major(&masked_values, m);
     let obs = gpu_fit::observation_major(&d.values[..n * m], m);
     let batch = Batch { n_fits: n, values: &obs, weights: None };
-    let masked_fit =
-        || gpu_fit::fit_batch_masked(ctx, &d.design, n, &masked_obs, gpu_fit::Order::ObservationMajor, None, config);
+    let masked_fit = || {
+        gpu_fit::fit_batch_masked(
+            ctx,
+            &d.design,
+            n,
+            &masked_obs,
+            gpu_fit::Order::ObservationMajor,
+            None,
+            config,
+            &|r| r,
+        )
+    };
     let mut results = masked_fit()?;
     gpu_fit::fit_batch(ctx, &d.design, batch, config)?;
     let (mut with, mut without) = (Vec::new(), Vec::new());

@@ -26,8 +26,8 @@ use crate::capture::{CaptureSet, MANIFEST};
 use crate::files::OutputFolder;
 use crate::fit::rgb::{fit_rgb, luminance_k, RgbFitResult};
 use crate::fit::{self, Data, Design, FitConfig, FitResult, Form, ModelChoice};
-use crate::gpu::fit::colour::{fit_rgb_batch_masked_as, fit_rgb_batch_with, RgbBatch};
-use crate::gpu::fit::{fit_batch_masked_as, fit_batch_with, Batch, FitDesigns, Order};
+use crate::gpu::fit::colour::{fit_rgb_batch_masked, fit_rgb_batch_with, RgbBatch};
+use crate::gpu::fit::{fit_batch_masked, fit_batch_with, Batch, FitDesigns, Order};
 use crate::observations::{Bands, Channels, Pixels};
 use crate::Result;
 
@@ -131,7 +131,7 @@ pub fn fit_texels(
             Backend::Gpu(ctx) => match &pixels.weights {
                 None => {
                     let (values, order) = (&pixels.values, Order::ObservationMajor);
-                    fit_rgb_batch_masked_as(ctx, design, n, values, order, designs, config, &|r| rgb_layers(&r))?
+                    fit_rgb_batch_masked(ctx, design, n, values, order, designs, config, &|r| rgb_layers(&r))?
                 }
                 Some(w) => {
                     let batch = RgbBatch { n_fits: n, values: &pixels.values, weights: Some(w) };
@@ -158,7 +158,7 @@ pub fn fit_texels(
             Backend::Gpu(ctx) => match &wy {
                 None => {
                     let order = Order::ObservationMajor;
-                    fit_batch_masked_as(ctx, design, n, &y, order, designs, config, &|r| grey_layers(&r))?
+                    fit_batch_masked(ctx, design, n, &y, order, designs, config, &|r| grey_layers(&r))?
                 }
                 Some(w) => {
                     let batch = Batch { n_fits: n, values: &y, weights: Some(w) };

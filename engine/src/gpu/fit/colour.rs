@@ -300,22 +300,9 @@ fn compile(
 /// Fits colour texels in which a value that is not finite is a masked observation (as
 /// `gpu::fit::fit_batch_masked`): the texels with every value valid run in the kernel without
 /// weights, the others in the kernel with 0/1 weights carried by the values
-/// (`Weighting::Masked`).
-pub fn fit_rgb_batch_masked(
-    ctx: &GpuContext,
-    design: &Design,
-    n_fits: usize,
-    values: &[f32],
-    order: Order,
-    designs: Option<FitDesigns<'_>>,
-    config: &FitConfig,
-) -> Result<Vec<RgbFitResult>> {
-    fit_rgb_batch_masked_as(ctx, design, n_fits, values, order, designs, config, &|r| r)
-}
-
-/// `fit_rgb_batch_masked`, each result kept as `keep` makes it (as `fit_batch_masked_as`).
+/// (`Weighting::Masked`); each result is kept as `keep` makes it.
 #[allow(clippy::too_many_arguments)]
-pub fn fit_rgb_batch_masked_as<R: Send>(
+pub fn fit_rgb_batch_masked<R: Send>(
     ctx: &GpuContext,
     design: &Design,
     n_fits: usize,

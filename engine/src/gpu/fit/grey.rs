@@ -598,23 +598,11 @@ pub fn fit_batch_with(
 /// masked observation (a capture set's saturated, black or missing pixel): the fits with every
 /// observation valid run in the kernel without weights (its start scan and passes the cheap,
 /// literal ones), the others in the kernel with 0/1 weights carried by the values
-/// (`Weighting::Masked`), and the results come back in order.
-pub fn fit_batch_masked(
-    ctx: &GpuContext,
-    design: &Design,
-    n_fits: usize,
-    values: &[f32],
-    order: Order,
-    designs: Option<FitDesigns<'_>>,
-    config: &FitConfig,
-) -> Result<Vec<FitResult>> {
-    fit_batch_masked_as(ctx, design, n_fits, values, order, designs, config, &|r| r)
-}
-
-/// `fit_batch_masked`, each result kept as `keep` makes it: a caller that needs a few numbers of
-/// a million fits (the maps) holds those alone, taken as each tile's results come back.
+/// (`Weighting::Masked`), and the results come back in order, each kept as `keep` makes it
+/// (`&|r| r` for the whole result; the maps hold a few numbers of a million fits, taken as each
+/// tile's results come back).
 #[allow(clippy::too_many_arguments)]
-pub fn fit_batch_masked_as<R: Send>(
+pub fn fit_batch_masked<R: Send>(
     ctx: &GpuContext,
     design: &Design,
     n_fits: usize,

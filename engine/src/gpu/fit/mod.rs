@@ -26,8 +26,7 @@ mod tests;
 pub use self::batch::Weighting;
 pub use self::codegen::{ObservationCode, Ops, PassOps, UNROLL_MAX};
 pub use self::grey::{
-    fit_batch, fit_batch_masked, fit_batch_masked_as, fit_batch_with, kernel_ops, kernel_source, kernel_source_with,
-    prepare, KernelOps,
+    fit_batch, fit_batch_masked, fit_batch_with, kernel_ops, kernel_source, kernel_source_with, prepare, KernelOps,
 };
 pub use self::layout::{observation_major, observation_major_channels, FitDesigns, Order};
 pub use self::timing::{time_kernel, KernelTiming};
