@@ -468,3 +468,34 @@ fn the_eon_fit_on_the_gpu_matches_the_cpu() {
     assert!(bounds.iter().zip(&cpu).any(|(&b, f)| b < 1.0 && f.albedo.contains(&b)), "no texel held by a bound");
     assert_eq!(gpu.last(), cpu.last());
 }
+
+/// Inside a recycling scope a buffer handed back is filled again by the next request it holds
+/// (on a software adapter, where buffers are mapped in place), and reads back the new contents,
+/// not the old; outside one, every request gets a buffer of its own size.
+#[test]
+fn a_buffer_handed_back_is_filled_again_with_the_new_contents() {
+    let ctx = gpu();
+    let usage = wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC;
+    let read = |buffer: &wgpu::Buffer, size: u64| {
+        let encoder = ctx.device.create_command_encoder(&Default::default());
+        ctx.read_buffer(encoder, buffer, size).unwrap()
+    };
+    let host_memory = ctx.info.device_type == wgpu::DeviceType::Cpu;
+    {
+        let _recycling = ctx.recycling();
+        let first = ctx.buffer_filled("first", 4096, usage, |view| view.copy_from_slice(&[1u8; 4096]));
+        assert_eq!(read(&first, 4096), vec![1u8; 4096]);
+        drop(first);
+        let second = ctx.buffer_filled("second", 1024, usage, |view| view.copy_from_slice(&[2u8; 1024]));
+        // The first buffer, refilled: its 4096 bytes, the first 1024 of them new.
+        assert_eq!(second.size(), if host_memory { 4096 } else { 1024 });
+        assert_eq!(read(&second, 1024), vec![2u8; 1024]);
+        // One larger than any handed back is new.
+        let third = ctx.buffer_filled("third", 8192, usage, |view| view.copy_from_slice(&[3u8; 8192]));
+        assert_eq!((third.size(), read(&third, 8192)), (8192, vec![3u8; 8192]));
+    }
+    let first = ctx.buffer_filled("first", 4096, usage, |view| view.copy_from_slice(&[4u8; 4096]));
+    drop(first);
+    let second = ctx.buffer_filled("second", 1024, usage, |view| view.copy_from_slice(&[5u8; 1024]));
+    assert_eq!((second.size(), read(&second, 1024)), (1024, vec![5u8; 1024]));
+}

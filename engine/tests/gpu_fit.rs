@@ -752,3 +752,56 @@ fn the_kernel_timing_runs_batches_with_weights() {
         assert!(timing.seconds > 0.0);
     }
 }
+
+/// A batch of more fits than one tile holds: on a software adapter each tile after the first
+/// fills the upload buffer the one before handed back (and the masked piece's tiles the
+/// unmasked piece's). Every fit comes out as it does in batches small enough for one fresh tile
+/// each, masked fits and unmasked ones alike.
+#[test]
+fn fits_beyond_one_tile_match_the_same_fits_in_batches_of_their_own() {
+    let ctx = gpu();
+    let c = curet_data();
+    let design = Design::new(&c.pairs[..69], Form::ScaledBrdf, false);
+    let m = design.len();
+    // A tile holds `tile_bytes` of quads of four observations per fit.
+    let per_tile = (ctx.tile_bytes() as usize / (16 * m.div_ceil(4))).min(1 << 19);
+    let n = per_tile + 4099;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(23);
+    // 256 surfaces, each texel one of them with 1 % noise of its own.
+    let surfaces: Vec<Vec<f64>> = (0..256)
+        .map(|_| {
+            let (sigma, k, scale) =
+                (rng.random_range(0.1..1.0), rng.random_range(0.0..0.8), rng.random_range(0.5..2.0));
+            (0..m).map(|j| design.predict(j, FitModel::Tson, sigma, k, scale)).collect()
+        })
+        .collect();
+    let mut values = Vec::with_capacity(n * m);
+    for i in 0..n {
+        let surface = &surfaces[i % surfaces.len()];
+        values.extend((0..m).map(|j| {
+            let v = (surface[j] * (1.0 + 0.01 * rng.random_range(-1.0..1.0))) as f32;
+            // One fit in three has a saturated capture.
+            if i % 3 == 0 && j == (i * 5) % m {
+                f32::INFINITY
+            } else {
+                v
+            }
+        }));
+    }
+    let config = FitConfig::default();
+    let kept = |r: fit::FitResult| (r.sigma, r.k, r.scale, r.n_valid, r.status);
+    let fit = |first: usize, count: usize| {
+        let values = observation_major(&values[first * m..(first + count) * m], m);
+        gpu_fit::fit_batch_masked(&ctx, &design, count, &values, Order::ObservationMajor, None, &config, &kept).unwrap()
+    };
+    let whole = fit(0, n);
+    let mut apart = Vec::with_capacity(n);
+    for first in (0..n).step_by(per_tile / 2 + 1) {
+        apart.extend(fit(first, (per_tile / 2 + 1).min(n - first)));
+    }
+    assert_eq!(whole.len(), n);
+    for (i, (a, b)) in whole.iter().zip(&apart).enumerate() {
+        assert_eq!(a, b, "fit {i} of {n} ({per_tile} a tile)");
+    }
+    assert_eq!(whole.iter().filter(|r| r.3 == m - 1).count(), n.div_ceil(3));
+}

@@ -26,6 +26,9 @@ use crate::{Error, Result};
 /// 32 or 64 on GPUs). The shaders' `@workgroup_size(64)` must match.
 pub const WORKGROUP_SIZE: u32 = 64;
 
+/// A batched kernel's input per tile on a software adapter (`GpuContext::tile_bytes`).
+const HOST_TILE_BYTES: u64 = 64 << 20;
+
 /// The message for a machine without a Vulkan driver.
 pub const NO_ADAPTER_HELP: &str = "no Vulkan GPU adapter found. Install a Vulkan driver \
 (on Debian/Ubuntu without a GPU: `apt-get install mesa-vulkan-drivers libvulkan1`, which provides \
@@ -84,6 +87,54 @@ pub struct GpuContext {
     kernels: Mutex<HashMap<String, Arc<Kernel>>>,
     /// The adapter runs on the host (lavapipe): kernel buffers are mapped directly.
     host_memory: bool,
+    /// Filled buffers handed back by the tiles that used them, for the next tile to fill again.
+    recycled: Mutex<Recycled>,
+}
+
+/// The buffers `buffer_filled` may fill again, kept only while a `Recycling` scope is open.
+#[derive(Default)]
+struct Recycled {
+    scopes: usize,
+    free: Vec<wgpu::Buffer>,
+}
+
+/// While it lives, the buffers that `buffer_filled` gives are handed back when dropped and filled
+/// again by the next call that fits in one (`GpuContext::recycling`); the last scope to close
+/// frees them, so that a long-lived context holds none between batches.
+pub struct Recycling<'a>(&'a GpuContext);
+
+impl Drop for Recycling<'_> {
+    fn drop(&mut self) {
+        let mut recycled = self.0.recycled.lock().unwrap();
+        recycled.scopes -= 1;
+        if recycled.scopes == 0 {
+            recycled.free.clear();
+        }
+    }
+}
+
+/// A buffer that `buffer_filled` wrote: a `wgpu::Buffer` (through `Deref`), handed back to its
+/// context for refilling when dropped inside a `Recycling` scope.
+pub struct Filled<'a> {
+    buffer: Option<wgpu::Buffer>,
+    ctx: &'a GpuContext,
+}
+
+impl std::ops::Deref for Filled<'_> {
+    type Target = wgpu::Buffer;
+    fn deref(&self) -> &wgpu::Buffer {
+        self.buffer.as_ref().expect("held until dropped")
+    }
+}
+
+impl Drop for Filled<'_> {
+    fn drop(&mut self) {
+        let buffer = self.buffer.take().expect("held until dropped");
+        let mut recycled = self.ctx.recycled.lock().unwrap();
+        if recycled.scopes > 0 && buffer.usage().contains(wgpu::BufferUsages::MAP_WRITE) {
+            recycled.free.push(buffer);
+        }
+    }
 }
 
 impl GpuContext {
@@ -118,7 +169,15 @@ impl GpuContext {
             })
             .await
             .map_err(|e| Error::Gpu(format!("cannot open the device: {e}")))?;
-        Ok(GpuContext { device, queue, info, limits, host_memory, kernels: Mutex::default() })
+        Ok(GpuContext {
+            device,
+            queue,
+            info,
+            limits,
+            host_memory,
+            kernels: Mutex::default(),
+            recycled: Mutex::default(),
+        })
     }
 
     /// One line naming the adapter, for `--verbose` and reports.
@@ -138,6 +197,18 @@ impl GpuContext {
     /// The largest storage buffer one binding may hold.
     pub fn max_binding_bytes(&self) -> u64 {
         self.limits.max_storage_buffer_binding_size.min(self.limits.max_buffer_size)
+    }
+
+    /// The most bytes of input one tile of a batched kernel holds: a binding's worth on a GPU, so
+    /// that each dispatch fills it; on a software adapter, whose buffers are host memory that each
+    /// tile fills again (`recycling`), `HOST_TILE_BYTES`, which its cores fill as well, so that
+    /// less memory is held and first touched.
+    pub fn tile_bytes(&self) -> u64 {
+        if self.host_memory {
+            self.max_binding_bytes().min(HOST_TILE_BYTES)
+        } else {
+            self.max_binding_bytes()
+        }
     }
 
     /// A dispatch of at least `invocations` in 2-D, under the per-dimension workgroup limit.
@@ -317,30 +388,67 @@ impl GpuContext {
         })
     }
 
-    /// A buffer of `size` bytes whose contents `fill` writes while it is mapped at creation, one
-    /// piece at a time: one copy of the data, where `buffer_with` takes two (into a staging area,
-    /// then into the buffer).
+    /// A buffer of `size` bytes (at least) whose first `size` bytes `fill` writes while it is
+    /// mapped, one piece at a time: one copy of the data, where `buffer_with` takes two (into a
+    /// staging area, then into the buffer). `fill` must write every one of them. Inside a
+    /// `recycling` scope on a software adapter, a buffer handed back by an earlier tile is mapped
+    /// and filled again where one is large enough: a new one is zeroed by wgpu and then faulted in
+    /// by the host page by page, a used one neither.
     pub fn buffer_filled(
         &self,
         label: &str,
         size: u64,
         usage: wgpu::BufferUsages,
         fill: impl FnOnce(&mut wgpu::BufferViewMut),
-    ) -> wgpu::Buffer {
+    ) -> Filled<'_> {
         let size = size.max(4).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
         let usage = if self.host_memory { usage | wgpu::BufferUsages::MAP_WRITE } else { usage };
-        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(label),
-            size,
-            usage,
-            mapped_at_creation: true,
+        let buffer = self.recycled_mapped(size, usage).unwrap_or_else(|| {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: true,
+            })
         });
         {
-            let mut view = buffer.slice(..).get_mapped_range_mut().expect("mapped at creation");
+            let mut view = buffer.slice(..size).get_mapped_range_mut().expect("mapped");
             fill(&mut view);
         }
         buffer.unmap();
-        buffer
+        Filled { buffer: Some(buffer), ctx: self }
+    }
+
+    /// The smallest buffer handed back of `usage` and at least `size` bytes, its first `size`
+    /// bytes mapped for writing; None where there is none, the ones too small then freed (a
+    /// batch's later tiles are no larger).
+    fn recycled_mapped(&self, size: u64, usage: wgpu::BufferUsages) -> Option<wgpu::Buffer> {
+        let buffer = {
+            let mut recycled = self.recycled.lock().unwrap();
+            let free = &mut recycled.free;
+            let fits = |b: &wgpu::Buffer| b.usage() == usage && b.size() >= size;
+            match (0..free.len()).filter(|&i| fits(&free[i])).min_by_key(|&i| free[i].size()) {
+                Some(i) => free.swap_remove(i),
+                None => {
+                    free.retain(|b| b.usage() != usage);
+                    return None;
+                }
+            }
+        };
+        let (tx, rx) = mpsc::channel();
+        buffer.slice(..size).map_async(wgpu::MapMode::Write, move |r| {
+            let _ = tx.send(r);
+        });
+        // The tile that used it has been read back: nothing waits on it but the mapping.
+        let polled = self.device.poll(wgpu::PollType::wait_indefinitely()).is_ok();
+        (polled && rx.recv().is_ok_and(|r| r.is_ok())).then_some(buffer)
+    }
+
+    /// A scope in which the buffers `buffer_filled` gives are filled again once dropped (a
+    /// batch's tiles, one after another); nested scopes share one pool.
+    pub fn recycling(&self) -> Recycling<'_> {
+        self.recycled.lock().unwrap().scopes += 1;
+        Recycling(self)
     }
 
     pub fn buffer_with(&self, label: &str, contents: &[u8], usage: wgpu::BufferUsages) -> wgpu::Buffer {

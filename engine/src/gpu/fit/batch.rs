@@ -177,9 +177,10 @@ impl<C: Fn(Weighting) -> Result<CompiledFit>> TileKernels<C> {
     }
 }
 
-/// Fits per tile: a tile's data, `bytes_per_fit` per fit, within one binding, and at most 4 M fits.
+/// Fits per tile: a tile's data, `bytes_per_fit` per fit, within `tile_bytes` (one binding on a
+/// GPU), and at most 4 M fits.
 pub(crate) fn fits_per_tile(ctx: &GpuContext, bytes_per_fit: usize) -> usize {
-    ((ctx.max_binding_bytes() / bytes_per_fit.max(1) as u64) as usize).clamp(1, 1 << 22)
+    ((ctx.tile_bytes() / bytes_per_fit.max(1) as u64) as usize).clamp(1, 1 << 22)
 }
 
 /// A key for the kernel cache: everything a kernel's source depends on.

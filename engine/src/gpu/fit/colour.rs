@@ -317,7 +317,7 @@ pub fn fit_rgb_batch_masked<R: Send>(
         return Err(Error::invalid("values", format!("expected 3 channels × {m} observations × n_fits values")));
     }
     order.check(m, CHANNELS)?;
-    fit_in_mask_pieces(values, n_fits, CHANNELS * m, order, designs, |source, designs| {
+    fit_in_mask_pieces(ctx, values, n_fits, CHANNELS * m, order, designs, |source, designs| {
         fit_rgb_source(ctx, design, source, designs, config, keep)
     })
 }
@@ -340,6 +340,8 @@ fn fit_rgb_source<R: Send>(
     let weighting = Weighting::of_source(source);
     let mut kernels = TileKernels::new(weighting, |weighting| compile(ctx, design, &config, weighting, per_fit))?;
     let rows = CHANNELS * m;
+    // Each tile's upload buffers filled again by the next tile.
+    let _recycling = ctx.recycling();
     let per_tile = fits_per_tile(ctx, if per_fit { (16 * quads(rows)).max(32 * m) } else { 16 * quads(rows) });
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
@@ -383,7 +385,7 @@ fn fit_rgb_source<R: Send>(
         let kernel = kernels.for_tile(weights.is_some())?;
         let kernel_started = std::time::Instant::now();
         let mut results_s = 0.0;
-        kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
+        kernel.run_tile(ctx, &values, weights.as_deref(), own.as_deref(), count, |raw| {
             let results_started = std::time::Instant::now();
             results.par_extend(
                 raw.par_chunks(RESULT_STRIDE).zip(&checks).map(|(r, check)| keep(to_result(r, *check, &config))),

@@ -617,7 +617,7 @@ pub fn fit_batch_masked<R: Send>(
         return Err(Error::invalid("values", format!("expected n_fits × {m} values")));
     }
     order.check(m, 1)?;
-    fit_in_mask_pieces(values, n_fits, m, order, designs, |source, designs| {
+    fit_in_mask_pieces(ctx, values, n_fits, m, order, designs, |source, designs| {
         fit_source(ctx, design, source, designs, config, keep)
     })
 }
@@ -641,9 +641,11 @@ fn fit_source<R: Send>(
     let weighting = Weighting::of_source(source);
     let mut kernels = TileKernels::new(weighting, |weighting| compile(ctx, design, &config, weighting, per_fit))?;
     let has_weights = weighting != Weighting::Unweighted;
+    // Each tile's upload buffers filled again by the next tile.
+    let _recycling = ctx.recycling();
 
-    // Tiles: a tile's values (and weights, and per-fit constants) within one binding, its fits
-    // within one 2-D dispatch.
+    // Tiles: a tile's values (and weights, and per-fit constants) within `tile_bytes` (one
+    // binding on a GPU), its fits within one 2-D dispatch.
     let per_tile = fits_per_tile(ctx, if per_fit { 32 * m } else { 16 * quads(m) });
     let mut results = Vec::with_capacity(n);
     for first in (0..n).step_by(per_tile) {
@@ -680,7 +682,7 @@ fn fit_source<R: Send>(
         let kernel = kernels.for_tile(weights.is_some())?;
         let kernel_started = std::time::Instant::now();
         let mut results_s = 0.0;
-        kernel.run_tile(ctx, &values, weights.as_ref(), own.as_ref(), count, |raw| {
+        kernel.run_tile(ctx, &values, weights.as_deref(), own.as_deref(), count, |raw| {
             let results_started = std::time::Instant::now();
             let tile = raw.par_chunks(RESULT_STRIDE).zip(&tile_checks).enumerate().map(|(i, (r, check))| {
                 let (mut result, rank_deficient) = to_result(r, *check, design.form, &config);

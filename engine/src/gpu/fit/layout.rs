@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use super::codegen::{quads, MASKED};
 use super::Batch;
 use crate::fit::Design;
-use crate::gpu::{write_rows, GpuContext, MappedRow};
+use crate::gpu::{write_rows, Filled, GpuContext, MappedRow};
 
 /// Fit-major values of one channel (fit i at `[i·m, (i+1)·m)`) in observation-major order.
 pub fn observation_major(values: &[f32], m: usize) -> Vec<f32> {
@@ -203,7 +203,9 @@ pub(crate) fn partition_by_masks(values: &[f32], n: usize, rows: usize, order: O
 /// `designs` is given): the fits with every value valid, as an array without masks (the kernel
 /// without weights, its literal sums), then the others; the results come back in order. An
 /// array with no masked fit, or with every fit masked, runs in one piece without the gather.
+/// Both pieces' tiles share one pool of upload buffers (`GpuContext::recycling`).
 pub(crate) fn fit_in_mask_pieces<R>(
+    ctx: &GpuContext,
     values: &[f32],
     n_fits: usize,
     rows: usize,
@@ -218,11 +220,14 @@ pub(crate) fn fit_in_mask_pieces<R>(
         return fit(&all(!masked.is_empty()), designs);
     }
     let mut pieces = Vec::with_capacity(2);
+    let recycling = ctx.recycling();
     for (subset, masked_nonfinite) in [(&whole, false), (&masked, true)] {
         let source = Source { subset: Some(subset), ..all(masked_nonfinite) };
         let own = |k: usize| designs.expect("given")(source.column(k));
         pieces.push(fit(&source, designs.map(|_| &own as FitDesigns<'_>))?.into_iter().zip(subset.iter().copied()));
     }
+    // The pool freed before the merge takes its memory.
+    drop(recycling);
     // Both pieces are in the fits' order: merged, each result moved once.
     let (mut of_whole, mut of_masked) = (pieces.remove(0).peekable(), pieces.remove(0).peekable());
     let mut results = Vec::with_capacity(n_fits);
@@ -323,13 +328,13 @@ pub type FitDesigns<'a> = &'a (dyn Fn(usize) -> Design + Sync);
 
 /// The per-fit observation constants of fits `first .. first + count`, in the kernel's layout
 /// (observation-major: vector `2·(j·count + i) + half`).
-pub(crate) fn upload_designs(
-    ctx: &GpuContext,
+pub(crate) fn upload_designs<'c>(
+    ctx: &'c GpuContext,
     designs: FitDesigns<'_>,
     m: usize,
     first: usize,
     count: usize,
-) -> wgpu::Buffer {
+) -> Filled<'c> {
     let per_fit: Vec<Vec<[f32; 4]>> =
         (first..first + count).into_par_iter().map(|i| observation_buffer(&designs(i))).collect();
     ctx.buffer_filled("fit observations per fit", (count * m * 2 * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
@@ -460,14 +465,14 @@ fn write_fit_major_quads(
 /// The fits `first .. first + count` of `source` (`rows` rows), uploaded as they are (in quads)
 /// on all cores, each piece checked as it is copied: the buffer if every value is plain
 /// (`plain_magnitudes`), else None.
-pub(crate) fn upload_plain(
-    ctx: &GpuContext,
+pub(crate) fn upload_plain<'c>(
+    ctx: &'c GpuContext,
     label: &str,
     source: &Source<'_>,
     rows: usize,
     first: usize,
     count: usize,
-) -> Option<wgpu::Buffer> {
+) -> Option<Filled<'c>> {
     let mut range = NO_VALUES;
     let n = source.n;
     let buffer = ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
@@ -502,13 +507,13 @@ pub(crate) fn upload_plain(
 /// written as `codegen::MASKED`, each fit's valid observations counted and the other values'
 /// magnitudes checked on the way. The buffer and each fit's count if every valid value is plain
 /// (`plain_magnitudes`), else None.
-pub(crate) fn upload_masked(
-    ctx: &GpuContext,
+pub(crate) fn upload_masked<'c>(
+    ctx: &'c GpuContext,
     source: &Source<'_>,
     rows: usize,
     first: usize,
     count: usize,
-) -> Option<(wgpu::Buffer, Vec<Option<usize>>)> {
+) -> Option<(Filled<'c>, Vec<Option<usize>>)> {
     debug_assert!(source.masked_nonfinite && source.weights.is_none());
     let mut pieces = Vec::new();
     let size = (count * quads(rows) * 16) as u64;
@@ -589,14 +594,14 @@ impl MaskPiece {
 /// largest magnitude found on the way. The buffer and the counts if no valid value is as large as
 /// 2²⁰ allows (the colour kernel fits values unscaled, so only a large one could be taken for
 /// `MASKED`; small ones need no scaling either), else None.
-pub(crate) fn upload_masked_channels(
-    ctx: &GpuContext,
+pub(crate) fn upload_masked_channels<'c>(
+    ctx: &'c GpuContext,
     source: &Source<'_>,
     m: usize,
     channels: usize,
     first: usize,
     count: usize,
-) -> Option<(wgpu::Buffer, Vec<MaskCounts>)> {
+) -> Option<(Filled<'c>, Vec<MaskCounts>)> {
     debug_assert!(source.masked_nonfinite && source.weights.is_none() && channels <= 3);
     let rows = channels * m;
     let size = (count * quads(rows) * 16) as u64;
@@ -635,14 +640,14 @@ fn unscaled_values_carry_masks(largest: u32) -> bool {
 /// weights' buffer takes them (the colour kernel, which fits values as they are, where the values
 /// cannot carry the masks): the values (masked ones as 0) and their 0/1 weights written into both
 /// buffers in one pass on all cores, each fit's valid values counted on the way.
-pub(crate) fn upload_masks_as_weights(
-    ctx: &GpuContext,
+pub(crate) fn upload_masks_as_weights<'c>(
+    ctx: &'c GpuContext,
     source: &Source<'_>,
     m: usize,
     channels: usize,
     first: usize,
     count: usize,
-) -> (wgpu::Buffer, wgpu::Buffer, Vec<MaskCounts>) {
+) -> (Filled<'c>, Filled<'c>, Vec<MaskCounts>) {
     debug_assert!(source.masked_nonfinite && source.weights.is_none() && channels <= 3);
     let rows = channels * m;
     let size = (count * quads(rows) * 16) as u64;
@@ -675,15 +680,15 @@ pub(crate) fn upload_masks_as_weights(
 /// into the mapped buffer, each fit divided by its `scales` entry where given. Invalid fits
 /// (`checks` None) are uploaded as zeros (and reported as invalid), values that are not finite
 /// (masked) as 0.
-pub(crate) fn upload_tile(
-    ctx: &GpuContext,
+pub(crate) fn upload_tile<'c>(
+    ctx: &'c GpuContext,
     label: &str,
     source: &Source<'_>,
     rows: usize,
     first: usize,
     checks: &[Option<usize>],
     scales: Option<&[f64]>,
-) -> wgpu::Buffer {
+) -> Filled<'c> {
     let count = checks.len();
     ctx.buffer_filled(label, (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         write_quads(
@@ -709,13 +714,13 @@ pub(crate) fn upload_tile(
 
 /// Uploads the weights of fits `first .. first + checks.len()` of `source` in the values' layout:
 /// as given, or 0 where a value is masked and 1 elsewhere; 0 throughout an invalid fit.
-pub(crate) fn upload_weights(
-    ctx: &GpuContext,
+pub(crate) fn upload_weights<'c>(
+    ctx: &'c GpuContext,
     source: &Source<'_>,
     rows: usize,
     first: usize,
     checks: &[Option<usize>],
-) -> wgpu::Buffer {
+) -> Filled<'c> {
     let count = checks.len();
     ctx.buffer_filled("fit weights", (count * quads(rows) * 16) as u64, wgpu::BufferUsages::STORAGE, |view| {
         write_quads(

@@ -41,7 +41,7 @@ pub fn time_kernel(
     let mut best = f64::INFINITY;
     for r in 0..=repeats {
         let started = std::time::Instant::now();
-        let encoder = kernel.dispatch(ctx, &values, weights.as_ref(), None, &results, count);
+        let encoder = kernel.dispatch(ctx, &values, weights.as_deref(), None, &results, count);
         ctx.queue.submit([encoder.finish()]);
         ctx.device
             .poll(wgpu::PollType::wait_indefinitely())
@@ -50,7 +50,7 @@ pub fn time_kernel(
             best = best.min(started.elapsed().as_secs_f64());
         }
     }
-    let encoder = kernel.dispatch(ctx, &values, weights.as_ref(), None, &results, count);
+    let encoder = kernel.dispatch(ctx, &values, weights.as_deref(), None, &results, count);
     let normal_passes = ctx.read_output(encoder, &results, size, |bytes| {
         bytemuck::cast_slice::<u8, f32>(bytes).chunks(RESULT_STRIDE).map(|r| r[15] as u32).collect()
     })?;
