@@ -469,9 +469,10 @@ fn the_eon_fit_on_the_gpu_matches_the_cpu() {
     assert_eq!(gpu.last(), cpu.last());
 }
 
-/// Inside a recycling scope a buffer handed back is filled again by the next request it holds
-/// (on a software adapter, where buffers are mapped in place), and reads back the new contents,
-/// not the old; outside one, every request gets a buffer of its own size.
+/// Inside a recycling scope a buffer handed back is filled again by the next request under its
+/// label that it holds (on a software adapter, where buffers are mapped in place), and reads back
+/// the new contents, not the old; a request under another label, or outside any scope, gets a
+/// buffer of its own size.
 #[test]
 fn a_buffer_handed_back_is_filled_again_with_the_new_contents() {
     let ctx = gpu();
@@ -480,22 +481,24 @@ fn a_buffer_handed_back_is_filled_again_with_the_new_contents() {
         let encoder = ctx.device.create_command_encoder(&Default::default());
         ctx.read_buffer(encoder, buffer, size).unwrap()
     };
-    let host_memory = ctx.info.device_type == wgpu::DeviceType::Cpu;
     {
         let _recycling = ctx.recycling();
-        let first = ctx.buffer_filled("first", 4096, usage, |view| view.copy_from_slice(&[1u8; 4096]));
+        let first = ctx.buffer_filled("values", 4096, usage, |view| view.copy_from_slice(&[1u8; 4096]));
         assert_eq!(read(&first, 4096), vec![1u8; 4096]);
         drop(first);
-        let second = ctx.buffer_filled("second", 1024, usage, |view| view.copy_from_slice(&[2u8; 1024]));
+        let other = ctx.buffer_filled("weights", 1024, usage, |view| view.copy_from_slice(&[9u8; 1024]));
+        assert_eq!((other.size(), read(&other, 1024)), (1024, vec![9u8; 1024]));
+        let second = ctx.buffer_filled("values", 1024, usage, |view| view.copy_from_slice(&[2u8; 1024]));
         // The first buffer, refilled: its 4096 bytes, the first 1024 of them new.
-        assert_eq!(second.size(), if host_memory { 4096 } else { 1024 });
+        assert_eq!(second.size(), if ctx.host_memory() { 4096 } else { 1024 });
         assert_eq!(read(&second, 1024), vec![2u8; 1024]);
+        drop(second);
         // One larger than any handed back is new.
-        let third = ctx.buffer_filled("third", 8192, usage, |view| view.copy_from_slice(&[3u8; 8192]));
+        let third = ctx.buffer_filled("values", 8192, usage, |view| view.copy_from_slice(&[3u8; 8192]));
         assert_eq!((third.size(), read(&third, 8192)), (8192, vec![3u8; 8192]));
     }
-    let first = ctx.buffer_filled("first", 4096, usage, |view| view.copy_from_slice(&[4u8; 4096]));
+    let first = ctx.buffer_filled("values", 4096, usage, |view| view.copy_from_slice(&[4u8; 4096]));
     drop(first);
-    let second = ctx.buffer_filled("second", 1024, usage, |view| view.copy_from_slice(&[5u8; 1024]));
+    let second = ctx.buffer_filled("values", 1024, usage, |view| view.copy_from_slice(&[5u8; 1024]));
     assert_eq!((second.size(), read(&second, 1024)), (1024, vec![5u8; 1024]));
 }

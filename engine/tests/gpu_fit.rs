@@ -753,10 +753,10 @@ fn the_kernel_timing_runs_batches_with_weights() {
     }
 }
 
-/// A batch of more fits than one tile holds: on a software adapter each tile after the first
-/// fills the upload buffer the one before handed back (and the masked piece's tiles the
-/// unmasked piece's). Every fit comes out as it does in batches small enough for one fresh tile
-/// each, masked fits and unmasked ones alike.
+/// A batch of more fits than one tile holds on a software adapter, where each tile after the
+/// first fills the upload buffer the one before handed back: every fit comes out as it does in
+/// batches of half a tile, whose unmasked fits each run in a fresh buffer, masked fits and
+/// unmasked ones alike. (On a GPU, whose tiles are larger, the batch is one tile.)
 #[test]
 fn fits_beyond_one_tile_match_the_same_fits_in_batches_of_their_own() {
     let ctx = gpu();
@@ -765,7 +765,7 @@ fn fits_beyond_one_tile_match_the_same_fits_in_batches_of_their_own() {
     let m = design.len();
     // A tile holds `tile_bytes` of quads of four observations per fit.
     let per_tile = (ctx.tile_bytes() as usize / (16 * m.div_ceil(4))).min(1 << 19);
-    let n = per_tile + 4099;
+    let n = per_tile + per_tile / 8;
     let mut rng = rand::rngs::StdRng::seed_from_u64(23);
     // 256 surfaces, each texel one of them with 1 % noise of its own.
     let surfaces: Vec<Vec<f64>> = (0..256)
@@ -780,8 +780,8 @@ fn fits_beyond_one_tile_match_the_same_fits_in_batches_of_their_own() {
         let surface = &surfaces[i % surfaces.len()];
         values.extend((0..m).map(|j| {
             let v = (surface[j] * (1.0 + 0.01 * rng.random_range(-1.0..1.0))) as f32;
-            // One fit in three has a saturated capture.
-            if i % 3 == 0 && j == (i * 5) % m {
+            // One fit in 64 has a saturated capture: the unmasked piece spans two tiles.
+            if i % 64 == 0 && j == (i * 5) % m {
                 f32::INFINITY
             } else {
                 v
@@ -803,5 +803,5 @@ fn fits_beyond_one_tile_match_the_same_fits_in_batches_of_their_own() {
     for (i, (a, b)) in whole.iter().zip(&apart).enumerate() {
         assert_eq!(a, b, "fit {i} of {n} ({per_tile} a tile)");
     }
-    assert_eq!(whole.iter().filter(|r| r.3 == m - 1).count(), n.div_ceil(3));
+    assert_eq!(whole.iter().filter(|r| r.3 == m - 1).count(), n.div_ceil(64));
 }

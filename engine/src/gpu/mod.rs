@@ -95,7 +95,9 @@ pub struct GpuContext {
 #[derive(Default)]
 struct Recycled {
     scopes: usize,
-    free: Vec<wgpu::Buffer>,
+    /// Each with the label it was asked for under: a tile's values, weights and per-fit
+    /// constants differ in size, and each is filled again only as what it was.
+    free: Vec<(String, wgpu::Buffer)>,
 }
 
 /// While it lives, the buffers that `buffer_filled` gives are handed back when dropped and filled
@@ -105,7 +107,7 @@ pub struct Recycling<'a>(&'a GpuContext);
 
 impl Drop for Recycling<'_> {
     fn drop(&mut self) {
-        let mut recycled = self.0.recycled.lock().unwrap();
+        let mut recycled = self.0.recycled.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         recycled.scopes -= 1;
         if recycled.scopes == 0 {
             recycled.free.clear();
@@ -117,6 +119,7 @@ impl Drop for Recycling<'_> {
 /// context for refilling when dropped inside a `Recycling` scope.
 pub struct Filled<'a> {
     buffer: Option<wgpu::Buffer>,
+    label: String,
     ctx: &'a GpuContext,
 }
 
@@ -130,9 +133,9 @@ impl std::ops::Deref for Filled<'_> {
 impl Drop for Filled<'_> {
     fn drop(&mut self) {
         let buffer = self.buffer.take().expect("held until dropped");
-        let mut recycled = self.ctx.recycled.lock().unwrap();
+        let mut recycled = self.ctx.recycled.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
         if recycled.scopes > 0 && buffer.usage().contains(wgpu::BufferUsages::MAP_WRITE) {
-            recycled.free.push(buffer);
+            recycled.free.push((std::mem::take(&mut self.label), buffer));
         }
     }
 }
@@ -192,6 +195,12 @@ impl GpuContext {
             i.driver_info,
             self.max_binding_bytes() >> 20
         )
+    }
+
+    /// Whether the adapter runs on the host and its buffers are mapped in place (a software
+    /// adapter such as lavapipe).
+    pub fn host_memory(&self) -> bool {
+        self.host_memory
     }
 
     /// The largest storage buffer one binding may hold.
@@ -391,9 +400,9 @@ impl GpuContext {
     /// A buffer of `size` bytes (at least) whose first `size` bytes `fill` writes while it is
     /// mapped, one piece at a time: one copy of the data, where `buffer_with` takes two (into a
     /// staging area, then into the buffer). `fill` must write every one of them. Inside a
-    /// `recycling` scope on a software adapter, a buffer handed back by an earlier tile is mapped
-    /// and filled again where one is large enough: a new one is zeroed by wgpu and then faulted in
-    /// by the host page by page, a used one neither.
+    /// `recycling` scope on a software adapter, a buffer handed back by an earlier tile under the
+    /// same label is mapped and filled again where one is large enough: a new one is zeroed by
+    /// wgpu, which faults it in page by page, a used one is neither.
     pub fn buffer_filled(
         &self,
         label: &str,
@@ -403,7 +412,7 @@ impl GpuContext {
     ) -> Filled<'_> {
         let size = size.max(4).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
         let usage = if self.host_memory { usage | wgpu::BufferUsages::MAP_WRITE } else { usage };
-        let buffer = self.recycled_mapped(size, usage).unwrap_or_else(|| {
+        let buffer = self.recycled_mapped(label, size, usage).unwrap_or_else(|| {
             self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
                 size,
@@ -416,21 +425,21 @@ impl GpuContext {
             fill(&mut view);
         }
         buffer.unmap();
-        Filled { buffer: Some(buffer), ctx: self }
+        Filled { buffer: Some(buffer), label: label.to_string(), ctx: self }
     }
 
-    /// The smallest buffer handed back of `usage` and at least `size` bytes, its first `size`
-    /// bytes mapped for writing; None where there is none, the ones too small then freed (a
-    /// batch's later tiles are no larger).
-    fn recycled_mapped(&self, size: u64, usage: wgpu::BufferUsages) -> Option<wgpu::Buffer> {
+    /// The smallest buffer handed back under `label`, of `usage` and at least `size` bytes, its
+    /// first `size` bytes mapped for writing; None where there is none, those under `label` then
+    /// freed (too small: a batch's first tile is its largest).
+    fn recycled_mapped(&self, label: &str, size: u64, usage: wgpu::BufferUsages) -> Option<wgpu::Buffer> {
         let buffer = {
-            let mut recycled = self.recycled.lock().unwrap();
+            let mut recycled = self.recycled.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
             let free = &mut recycled.free;
-            let fits = |b: &wgpu::Buffer| b.usage() == usage && b.size() >= size;
-            match (0..free.len()).filter(|&i| fits(&free[i])).min_by_key(|&i| free[i].size()) {
-                Some(i) => free.swap_remove(i),
+            let fits = |(l, b): &(String, wgpu::Buffer)| l == label && b.usage() == usage && b.size() >= size;
+            match (0..free.len()).filter(|&i| fits(&free[i])).min_by_key(|&i| free[i].1.size()) {
+                Some(i) => free.swap_remove(i).1,
                 None => {
-                    free.retain(|b| b.usage() != usage);
+                    free.retain(|(l, _)| l != label);
                     return None;
                 }
             }
@@ -447,7 +456,7 @@ impl GpuContext {
     /// A scope in which the buffers `buffer_filled` gives are filled again once dropped (a
     /// batch's tiles, one after another); nested scopes share one pool.
     pub fn recycling(&self) -> Recycling<'_> {
-        self.recycled.lock().unwrap().scopes += 1;
+        self.recycled.lock().unwrap_or_else(std::sync::PoisonError::into_inner).scopes += 1;
         Recycling(self)
     }
 
