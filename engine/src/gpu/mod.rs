@@ -101,8 +101,8 @@ struct Recycled {
 }
 
 /// While it lives, the buffers that `buffer_filled` gives are handed back when dropped and filled
-/// again by the next call that fits in one (`GpuContext::recycling`); the last scope to close
-/// frees them, so that a long-lived context holds none between batches.
+/// again by the next call under the same label that fits in one (`GpuContext::recycling`); the
+/// last scope to close frees them, so that a long-lived context holds none between batches.
 pub struct Recycling<'a>(&'a GpuContext);
 
 impl Drop for Recycling<'_> {
