@@ -799,7 +799,7 @@ fn fits_beyond_one_tile_match_the_same_fits_in_batches_of_their_own() {
     for first in (0..n).step_by(per_tile / 2 + 1) {
         apart.extend(fit(first, (per_tile / 2 + 1).min(n - first)));
     }
-    assert_eq!(whole.len(), n);
+    assert_eq!((whole.len(), apart.len()), (n, n));
     for (i, (a, b)) in whole.iter().zip(&apart).enumerate() {
         assert_eq!(a, b, "fit {i} of {n} ({per_tile} a tile)");
     }
