@@ -22,6 +22,59 @@ use crate::{Error, Result as TsonResult};
 /// The maps' file in a maps folder.
 pub const MAPS_FILE: &str = "maps.exr";
 
+/// Puts the attributes of the single-part OpenEXR file at `path` in the order of their names, as
+/// the OpenEXR library writes them: `exr` writes a layer's own attributes in the order of a hash
+/// map seeded afresh for every header, so that the same maps would give other bytes every run.
+/// The attributes are rewritten in place, as long as they were: the offsets after them hold.
+fn sort_header_attributes(path: &Path) -> std::io::Result<()> {
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let invalid = |why: &str| std::io::Error::new(std::io::ErrorKind::InvalidData, why.to_string());
+    let mut file = std::fs::OpenOptions::new().read(true).write(true).open(path)?;
+    // Magic number and version field, then the attributes, each "name\0type\0", a little-endian
+    // i32 size and the value; an empty name ends them.
+    let mut head = [0u8; 8];
+    file.read_exact(&mut head)?;
+    if head[..4] != [0x76, 0x2f, 0x31, 0x01] || head[5] & 0x10 != 0 {
+        return Err(invalid("not a single-part OpenEXR file"));
+    }
+    let mut bytes = Vec::new();
+    let mut attributes: Vec<(Vec<u8>, std::ops::Range<usize>)> = Vec::new();
+    let mut chunk = [0u8; 1 << 16];
+    let mut at = 0;
+    loop {
+        // The attribute at `at`, once enough of the header is read to hold it.
+        let parsed = (|| {
+            let name_end = at + bytes[at..].iter().position(|&b| b == 0)?;
+            if name_end == at {
+                return Some(None);
+            }
+            let type_end = name_end + 1 + bytes[name_end + 1..].iter().position(|&b| b == 0)?;
+            let size = bytes.get(type_end + 1..type_end + 5)?;
+            let size = i32::from_le_bytes(size.try_into().ok()?);
+            let end = type_end + 5 + usize::try_from(size).ok()?;
+            (end <= bytes.len()).then(|| Some((bytes[at..name_end].to_vec(), at..end)))
+        })();
+        match parsed {
+            Some(Some((name, range))) => {
+                at = range.end;
+                attributes.push((name, range));
+            }
+            Some(None) => break,
+            None => {
+                let n = file.read(&mut chunk)?;
+                if n == 0 {
+                    return Err(invalid("the header's attributes do not end"));
+                }
+                bytes.extend_from_slice(&chunk[..n]);
+            }
+        }
+    }
+    attributes.sort_by(|a, b| a.0.cmp(&b.0));
+    let sorted: Vec<u8> = attributes.iter().flat_map(|(_, range)| bytes[range.clone()].iter().copied()).collect();
+    file.seek(SeekFrom::Start(head.len() as u64))?;
+    file.write_all(&sorted)
+}
+
 /// Named maps of `width × height` texels, row-major (texel i = y·width + x), with the text
 /// attributes of their EXR header (`provenance`: what they mean and where they came from).
 #[derive(Clone, Debug, Default)]
@@ -94,7 +147,8 @@ impl Maps {
         Image::from_layer(layer)
             .write()
             .to_file(path)
-            .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))
+            .map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))?;
+        sort_header_attributes(path).map_err(|e| Error::io(path, e))
     }
 
     /// A colour-mapped PNG of each layer, `preview_NAME.png`, with a colour bar along its bottom
@@ -228,5 +282,50 @@ impl MapsFolder {
         let text = serde_json::to_string_pretty(&summary).expect("a summary serializes") + "\n";
         std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
         self.staged.commit()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_same_maps_are_written_as_the_same_bytes() {
+        let mut maps = Maps::new(3, 2);
+        maps.push("sigma", vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
+        maps.push("status", vec![0.0, 2.0, 0.0, 0.0, 1.0, 0.0]);
+        for (i, name) in ["tsonFormat", "tsonVersion", "tsonCommandLine", "tsonUnits", "tsonModel", "zeta", "alpha"]
+            .iter()
+            .enumerate()
+        {
+            maps.attributes.insert(name.to_string(), format!("value {i} of {name}"));
+        }
+        let dir = tempfile::tempdir().unwrap();
+        // Each write fills a hash map seeded afresh: a few writes would show any order it leaves.
+        let written: Vec<Vec<u8>> = (0..4)
+            .map(|i| {
+                let path = dir.path().join(format!("{i}.exr"));
+                maps.write_exr(&path).unwrap();
+                std::fs::read(&path).unwrap()
+            })
+            .collect();
+        assert!(written.iter().all(|w| *w == written[0]));
+        let read = Maps::read_exr(&dir.path().join("0.exr")).unwrap();
+        assert_eq!(read.layers, maps.layers);
+        assert_eq!(
+            read.attributes.get("codes").map(String::as_str),
+            Some("status: 0 converged, 1 iteration_limit, 2 singular, 3 invalid_input")
+        );
+        let ours: BTreeMap<_, _> = read.attributes.into_iter().filter(|(name, _)| name != "codes").collect();
+        assert_eq!(ours, maps.attributes);
+    }
+
+    #[test]
+    fn a_file_that_is_not_single_part_openexr_is_left_as_it_is() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.exr");
+        std::fs::write(&path, b"not an OpenEXR file").unwrap();
+        assert_eq!(sort_header_attributes(&path).unwrap_err().kind(), std::io::ErrorKind::InvalidData);
+        assert_eq!(std::fs::read(&path).unwrap(), b"not an OpenEXR file");
     }
 }
