@@ -2,9 +2,9 @@
 // one dispatch. Host side: engine/src/gpu/fit.rs, the f64 twins: engine/src/fit/.
 //
 // The host generates, ahead of this file, the constants of the batch (N_OBS, FIT_MODEL, STARTS, …),
-// `solve` (fit_auto or fit_fixed), `load_fit`, `start_sigma`, and the observation passes:
-// `start_sums` and `probe_sums` (the start scan's value sums), `sums`, `sums_full_tson`,
-// `sums_full_on`, `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs over the N_OBS observations
+// `solve` (fit_auto or fit_fixed), `solver` (plain or separable), `load_fit`, `start_sigma`, and
+// the observation passes: `start_sums` and `probe_sums` (the start scan's value sums), `sums`,
+// `sums_full_tson`, `sums_full_on`, `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs over the N_OBS observations
 // shared by every fit of the batch, with each observation's direction-only constants (TsTerms,
 // OnTerms, BRDF factor, computed in f64 on the host) folded into the code as literals and the loop
 // unrolled: per observation and pass that leaves one exp and a few multiply-adds, and the values
@@ -13,13 +13,13 @@
 // sums ΣS², ΣSD, ΣD²), which leaves a multiply-add per observation and start for Σw·S·y, and one
 // per observation and Oren–Nayar term for every start's Σw·D·y (D is linear in its terms).
 //
-// Separable solver (SOLVER_PLAIN = false), as engine/src/fit/separable.rs: the linear parameters
+// Separable solver (`Solver::Separable`), as engine/src/fit/separable.rs: the linear parameters
 // a·k and a·(1−k) come from a 2×2 non-negative least squares on weighted sums at each σ, and σ is
 // refined by Levenberg–Marquardt with Kaufman's Jacobian, one pass per trial σ. The cost and the
 // gradient come from residual sums (see Sums), which keeps them accurate in f32 down to the fit's
 // own residual; the loop ends when σ moves by less than XTOL relative.
 //
-// Plain solver (SOLVER_PLAIN = true), as engine/src/fit/lm.rs: LM over (σ, k, a) with Marquardt
+// Plain solver (`Solver::Plain`, the default), as engine/src/fit/lm.rs: LM over (σ, k, a) with Marquardt
 // damping, a step projected onto the box and parameters held on a bound by an outward gradient.
 
 // FitParams and the bindings: fit_common.wgsl. Value j of fit i in row j of the fit's quads.
@@ -399,10 +399,7 @@ fn fit_model(base: u32, model: u32, only_start: u32) -> Chosen {
         let a = lambert_scale(normal_lambert(base, 0.0));
         return Chosen(Solution(FIT_MODEL_LAMBERT, 0.0, 0.0, a, 1u, FIT_STATUS_CONVERGED), normal_lambert(base, a));
     }
-    if (SOLVER_PLAIN) {
-        return plain(base, model, REFINE_ALL, only_start);
-    }
-    return separable(base, model == FIT_MODEL_TSON, REFINE_ALL, only_start);
+    return solver(base, model, only_start);
 }
 
 fn bic(cost: f32, n: f32, model: u32) -> f32 {

@@ -12,13 +12,16 @@ const MAX_ITERATIONS: u32 = 30u;
 const XTOL: f32 = 1e-6;
 const FTOL: f32 = 1e-7;
 const FIT_MODEL: u32 = 3u;
-const SOLVER_PLAIN: bool = true;
 const LOBE_PROBE: bool = true;
 
 const WEIGHTS_BOUND: bool = false;
 
 fn solve(base: u32) -> Chosen {
     return fit_auto(base);
+}
+
+fn solver(base: u32, model: u32, only_start: u32) -> Chosen {
+    return plain(base, model, REFINE_ALL, only_start);
 }
 
 var<private> FIT_WSUM: f32;

@@ -12,7 +12,6 @@ const MAX_ITERATIONS: u32 = 30u;
 const XTOL: f32 = 1e-6;
 const FTOL: f32 = 1e-7;
 const FIT_MODEL: u32 = 2u;
-const SOLVER_PLAIN: bool = true;
 const LOBE_PROBE: bool = true;
 
 const WEIGHTS_BOUND: bool = false;

@@ -12,7 +12,7 @@
 use std::fmt::Write as _;
 use std::ops::{Add, AddAssign, Mul, Sub};
 
-use crate::fit::{Design, FitConfig, ModelChoice, Refine, Solver, SIGMA_MAX};
+use crate::fit::{Design, FitConfig, ModelChoice, Refine, SIGMA_MAX};
 
 /// Above this many observations the passes are loops over a buffer.
 pub const UNROLL_MAX: usize = 256;
@@ -544,7 +544,7 @@ pub(crate) fn batch_constants(design: &Design, config: &FitConfig, has_weights: 
          const INTERREFLECTION: bool = {};\nconst SIGMA_MIN: f32 = {};\nconst SIGMA_MAX: f32 = {};\n\
          const N_STARTS: u32 = {}u;\nconst STARTS = array<f32, {}>({});\nconst REFINE_ALL: bool = {};\n\
          const MAX_ITERATIONS: u32 = {}u;\nconst XTOL: f32 = {};\nconst FTOL: f32 = {};\n\
-         const FIT_MODEL: u32 = {model}u;\nconst SOLVER_PLAIN: bool = {};\nconst LOBE_PROBE: bool = {};\n\n",
+         const FIT_MODEL: u32 = {model}u;\nconst LOBE_PROBE: bool = {};\n\n",
         design.len(),
         design.interreflection,
         lit(config.sigma_min),
@@ -556,7 +556,6 @@ pub(crate) fn batch_constants(design: &Design, config: &FitConfig, has_weights: 
         config.max_iterations,
         lit(config.xtol),
         lit(config.ftol),
-        config.solver == Solver::Plain,
         config.lobe_probe,
     )
 }

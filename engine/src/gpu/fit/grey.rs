@@ -289,6 +289,17 @@ pub fn kernel_source_with(
         "fn solve(base: u32) -> Chosen {{\n    return {}(base);\n}}\n\n",
         if config.model == ModelChoice::Auto { "fit_auto" } else { "fit_fixed" }
     );
+    // The solver is named here, not chosen by a constant in the kernel: the driver inlines every
+    // call before it drops a branch that a constant rules out, and the other solver's copy of the
+    // unrolled start scan was as much compiling again.
+    let _ = write!(
+        out,
+        "fn solver(base: u32, model: u32, only_start: u32) -> Chosen {{\n    return {};\n}}\n\n",
+        match config.solver {
+            Solver::Plain => "plain(base, model, REFINE_ALL, only_start)",
+            Solver::Separable => "separable(base, model == FIT_MODEL_TSON, REFINE_ALL, only_start)",
+        }
+    );
     let loads = match weighting {
         Weighting::Unweighted => Loads::Values,
         Weighting::Given => Loads::RootWeights,
