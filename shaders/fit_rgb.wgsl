@@ -89,35 +89,43 @@ fn start_cost(t: RgbSums, x: vec4<f32>) -> f32 {
     return 0.5 * (q.x + q.y + q.z);
 }
 
-// The start of lowest cost among the σ starts, from the value sums.
-fn best_start(specular: bool) -> u32 {
-    var best = 0u;
+// Each σ start's linear start from its value sums, and the start of lowest cost. The runs take
+// their starts from here, so that the unrolled value sums are inlined once.
+struct StartScan {
+    best: u32,
+    lin: array<vec4<f32>, N_STARTS>,
+}
+
+fn start_scan(specular: bool) -> StartScan {
+    var scan: StartScan;
     var best_cost = 3.4e38;
     for (var i = 0u; i < N_STARTS; i++) {
         let t = rgb_sums(STARTS[i], specular);
-        let c = start_cost(t, start_from(t, specular));
+        let lin = start_from(t, specular);
+        scan.lin[i] = lin;
+        let c = start_cost(t, lin);
         if (c < best_cost) {
             best_cost = c;
-            best = i;
+            scan.best = i;
         }
     }
-    return best;
+    return scan;
 }
 
 // LM over (σ, a_s, a) for TSON, or (σ, a) for Oren–Nayar (a_s held at 0).
 fn rgb_plain(model: u32) -> RgbChosen {
     let specular = model == FIT_MODEL_TSON;
-    let first = best_start(specular);
+    let scan = start_scan(specular);
     let runs = select(1u, N_STARTS, REFINE_ALL);
     var best = RgbChosen(RgbSolution(model, 0.0, 0.0, vec3<f32>(0.0), 0u, FIT_STATUS_CONVERGED),
         RgbNormal(3.4e38, 0.0, 0.0, 0.0, 0.0, 0.0, vec3<f32>(0.0), vec3<f32>(0.0), vec3<f32>(0.0), 0.0, 0.0, vec3<f32>(0.0)));
     for (var run = 0u; run < runs; run++) {
-        var index = first;
+        var index = scan.best;
         if (REFINE_ALL) {
             index = run;
         }
         let s0 = STARTS[index];
-        let lin = start_from(rgb_sums(s0, specular), specular);
+        let lin = scan.lin[index];
         var x = vec2<f32>(s0, lin.x);
         var a = lin.yzw;
         var t_x = x;
