@@ -139,33 +139,23 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
         tt00 += 9.2159316e-2 * w2;
         tt01 += -6.3400054e-3 * w2;
         tt11 += 4.361541e-4 * w2;
-        if (specular) { sy0 += 4.1229756e-5 * wy; }
         if (specular) {
+            sy0 += 4.1229756e-5 * wy;
             ss0 += 1.6998927e-9 * w2;
             sd0 += 1.2446101e-5 * w2;
-        }
-        if (specular) { sy1 += 9.711161e-2 * wy; }
-        if (specular) {
+            sy1 += 9.711161e-2 * wy;
             ss1 += 9.4306655e-3 * w2;
             sd1 += 2.884455e-2 * w2;
-        }
-        if (specular) { sy2 += 6.7652875e-1 * wy; }
-        if (specular) {
+            sy2 += 6.7652875e-1 * wy;
             ss2 += 4.5769116e-1 * w2;
             sd2 += 1.8993004e-1 * w2;
-        }
-        if (specular) { sy3 += 1.0460069e0 * wy; }
-        if (specular) {
+            sy3 += 1.0460069e0 * wy;
             ss3 += 1.0941304e0 * w2;
             sd3 += 2.619686e-1 * w2;
-        }
-        if (specular) { sy4 += 1.2024541e0 * wy; }
-        if (specular) {
+            sy4 += 1.2024541e0 * wy;
             ss4 += 1.445896e0 * w2;
             sd4 += 2.4972081e-1 * w2;
-        }
-        if (specular) { sy5 += 1.2590736e0 * wy; }
-        if (specular) {
+            sy5 += 1.2590736e0 * wy;
             ss5 += 1.5852662e0 * w2;
             sd5 += 2.1440856e-1 * w2;
         }
@@ -180,33 +170,23 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
         tt00 += 9.2159316e-2 * w2;
         tt01 += 2.4812196e-3 * w2;
         tt11 += 6.680226e-5 * w2;
-        if (specular) { sy0 += 4.475469e-15 * wy; }
         if (specular) {
+            sy0 += 4.475469e-15 * wy;
             ss0 += 2.0029822e-29 * w2;
             sd0 += 1.3545327e-15 * w2;
-        }
-        if (specular) { sy1 += 3.278133e-4 * wy; }
-        if (specular) {
+            sy1 += 3.278133e-4 * wy;
             ss1 += 1.0746157e-7 * w2;
             sd1 += 9.83212e-5 * w2;
-        }
-        if (specular) { sy2 += 1.7053895e-1 * wy; }
-        if (specular) {
+            sy2 += 1.7053895e-1 * wy;
             ss2 += 2.9083533e-2 * w2;
             sd2 += 4.94022e-2 * w2;
-        }
-        if (specular) { sy3 += 6.9435585e-1 * wy; }
-        if (specular) {
+            sy3 += 6.9435585e-1 * wy;
             ss3 += 4.8213e-1 * w2;
             sd3 += 1.8552993e-1 * w2;
-        }
-        if (specular) { sy4 += 1.0879844e0 * wy; }
-        if (specular) {
+            sy4 += 1.0879844e0 * wy;
             ss4 += 1.1837102e0 * w2;
             sd4 += 2.5123957e-1 * w2;
-        }
-        if (specular) { sy5 += 1.2618468e0 * wy; }
-        if (specular) {
+            sy5 += 1.2618468e0 * wy;
             ss5 += 1.5922574e0 * w2;
             sd5 += 2.4851952e-1 * w2;
         }
@@ -221,33 +201,23 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
         tt00 += 9.2159316e-2 * w2;
         tt01 += 7.942031e-3 * w2;
         tt11 += 6.844219e-4 * w2;
-        if (specular) { sy0 += 1.6409901e-20 * wy; }
         if (specular) {
+            sy0 += 1.6409901e-20 * wy;
             ss0 += 2.69285e-40 * w2;
             sd0 += 4.9745523e-21 * w2;
-        }
-        if (specular) { sy1 += 1.4711148e-5 * wy; }
-        if (specular) {
+            sy1 += 1.4711148e-5 * wy;
             ss1 += 2.1641788e-10 * w2;
             sd1 += 4.4387843e-6 * w2;
-        }
-        if (specular) { sy2 += 8.049738e-2 * wy; }
-        if (specular) {
+            sy2 += 8.049738e-2 * wy;
             ss2 += 6.479827e-3 * w2;
             sd2 += 2.3764243e-2 * w2;
-        }
-        if (specular) { sy3 += 5.558465e-1 * wy; }
-        if (specular) {
+            sy3 += 5.558465e-1 * wy;
             ss3 += 3.0896536e-1 * w2;
             sd3 += 1.5428457e-1 * w2;
-        }
-        if (specular) { sy4 += 1.0312817e0 * wy; }
-        if (specular) {
+            sy4 += 1.0312817e0 * wy;
             ss4 += 1.063542e0 * w2;
             sd4 += 2.5298637e-1 * w2;
-        }
-        if (specular) { sy5 += 1.2646925e0 * wy; }
-        if (specular) {
+            sy5 += 1.2646925e0 * wy;
             ss5 += 1.5994473e0 * w2;
             sd5 += 2.6995113e-1 * w2;
         }
@@ -262,33 +232,23 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
         tt00 += 9.2159316e-2 * w2;
         tt01 += -1.024111e-2 * w2;
         tt11 += 1.1380329e-3 * w2;
-        if (specular) { sy0 += 3.0778482e-30 * wy; }
         if (specular) {
+            sy0 += 3.0778482e-30 * wy;
             ss0 += 0e0 * w2;
             sd0 += 9.280467e-31 * w2;
-        }
-        if (specular) { sy1 += 9.350662e-8 * wy; }
-        if (specular) {
+            sy1 += 9.350662e-8 * wy;
             ss1 += 8.743488e-15 * w2;
             sd1 += 2.7653618e-8 * w2;
-        }
-        if (specular) { sy2 += 3.9038323e-2 * wy; }
-        if (specular) {
+            sy2 += 3.9038323e-2 * wy;
             ss2 += 1.5239906e-3 * w2;
             sd2 += 1.080534e-2 * w2;
-        }
-        if (specular) { sy3 += 7.1329534e-1 * wy; }
-        if (specular) {
+            sy3 += 7.1329534e-1 * wy;
             ss3 += 5.0879025e-1 * w2;
             sd3 += 1.733582e-1 * w2;
-        }
-        if (specular) { sy4 += 1.8066273e0 * wy; }
-        if (specular) {
+            sy4 += 1.8066273e0 * wy;
             ss4 += 3.2639022e0 * w2;
             sd4 += 3.5662028e-1 * w2;
-        }
-        if (specular) { sy5 += 2.4552672e0 * wy; }
-        if (specular) {
+            sy5 += 2.4552672e0 * wy;
             ss5 += 6.028337e0 * w2;
             sd5 += 3.8916314e-1 * w2;
         }

@@ -82,48 +82,56 @@ fn start_sums(base: u32, specular: bool) -> array<ValueSums, N_STARTS> {
         yy += YS[0u] * YS[0u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += -2.0884303e-2 * wy;
-        if (specular) { sy0 += 4.1229756e-5 * wy; }
-        if (specular) { sy1 += 9.711161e-2 * wy; }
-        if (specular) { sy2 += 6.7652875e-1 * wy; }
-        if (specular) { sy3 += 1.0460069e0 * wy; }
-        if (specular) { sy4 += 1.2024541e0 * wy; }
-        if (specular) { sy5 += 1.2590736e0 * wy; }
+        if (specular) {
+            sy0 += 4.1229756e-5 * wy;
+            sy1 += 9.711161e-2 * wy;
+            sy2 += 6.7652875e-1 * wy;
+            sy3 += 1.0460069e0 * wy;
+            sy4 += 1.2024541e0 * wy;
+            sy5 += 1.2590736e0 * wy;
+        }
     }
     {
         let wy = YS[1u];
         yy += YS[1u] * YS[1u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += 8.1732655e-3 * wy;
-        if (specular) { sy0 += 4.475469e-15 * wy; }
-        if (specular) { sy1 += 3.278133e-4 * wy; }
-        if (specular) { sy2 += 1.7053895e-1 * wy; }
-        if (specular) { sy3 += 6.9435585e-1 * wy; }
-        if (specular) { sy4 += 1.0879844e0 * wy; }
-        if (specular) { sy5 += 1.2618468e0 * wy; }
+        if (specular) {
+            sy0 += 4.475469e-15 * wy;
+            sy1 += 3.278133e-4 * wy;
+            sy2 += 1.7053895e-1 * wy;
+            sy3 += 6.9435585e-1 * wy;
+            sy4 += 1.0879844e0 * wy;
+            sy5 += 1.2618468e0 * wy;
+        }
     }
     {
         let wy = YS[2u];
         yy += YS[2u] * YS[2u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += 2.6161458e-2 * wy;
-        if (specular) { sy0 += 1.6409901e-20 * wy; }
-        if (specular) { sy1 += 1.4711148e-5 * wy; }
-        if (specular) { sy2 += 8.049738e-2 * wy; }
-        if (specular) { sy3 += 5.558465e-1 * wy; }
-        if (specular) { sy4 += 1.0312817e0 * wy; }
-        if (specular) { sy5 += 1.2646925e0 * wy; }
+        if (specular) {
+            sy0 += 1.6409901e-20 * wy;
+            sy1 += 1.4711148e-5 * wy;
+            sy2 += 8.049738e-2 * wy;
+            sy3 += 5.558465e-1 * wy;
+            sy4 += 1.0312817e0 * wy;
+            sy5 += 1.2646925e0 * wy;
+        }
     }
     {
         let wy = YS[3u];
         yy += YS[3u] * YS[3u];
         ty0 += 3.0357754e-1 * wy;
         ty1 += -3.3734743e-2 * wy;
-        if (specular) { sy0 += 3.0778482e-30 * wy; }
-        if (specular) { sy1 += 9.350662e-8 * wy; }
-        if (specular) { sy2 += 3.9038323e-2 * wy; }
-        if (specular) { sy3 += 7.1329534e-1 * wy; }
-        if (specular) { sy4 += 1.8066273e0 * wy; }
-        if (specular) { sy5 += 2.4552672e0 * wy; }
+        if (specular) {
+            sy0 += 3.0778482e-30 * wy;
+            sy1 += 9.350662e-8 * wy;
+            sy2 += 3.9038323e-2 * wy;
+            sy3 += 7.1329534e-1 * wy;
+            sy4 += 1.8066273e0 * wy;
+            sy5 += 2.4552672e0 * wy;
+        }
     }
     return array<ValueSums, N_STARTS>(
         ValueSums(1.6998927e-9, 1.2446101e-5, 3.6554086e-1, sy0, 9.962406e-1 * ty0 + 2.7027028e-2 * ty1, yy),

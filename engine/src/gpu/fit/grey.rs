@@ -457,16 +457,19 @@ fn start_passes(
                 .map(|&(k, l)| add_to(&format!("tt{k}{l}"), lit_expr(t_at(k, j) * t_at(l, j)) * w2()))
                 .collect(),
         ));
+        // The starts' specular sums in one branch per observation: the driver's passes take
+        // longer over many small blocks than over few large ones.
+        let mut specular = Vec::new();
         for i in (0..n).filter(|&i| s_at(i, j) != 0.0) {
             let (sv, dv) = (s_at(i, j), d_at(i, j));
-            body.push(Stmt::If("specular", vec![add_to(&format!("sy{i}"), lit_expr(sv) * v("wy"))]));
-            body.push(Stmt::Weighted(vec![Stmt::If(
-                "specular",
-                vec![
-                    add_to(&format!("ss{i}"), lit_expr(sv * sv) * w2()),
-                    add_to(&format!("sd{i}"), lit_expr(sv * dv) * w2()),
-                ],
-            )]));
+            specular.push(add_to(&format!("sy{i}"), lit_expr(sv) * v("wy")));
+            specular.push(Stmt::Weighted(vec![
+                add_to(&format!("ss{i}"), lit_expr(sv * sv) * w2()),
+                add_to(&format!("sd{i}"), lit_expr(sv * dv) * w2()),
+            ]));
+        }
+        if !specular.is_empty() {
+            body.push(Stmt::If("specular", specular));
         }
         scan.push(body);
     }
