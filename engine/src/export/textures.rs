@@ -51,7 +51,7 @@ pub fn write_exr(path: &Path, width: usize, height: usize, channels: Vec<(&str, 
     let layer = Layer::new(
         (width, height),
         LayerAttributes::default(),
-        exr::prelude::Encoding::FAST_LOSSLESS,
+        crate::maps::MAPS_ENCODING,
         AnyChannels::sort(SmallVec::from_vec(channels)),
     );
     Image::from_layer(layer).write().to_file(path).map_err(|e| Error::io(path, std::io::Error::other(e.to_string())))

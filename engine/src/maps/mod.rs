@@ -22,6 +22,12 @@ use crate::{Error, Result as TsonResult};
 /// The maps' file in a maps folder.
 pub const MAPS_FILE: &str = "maps.exr";
 
+/// How maps.exr (and the textures exported from maps) is encoded: `exr`'s fast lossless tiles
+/// (run-length coded), written in increasing order. With the order left unspecified, as
+/// `Encoding::FAST_LOSSLESS` leaves it, `exr` writes each tile as its compression finishes, so
+/// that the same maps gave other bytes from run to run.
+pub const MAPS_ENCODING: Encoding = Encoding { line_order: LineOrder::Increasing, ..Encoding::FAST_LOSSLESS };
+
 /// Puts the attributes of the single-part OpenEXR file at `path` in the order of their names, as
 /// the OpenEXR library writes them: `exr` writes a layer's own attributes in the order of a hash
 /// map seeded afresh for every header, so that the same maps would give other bytes every run.
@@ -34,7 +40,7 @@ fn sort_header_attributes(path: &Path) -> std::io::Result<()> {
     // i32 size and the value; an empty name ends them.
     let mut head = [0u8; 8];
     file.read_exact(&mut head)?;
-    if head[..4] != [0x76, 0x2f, 0x31, 0x01] || head[5] & 0x10 != 0 {
+    if head[..4] != [0x76, 0x2f, 0x31, 0x01] || head[4] != 2 || head[5] & 0x10 != 0 {
         return Err(invalid("not a single-part OpenEXR file"));
     }
     let mut bytes = Vec::new();
@@ -141,7 +147,7 @@ impl Maps {
         let layer = Layer::new(
             (self.width, self.height),
             attributes,
-            exr::prelude::Encoding::FAST_LOSSLESS,
+            MAPS_ENCODING,
             AnyChannels::sort(SmallVec::from_vec(channels)),
         );
         Image::from_layer(layer)
@@ -291,9 +297,12 @@ mod tests {
 
     #[test]
     fn the_same_maps_are_written_as_the_same_bytes() {
-        let mut maps = Maps::new(3, 2);
-        maps.push("sigma", vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
-        maps.push("status", vec![0.0, 2.0, 0.0, 0.0, 1.0, 0.0]);
+        // Several tiles each way, of values that compress unevenly, so that tiles compressed in
+        // parallel would finish out of order.
+        let (w, h) = (300, 200);
+        let mut maps = Maps::new(w, h);
+        maps.push("sigma", (0..w * h).map(|i| ((i * 7919) % 1013) as f32 * 1e-3).collect());
+        maps.push("status", (0..w * h).map(|i| if i % 97 < 3 { 2.0 } else { 0.0 }).collect());
         for (i, name) in ["tsonFormat", "tsonVersion", "tsonCommandLine", "tsonUnits", "tsonModel", "zeta", "alpha"]
             .iter()
             .enumerate()
@@ -310,6 +319,8 @@ mod tests {
             })
             .collect();
         assert!(written.iter().all(|w| *w == written[0]));
+        let meta = exr::meta::MetaData::read_from_file(dir.path().join("0.exr"), false).unwrap();
+        assert_eq!(meta.headers[0].line_order, LineOrder::Increasing);
         let read = Maps::read_exr(&dir.path().join("0.exr")).unwrap();
         assert_eq!(read.layers, maps.layers);
         assert_eq!(
