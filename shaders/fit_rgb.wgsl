@@ -58,7 +58,7 @@ struct RgbChosen {
 }
 
 // The start from the value sums at σ: each channel's 2×2 NNLS, a_s their mean (LM then shares it
-// properly); w holds the cost of that start, from the sums.
+// properly), as (a_s, a_R, a_G, a_B); `start_cost` gives its cost from the same sums.
 fn start_from(t: RgbSums, specular: bool) -> vec4<f32> {
     var a_s = 0.0;
     var a = vec3<f32>(0.0);
