@@ -4,14 +4,15 @@
 // The host generates, ahead of this file, the constants of the batch (N_OBS, FIT_MODEL, STARTS, …),
 // `solve` (fit_auto or fit_fixed), `solver` (plain or separable), `load_fit`, `start_sigma`, and
 // the observation passes: `start_sums` and `probe_sums` (the start scan's value sums), `sums`,
-// `sums_full_tson`, `sums_full_on`, `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs over the N_OBS observations
-// shared by every fit of the batch, with each observation's direction-only constants (TsTerms,
-// OnTerms, BRDF factor, computed in f64 on the host) folded into the code as literals and the loop
-// unrolled: per observation and pass that leaves one exp and a few multiply-adds, and the values
-// read from this fit's row. The start scan needs no exp at all: at the fixed σ starts S and D of
-// every observation are constants too, folded in as literals (and without weights, so are their
-// sums ΣS², ΣSD, ΣD²), which leaves a multiply-add per observation and start for Σw·S·y, and one
-// per observation and Oren–Nayar term for every start's Σw·D·y (D is linear in its terms).
+// `sums_full_tson`, `sums_full_on`, `normal_tson`, `normal_on` and `normal_lambert`. Each pass runs
+// over the N_OBS observations shared by every fit of the batch, with each observation's
+// direction-only constants (TsTerms, OnTerms, BRDF factor, computed in f64 on the host) folded into
+// the code as literals and the loop unrolled: per observation and pass that leaves one exp and a
+// few multiply-adds, and the values read from this fit's row. The start scan needs no exp at all:
+// at the fixed σ starts S and D of every observation are constants too, folded in as literals (and
+// without weights, so are their sums ΣS², ΣSD, ΣD²), which leaves a multiply-add per observation
+// and start for Σw·S·y, and one per observation and Oren–Nayar term for every start's Σw·D·y (D is
+// linear in its terms).
 //
 // Separable solver (`Solver::Separable`), as engine/src/fit/separable.rs: the linear parameters
 // a·k and a·(1−k) come from a 2×2 non-negative least squares on weighted sums at each σ, and σ is
@@ -19,8 +20,9 @@
 // gradient come from residual sums (see Sums), which keeps them accurate in f32 down to the fit's
 // own residual; the loop ends when σ moves by less than XTOL relative.
 //
-// Plain solver (`Solver::Plain`, the default), as engine/src/fit/lm.rs: LM over (σ, k, a) with Marquardt
-// damping, a step projected onto the box and parameters held on a bound by an outward gradient.
+// Plain solver (`Solver::Plain`, the default), as engine/src/fit/lm.rs: LM over (σ, k, a) with
+// Marquardt damping, a step projected onto the box and parameters held on a bound by an outward
+// gradient.
 
 // FitParams and the bindings: fit_common.wgsl. Value j of fit i in row j of the fit's quads.
 
