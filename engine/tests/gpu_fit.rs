@@ -734,6 +734,43 @@ fn noisy_texels(design: &Design, n: usize, seed: u64) -> Vec<f32> {
     values
 }
 
+/// `prepare` compiles a capture set's kernels and runs each once on one fit (a driver may compile
+/// the machine code only at the first dispatch): it succeeds for every kind of set, grey and
+/// colour, shared or per-fit geometry, with masks or with weights, and the fits after it are
+/// those of a context that prepared nothing.
+#[test]
+fn kernels_prepared_for_a_capture_set_run_and_fit_as_unprepared_ones() {
+    use tson_engine::gpu::fit::colour::{fit_rgb_batch_masked, prepare_rgb};
+    // A short design: twelve kernels compile here.
+    let design = Design::new(&tson_engine::plan::paper69()[..16], Form::Scaled, false);
+    let config = FitConfig { refine: Refine::BestStart, ..Default::default() };
+    let prepared = gpu();
+    for per_fit in [false, true] {
+        for has_weights in [false, true] {
+            gpu_fit::prepare(&prepared, &design, &config, per_fit, has_weights).unwrap();
+            prepare_rgb(&prepared, &design, &config, per_fit, has_weights).unwrap();
+        }
+    }
+    let (n, m) = (300, design.len());
+    let mut values = observation_major(&noisy_texels(&design, n, 41), m);
+    for i in (0..n).step_by(3) {
+        values[(i % m) * n + i] = f32::INFINITY;
+    }
+    // Three channels, each the grey values (observation-major, channel by channel).
+    let rgb: Vec<f32> = values.iter().chain(&values).chain(&values).copied().collect();
+    let fresh = gpu();
+    let grey = |ctx: &GpuContext| {
+        gpu_fit::fit_batch_masked(ctx, &design, n, &values, Order::ObservationMajor, None, &config, &|r| r).unwrap()
+    };
+    let colour = |ctx: &GpuContext| {
+        fit_rgb_batch_masked(ctx, &design, n, &rgb, Order::ObservationMajor, None, &config, &|r| r).unwrap()
+    };
+    let (after, without) = (grey(&prepared), grey(&fresh));
+    assert_eq!(after.iter().filter(|r| r.n_valid < m).count(), n.div_ceil(3));
+    assert_eq!(after, without);
+    assert_eq!(colour(&prepared), colour(&fresh));
+}
+
 #[test]
 fn the_kernel_timing_runs_batches_with_weights() {
     // Each fit reports the normal-equation passes it ran: with its weights bound, every one of a

@@ -80,6 +80,15 @@ impl CompiledFit {
         )
     }
 
+    /// Runs the kernel once on one fit of zeros (`quads` quads of values): a driver may compile a
+    /// kernel's machine code only at its first dispatch (lavapipe does, unless its disk cache
+    /// holds it), and a caller that prepares kernels beside other work has that done there too.
+    pub fn warm_up(&self, ctx: &GpuContext, quads: usize) -> Result<()> {
+        let zeros = vec![0f32; 4 * quads.max(1)];
+        let values = ctx.buffer_with("fit warm-up values", bytemuck::cast_slice(&zeros), wgpu::BufferUsages::STORAGE);
+        self.run_tile(ctx, &values, None, None, 1, |_| ())
+    }
+
     /// The output buffer of a tile of `count` fits.
     pub fn results_buffer(&self, ctx: &GpuContext, count: usize) -> (wgpu::Buffer, u64) {
         let size = (count * self.result_stride * 4) as u64;

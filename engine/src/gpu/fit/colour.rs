@@ -270,7 +270,7 @@ pub fn prepare_rgb(
 ) -> Result<()> {
     let config = gpu_config(config);
     for &weighting in Weighting::of_capture_set(has_weights) {
-        compile(ctx, design, &config, weighting, per_fit)?;
+        compile(ctx, design, &config, weighting, per_fit)?.warm_up(ctx, quads(3 * design.len()))?;
     }
     Ok(())
 }

@@ -586,7 +586,7 @@ pub(crate) fn compile(
 pub fn prepare(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool, has_weights: bool) -> Result<()> {
     let config = gpu_config(config);
     for &weighting in Weighting::of_capture_set(has_weights) {
-        compile(ctx, design, &config, weighting, per_fit)?;
+        compile(ctx, design, &config, weighting, per_fit)?.warm_up(ctx, quads(design.len()))?;
     }
     Ok(())
 }
