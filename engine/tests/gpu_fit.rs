@@ -735,9 +735,9 @@ fn noisy_texels(design: &Design, n: usize, seed: u64) -> Vec<f32> {
 }
 
 /// `prepare` compiles a capture set's kernels and runs each once on one fit (a driver may compile
-/// the machine code only at the first dispatch): it succeeds for every kind of set, grey and
-/// colour, shared or per-fit geometry, with masks or with weights, and the fits after it are
-/// those of a context that prepared nothing.
+/// the machine code only at the first dispatch), an error where a kernel stops short of fitting
+/// it: it succeeds for every kind of set, grey and colour, shared or per-fit geometry, with masks
+/// or with weights, and the fits after it are those of a context that prepared nothing.
 #[test]
 fn kernels_prepared_for_a_capture_set_run_and_fit_as_unprepared_ones() {
     use tson_engine::gpu::fit::colour::{fit_rgb_batch_masked, prepare_rgb};

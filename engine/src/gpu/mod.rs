@@ -46,6 +46,9 @@ pub enum Binding {
 pub struct Kernel {
     pub pipeline: wgpu::ComputePipeline,
     pub bind_group_layout: wgpu::BindGroupLayout,
+    /// Whether it has been run once so that the driver compiles its machine code
+    /// (`CompiledFit::warm_up`).
+    pub(crate) warmed_up: std::sync::atomic::AtomicBool,
 }
 
 impl Kernel {
@@ -300,7 +303,7 @@ impl GpuContext {
         });
         match pollster::block_on(scope.pop()) {
             Some(e) => Err(Error::Gpu(format!("{label}: {e}"))),
-            None => Ok(Kernel { pipeline, bind_group_layout }),
+            None => Ok(Kernel { pipeline, bind_group_layout, warmed_up: Default::default() }),
         }
     }
 

@@ -80,13 +80,20 @@ impl CompiledFit {
         )
     }
 
-    /// Runs the kernel once on one fit of zeros (`quads` quads of values): a driver may compile a
-    /// kernel's machine code only at its first dispatch (lavapipe does, unless its disk cache
-    /// holds it), and a caller that prepares kernels beside other work has that done there too.
-    pub fn warm_up(&self, ctx: &GpuContext, quads: usize) -> Result<()> {
+    /// Runs the kernel once, on one fit of zeros with unit weights (`quads` quads of each), unless
+    /// it has run so already: a driver may compile a kernel's machine code only at its first
+    /// dispatch (lavapipe does, unless its disk cache holds it), and a caller that prepares
+    /// kernels beside other work has that done there too. Returns the fit's raw result
+    /// (`result_stride` floats) where it ran.
+    pub fn warm_up(&self, ctx: &GpuContext, quads: usize) -> Result<Option<Vec<f32>>> {
+        if self.kernel.warmed_up.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            return Ok(None);
+        }
         let zeros = vec![0f32; 4 * quads.max(1)];
+        let ones = vec![1f32; zeros.len()];
         let values = ctx.buffer_with("fit warm-up values", bytemuck::cast_slice(&zeros), wgpu::BufferUsages::STORAGE);
-        self.run_tile(ctx, &values, None, None, 1, |_| ())
+        let weights = ctx.buffer_with("fit warm-up weights", bytemuck::cast_slice(&ones), wgpu::BufferUsages::STORAGE);
+        self.run_tile(ctx, &values, Some(&weights), None, 1, |r| r.to_vec()).map(Some)
     }
 
     /// The output buffer of a tile of `count` fits.

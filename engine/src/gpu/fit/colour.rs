@@ -270,7 +270,12 @@ pub fn prepare_rgb(
 ) -> Result<()> {
     let config = gpu_config(config);
     for &weighting in Weighting::of_capture_set(has_weights) {
-        compile(ctx, design, &config, weighting, per_fit)?.warm_up(ctx, quads(3 * design.len()))?;
+        let kernel = compile(ctx, design, &config, weighting, per_fit)?;
+        // A kernel that stopped at its bounds checks would leave the result's count of valid
+        // observations 0.
+        if kernel.warm_up(ctx, quads(3 * design.len()))?.is_some_and(|r| !(r[7] > 0.0)) {
+            return Err(Error::Gpu(format!("the colour fit kernel ({weighting:?}) did not run its warm-up fit")));
+        }
     }
     Ok(())
 }

@@ -586,7 +586,12 @@ pub(crate) fn compile(
 pub fn prepare(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool, has_weights: bool) -> Result<()> {
     let config = gpu_config(config);
     for &weighting in Weighting::of_capture_set(has_weights) {
-        compile(ctx, design, &config, weighting, per_fit)?.warm_up(ctx, quads(design.len()))?;
+        let kernel = compile(ctx, design, &config, weighting, per_fit)?;
+        // A kernel that stopped at its bounds checks would leave the result's count of valid
+        // observations 0.
+        if kernel.warm_up(ctx, quads(design.len()))?.is_some_and(|r| !(r[5] > 0.0)) {
+            return Err(Error::Gpu(format!("the fit kernel ({weighting:?}) did not run its warm-up fit")));
+        }
     }
     Ok(())
 }
