@@ -9,7 +9,7 @@ use bytemuck::{Pod, Zeroable};
 use super::layout::{observation_buffer, unit_weights, Source};
 use crate::fit::{Design, FitConfig};
 use crate::gpu::{Binding, GpuContext, Kernel};
-use crate::Result;
+use crate::{Error, Result};
 
 /// `FitParams` in shaders/fit_common.wgsl.
 #[repr(C)]
@@ -83,17 +83,22 @@ impl CompiledFit {
     /// Runs the kernel once, on one fit of zeros with unit weights (`quads` quads of each), unless
     /// it has run so already: a driver may compile a kernel's machine code only at its first
     /// dispatch (lavapipe does, unless its disk cache holds it), and a caller that prepares
-    /// kernels beside other work has that done there too. Returns the fit's raw result
-    /// (`result_stride` floats) where it ran.
-    pub fn warm_up(&self, ctx: &GpuContext, quads: usize) -> Result<Option<Vec<f32>>> {
+    /// kernels beside other work has that done there too. `n_valid_at` is where the kernel's
+    /// result holds its count of valid observations: a kernel that stopped at its bounds checks
+    /// leaves it 0, which is an error.
+    pub fn warm_up(&self, ctx: &GpuContext, quads: usize, n_valid_at: usize, name: &str) -> Result<()> {
         if self.kernel.warmed_up.swap(true, std::sync::atomic::Ordering::Relaxed) {
-            return Ok(None);
+            return Ok(());
         }
         let zeros = vec![0f32; 4 * quads.max(1)];
         let ones = vec![1f32; zeros.len()];
         let values = ctx.buffer_with("fit warm-up values", bytemuck::cast_slice(&zeros), wgpu::BufferUsages::STORAGE);
         let weights = ctx.buffer_with("fit warm-up weights", bytemuck::cast_slice(&ones), wgpu::BufferUsages::STORAGE);
-        self.run_tile(ctx, &values, Some(&weights), None, 1, |r| r.to_vec()).map(Some)
+        let ran = self.run_tile(ctx, &values, Some(&weights), None, 1, |r| r[n_valid_at] > 0.0)?;
+        if !ran {
+            return Err(Error::Gpu(format!("the {name} kernel did not run its warm-up fit")));
+        }
+        Ok(())
     }
 
     /// The output buffer of a tile of `count` fits.

@@ -25,6 +25,8 @@ use crate::{Error, Result};
 
 /// Floats per texel in the kernel's output (`RESULT_STRIDE` in fit_rgb.wgsl).
 const RESULT_STRIDE: usize = 32;
+/// Where a fit's result holds its count of valid observations (σ, a_s, a_R, a_G, a_B, cost, Σw, n, …: shaders/fit_rgb.wgsl `write_result`).
+const N_VALID_AT: usize = 7;
 
 /// A batch of colour texels: value of channel c, observation j, texel i at
 /// `(c·m + j)·n_fits + i` (each channel's observation-major block in turn); weights likewise.
@@ -270,12 +272,8 @@ pub fn prepare_rgb(
 ) -> Result<()> {
     let config = gpu_config(config);
     for &weighting in Weighting::of_capture_set(has_weights) {
-        let kernel = compile(ctx, design, &config, weighting, per_fit)?;
-        // A kernel that stopped at its bounds checks would leave the result's count of valid
-        // observations 0.
-        if kernel.warm_up(ctx, quads(3 * design.len()))?.is_some_and(|r| !(r[7] > 0.0)) {
-            return Err(Error::Gpu(format!("the colour fit kernel ({weighting:?}) did not run its warm-up fit")));
-        }
+        let name = format!("colour fit ({weighting:?})");
+        compile(ctx, design, &config, weighting, per_fit)?.warm_up(ctx, quads(3 * design.len()), N_VALID_AT, &name)?;
     }
     Ok(())
 }

@@ -31,6 +31,8 @@ use crate::{Error, Result};
 
 /// Floats per fit in the kernel's output (`RESULT_STRIDE` in fit.wgsl).
 pub(crate) const RESULT_STRIDE: usize = 16;
+/// Where a fit's result holds its count of valid observations (σ, k, a, cost, Σw, n, …: shaders/fit.wgsl `write_result`).
+const N_VALID_AT: usize = 5;
 
 /// Which generated passes a batch calls (those are unrolled).
 pub(crate) struct PassUse {
@@ -586,12 +588,8 @@ pub(crate) fn compile(
 pub fn prepare(ctx: &GpuContext, design: &Design, config: &FitConfig, per_fit: bool, has_weights: bool) -> Result<()> {
     let config = gpu_config(config);
     for &weighting in Weighting::of_capture_set(has_weights) {
-        let kernel = compile(ctx, design, &config, weighting, per_fit)?;
-        // A kernel that stopped at its bounds checks would leave the result's count of valid
-        // observations 0.
-        if kernel.warm_up(ctx, quads(design.len()))?.is_some_and(|r| !(r[5] > 0.0)) {
-            return Err(Error::Gpu(format!("the fit kernel ({weighting:?}) did not run its warm-up fit")));
-        }
+        let name = format!("fit ({weighting:?})");
+        compile(ctx, design, &config, weighting, per_fit)?.warm_up(ctx, quads(design.len()), N_VALID_AT, &name)?;
     }
     Ok(())
 }
